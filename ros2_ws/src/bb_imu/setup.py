@@ -1,0 +1,29 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'bb_imu'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='balancebot maintainers',
+    maintainer_email='maintainers@balancebot.dev',
+    description='Simulated MPU-6050 IMU and quantised wheel encoders, each as its own node.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'imu_node = bb_imu.imu_node:main',
+            'encoder_node = bb_imu.encoder_node:main',
+        ],
+    },
+)

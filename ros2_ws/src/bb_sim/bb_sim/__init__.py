@@ -1,0 +1,1 @@
+"""PyBullet simulation of the seed two-wheeled balancing robot: DC gearmotors, ground truth, /clock."""
