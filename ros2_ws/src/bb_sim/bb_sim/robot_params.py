@@ -30,7 +30,8 @@ class RobotParams:
     the body's centre of mass), ``body_inertia`` J_b [kg m^2] about the body's centre of mass
     (pitch), ``wheel_radius`` r [m], ``wheel_mass`` M_w and ``wheel_inertia`` J_w per wheel,
     ``motor_ke`` K_e [V s/rad] and ``motor_km`` K_m [N m/A] at the wheel, ``motor_resistance``
-    R [ohm], ``motor_friction`` b [N m s/rad], ``supply_voltage`` [V], ``gravity`` g [m/s^2].
+    R [ohm], ``motor_friction`` b [N m s/rad], ``imu_height`` [m] (IMU above the axle),
+    ``supply_voltage`` [V], ``gravity`` g [m/s^2].
     """
 
     body_mass: float
@@ -48,6 +49,7 @@ class RobotParams:
     motor_km: float
     motor_resistance: float
     motor_friction: float
+    imu_height: float
     supply_voltage: float
     gravity: float
 
@@ -65,6 +67,10 @@ class RobotParams:
                     f'robot.{field.name} must be {">= 0" if allowed_zero else "> 0"}, '
                     f'got {value!r}')
             object.__setattr__(self, field.name, value)
+        if self.imu_height > self.body_height:
+            raise ValueError(
+                f'robot.imu_height ({self.imu_height}) must lie within the body '
+                f'(body_height {self.body_height})')
         if self.body_height < self.com_height:
             raise ValueError(
                 f'robot.com_height ({self.com_height}) must lie within the body '
