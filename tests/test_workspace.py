@@ -1,0 +1,62 @@
+"""The workspace is four valid ament_python packages, and set-up keeps DDS on this machine."""
+
+import configparser
+import os
+import re
+import shutil
+import subprocess
+import xml.etree.ElementTree as ET
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SRC = os.path.join(ROOT, 'ros2_ws', 'src')
+PACKAGES = ['bb_control', 'bb_imu', 'bb_kalman', 'bb_sim']
+EMAIL = re.compile(r'^[^@\s]+@[^@\s]+\.[a-z]{2,}$')
+
+
+def test_colcon_lists_the_four_packages_as_ament_python():
+    colcon = shutil.which('colcon')
+    assert colcon, 'colcon not on PATH (run through scripts/test.sh)'
+    out = subprocess.run([colcon, 'list', '--base-paths', SRC], capture_output=True, text=True,
+                         check=True).stdout
+    found = {line.split('\t')[0]: line.split('\t')[-1] for line in out.splitlines() if line}
+    assert found == {p: '(ros.ament_python)' for p in PACKAGES}, out
+
+
+@pytest.mark.parametrize('pkg', PACKAGES)
+def test_package_manifest_and_setup_files(pkg):
+    root = ET.parse(os.path.join(SRC, pkg, 'package.xml')).getroot()
+    assert root.get('format') == '3'
+    assert root.findtext('name') == pkg
+    maintainer = root.find('maintainer')
+    assert maintainer is not None and EMAIL.match(maintainer.get('email', '')), \
+        'colcon silently treats a package with an invalid maintainer e-mail as plain Python'
+    assert root.findtext('export/build_type') == 'ament_python'
+    assert [d.text for d in root.findall('exec_depend')].count('rclpy') == 1
+    assert os.path.isfile(os.path.join(SRC, pkg, 'resource', pkg))
+    cfg = configparser.ConfigParser()
+    cfg.read(os.path.join(SRC, pkg, 'setup.cfg'))
+    assert cfg['develop']['script_dir'] == f'$base/lib/{pkg}'
+    assert cfg['install']['install_scripts'] == f'$base/lib/{pkg}'
+    assert os.listdir(os.path.join(SRC, pkg, 'config')), f'{pkg} ships no config/*.yaml'
+
+
+def test_env_script_keeps_discovery_on_localhost_unless_chosen():
+    script = os.path.join(ROOT, 'scripts', 'env.sh')
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_AUTOMATIC_DISCOVERY_RANGE'}
+    out = subprocess.run(['bash', '-c', f'source {script} && echo $ROS_AUTOMATIC_DISCOVERY_RANGE'],
+                         env=env, capture_output=True, text=True, check=True).stdout
+    assert out.strip() == 'LOCALHOST'
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'
+    out = subprocess.run(['bash', '-c', f'source {script} && echo $ROS_AUTOMATIC_DISCOVERY_RANGE'],
+                         env=env, capture_output=True, text=True, check=True).stdout
+    assert out.strip() == 'SUBNET'
+
+
+def test_setup_is_idempotent():
+    """A second set-up installs and builds nothing."""
+    out = subprocess.run([os.path.join(ROOT, 'scripts', 'setup.sh')], capture_output=True,
+                         text=True, check=True)
+    assert 'dependencies up to date' in out.stderr and 'workspace up to date' in out.stderr, \
+        out.stderr
