@@ -1,0 +1,197 @@
+"""Node ``imu``: the simulated MPU-6050 between the ideal ``/sim/imu`` and ``/imu/data_raw``.
+
+A thin shell around :class:`bb_imu.mpu6050.Mpu6050`: for each ``/sim/imu`` sample it takes the
+ideal specific force and angular velocity, lets the model add bias, noise, quantisation and
+saturation, and publishes a ``sensor_msgs/Imu`` (REP-145: SI units, no orientation so
+``orientation_covariance[0] = -1``, diagonal covariances of the white noise plus quantisation)
+with the stamp of the sample it came from and frame ``imu_link``.
+
+Time: ``dt`` comes from the stamps. The first sample only starts the clock (nothing is
+published for it); a sample with the same stamp as the previous one is dropped; a stamp that
+jumps back in time is a sim reset: the model starts again exactly as at start-up (same seed,
+same sequences) and that sample restarts the clock. Non-finite samples are dropped and counted.
+Changing a model parameter at run time rebuilds the model the same way.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Imu
+
+from bb_imu.mpu6050 import ACCEL_SENSITIVITY, GYRO_SENSITIVITY, Mpu6050, Mpu6050Config
+from bb_sim.node_runtime import run_node
+
+FRAME_ID = 'imu_link'
+WARN_PERIOD = 5.0  # s (wall clock) between repeated warnings of one kind
+
+_DEFAULTS = Mpu6050Config()
+_MODEL_PARAMS = ('seed', 'accel_range_g', 'gyro_range_dps', 'accel_noise_density',
+                 'gyro_noise_density', 'accel_bias', 'gyro_bias', 'gyro_bias_sigma',
+                 'gyro_bias_random_walk')
+
+
+def stamp_ns(stamp) -> int:
+    """A builtin_interfaces/Time as integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _frange(lo: float, hi: float) -> list:
+    return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+
+
+class ImuNode(Node):
+    """The ``imu`` node (see module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__('imu', **kwargs)
+        d = _DEFAULTS
+        self.declare_parameter('seed', d.seed, ParameterDescriptor(
+            description='seed of every random process of the IMU model (np.random.default_rng)',
+            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
+        self.declare_parameter('accel_range_g', d.accel_range_g, ParameterDescriptor(
+            description=f'accelerometer full scale, g: one of {sorted(ACCEL_SENSITIVITY)}',
+            integer_range=[IntegerRange(from_value=2, to_value=16, step=0)]))
+        self.declare_parameter('gyro_range_dps', d.gyro_range_dps, ParameterDescriptor(
+            description=f'gyroscope full scale, deg/s: one of {sorted(GYRO_SENSITIVITY)}',
+            integer_range=[IntegerRange(from_value=250, to_value=2000, step=0)]))
+        self.declare_parameter('accel_noise_density', d.accel_noise_density, ParameterDescriptor(
+            description='accelerometer white noise density per axis, m/s^2/sqrt(Hz) '
+                        '(sigma per sample = density * sqrt(rate / 2))',
+            floating_point_range=_frange(0.0, 1.0)))
+        self.declare_parameter('gyro_noise_density', d.gyro_noise_density, ParameterDescriptor(
+            description='gyro white noise density per axis, rad/s/sqrt(Hz)',
+            floating_point_range=_frange(0.0, 0.1)))
+        self.declare_parameter('accel_bias', list(d.accel_bias), ParameterDescriptor(
+            description='constant accelerometer bias [x, y, z], m/s^2'))
+        self.declare_parameter('gyro_bias', list(d.gyro_bias), ParameterDescriptor(
+            description='constant part of the gyro bias [x, y, z], rad/s'))
+        self.declare_parameter('gyro_bias_sigma', d.gyro_bias_sigma, ParameterDescriptor(
+            description='std of a random constant gyro bias drawn per axis from the seed, rad/s',
+            floating_point_range=_frange(0.0, 1.0)))
+        self.declare_parameter('gyro_bias_random_walk', d.gyro_bias_random_walk,
+                               ParameterDescriptor(
+                                   description='gyro bias random walk density, rad/s/sqrt(s)',
+                                   floating_point_range=_frange(0.0, 0.1)))
+        self.declare_parameter('frame_id', FRAME_ID, ParameterDescriptor(
+            description='frame_id of /imu/data_raw', read_only=True))
+
+        values = {name: self.get_parameter(name).value for name in _MODEL_PARAMS}
+        self.model = Mpu6050(self._config(values))  # ValueError -> exit status 2
+        self.frame_id = self.get_parameter('frame_id').value
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.dropped_nonfinite = 0
+        self.dropped_stale = 0
+        self.resets = 0
+        self.saturated = 0
+        self.published = 0
+        self._last_ns: int | None = None
+
+        self.pub = self.create_publisher(Imu, '/imu/data_raw', qos_profile_sensor_data)
+        self.sub = self.create_subscription(Imu, '/sim/imu', self._on_sim_imu,
+                                            qos_profile_sensor_data)
+        cfg = self.model.config
+        self.get_logger().info(
+            f'MPU-6050 model: +-{cfg.accel_range_g} g, +-{cfg.gyro_range_dps} deg/s, '
+            f'seed {cfg.seed}, accel {cfg.accel_noise_density:.4g} m/s^2/sqrt(Hz), '
+            f'gyro {cfg.gyro_noise_density:.4g} rad/s/sqrt(Hz), gyro bias '
+            f'{np.round(self.model.gyro_bias, 6).tolist()} rad/s')
+
+    @staticmethod
+    def _config(values: dict) -> Mpu6050Config:
+        values = dict(values)
+        for name in ('accel_bias', 'gyro_bias'):
+            values[name] = list(values[name])
+        try:
+            return Mpu6050Config(**values)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f'imu: {exc}') from exc
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        values = {name: self.get_parameter(name).value for name in _MODEL_PARAMS}
+        changed = False
+        for p in params:
+            if p.name in _MODEL_PARAMS:
+                values[p.name] = p.value
+                changed = True
+        if not changed:
+            return SetParametersResult(successful=True)
+        try:
+            config = self._config(values)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.model = Mpu6050(config)
+        self._last_ns = None  # the next sample starts the clock again
+        return SetParametersResult(successful=True)
+
+    def _on_sim_imu(self, msg: Imu) -> None:
+        f = (msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z)
+        w = (msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z)
+        if not all(math.isfinite(v) for v in f + w):
+            self.dropped_nonfinite += 1
+            self.get_logger().warning(
+                f'dropped a non-finite /sim/imu sample (dropped so far: '
+                f'{self.dropped_nonfinite})', throttle_duration_sec=WARN_PERIOD)
+            return
+        t = stamp_ns(msg.header.stamp)
+        if self._last_ns is None:
+            self._last_ns = t  # the first sample only starts the clock
+            return
+        if t == self._last_ns:
+            self.dropped_stale += 1
+            self.get_logger().warning(
+                f'dropped a /sim/imu sample with a repeated stamp (dropped so far: '
+                f'{self.dropped_stale})', throttle_duration_sec=WARN_PERIOD)
+            return
+        if t < self._last_ns:
+            # Time went back: the sim was reset. Start again as at start-up.
+            self.resets += 1
+            self.model.reset()
+            self._last_ns = t
+            self.get_logger().info(
+                f'/sim/imu stamp went back in time ({t * 1e-9:.6f} s): sim reset, IMU model '
+                f'restarted (resets: {self.resets})')
+            return
+        dt = (t - self._last_ns) * 1e-9
+        self._last_ns = t
+        sample = self.model.sample(f, w, dt)
+        if sample.saturated:
+            self.saturated += 1
+            self.get_logger().warning(
+                f'IMU saturated (accel axes {sample.accel_saturated.tolist()}, gyro axes '
+                f'{sample.gyro_saturated.tolist()}; saturated samples so far: {self.saturated})',
+                throttle_duration_sec=WARN_PERIOD)
+        self.pub.publish(self._message(msg.header.stamp, sample, dt))
+        self.published += 1
+
+    def _message(self, stamp, sample, dt: float) -> Imu:
+        cfg = self.model.config
+        out = Imu()
+        out.header.stamp = stamp
+        out.header.frame_id = self.frame_id
+        out.orientation_covariance[0] = -1.0  # REP-145: no orientation estimate
+        a, g = sample.linear_acceleration, sample.angular_velocity
+        out.linear_acceleration.x, out.linear_acceleration.y, out.linear_acceleration.z = (
+            float(a[0]), float(a[1]), float(a[2]))
+        out.angular_velocity.x, out.angular_velocity.y, out.angular_velocity.z = (
+            float(g[0]), float(g[1]), float(g[2]))
+        va, vg = cfg.accel_variance(dt), cfg.gyro_variance(dt)
+        for i in (0, 4, 8):  # diagonal of the row-major 3x3
+            out.linear_acceleration_covariance[i] = va
+            out.angular_velocity_covariance[i] = vg
+        return out
+
+
+def main(args=None):
+    sys.exit(run_node(ImuNode, args))
+
+
+if __name__ == '__main__':
+    main()
