@@ -1,0 +1,305 @@
+"""The balance controller core: LQR or PID, switchable at run time, bumpless, with safety.
+
+Pure Python (no rclpy); the node ``controller_node`` only translates messages into calls of
+:meth:`BalanceController.step` and :meth:`BalanceController.check_timeout`.
+
+Per sample the core gets the estimated tilt ``theta`` [rad] and its rate ``theta_dot`` [rad/s]
+(bias-corrected gyro), the mean wheel angle ``phi`` [rad] and speed ``phi_dot`` [rad/s] of both
+wheels RELATIVE TO THE BODY (encoders), and the sample time ``t`` [s]. It forms
+``x = r (phi + theta)`` and ``x_dot = r (phi_dot + theta_dot)`` and returns the duty in [-1, 1]
+(the same for both wheels).
+
+Safety, in this order, each cut sets the duty to 0, resets the controllers and records a reason:
+
+1. a non-finite input -> ``'non-finite input'``;
+2. ``|theta| > fall_angle`` -> fallen (disarmed) ``'fallen'``; the motors stay off until
+   ``|theta| <= rearm_angle`` (hysteresis), when the controller re-arms from a reset state and
+   holds the position where it re-armed;
+3. not armed yet (never within ``rearm_angle``) -> ``'not armed'``;
+4. the newest estimate older than ``input_timeout`` (:meth:`check_timeout`, called by the node's
+   watchdog and by its joint-state handler) -> ``'stale estimate'`` (or ``'no estimate'``).
+
+Mode switch (``set_mode``) is bumpless: the incoming PID's integral is initialised so that its
+output equals the outgoing controller's last voltage; whatever it cannot absorb (and the whole
+jump when switching to the stateless LQR) is added as an offset that decays linearly to zero
+over ``blend_time`` seconds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from bb_control import lqr as lqr_mod
+from bb_control.model import linearized_model
+from bb_control.pid import PidGains, TiltPid
+
+MODES = ('lqr', 'pid')
+
+# Defaults (the node's parameter defaults and config/controller.yaml are these).
+DEFAULT_FALL_ANGLE = 0.785
+DEFAULT_REARM_ANGLE = 0.175
+DEFAULT_INPUT_TIMEOUT = 0.05
+DEFAULT_CONTROL_PERIOD = 0.005
+DEFAULT_BLEND_TIME = 0.2
+DEFAULT_LQR_Q_DIAG = lqr_mod.DEFAULT_Q_DIAG
+DEFAULT_LQR_R = lqr_mod.DEFAULT_R
+DEFAULT_LQR_DISCRETE = True
+# PID tuned on the nonlinear model at 200 Hz (docs/control.md, "Tuning the PID").
+DEFAULT_PID = dict(kp=55.0, ki=10.0, kd=5.0, i_limit=0.2, k_x=0.05, k_v=0.6, max_tilt_ref=0.1)
+
+
+@dataclasses.dataclass
+class SafetyLimits:
+    """Safety limits (rad, rad, s). ``rearm_angle < fall_angle``, all > 0 and finite."""
+
+    fall_angle: float = DEFAULT_FALL_ANGLE
+    rearm_angle: float = DEFAULT_REARM_ANGLE
+    input_timeout: float = DEFAULT_INPUT_TIMEOUT
+
+    def __post_init__(self) -> None:
+        for name in ('fall_angle', 'rearm_angle', 'input_timeout'):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                    or v <= 0:
+                raise ValueError(f'{name} must be a finite number > 0, got {v!r}')
+            setattr(self, name, float(v))
+        if self.rearm_angle >= self.fall_angle:
+            raise ValueError(f'rearm_angle ({self.rearm_angle}) must be smaller than '
+                             f'fall_angle ({self.fall_angle})')
+        if self.fall_angle > math.pi / 2:
+            raise ValueError(f'fall_angle must be <= pi/2 rad, got {self.fall_angle}')
+
+
+def lqr_gain(robot, q_diag=DEFAULT_LQR_Q_DIAG, r=DEFAULT_LQR_R,
+             period: float | None = DEFAULT_CONTROL_PERIOD) -> np.ndarray:
+    """LQR gain (shape (4,), V per SI state unit) of the model of ``robot``.
+
+    Discrete-time (ZOH at ``period``) unless ``period`` is None (continuous-time).
+    """
+    model = linearized_model(robot)
+    if period is None:
+        return lqr_mod.design_continuous(model, q_diag, r).K.reshape(4)
+    return lqr_mod.design_discrete(model, period, q_diag, r).K.reshape(4)
+
+
+@dataclasses.dataclass
+class StepResult:
+    """What one step produced: duty [-1, 1], voltage before clamping [V], and why if cut."""
+
+    duty: float
+    voltage: float
+    cut_reason: str | None
+    saturated: bool
+
+
+class BalanceController:
+    """The controller core (see the module docstring).
+
+    Parameters
+    ----------
+    robot : RobotParams
+        The robot; the LQR gain is computed from it (never pasted in).
+    mode : {'lqr', 'pid'}
+    limits : SafetyLimits
+    pid_gains : dict or PidGains, optional
+        Defaults: :data:`DEFAULT_PID`, output limit = the supply voltage.
+    lqr_q_diag, lqr_r : LQR weights (defaults: the seed's Q = I, R = 1).
+    control_period : float
+        The sample period the discrete LQR is designed for, s.
+    blend_time : float
+        Duration of the output blend after a mode switch, s.
+    """
+
+    def __init__(self, robot, mode: str = 'lqr', limits: SafetyLimits | None = None,
+                 pid_gains=None, lqr_q_diag=DEFAULT_LQR_Q_DIAG, lqr_r=DEFAULT_LQR_R,
+                 control_period: float = DEFAULT_CONTROL_PERIOD,
+                 lqr_discrete: bool = DEFAULT_LQR_DISCRETE,
+                 blend_time: float = DEFAULT_BLEND_TIME):
+        if mode not in MODES:
+            raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
+        if not (math.isfinite(blend_time) and blend_time >= 0):
+            raise ValueError(f'blend_time must be >= 0 s, got {blend_time!r}')
+        self.robot = robot
+        self.limits = limits or SafetyLimits()
+        self.control_period = float(control_period)
+        self.lqr_discrete = bool(lqr_discrete)
+        self.blend_time = float(blend_time)
+        self._lqr = None
+        self.set_lqr_weights(lqr_q_diag, lqr_r)
+        self._pid = None
+        self.set_pid_gains(pid_gains)
+        self.mode = mode
+        self.armed = False
+        self.fallen = False
+        self.saturated = False
+        self.cut_reason: str | None = 'not armed'
+        self.last_cut_reason: str | None = 'not armed'
+        self.last_voltage = 0.0      # the last voltage sent (after the blend, before clamping)
+        self.last_duty = 0.0
+        self.last_t: float | None = None   # sample time of the newest estimate
+        self.x_ref = 0.0
+        self._blend_offset = 0.0
+        self._blend_rate = 0.0
+        self.counters = dict(steps=0, cuts=0, falls=0, rearms=0, switches=0, saturated=0)
+
+    # ---------------------------------------------------------------- configuration
+    def set_lqr_weights(self, q_diag, r) -> None:
+        """Recompute the LQR gain for new weights (ValueError if they are not valid)."""
+        period = self.control_period if self.lqr_discrete else None
+        K = lqr_gain(self.robot, q_diag, r, period)
+        self._lqr = lqr_mod.LqrController(K, self.robot.supply_voltage)
+        self.lqr_q_diag = tuple(float(q) for q in q_diag)
+        self.lqr_r = float(r)
+
+    @property
+    def K(self) -> np.ndarray:
+        """The LQR gain in use (V per m, m/s, rad, rad/s), ``u = -K x``."""
+        return self._lqr.K.copy()
+
+    def set_pid_gains(self, gains=None) -> None:
+        """New PID gains (dict of PidGains fields or PidGains); the integral is kept, clamped."""
+        if gains is None:
+            gains = DEFAULT_PID
+        if isinstance(gains, dict):
+            values = dict(DEFAULT_PID)
+            values.update(gains)
+            values.setdefault('output_limit', self.robot.supply_voltage)
+            gains = PidGains(**values)
+        old = self._pid
+        self._pid = TiltPid(gains)
+        if old is not None:
+            self._pid.x_ref = old.x_ref
+            self._pid.integral = max(-gains.i_limit, min(gains.i_limit, old.integral))
+
+    @property
+    def pid(self) -> TiltPid:
+        return self._pid
+
+    def set_limits(self, limits: SafetyLimits) -> None:
+        self.limits = limits
+
+    # ---------------------------------------------------------------- mode
+    def set_mode(self, mode: str, state=None) -> None:
+        """Switch to ``mode`` bumplessly (ValueError for an unknown mode).
+
+        ``state`` = the newest ``[x, x_dot, theta, theta_dot]``; the incoming controller is
+        initialised so that its first output continues the outgoing one's last output.
+        """
+        if mode not in MODES:
+            raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
+        if mode == self.mode:
+            return
+        self.counters['switches'] += 1
+        previous_output = self.last_voltage
+        self.mode = mode
+        if state is None or not self.armed:
+            self._reset_controllers()
+            return
+        state = [float(v) for v in state]
+        rel = [state[0] - self.x_ref, state[1], state[2], state[3]]
+        if mode == 'pid':
+            self._pid.x_ref = self.x_ref
+            residual = self._pid.initialize_from_output(previous_output, state)
+            self._start_blend(residual)
+        else:
+            self._start_blend(previous_output - self._lqr.voltage(rel))
+
+    def _start_blend(self, offset: float) -> None:
+        self._blend_offset = float(offset)
+        self._blend_rate = abs(offset) / self.blend_time if self.blend_time > 0 else math.inf
+
+    def _reset_controllers(self, x_ref: float = 0.0) -> None:
+        self.x_ref = float(x_ref)
+        self._pid.reset(x_ref)
+        self._blend_offset = 0.0
+        self._blend_rate = 0.0
+
+    # ---------------------------------------------------------------- stepping
+    def _cut(self, reason: str) -> StepResult:
+        if self.cut_reason != reason:
+            self.counters['cuts'] += 1
+        self.cut_reason = reason
+        self.last_cut_reason = reason
+        self.saturated = False
+        self.last_voltage = 0.0
+        self.last_duty = 0.0
+        self._reset_controllers(self.x_ref)
+        return StepResult(0.0, 0.0, reason, False)
+
+    def check_timeout(self, now: float) -> str | None:
+        """The reason the motors must be off at time ``now`` [s] for lack of input, or None.
+
+        ``'no estimate'`` before the first estimate, ``'stale estimate'`` when the newest one is
+        older than ``input_timeout``. When not None the caller publishes 0 (:meth:`cut`).
+        """
+        if self.last_t is None:
+            return 'no estimate'
+        if now - self.last_t > self.limits.input_timeout:
+            return 'stale estimate'
+        return None
+
+    def cut(self, reason: str) -> StepResult:
+        """Motors off for ``reason`` (controllers reset)."""
+        return self._cut(reason)
+
+    def step(self, theta: float, theta_dot: float, phi: float, phi_dot: float,
+             t: float) -> StepResult:
+        """One control step for the estimate of sample time ``t`` [s] (see module docstring)."""
+        self.counters['steps'] += 1
+        values = (theta, theta_dot, phi, phi_dot, t)
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+            return self._cut('non-finite input')
+        dt = 0.0 if self.last_t is None else t - self.last_t
+        if dt < 0:
+            dt = 0.0
+        self.last_t = t
+        r = self.robot.wheel_radius
+        x = r * (phi + theta)                     # ground travel of the axle
+        x_dot = r * (phi_dot + theta_dot)
+        lim = self.limits
+        if abs(theta) > lim.fall_angle:
+            if not self.fallen:
+                self.counters['falls'] += 1
+            self.fallen = True
+            self.armed = False
+            return self._cut('fallen')
+        if not self.armed:
+            if abs(theta) <= lim.rearm_angle:
+                self.armed = True
+                if self.fallen:
+                    self.counters['rearms'] += 1
+                self.fallen = False
+                self._reset_controllers(x)        # hold the position where it re-armed
+                dt = 0.0
+            else:
+                return self._cut('fallen' if self.fallen else 'not armed')
+        self.cut_reason = None
+        if self.mode == 'lqr':
+            u = self._lqr.voltage([x - self.x_ref, x_dot, theta, theta_dot])
+        else:
+            u = self._pid.update(theta, theta_dot, dt, x, x_dot)
+        if self._blend_offset != 0.0:
+            u += self._blend_offset
+            step = self._blend_rate * dt
+            if abs(self._blend_offset) <= step:
+                self._blend_offset = 0.0
+            else:
+                self._blend_offset -= math.copysign(step, self._blend_offset)
+        vmax = self.robot.supply_voltage
+        self.saturated = abs(u) > vmax
+        if self.saturated:
+            self.counters['saturated'] += 1
+        self.last_voltage = max(-vmax, min(vmax, u))
+        self.last_duty = lqr_mod.voltage_to_duty(u, vmax)
+        return StepResult(self.last_duty, u, None, self.saturated)
+
+    def status(self) -> dict:
+        """Observable state: mode, armed, fallen, saturated, cut reasons, gains, counters."""
+        return dict(mode=self.mode, armed=self.armed, fallen=self.fallen,
+                    saturated=self.saturated, motors_cut=self.cut_reason is not None,
+                    cut_reason=self.cut_reason, last_cut_reason=self.last_cut_reason,
+                    duty=self.last_duty, lqr_gain=[float(k) for k in self._lqr.K],
+                    pid_integral=self._pid.integral, counters=dict(self.counters))
