@@ -1,0 +1,80 @@
+"""Parameters of the tilt estimator nodes: names, defaults, ranges, meaning (no rclpy).
+
+One table for both executables; the node declares from it and ``config/estimator.yaml``
+repeats its defaults (a unit test keeps the two equal). All values SI / radians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from bb_kalman.accel_angle import DEFAULT_ACCEL_RANGE_G, DEFAULT_GYRO_RANGE_DPS
+from bb_kalman.complementary import DEFAULT_TIME_CONSTANT
+from bb_kalman.estimator import DEFAULT_INIT_SAMPLES, DEFAULT_MAX_GAP
+from bb_kalman.tilt_kalman import DEFAULT_P0, DEFAULT_Q_ANGLE, DEFAULT_Q_BIAS, DEFAULT_R
+
+NODE_NAME = 'tilt_estimator'
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    default: float | int
+    description: str
+    low: float | int
+    high: float | int
+    read_only: bool = False
+    positive: bool = True   # 0 allowed by the range but refused: must be > 0
+
+
+COMMON = (
+    ParamSpec('init_samples', DEFAULT_INIT_SAMPLES,
+              'stationary samples averaged at start-up (gyro bias, initial angle); '
+              'takes effect at the next (re-)initialisation', 1, 100000),
+    ParamSpec('max_gap', DEFAULT_MAX_GAP,
+              'stamp gap [s] beyond which the filter re-initialises (also: time jumping back '
+              'by more than this)', 0.0, 3600.0),
+    ParamSpec('accel_range_g', DEFAULT_ACCEL_RANGE_G,
+              'accelerometer full scale [g]; a sample with an axis at full scale is dropped',
+              0.0, 64.0, read_only=True),
+    ParamSpec('gyro_range_dps', DEFAULT_GYRO_RANGE_DPS,
+              'gyro full scale [deg/s]; a sample with an axis at full scale is dropped',
+              0.0, 10000.0, read_only=True),
+)
+
+KALMAN = (
+    ParamSpec('q_angle', DEFAULT_Q_ANGLE,
+              'process noise of the angle per second [rad^2/s] (seed Q_angle 0.03 deg^2/s)',
+              0.0, 1.0),
+    ParamSpec('q_bias', DEFAULT_Q_BIAS,
+              'process noise of the gyro bias per second [(rad/s)^2/s] (seed Q_gyro 0.01)',
+              0.0, 1.0),
+    ParamSpec('r_measure', DEFAULT_R,
+              'variance of the accelerometer angle [rad^2] (seed R 0.05 deg^2)', 0.0, 1.0),
+    ParamSpec('p0', DEFAULT_P0,
+              'diagonal of the initial covariance P0 = p0*I [rad^2, (rad/s)^2] '
+              '(seed sketch 5 deg^2); takes effect at the next (re-)initialisation', 0.0, 100.0),
+)
+
+COMPLEMENTARY = (
+    ParamSpec('time_constant', DEFAULT_TIME_CONSTANT,
+              'time constant tau [s]: beta = tau/(tau + dt) (seed eq. 33)', 0.0, 100.0),
+)
+
+PARAMS = {'kalman': COMMON + KALMAN, 'complementary': COMMON + COMPLEMENTARY}
+
+
+def validate(spec: ParamSpec, value) -> str | None:
+    """Why ``value`` is refused for ``spec``, or ``None`` when it is acceptable."""
+    is_int = isinstance(spec.default, int)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return f'{spec.name} must be a number, got {value!r}'
+    if is_int and not isinstance(value, int):
+        return f'{spec.name} must be an integer, got {value!r}'
+    if value != value:
+        return f'{spec.name} must not be NaN'
+    if spec.positive and not value > 0:
+        return f'{spec.name} must be > 0, got {value!r}'
+    if not spec.low <= value <= spec.high:
+        return f'{spec.name} must be in [{spec.low}, {spec.high}], got {value!r}'
+    return None
