@@ -208,8 +208,11 @@ class BalanceController:
             self._start_blend(previous_output - self._lqr.voltage(rel))
 
     def _start_blend(self, offset: float) -> None:
+        if self.blend_time <= 0:          # no blend: the incoming controller takes over at once
+            self._blend_offset = self._blend_rate = 0.0
+            return
         self._blend_offset = float(offset)
-        self._blend_rate = abs(offset) / self.blend_time if self.blend_time > 0 else math.inf
+        self._blend_rate = abs(offset) / self.blend_time
 
     def _reset_controllers(self, x_ref: float = 0.0) -> None:
         self.x_ref = float(x_ref)
@@ -237,7 +240,7 @@ class BalanceController:
         """
         if self.last_t is None:
             return 'no estimate'
-        if now - self.last_t > self.limits.input_timeout:
+        if now - self.last_t > self.limits.input_timeout + 1e-9:   # 1 ns: float stamps
             return 'stale estimate'
         return None
 

@@ -1,0 +1,171 @@
+"""Balance controller core: closed loop on the nonlinear model, bumpless switch, safety."""
+
+import math
+
+import numpy as np
+import pytest
+
+from bb_control import model
+from bb_control.controller import BalanceController, SafetyLimits, lqr_gain
+from bb_sim.robot_params import load_robot_params
+
+PERIOD = 0.005
+
+
+@pytest.fixture(scope='module')
+def robot():
+    return load_robot_params()
+
+
+def measurements(state, robot):
+    """What the sensors give for the true state: theta, theta_dot, phi, phi_dot (relative)."""
+    x, xd, th, thd = state
+    r = robot.wheel_radius
+    return th, thd, x / r - th, xd / r - thd
+
+
+def closed_loop(ctrl, robot, theta0=0.15, t_end=4.0, switches=(), substeps=5):
+    """Simulate ctrl on the nonlinear model (RK4, ZOH at PERIOD). Returns arrays t, theta, duty."""
+    s = np.array([0.0, 0.0, theta0, 0.0])
+    ts, ths, duties = [], [], []
+    pending = dict(switches)
+    for k in range(int(round(t_end / PERIOD))):
+        t = k * PERIOD
+        for ts_switch in list(pending):
+            if t >= ts_switch:
+                ctrl.set_mode(pending.pop(ts_switch), state=[s[0], s[1], s[2], s[3]])
+        res = ctrl.step(*measurements(s, robot), t)
+        for _ in range(substeps):
+            s = model.rk4_step(s, res.duty * robot.supply_voltage, PERIOD / substeps, robot)
+        ts.append(t)
+        ths.append(s[2])
+        duties.append(res.duty)
+    return np.array(ts), np.array(ths), np.array(duties), s
+
+
+def test_gains_come_from_the_model(robot):
+    ctrl = BalanceController(robot)
+    assert np.allclose(ctrl.K, lqr_gain(robot))
+    heavier = BalanceController(robot.replace(body_mass=1.5, body_inertia=5.8e-3))
+    assert not np.allclose(heavier.K, ctrl.K)
+
+
+def test_lqr_balances_the_nonlinear_model_from_0_15_rad(robot):
+    ctrl = BalanceController(robot, mode='lqr')
+    t, th, duty, s = closed_loop(ctrl, robot, t_end=5.0)
+    after = np.degrees(np.max(np.abs(th[t >= 1.5])))
+    assert after < 2.0, f'LQR: max |tilt| after 1.5 s = {after:.3f} deg'
+    assert np.max(np.abs(duty)) <= 1.0
+    assert abs(s[0]) < 0.1, f'LQR: final travel {s[0]:.3f} m'
+
+
+def test_pid_balances_the_nonlinear_model_from_0_15_rad(robot):
+    ctrl = BalanceController(robot, mode='pid')
+    t, th, duty, s = closed_loop(ctrl, robot, t_end=8.0)
+    after = np.degrees(np.max(np.abs(th[t >= 3.0])))
+    assert after < 3.0, f'PID: max |tilt| after 3 s = {after:.3f} deg'
+    assert abs(s[0]) < 0.3 and abs(s[1]) < 0.05, f'PID: final state {s}'
+
+
+def test_pid_without_outer_loop_runs_away(robot):
+    """The reason the outer loop is on by default (docs/control.md)."""
+    ctrl = BalanceController(robot, mode='pid', pid_gains=dict(k_x=0.0, k_v=0.0))
+    t, th, duty, s = closed_loop(ctrl, robot, t_end=3.0)
+    assert ctrl.fallen or np.max(np.abs(th)) > 0.5, f'max tilt {np.max(np.abs(th)):.3f} rad'
+
+
+@pytest.mark.parametrize('first,second', [('lqr', 'pid'), ('pid', 'lqr')])
+def test_switch_is_bumpless(robot, first, second):
+    ctrl = BalanceController(robot, mode=first)
+    # switch early, while the controller still works hard (tilt and duty large)
+    t, th, duty, s = closed_loop(ctrl, robot, theta0=0.15, t_end=3.0,
+                                 switches={0.05: second, 1.0: first, 1.5: second})
+    assert ctrl.mode == second
+    jumps = np.abs(np.diff(duty))
+    for ts in (0.05, 1.0, 1.5):
+        k = int(round(ts / PERIOD))
+        jump = abs(duty[k] - duty[k - 1])
+        assert jump < 0.05, f'{first}->{second}: duty jump {jump:.4f} at the switch at {ts} s'
+    assert np.max(np.abs(th[t >= 2.5])) < math.radians(3)
+    # and the blend itself never jumps either
+    assert np.max(jumps[int(0.3 / PERIOD):]) < 0.05, np.max(jumps[int(0.3 / PERIOD):])
+
+
+def test_switch_without_blend_would_jump(robot):
+    """The test above can fail: with no blend (LQR has no state) the switch jumps."""
+    ctrl = BalanceController(robot, mode='pid', blend_time=0.0)
+    t, th, duty, s = closed_loop(ctrl, robot, t_end=0.3, switches={0.05: 'lqr'})
+    k = int(round(0.05 / PERIOD))
+    assert abs(duty[k] - duty[k - 1]) > 0.05, (duty[k - 1], duty[k])
+
+
+def test_fall_cuts_and_rearm_needs_upright(robot):
+    ctrl = BalanceController(robot, mode='pid')
+    r = ctrl.step(0.1, 0.0, 0.0, 0.0, 0.0)
+    assert ctrl.armed and r.cut_reason is None and r.duty != 0
+    ctrl.pid.integral = 0.1
+    r = ctrl.step(0.8, 0.0, 0.0, 0.0, 0.005)
+    assert r.duty == 0.0 and r.cut_reason == 'fallen' and ctrl.fallen and not ctrl.armed
+    assert ctrl.pid.integral == 0.0, 'integrator reset at the fall'
+    for th in (0.5, 0.2, 0.176):             # between rearm and fall: still off
+        r = ctrl.step(th, 0.0, 0.0, 0.0, 0.01)
+        assert r.duty == 0.0 and r.cut_reason == 'fallen', (th, r)
+    r = ctrl.step(0.17, 0.0, 0.0, 0.0, 0.015)
+    assert ctrl.armed and not ctrl.fallen and r.cut_reason is None and r.duty > 0
+    st = ctrl.status()
+    assert st['counters']['falls'] == 1 and st['counters']['rearms'] == 1
+    assert st['last_cut_reason'] == 'fallen'
+
+
+def test_not_armed_until_upright_at_start(robot):
+    ctrl = BalanceController(robot)
+    r = ctrl.step(0.3, 0.0, 0.0, 0.0, 0.0)
+    assert r.duty == 0.0 and r.cut_reason == 'not armed'
+    assert ctrl.step(0.1, 0.0, 0.0, 0.0, 0.005).duty != 0.0
+
+
+@pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
+def test_non_finite_input_cuts(robot, bad):
+    ctrl = BalanceController(robot)
+    ctrl.step(0.1, 0.0, 0.0, 0.0, 0.0)
+    for i, args in enumerate([(bad, 0, 0, 0), (0, bad, 0, 0), (0, 0, bad, 0), (0, 0, 0, bad)]):
+        r = ctrl.step(*args, 0.005 * (i + 1))
+        assert r.duty == 0.0 and r.cut_reason == 'non-finite input', (args, r)
+    assert ctrl.step(0.1, 0.0, 0.0, 0.0, 0.05).duty != 0.0
+
+
+def test_stale_estimate(robot):
+    ctrl = BalanceController(robot)
+    assert ctrl.check_timeout(0.0) == 'no estimate'
+    ctrl.step(0.1, 0.0, 0.0, 0.0, 1.0)
+    assert ctrl.check_timeout(1.05) is None
+    assert ctrl.check_timeout(1.0501) == 'stale estimate'
+    r = ctrl.cut('stale estimate')
+    assert r.duty == 0.0 and ctrl.status()['last_cut_reason'] == 'stale estimate'
+
+
+def test_duty_clamped_and_saturation_flag(robot):
+    ctrl = BalanceController(robot)
+    r = ctrl.step(0.17, 5.0, 0.0, 0.0, 0.0)
+    assert r.duty == 1.0 and r.saturated and ctrl.status()['saturated']
+    r = ctrl.step(-0.17, -5.0, 0.0, 0.0, 0.005)
+    assert r.duty == -1.0 and r.saturated
+
+
+@pytest.mark.parametrize('kw,match', [
+    (dict(fall_angle=0.1, rearm_angle=0.2), 'smaller'),
+    (dict(input_timeout=-1.0), 'input_timeout'),
+    (dict(fall_angle=math.nan), 'fall_angle'),
+])
+def test_bad_limits(kw, match):
+    with pytest.raises(ValueError, match=match):
+        SafetyLimits(**kw)
+
+
+def test_bad_mode(robot):
+    with pytest.raises(ValueError, match='mode'):
+        BalanceController(robot, mode='pd')
+    ctrl = BalanceController(robot)
+    with pytest.raises(ValueError, match='mode'):
+        ctrl.set_mode('LQR')
+    assert ctrl.mode == 'lqr'
