@@ -1,0 +1,652 @@
+#!/usr/bin/env python3
+"""Run the balancebot node graph: simulator, IMU, encoders, an estimator and a controller.
+
+    scripts/balance.py --lockstep --duration 10 --record out/run.mcap --plot out/run.png
+
+Each node is its own process, started exactly as ``ros2 run <pkg> <exe>`` would start it, with
+the robot's ``robot.yaml`` and one parameter file written for the run. The launcher itself runs a
+small rclpy node that hears the whole graph: it records it (``--record``), shows progress,
+performs scheduled controller switches, and ends the run when sim time reaches ``--duration``.
+A short summary ends every run; ``--summary-json`` writes the same figures for programs.
+
+Exit status: 0 the run did what was asked and the robot stayed up; 1 the robot fell; 2 bad
+options; 3 a node failed (died or refused to start; the summary says which and why);
+4 the graph stalled (sim time stopped advancing); 5 a requested switch/push/kill failed;
+130/143 interrupted by SIGINT/SIGTERM.
+
+Tests call :func:`run` (the same function ``main()`` calls) and read the figures it returns.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import shutil
+import signal
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from bb_launch import summary as summary_mod  # noqa: E402
+from bb_launch.processes import NodeGraph, NodeSpec, find_executable  # noqa: E402
+
+# Defaults (reused in --help).
+CONTROLLER = 'lqr'
+ESTIMATOR = 'kalman'
+CONTROLLERS = {'lqr': ('bb_control', 'lqr_node'), 'pid': ('bb_control', 'pid_node')}
+ESTIMATORS = {'kalman': ('bb_kalman', 'kalman_node'),
+              'complementary': ('bb_kalman', 'complementary_node')}
+INITIAL_TILT = 0.15          # rad
+DURATION = 10.0              # s of sim time
+SEED = 0
+RATE_FACTOR = 1.0            # real-time mode: sim time per wall time
+DEFAULT_DOMAIN_ID = 77       # when neither --domain-id nor ROS_DOMAIN_ID is given
+RELEASE_TIME = 0.3           # s, the sim's default: held still at initial_tilt until then
+FALL_ANGLE = 0.785           # rad, the controller's default: beyond this the robot has fallen
+FALL_GRACE = 0.5             # s of sim time recorded after a fall before the run ends
+STALL_TIMEOUT = 30.0         # s wall time without sim time advancing -> the graph stalled
+STARTUP_TIMEOUT = 60.0       # s wall time for the nodes to appear in the graph
+PUSH_HEIGHT = 0.1            # m above the axle, where a push hits the body
+DISCOVERY_PERIOD = 0.5       # s wall time between looks for new topics (status topics)
+
+EXIT_OK, EXIT_FELL, EXIT_USAGE, EXIT_NODE_FAILED, EXIT_STALLED, EXIT_NOT_DONE = 0, 1, 2, 3, 4, 5
+EXIT_SIGINT, EXIT_SIGTERM = 130, 143
+
+NODE_NAMES = ('sim', 'imu', 'encoders', 'tilt_estimator', 'balance_controller')
+
+
+@dataclass
+class RunResult:
+    """What a run did: ``exit_code`` (see module docstring), why it ended, and its figures."""
+    exit_code: int
+    ended_by: str
+    figures: dict
+    summary: str
+    recording: str | None = None
+    plot: str | None = None
+    log_dir: str | None = None
+    failures: list = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.exit_code == EXIT_OK
+
+
+class UsageError(ValueError):
+    """An option value that makes no sense (exit status 2)."""
+
+
+def parse_push(text: str) -> tuple[float, float, float]:
+    """``TIME:IMPULSE[:HEIGHT]`` -> (s, N s, m)."""
+    parts = text.split(':')
+    if len(parts) not in (2, 3):
+        raise UsageError(f'--push {text!r}: expected TIME:IMPULSE[:HEIGHT]')
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise UsageError(f'--push {text!r}: TIME, IMPULSE and HEIGHT must be numbers') from None
+    if len(values) == 2:
+        values.append(PUSH_HEIGHT)
+    return tuple(values)
+
+
+def parse_switch(text: str) -> tuple[float, str]:
+    """``TIME:MODE`` -> (s, mode)."""
+    time_text, _, mode = text.partition(':')
+    try:
+        t = float(time_text)
+    except ValueError:
+        raise UsageError(f'--switch {text!r}: expected TIME:MODE (TIME in s)') from None
+    if mode not in CONTROLLERS:
+        raise UsageError(f'--switch {text!r}: MODE must be one of {sorted(CONTROLLERS)}')
+    return t, mode
+
+
+def parse_kill(text: str) -> tuple[float, str]:
+    """``TIME:NODE`` -> (s, node name)."""
+    time_text, _, name = text.partition(':')
+    try:
+        t = float(time_text)
+    except ValueError:
+        raise UsageError(f'--kill {text!r}: expected TIME:NODE') from None
+    if name not in NODE_NAMES:
+        raise UsageError(f'--kill {text!r}: NODE must be one of {list(NODE_NAMES)}')
+    return t, name
+
+
+def _check_finite(name, value, low=None, high=None):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise UsageError(f'{name} must be a number, got {value!r}') from None
+    if not math.isfinite(value) or (low is not None and value < low) or \
+            (high is not None and value > high):
+        raise UsageError(f'{name} = {value} is outside [{low}, {high}]')
+    return value
+
+
+@dataclass
+class Options:
+    """Every option of a run (the keyword arguments of :func:`run`)."""
+    controller: str = CONTROLLER
+    estimator: str = ESTIMATOR
+    initial_tilt: float = INITIAL_TILT
+    duration: float = DURATION
+    lockstep: bool = False
+    seed: int = SEED
+    record: str | None = None
+    plot: str | None = None
+    summary_json: str | None = None
+    gui: bool = False
+    dead_zone: float = 0.0
+    backlash: float = 0.0
+    pushes: list = field(default_factory=list)     # [(time, impulse, height)] or 'T:I[:H]'
+    switches: list = field(default_factory=list)   # [(time, mode)] or 'T:MODE'
+    kills: list = field(default_factory=list)      # [(time, node)] or 'T:NODE' (fault injection)
+    rate_factor: float = RATE_FACTOR
+    domain_id: int | None = None
+    release_time: float = RELEASE_TIME
+    fall_angle: float = FALL_ANGLE
+    stop_on_fall: bool = True
+    progress: bool | None = None                    # None: only when stdout is a terminal
+    log_dir: str | None = None                      # None: a temporary folder, kept on failure
+    params: dict = field(default_factory=dict)      # extra {node: {param: value}}
+    stall_timeout: float = STALL_TIMEOUT
+    quiet: bool = False                             # no summary printed
+    commands: dict | None = None                    # {node: argv} instead of the real nodes
+
+    def validate(self) -> 'Options':
+        if self.controller not in CONTROLLERS:
+            raise UsageError(f'controller must be one of {sorted(CONTROLLERS)}')
+        if self.estimator not in ESTIMATORS:
+            raise UsageError(f'estimator must be one of {sorted(ESTIMATORS)}')
+        self.initial_tilt = _check_finite('initial_tilt', self.initial_tilt, -1.5, 1.5)
+        self.duration = _check_finite('duration', self.duration, 0.0)
+        if self.duration <= 0.0:
+            raise UsageError('duration must be > 0 s')
+        self.dead_zone = _check_finite('dead_zone', self.dead_zone, 0.0, 1.0)
+        self.backlash = _check_finite('backlash', self.backlash, 0.0, 1.0)
+        self.rate_factor = _check_finite('rate_factor', self.rate_factor, 1e-3, 1e3)
+        self.release_time = _check_finite('release_time', self.release_time, 0.0)
+        self.fall_angle = _check_finite('fall_angle', self.fall_angle, 0.01, math.pi)
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise UsageError(f'seed must be a non-negative integer, got {self.seed!r}')
+        if self.domain_id is not None and not 0 <= int(self.domain_id) <= 232:
+            raise UsageError(f'domain_id must be in [0, 232], got {self.domain_id}')
+        self.pushes = sorted(parse_push(p) if isinstance(p, str) else tuple(map(float, p))
+                             for p in self.pushes)
+        self.switches = sorted(parse_switch(s) if isinstance(s, str) else (float(s[0]), s[1])
+                               for s in self.switches)
+        self.kills = sorted(parse_kill(k) if isinstance(k, str) else (float(k[0]), k[1])
+                            for k in self.kills)
+        for t, mode in self.switches:
+            if mode not in CONTROLLERS:
+                raise UsageError(f'switch mode {mode!r} must be one of {sorted(CONTROLLERS)}')
+        for t, name in self.kills:
+            if name not in NODE_NAMES:
+                raise UsageError(f'kill node {name!r} must be one of {list(NODE_NAMES)}')
+        for p in self.pushes:
+            if len(p) != 3 or not all(math.isfinite(v) for v in p):
+                raise UsageError(f'push {p}: expected (time, impulse, height)')
+        return self
+
+
+# -- the graph ------------------------------------------------------------------------------
+def robot_yaml() -> str:
+    """The installed robot.yaml (share/bb_sim/config/robot.yaml)."""
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        path = os.path.join(prefix, 'share', 'bb_sim', 'config', 'robot.yaml')
+        if prefix and os.path.isfile(path):
+            return path
+    raise FileNotFoundError('bb_sim/config/robot.yaml not found in AMENT_PREFIX_PATH; '
+                            'run scripts/setup.sh and source scripts/env.sh')
+
+
+def run_parameters(opts: Options) -> dict:
+    """The run's parameter file content: {node name: {parameter: value}}."""
+    sim = {
+        'initial_tilt': float(opts.initial_tilt),
+        'lockstep': bool(opts.lockstep),
+        'seed': int(opts.seed),
+        'gui': bool(opts.gui),
+        'motor_dead_zone': float(opts.dead_zone),
+        'gear_backlash': float(opts.backlash),
+        'rate_factor': float(opts.rate_factor),
+        'release_time': float(opts.release_time),
+    }
+    if opts.pushes:   # the first push by parameters (exact in sim time), later ones by service
+        t, impulse, height = opts.pushes[0]
+        sim.update(push_time=float(t), push_impulse=float(impulse), push_height=float(height))
+    params = {
+        'sim': sim,
+        'imu': {'seed': int(opts.seed)},
+        'encoders': {'seed': int(opts.seed)},
+        'balance_controller': {'fall_angle': float(opts.fall_angle)},
+    }
+    for node, values in (opts.params or {}).items():
+        params.setdefault(node, {}).update(values)
+    return params
+
+
+def write_params_file(params: dict, directory: str) -> str:
+    import yaml
+    path = os.path.join(directory, 'run_params.yaml')
+    doc = {node: {'ros__parameters': values} for node, values in params.items() if values}
+    with open(path, 'w', encoding='utf-8') as f:
+        f.write('# Parameters of one balancebot run, written by scripts/balance.py\n')
+        yaml.safe_dump(doc, f, default_flow_style=False, sort_keys=True)
+    return path
+
+
+def node_specs(opts: Options, params_file: str) -> list[NodeSpec]:
+    """The five nodes, sim last (it starts stepping only when the others are there)."""
+    base = ['--params-file', robot_yaml(), '--params-file', params_file,
+            '-p', 'use_sim_time:=true']
+    table = [
+        ('imu', ('bb_imu', 'imu_node')),
+        ('encoders', ('bb_imu', 'encoder_node')),
+        ('tilt_estimator', ESTIMATORS[opts.estimator]),
+        ('balance_controller', CONTROLLERS[opts.controller]),
+        ('sim', ('bb_sim', 'sim_node')),
+    ]
+    specs = []
+    for name, (pkg, exe) in table:
+        if opts.commands and name in opts.commands:
+            specs.append(NodeSpec(name, [*opts.commands[name], '--ros-args', *base]))
+            continue
+        if name == 'encoders':
+            # The contract allows encoder_node in bb_sim or bb_imu.
+            try:
+                path = find_executable('bb_imu', exe)
+            except FileNotFoundError:
+                path = find_executable('bb_sim', exe)
+        else:
+            path = find_executable(pkg, exe)
+        specs.append(NodeSpec(name, [path, '--ros-args', *base]))
+    return specs
+
+
+def graph_environment(domain_id: int) -> dict:
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env['PYTHONUNBUFFERED'] = '1'
+    env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
+    return env
+
+
+def choose_domain(opts: Options) -> int:
+    if opts.domain_id is not None:
+        return int(opts.domain_id)
+    if os.environ.get('ROS_DOMAIN_ID', '').strip().isdigit():
+        return int(os.environ['ROS_DOMAIN_ID'])
+    return DEFAULT_DOMAIN_ID
+
+
+# -- signals ------------------------------------------------------------------------------
+class StopFlag:
+    """Set by SIGINT/SIGTERM while a run is going (handlers restored afterwards)."""
+
+    def __init__(self):
+        self.signum = None
+
+    def __call__(self, signum, frame):
+        if self.signum is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt   # a second Ctrl-C: stop waiting politely
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def catch_signals(flag: StopFlag):
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, flag) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+# -- progress -------------------------------------------------------------------------------
+class Progress:
+    """One updating line: sim time, tilt, mode (at most 5 updates per second)."""
+
+    def __init__(self, enabled: bool, duration: float):
+        self.enabled = enabled
+        self.duration = duration
+        self._last = 0.0
+        self._shown = False
+
+    def update(self, sim_time: float, tilt, mode: str, force: bool = False) -> None:
+        now = time.monotonic()
+        if not self.enabled or (not force and now - self._last < 0.2):
+            return
+        self._last = now
+        tilt_text = 'n/a' if tilt is None else f'{math.degrees(tilt):+6.2f} deg'
+        sys.stdout.write(f'\r  t = {sim_time:6.2f} / {self.duration:.2f} s   '
+                         f'tilt {tilt_text}   mode {mode:<4}')
+        sys.stdout.flush()
+        self._shown = True
+
+    def close(self) -> None:
+        if self._shown:
+            sys.stdout.write('\n')
+            sys.stdout.flush()
+
+
+# -- the run --------------------------------------------------------------------------------
+def run(**options) -> RunResult:
+    """Run the graph once with ``options`` (see :class:`Options`); never raises for a failed
+    run, only for bad options (:class:`UsageError`)."""
+    opts = Options(**options).validate()
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from bb_launch.monitor import Monitor
+    from bb_launch.recorder import McapRecorder
+
+    domain_id = choose_domain(opts)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    own_log_dir = opts.log_dir is None
+    log_dir = tempfile.mkdtemp(prefix='balancebot-run-') if own_log_dir else opts.log_dir
+    os.makedirs(log_dir, exist_ok=True)
+    recording = opts.record
+    if opts.plot and not recording:
+        recording = os.path.join(log_dir, 'run.mcap')
+    for path in (recording, opts.plot, opts.summary_json):
+        if path and os.path.dirname(os.path.abspath(path)):
+            os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+
+    flag = StopFlag()
+    failures: list[dict] = []
+    not_done: list[str] = []
+    ended_by = 'start'
+    mode = opts.controller
+    monitor = None
+    pushes_done = []
+    show_progress = opts.progress if opts.progress is not None else sys.stdout.isatty()
+    progress = Progress(show_progress and not opts.quiet, opts.duration)
+
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(catch_signals(flag))
+        recorder = stack.enter_context(McapRecorder(recording)) if recording else None
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        stack.callback(ctx.try_shutdown)
+        monitor = Monitor(ctx, recorder)
+        stack.callback(monitor.close)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(monitor.node)
+        stack.callback(executor.shutdown)
+        stack.callback(progress.close)
+
+        def spin(seconds: float) -> None:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=min(0.01, max(0.0, end - time.monotonic())))
+
+        params_file = write_params_file(run_parameters(opts), log_dir)
+        graph = stack.enter_context(NodeGraph(graph_environment(domain_id), log_dir))
+        try:
+            specs = node_specs(opts, params_file)
+        except FileNotFoundError as exc:
+            specs = []
+            failures.append({'node': 'launcher', 'exit_code': None, 'reason': str(exc),
+                             'log_tail': ''})
+            ended_by = 'node_failed'
+
+        def check_dead() -> bool:
+            dead = graph.unexpected_exits()
+            for p in dead:
+                if any(f['node'] == p.name for f in failures):
+                    continue
+                code = p.poll()
+                why = (f'refused its parameters (exit status {code})' if code == 2 else
+                       f'killed by signal {-code}' if code is not None and code < 0 else
+                       f'exited with status {code}')
+                failures.append({'node': p.name, 'exit_code': code, 'reason': why,
+                                 'log_tail': p.log_tail(), 'sim_time': monitor.sim_time})
+            return bool(dead)
+
+        # Start everything but the sim, wait until the nodes are in the graph, then the sim.
+        if specs:
+            for spec in specs[:-1]:
+                graph.start(spec)
+            deadline = time.monotonic() + STARTUP_TIMEOUT
+            wanted = {'imu', 'encoders', 'tilt_estimator', 'balance_controller'}
+            while flag.signum is None:
+                spin(0.05)
+                if check_dead():
+                    ended_by = 'node_failed'
+                    break
+                names = set(monitor.node.get_node_names())
+                if wanted <= names:
+                    break
+                if time.monotonic() > deadline:
+                    failures.append({'node': ', '.join(sorted(wanted - names)), 'exit_code': None,
+                                     'reason': f'not in the graph after {STARTUP_TIMEOUT:.0f} s',
+                                     'log_tail': ''})
+                    ended_by = 'node_failed'
+                    break
+            if ended_by == 'start' and flag.signum is None:
+                graph.start(specs[-1])
+                ended_by = 'running'
+
+        # The run itself.
+        switches = list(opts.switches)
+        kills = list(opts.kills)
+        later_pushes = list(opts.pushes[1:])
+        if opts.pushes:
+            pushes_done.append({'time': opts.pushes[0][0], 'impulse': opts.pushes[0][1],
+                                'height': opts.pushes[0][2], 'how': 'sim parameters'})
+        last_discovery = 0.0
+        last_progress_time = time.monotonic()
+        last_sim_time = -1.0
+        scanned = 0
+        fell_at = None
+        while ended_by == 'running':
+            spin(0.05)
+            now = time.monotonic()
+            t = monitor.sim_time
+            if flag.signum is not None:
+                ended_by = 'interrupted'
+                break
+            if check_dead():
+                ended_by = 'node_failed'
+                break
+            if now - last_discovery > DISCOVERY_PERIOD:
+                monitor.discover()
+                last_discovery = now
+            true_tilt = monitor.series.true_tilt
+            while scanned < len(true_tilt) and fell_at is None:
+                ts, th = true_tilt[scanned]
+                if ts >= opts.release_time and abs(th) >= opts.fall_angle:
+                    fell_at = ts
+                scanned += 1
+            if fell_at is not None and opts.stop_on_fall and t >= fell_at + FALL_GRACE:
+                ended_by = 'fell'
+                break
+            while switches and t >= switches[0][0]:
+                at, new_mode = switches.pop(0)
+                monitor.set_mode(new_mode, t)
+                mode = new_mode
+            while kills and t >= kills[0][0]:
+                at, name = kills.pop(0)
+                graph.stop(graph.get(name))
+            while later_pushes and t >= later_pushes[0][0]:
+                at, impulse, height = later_pushes.pop(0)
+                pushes_done.append({'time': t, 'impulse': impulse, 'height': height,
+                                    'how': '/sim/push'})
+                if not monitor.push(impulse, height):
+                    not_done.append(f'push at {at:g} s: /sim/push not available')
+            if t >= opts.duration:
+                ended_by = 'duration'
+                break
+            if t != last_sim_time:
+                last_sim_time = t
+                last_progress_time = now
+            elif now - last_progress_time > opts.stall_timeout:
+                ended_by = 'stalled'
+                break
+            tilt = true_tilt[-1][1] if true_tilt else None
+            progress.update(t, tilt, mode)
+        if monitor.clock_received:
+            progress.update(monitor.sim_time, monitor.series.true_tilt[-1][1]
+                            if monitor.series.true_tilt else None, mode, force=True)
+
+        # Teardown: motors at zero, the sim first, then everybody else.
+        monitor.publish_zero()
+        spin(0.05)
+        graph.stop_all(first=('sim',))
+        spin(0.05)   # what was still in flight goes into the recording
+        for s in monitor.switch_results:
+            if s['ok'] is None:
+                spin(0.2)
+            if not s['ok']:
+                not_done.append(f"switch to {s['mode']} at {s['time']:.2f} s: {s['reason']}")
+        check_dead()  # (expected exits are not failures)
+
+    # After the ExitStack: recording closed, context shut down, processes gone.
+    figures = summary_mod.compute(monitor.series, duration=opts.duration,
+                                  release_time=opts.release_time, fall_angle=opts.fall_angle,
+                                  sim_time=monitor.sim_time)
+    figures.update(_status_figures(monitor))
+    if ended_by == 'interrupted':
+        exit_code = EXIT_SIGTERM if flag.signum == signal.SIGTERM else EXIT_SIGINT
+    elif ended_by == 'node_failed' or failures:
+        exit_code = EXIT_NODE_FAILED
+    elif ended_by == 'stalled':
+        exit_code = EXIT_STALLED
+    elif not figures['stayed_up']:
+        exit_code = EXIT_FELL
+    elif not_done:
+        exit_code = EXIT_NOT_DONE
+    else:
+        exit_code = EXIT_OK
+    figures.update({
+        'controller': opts.controller, 'estimator': opts.estimator,
+        'initial_tilt': opts.initial_tilt, 'lockstep': opts.lockstep, 'seed': opts.seed,
+        'domain_id': domain_id, 'ended_by': ended_by, 'exit_code': exit_code,
+        'switches': monitor.switch_results, 'pushes': pushes_done, 'kills': opts.kills,
+        'failures': failures, 'not_done': not_done, 'message_counts': dict(monitor.counts),
+        'recording': recording, 'log_dir': None,
+    })
+
+    plot_path = None
+    if opts.plot and recording and os.path.isfile(recording):
+        try:
+            import plot as plot_mod
+            events = [(s['time'], f"-> {s['mode']}") for s in monitor.switch_results]
+            events += [(p['time'], f"push {p['impulse']:g} N s") for p in pushes_done]
+            events += [(t, f'stop {name}') for t, name in opts.kills]
+            plot_mod.run(recording, opts.plot, events=events,
+                         title=f'{opts.controller} + {opts.estimator}, initial tilt '
+                               f'{opts.initial_tilt:g} rad, seed {opts.seed}')
+            plot_path = opts.plot
+        except Exception as exc:  # noqa: BLE001 - a failed plot must not hide the run's result
+            not_done.append(f'plot: {exc}')
+    figures['plot'] = plot_path
+    keep_logs = not own_log_dir or exit_code != EXIT_OK
+    if keep_logs:
+        figures['log_dir'] = log_dir
+    else:
+        shutil.rmtree(log_dir, ignore_errors=True)
+    text = summary_mod.format_summary(figures)
+    if opts.summary_json:
+        with open(opts.summary_json, 'w', encoding='utf-8') as f:
+            json.dump(figures, f, indent=2, default=str)
+    if not opts.quiet:
+        print(text, flush=True)
+    return RunResult(exit_code=exit_code, ended_by=ended_by, figures=figures, summary=text,
+                     recording=recording, plot=plot_path,
+                     log_dir=log_dir if keep_logs else None, failures=failures)
+
+
+def _status_figures(monitor) -> dict:
+    """Lockstep timeouts and dropped messages from the nodes' status topics (None if absent)."""
+    timeouts = monitor.status_value('lockstep_timeouts', 'timeouts')
+    dropped = 0
+    found = False
+    for topic, values in monitor.series.status.items():
+        for key, value in values.items():
+            if 'drop' in key.lower() and isinstance(value, (int, float)) \
+                    and not isinstance(value, bool):
+                dropped += value
+                found = True
+    return {'lockstep_timeouts': timeouts, 'messages_dropped': dropped if found else None,
+            'status': {k: v for k, v in monitor.series.status.items()}}
+
+
+# -- command line ---------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        description='Run the balancebot graph (sim, imu, encoders, estimator, controller).',
+        epilog='Exit status: 0 ok and stayed up, 1 fell, 2 bad options, 3 a node failed, '
+               '4 stalled, 5 a switch/push/kill failed, 130/143 interrupted.')
+    p.add_argument('--controller', choices=sorted(CONTROLLERS), default=CONTROLLER,
+                   help=f'controller the run starts with (default {CONTROLLER})')
+    p.add_argument('--estimator', choices=sorted(ESTIMATORS), default=ESTIMATOR,
+                   help=f'tilt estimator (default {ESTIMATOR})')
+    p.add_argument('--initial-tilt', type=float, default=INITIAL_TILT, metavar='RAD',
+                   help=f'tilt at release, rad (default {INITIAL_TILT})')
+    p.add_argument('--duration', type=float, default=DURATION, metavar='SIM_SECONDS',
+                   help=f'sim time the run lasts, s (default {DURATION})')
+    p.add_argument('--lockstep', action='store_true',
+                   help='step the sim only when the controller answered (deterministic)')
+    p.add_argument('--seed', type=int, default=SEED, help=f'random seed (default {SEED})')
+    p.add_argument('--record', metavar='FILE.mcap', help='record every topic to MCAP')
+    p.add_argument('--plot', metavar='FILE.png', help='plot the run to a PNG at the end')
+    p.add_argument('--summary-json', metavar='FILE', help='write the figures as JSON')
+    p.add_argument('--gui', action='store_true', help='PyBullet GUI window')
+    p.add_argument('--dead-zone', type=float, default=0.0, metavar='DUTY',
+                   help='motor dead zone, duty magnitude (default 0)')
+    p.add_argument('--backlash', type=float, default=0.0, metavar='RAD',
+                   help='gearbox backlash, rad (default 0)')
+    p.add_argument('--push', action='append', default=[], metavar='TIME:IMPULSE[:HEIGHT]',
+                   help=f'push the body forward at sim TIME s with IMPULSE N s at HEIGHT m above '
+                        f'the axle (default {PUSH_HEIGHT}); repeatable')
+    p.add_argument('--switch', action='append', default=[], metavar='TIME:MODE',
+                   help='switch the controller mode (lqr|pid) at sim TIME s; repeatable')
+    p.add_argument('--kill', action='append', default=[], metavar='TIME:NODE',
+                   help='fault injection: stop NODE (e.g. imu) at sim TIME s and keep running')
+    p.add_argument('--rate-factor', type=float, default=RATE_FACTOR,
+                   help=f'real-time mode: sim seconds per wall second (default {RATE_FACTOR})')
+    p.add_argument('--domain-id', type=int, default=None,
+                   help=f'ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else {DEFAULT_DOMAIN_ID})')
+    p.add_argument('--no-stop-on-fall', dest='stop_on_fall', action='store_false',
+                   help=f'keep running after a fall (default: stop {FALL_GRACE} s after it)')
+    p.add_argument('--progress', action='store_true', default=None,
+                   help='show the progress line even when stdout is not a terminal')
+    p.add_argument('--log-dir', help='keep the node logs and parameter file here')
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    options = vars(args)
+    options['pushes'] = options.pop('push')
+    options['switches'] = options.pop('switch')
+    options['kills'] = options.pop('kill')
+    try:
+        return run(**options).exit_code
+    except UsageError as exc:
+        print(f'balance.py: error: {exc}', file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        return EXIT_SIGINT
+
+
+if __name__ == '__main__':
+    sys.exit(main())

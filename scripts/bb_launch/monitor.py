@@ -1,0 +1,304 @@
+"""The launcher's own rclpy node: it hears the whole graph, records it, and keeps the figures.
+
+It subscribes to every topic of the contract (and, as they appear, to every other topic of the
+graph such as the nodes' status topics), takes the raw CDR bytes of each message (``raw=True``)
+for the recording, and decodes the few it needs for the run's figures. Sim time is the newest
+``/clock`` it heard. It also performs the run's scheduled controller switches (``mode`` through
+``/balance_controller/set_parameters``, as ``ros2 param set`` does) and can publish ``[0, 0]``
+on ``/wheel_pwm`` when the launcher stops a failed graph.
+
+Nothing here blocks: the launcher spins the node's executor in its own loop.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass, field
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from bb_launch.msgdefs import full_name, import_message
+
+# Contract topics, subscribed from the start: name -> (type, reliable?)
+CONTRACT_TOPICS = {
+    '/sim/imu': ('sensor_msgs/msg/Imu', False),
+    '/sim/joint_states': ('sensor_msgs/msg/JointState', False),
+    '/sim/tilt': ('std_msgs/msg/Float64', False),
+    '/imu/data_raw': ('sensor_msgs/msg/Imu', False),
+    '/joint_states': ('sensor_msgs/msg/JointState', False),
+    '/tilt': ('std_msgs/msg/Float64', False),
+    '/imu/data': ('sensor_msgs/msg/Imu', False),
+    '/wheel_pwm': ('std_msgs/msg/Float64MultiArray', True),
+    '/clock': ('rosgraph_msgs/msg/Clock', True),
+}
+# Topics never recorded (ROS infrastructure).
+IGNORED_TOPICS = frozenset({'/rosout', '/parameter_events'})
+HISTORY_DEPTH = 500   # deep queues: the monitor never drops what it could not read yet
+
+QOS_YAML = ('- history: 3\n  depth: 0\n  reliability: {rel}\n  durability: 2\n'
+            '  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n'
+            '  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n'
+            '  liveliness: 1\n  liveliness_lease_duration:\n'
+            '    sec: 2147483647\n    nsec: 4294967295\n'
+            '  avoid_ros_namespace_conventions: false\n')
+
+
+def stamp_reader(cls):
+    """A function raw CDR -> header stamp [ns], or None if the type has no leading header.
+
+    A CDR message starts with a 4-byte encapsulation header; a leading std_msgs/Header starts
+    with ``int32 sec, uint32 nanosec`` (little endian in ROS 2's default CDR_LE).
+    """
+    fields = list(cls.get_fields_and_field_types().items())
+    if not fields or fields[0][1] != 'std_msgs/Header':
+        return None
+
+    def read(raw: bytes):
+        if len(raw) < 12:
+            return None
+        little = raw[1] == 1
+        sec, nsec = struct.unpack('<iI' if little else '>iI', raw[4:12])
+        return sec * 1_000_000_000 + nsec
+    return read
+
+
+def flatten(msg, prefix: str = '') -> dict:
+    """Numbers, strings and bools of a message as a flat dict (``a.b.c`` keys).
+
+    ``diagnostic_msgs/KeyValue`` lists become ``key -> value`` entries (numbers converted), so a
+    status of either shape reads the same.
+    """
+    out = {}
+    if hasattr(msg, 'get_fields_and_field_types'):
+        for name in msg.get_fields_and_field_types():
+            value = getattr(msg, name)
+            key = f'{prefix}{name}'
+            if isinstance(value, (list, tuple)) and value and hasattr(value[0], 'key') \
+                    and hasattr(value[0], 'value'):
+                for kv in value:
+                    out[f'{prefix}{kv.key}'] = _number(kv.value)
+            elif hasattr(value, 'get_fields_and_field_types'):
+                out.update(flatten(value, key + '.'))
+            elif isinstance(value, (list, tuple)) and value and hasattr(
+                    value[0], 'get_fields_and_field_types'):
+                for item in value:
+                    out.update(flatten(item, prefix))
+            else:
+                out[key] = value
+    return out
+
+
+def _number(text):
+    try:
+        return int(text)
+    except (TypeError, ValueError):
+        pass
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return text
+
+
+@dataclass
+class Series:
+    """What the monitor keeps for the figures (sim time [s] per sample)."""
+    true_tilt: list = field(default_factory=list)   # (t, rad) from /sim/tilt
+    est_tilt: list = field(default_factory=list)    # (t, rad) from /tilt
+    pwm: list = field(default_factory=list)         # (t, left, right) from /wheel_pwm
+    status: dict = field(default_factory=dict)      # topic -> newest flattened message
+    status_text: dict = field(default_factory=dict)  # topic -> newest message as decoded
+
+
+class Monitor:
+    """The launcher's node (in its own context), see the module docstring."""
+
+    def __init__(self, context, recorder=None, node_name: str = 'balance_launcher'):
+        self.node = Node(node_name, context=context,
+                         parameter_overrides=[Parameter('use_sim_time', value=True)])
+        self.recorder = recorder
+        self.series = Series()
+        self.sim_time = 0.0            # newest /clock [s]
+        self.clock_received = False
+        self.counts: dict[str, int] = {}
+        self.switch_results: list[dict] = []
+        self.push_results: list[dict] = []
+        self._subs = {}
+        self._stamp = {}
+        self._zero_pub = self.node.create_publisher(
+            import_message('std_msgs/msg/Float64MultiArray'), '/wheel_pwm',
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+        from rcl_interfaces.srv import SetParameters
+        self._set_params = self.node.create_client(
+            SetParameters, '/balance_controller/set_parameters')
+        self._push_client = None
+        for topic, (type_name, reliable) in CONTRACT_TOPICS.items():
+            if topic != '/clock':
+                self.subscribe(topic, type_name, reliable)
+        # /clock last: when several messages are ready at once, the executor serves the others
+        # first, so each sample is tagged with the sim time it was published at.
+        self.subscribe('/clock', *CONTRACT_TOPICS['/clock'])
+
+    # -- subscriptions -------------------------------------------------------------------
+    def subscribe(self, topic: str, type_name: str, reliable: bool) -> None:
+        if topic in self._subs:
+            return
+        cls = import_message(type_name)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=HISTORY_DEPTH,
+                         reliability=ReliabilityPolicy.RELIABLE if reliable
+                         else ReliabilityPolicy.BEST_EFFORT)
+        self._stamp[topic] = stamp_reader(cls)
+        self.counts[topic] = 0
+        if self.recorder is not None:
+            self.recorder.add_topic(topic, type_name,
+                                    QOS_YAML.format(rel=1 if reliable else 2))
+        handler = self._handler(topic, cls)
+        self._subs[topic] = self.node.create_subscription(cls, topic, handler, qos, raw=True)
+
+    def discover(self) -> None:
+        """Subscribe to topics that appeared in the graph since the last call."""
+        for topic, types in self.node.get_topic_names_and_types():
+            if topic in self._subs or topic in IGNORED_TOPICS or len(types) != 1:
+                continue
+            try:
+                import_message(types[0])
+            except (ImportError, AttributeError, ValueError):
+                continue
+            pubs = self.node.get_publishers_info_by_topic(topic)
+            if not pubs:
+                continue
+            reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
+            try:
+                self.subscribe(topic, full_name(types[0]), reliable)
+            except FileNotFoundError:
+                continue
+
+    def _handler(self, topic: str, cls):
+        stamp = self._stamp[topic]
+        series = self.series
+        if topic == '/clock':
+            def on_clock(raw):
+                msg = deserialize_message(raw, cls)
+                self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
+                self.clock_received = True
+                self._record(topic, raw, None)
+            return on_clock
+        if topic == '/sim/tilt':
+            def on_true(raw):
+                series.true_tilt.append((self.sim_time, deserialize_message(raw, cls).data))
+                self._record(topic, raw, None)
+            return on_true
+        if topic == '/tilt':
+            def on_est(raw):
+                series.est_tilt.append((self.sim_time, deserialize_message(raw, cls).data))
+                self._record(topic, raw, None)
+            return on_est
+        if topic == '/wheel_pwm':
+            def on_pwm(raw):
+                data = list(deserialize_message(raw, cls).data)
+                if len(data) >= 2:
+                    series.pwm.append((self.sim_time, float(data[0]), float(data[1])))
+                self._record(topic, raw, None)
+            return on_pwm
+        if topic in CONTRACT_TOPICS:
+            def on_plain(raw):
+                self._record(topic, raw, stamp(raw) if stamp else None)
+            return on_plain
+
+        def on_other(raw):  # status topics and anything else: keep the newest, decoded
+            msg = deserialize_message(raw, cls)
+            series.status_text[topic] = msg
+            try:
+                series.status[topic] = flatten(msg)
+            except Exception:  # noqa: BLE001 - a status we cannot flatten is still recorded
+                pass
+            self._record(topic, raw, stamp(raw) if stamp else None)
+        return on_other
+
+    def _record(self, topic: str, raw: bytes, stamp_ns) -> None:
+        self.counts[topic] += 1
+        if self.recorder is not None:
+            log_ns = int(round(self.sim_time * 1e9))
+            self.recorder.write(topic, raw, log_ns, stamp_ns if stamp_ns is not None else log_ns)
+
+    # -- actions -------------------------------------------------------------------------
+    def publish_zero(self) -> None:
+        """Motors off: ``[0, 0]`` on /wheel_pwm."""
+        msg = import_message('std_msgs/msg/Float64MultiArray')()
+        msg.data = [0.0, 0.0]
+        self._zero_pub.publish(msg)
+
+    def set_mode(self, mode: str, at: float) -> None:
+        """Ask the controller to switch ``mode`` (asynchronously; the result is kept)."""
+        from rcl_interfaces.msg import Parameter as ParamMsg, ParameterType, ParameterValue
+        from rcl_interfaces.srv import SetParameters
+        entry = {'time': at, 'mode': mode, 'ok': None, 'reason': ''}
+        self.switch_results.append(entry)
+        if not self._set_params.service_is_ready():
+            entry.update(ok=False, reason='/balance_controller/set_parameters not available')
+            return
+        req = SetParameters.Request()
+        req.parameters = [ParamMsg(name='mode', value=ParameterValue(
+            type=ParameterType.PARAMETER_STRING, string_value=mode))]
+        future = self._set_params.call_async(req)
+
+        def done(fut):
+            try:
+                res = fut.result().results[0]
+                entry.update(ok=bool(res.successful), reason=res.reason)
+            except Exception as exc:  # noqa: BLE001
+                entry.update(ok=False, reason=str(exc))
+        future.add_done_callback(done)
+
+    def push(self, impulse: float, height: float) -> bool:
+        """Push the body now through the sim's ``/sim/push`` service (False if unavailable).
+
+        The sim's push parameters (``push_impulse``, ``push_height``) are set first through
+        ``/sim/set_parameters``, then ``/sim/push`` applies them.
+        """
+        from rcl_interfaces.msg import Parameter as ParamMsg, ParameterType, ParameterValue
+        from rcl_interfaces.srv import SetParameters
+        types = dict(self.node.get_service_names_and_types()).get('/sim/push')
+        if not types:
+            return False
+        if self._push_client is None:
+            from bb_launch.msgdefs import split_type
+            pkg, name = split_type(types[0].replace('/srv/', '/msg/'))
+            import importlib
+            srv = getattr(importlib.import_module(f'{pkg}.srv'), name)
+            self._push_client = (srv, self.node.create_client(srv, '/sim/push'),
+                                 self.node.create_client(SetParameters, '/sim/set_parameters'))
+        srv, client, set_client = self._push_client
+        req = SetParameters.Request()
+        req.parameters = [
+            ParamMsg(name='push_impulse', value=ParameterValue(
+                type=ParameterType.PARAMETER_DOUBLE, double_value=float(impulse))),
+            ParamMsg(name='push_height', value=ParameterValue(
+                type=ParameterType.PARAMETER_DOUBLE, double_value=float(height)))]
+        entry = {'impulse': impulse, 'height': height, 'ok': None}
+        self.push_results.append(entry)
+
+        def after_params(_fut):
+            fut = client.call_async(srv.Request())
+            fut.add_done_callback(lambda f: entry.update(ok=f.exception() is None))
+        set_client.call_async(req).add_done_callback(after_params)
+        return True
+
+    def status_value(self, *keys, default=None):
+        """The newest value of the first of ``keys`` found in any status topic."""
+        for key in keys:
+            for values in self.series.status.values():
+                for k, v in values.items():
+                    if k == key or k.endswith('.' + key):
+                        return v
+        return default
+
+    def close(self) -> None:
+        self.node.destroy_node()
+
+
+def tilt_deg(rad: float) -> float:
+    return math.degrees(rad)

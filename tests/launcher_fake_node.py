@@ -1,0 +1,80 @@
+"""A stand-in for any node of the graph, for the launcher's own tests (not a simulation).
+
+    python launcher_fake_node.py ROLE [--die-at SIM_SECONDS] --ros-args ...
+
+ROLE sim publishes /clock and /sim/tilt (a slow sine around 0.01 rad) every 5 ms of sim time as
+fast as it can; tilt_estimator answers each /sim/tilt with /tilt (+0.001 rad); balance_controller
+answers each /tilt with /wheel_pwm; imu and encoders only exist. ``--die-at`` makes the node
+exit with status 7 at that sim time (a crash, as the launcher sees it).
+"""
+
+import math
+import sys
+import time
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64, Float64MultiArray
+
+NAMES = {'sim': 'sim', 'imu': 'imu', 'encoders': 'encoders',
+         'tilt_estimator': 'tilt_estimator', 'balance_controller': 'balance_controller'}
+
+
+def main():
+    role = sys.argv[1]
+    die_at = None
+    if '--die-at' in sys.argv:
+        die_at = float(sys.argv[sys.argv.index('--die-at') + 1])
+    rclpy.init(args=sys.argv)
+    node = Node(NAMES[role])
+    state = {'t': 0.0}
+    reliable = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+    if role == 'sim':
+        clock = node.create_publisher(Clock, '/clock', reliable)
+        tilt = node.create_publisher(Float64, '/sim/tilt', qos_profile_sensor_data)
+    elif role == 'tilt_estimator':
+        pub = node.create_publisher(Float64, '/tilt', qos_profile_sensor_data)
+        node.create_subscription(Float64, '/sim/tilt',
+                                 lambda m: pub.publish(Float64(data=m.data + 0.001)),
+                                 qos_profile_sensor_data)
+    elif role == 'balance_controller':
+        pub = node.create_publisher(Float64MultiArray, '/wheel_pwm', reliable)
+        node.declare_parameter('mode', 'lqr')
+        node.create_subscription(Float64, '/tilt',
+                                 lambda m: pub.publish(Float64MultiArray(data=[m.data, m.data])),
+                                 qos_profile_sensor_data)
+    node.create_subscription(Clock, '/clock',
+                             lambda m: state.update(t=m.clock.sec + m.clock.nanosec * 1e-9),
+                             reliable)
+    try:
+        k = 0
+        if role == 'sim':   # like a lockstep sim: start once the estimator and the monitor hear
+            while rclpy.ok() and tilt.get_subscription_count() < 2:
+                rclpy.spin_once(node, timeout_sec=0.05)
+        while rclpy.ok():
+            if role == 'sim':
+                k += 1
+                t = k * 0.005
+                msg = Clock()
+                msg.clock.sec, msg.clock.nanosec = int(t), int(round((t % 1.0) * 1e9))
+                clock.publish(msg)
+                tilt.publish(Float64(data=0.01 * math.sin(t)))
+                state['t'] = t
+                rclpy.spin_once(node, timeout_sec=0.0)
+                time.sleep(0.002)
+            else:
+                rclpy.spin_once(node, timeout_sec=0.01)
+            if die_at is not None and state['t'] >= die_at:
+                print(f'{role}: dying on purpose at t = {state["t"]:.3f} s', flush=True)
+                sys.exit(7)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
