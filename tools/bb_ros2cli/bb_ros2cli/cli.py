@@ -1,0 +1,119 @@
+"""Entry point of the ``ros2`` console script.
+
+If the real ros2cli is importable, it runs and this module does nothing else. Otherwise the
+subset in this package runs, with ros2cli's conventions: a verb returns 0, or a message that is
+printed on stderr with exit status 1; argparse errors exit with 2; Ctrl-C ends quietly with 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import signal
+import sys
+
+_interrupted = False
+
+
+def _real_ros2cli_main():
+    """ros2cli's main when ros2cli is installed (a full ROS 2 install), else None."""
+    try:
+        found = importlib.util.find_spec('ros2cli') is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
+        return None
+    from ros2cli.cli import main as real_main
+    return real_main
+
+
+def _on_sigint(signum, frame):
+    global _interrupted
+    _interrupted = True
+    raise KeyboardInterrupt
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='ros2',
+        description='ros2 is an extensible command-line tool for ROS 2.\n\n'
+                    "(balancebot's subset of ros2cli for pip installs: run, pkg, topic, node, "
+                    'param)',
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(title='Commands', dest='_command', metavar='')
+
+    from bb_ros2cli import node, param, pkg, topic
+
+    p = commands.add_parser('node', help='Various node related sub-commands')
+    _add_verbs(p, 'node', node.add_arguments)
+    p = commands.add_parser('param', help='Various param related sub-commands')
+    _add_verbs(p, 'param', param.add_arguments)
+    p = commands.add_parser('pkg', help='Various package related sub-commands')
+    _add_verbs(p, 'pkg', pkg.add_pkg_arguments)
+    p = commands.add_parser('run', help='Run a package specific executable')
+    pkg.add_run_arguments(p)
+    p = commands.add_parser('topic', help='Various topic related sub-commands')
+    _add_verbs(p, 'topic', topic.add_arguments)
+    return parser
+
+
+def _add_verbs(command_parser, name, add_arguments) -> None:
+    verbs = command_parser.add_subparsers(title='Commands', dest='_verb', metavar='')
+    add_arguments(verbs)
+    command_parser.set_defaults(_command_parser=command_parser)
+    command_parser.epilog = f"Call `ros2 {name} <command> -h` for more detailed usage."
+
+
+def _run(argv) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    verb_main = getattr(args, 'verb_main', None)
+    if verb_main is None:
+        target = getattr(args, '_command_parser', parser)
+        target.print_help()
+        return 0
+    rc = verb_main(args)
+    if rc is None or rc == 0:
+        return 0
+    if isinstance(rc, int):
+        return rc
+    print(rc, file=sys.stderr)
+    return 1
+
+
+def main(argv=None) -> int:
+    real = _real_ros2cli_main()
+    if real is not None:
+        return real(argv=argv) if argv is not None else real()
+
+    signal.signal(signal.SIGINT, _on_sigint)
+    try:
+        return _run(argv)
+    except KeyboardInterrupt:
+        return 0
+    except BrokenPipeError:
+        # The reader went away (e.g. `| head`): stop quietly.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
+    except (RuntimeError, ValueError) as e:
+        if _interrupted:
+            return 0
+        print(e, file=sys.stderr)
+        return 1
+    except Exception:  # noqa: BLE001
+        if _interrupted:  # rclpy calls failing because Ctrl-C shut the context down
+            return 0
+        raise
+    finally:
+        rclpy = sys.modules.get('rclpy')
+        if rclpy is not None:
+            try:
+                rclpy.try_shutdown()
+            except Exception:  # noqa: BLE001
+                pass
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,226 @@
+"""``ros2 param list|get|set|describe`` through the rcl_interfaces parameter services."""
+
+from __future__ import annotations
+
+import re
+import sys
+
+import rclpy
+from rcl_interfaces.msg import Parameter, ParameterType
+from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
+from rclpy.parameter import get_parameter_value
+
+from bb_ros2cli import graph
+
+SERVICE_TIMEOUT = 5.0
+
+TYPE_STRINGS = {
+    ParameterType.PARAMETER_BOOL: 'boolean',
+    ParameterType.PARAMETER_INTEGER: 'integer',
+    ParameterType.PARAMETER_DOUBLE: 'double',
+    ParameterType.PARAMETER_STRING: 'string',
+    ParameterType.PARAMETER_BYTE_ARRAY: 'byte array',
+    ParameterType.PARAMETER_BOOL_ARRAY: 'boolean array',
+    ParameterType.PARAMETER_INTEGER_ARRAY: 'integer array',
+    ParameterType.PARAMETER_DOUBLE_ARRAY: 'double array',
+    ParameterType.PARAMETER_STRING_ARRAY: 'string array',
+    ParameterType.PARAMETER_NOT_SET: 'not set',
+}
+
+
+def add_arguments(subparsers) -> None:
+    p = subparsers.add_parser('list', help='Output a list of available parameters')
+    p.add_argument('node_name', nargs='?', help='Name of the ROS node')
+    p.add_argument('--filter', nargs=1,
+                   help='Only parameters matching the regex expression will be showed. '
+                        'Supports `re` regex syntax.')
+    p.add_argument('--include-hidden-nodes', action='store_true',
+                   help='Consider hidden nodes as well')
+    p.add_argument('--param-prefixes', nargs='+', default=[],
+                   help='Only list parameters with the provided prefixes')
+    p.add_argument('--param-type', action='store_true',
+                   help='Print parameter types with parameter names')
+    graph.add_spin_time_argument(p)
+    p.set_defaults(verb_main=list_main)
+
+    p = subparsers.add_parser('get', help='Get parameter')
+    p.add_argument('node_name', help='Name of the ROS node')
+    p.add_argument('--include-hidden-nodes', action='store_true',
+                   help='Consider hidden nodes as well')
+    p.add_argument('name', help='Name of the parameter')
+    p.add_argument('--hide-type', action='store_true', help='Hide the type information')
+    graph.add_spin_time_argument(p)
+    p.set_defaults(verb_main=get_main)
+
+    p = subparsers.add_parser('set', help='Set parameter')
+    p.add_argument('node_name', help='Name of the ROS node')
+    p.add_argument('--include-hidden-nodes', action='store_true',
+                   help='Consider hidden nodes as well')
+    p.add_argument('parameter_name', help='Name of the parameter')
+    p.add_argument('value', help='Value of the parameter')
+    graph.add_spin_time_argument(p)
+    p.set_defaults(verb_main=set_main)
+
+    p = subparsers.add_parser(
+        'describe', help='Show descriptive information about declared parameters')
+    p.add_argument('node_name', help='Name of the ROS node')
+    p.add_argument('--include-hidden-nodes', action='store_true',
+                   help='Consider hidden nodes as well')
+    p.add_argument('parameter_names', nargs='+', help='Names of the parameters')
+    graph.add_spin_time_argument(p)
+    p.set_defaults(verb_main=describe_main)
+
+
+def _call(node, srv_type, node_name: str, suffix: str, request):
+    client = node.create_client(srv_type, f'{node_name}/{suffix}')
+    try:
+        if not client.wait_for_service(timeout_sec=SERVICE_TIMEOUT):
+            raise RuntimeError('Wait for service timed out')
+        future = client.call_async(request)
+        rclpy.spin_until_future_complete(node, future)
+        response = future.result()
+        if response is None:
+            raise RuntimeError(
+                f"Exception while calling service of node '{node_name}': {future.exception()}")
+        return response
+    finally:
+        node.destroy_client(client)
+
+
+def _require_node(direct, node_name: str, include_hidden: bool) -> bool:
+    return graph.wait_for_node(direct, node_name, include_hidden, graph.DEFAULT_TARGET_WAIT)
+
+
+def list_main(args):
+    with graph.DirectNode(args) as direct:
+        node = direct.node
+        target = graph.absolute_node_name(args.node_name)
+        if target:
+            if not _require_node(direct, target, args.include_hidden_nodes):
+                return 'Node not found'
+            names = [n for n in graph.get_node_names(node, args.include_hidden_nodes)
+                     if n.full_name == target][:1]
+        else:
+            names = graph.get_node_names(node, args.include_hidden_nodes)
+        regex = re.compile(args.filter[0]) if args.filter else None
+        for entry in sorted(set(names), key=lambda n: n.full_name):
+            request = ListParameters.Request()
+            request.prefixes = args.param_prefixes
+            try:
+                response = _call(node, ListParameters, entry.full_name, 'list_parameters', request)
+            except RuntimeError as e:
+                print(f"Exception while calling service of node '{entry.full_name}': {e}",
+                      file=sys.stderr)
+                continue
+            param_names = sorted(response.result.names)
+            if regex is not None:
+                param_names = [n for n in param_names if regex.match(n)]
+            if not args.node_name and param_names:
+                print(f'{entry.full_name}:')
+            types = {}
+            if args.param_type:
+                req = DescribeParameters.Request()
+                req.names = param_names
+                resp = _call(node, DescribeParameters, entry.full_name, 'describe_parameters', req)
+                types = {d.name: TYPE_STRINGS[d.type] for d in resp.descriptors}
+            for name in param_names:
+                if args.param_type:
+                    print(f'  {name} (type: {types[name]})')
+                else:
+                    print(f'  {name}')
+    return 0
+
+
+_GET_LABELS = {
+    ParameterType.PARAMETER_BOOL: ('Boolean value is:', 'bool_value'),
+    ParameterType.PARAMETER_INTEGER: ('Integer value is:', 'integer_value'),
+    ParameterType.PARAMETER_DOUBLE: ('Double value is:', 'double_value'),
+    ParameterType.PARAMETER_STRING: ('String value is:', 'string_value'),
+    ParameterType.PARAMETER_BYTE_ARRAY: ('Byte values are:', 'byte_array_value'),
+    ParameterType.PARAMETER_BOOL_ARRAY: ('Boolean values are:', 'bool_array_value'),
+    ParameterType.PARAMETER_INTEGER_ARRAY: ('Integer values are:', 'integer_array_value'),
+    ParameterType.PARAMETER_DOUBLE_ARRAY: ('Double values are:', 'double_array_value'),
+    ParameterType.PARAMETER_STRING_ARRAY: ('String values are:', 'string_array_value'),
+}
+
+
+def get_main(args):
+    with graph.DirectNode(args) as direct:
+        target = graph.absolute_node_name(args.node_name)
+        if not _require_node(direct, target, args.include_hidden_nodes):
+            return 'Node not found'
+        request = GetParameters.Request()
+        request.names = [args.name]
+        response = _call(direct.node, GetParameters, target, 'get_parameters', request)
+        if not response.values:
+            return 'Parameter not set'
+        pvalue = response.values[0]
+        if pvalue.type == ParameterType.PARAMETER_NOT_SET:
+            label, value = 'Parameter not set.', None
+        elif pvalue.type in _GET_LABELS:
+            label, attr = _GET_LABELS[pvalue.type]
+            value = getattr(pvalue, attr)
+        else:
+            return f"Unknown parameter type '{pvalue.type}'"
+        if args.hide_type:
+            print(value)
+        elif value is not None:
+            print(label, value)
+        else:
+            print(label)
+    return 0
+
+
+def set_main(args):
+    with graph.DirectNode(args) as direct:
+        target = graph.absolute_node_name(args.node_name)
+        if not _require_node(direct, target, args.include_hidden_nodes):
+            return 'Node not found'
+        parameter = Parameter()
+        parameter.name = args.parameter_name
+        parameter.value = get_parameter_value(string_value=args.value)
+        request = SetParameters.Request()
+        request.parameters = [parameter]
+        response = _call(direct.node, SetParameters, target, 'set_parameters', request)
+        result = response.results[0]
+        if result.successful:
+            msg = 'Set parameter successful'
+            if result.reason:
+                msg += ': ' + result.reason
+            print(msg)
+        else:
+            msg = 'Setting parameter failed'
+            if result.reason:
+                msg += ': ' + result.reason
+            print(msg, file=sys.stderr)
+    return 0
+
+
+def describe_main(args):
+    with graph.DirectNode(args) as direct:
+        target = graph.absolute_node_name(args.node_name)
+        if not _require_node(direct, target, args.include_hidden_nodes):
+            return 'Node not found'
+        request = DescribeParameters.Request()
+        request.names = args.parameter_names
+        response = _call(direct.node, DescribeParameters, target, 'describe_parameters', request)
+        for d in response.descriptors:
+            print('Parameter name:', d.name)
+            print('  Type:', TYPE_STRINGS[d.type])
+            if d.description:
+                print('  Description:', d.description)
+            print('  Constraints:')
+            if d.read_only:
+                print('    Read only: true')
+            if d.dynamic_typing:
+                print('    Dynamic type: true')
+            ranges = list(d.floating_point_range) + list(d.integer_range)
+            if ranges:
+                r = ranges[0]
+                print('    Min value:', r.from_value)
+                print('    Max value:', r.to_value)
+                if r.step:
+                    print('    Step:', r.step)
+            if d.additional_constraints:
+                print('    Additional constraints:', d.additional_constraints)
+    return 0
