@@ -4,21 +4,25 @@ Pure Python + numpy (no rclpy), deterministic (nothing random).
 
 Counting. Let ``u = angle * counts_per_rev / (2 pi)`` be the wheel angle in ticks. A counter
 counts +1 when an edge is passed going forward and -1 when one is passed going backward; it
-never rounds the absolute angle. Which positions the edges sit at depends on the decoding:
+never rounds the absolute angle. Which edges it sees depends on the decoding:
 
 - full quadrature (every edge of A and B, 2248 counts per wheel revolution on the seed's
-  motor): one edge at every integer ``u``, counted in both directions, so the count is
-  ``floor(u)`` whatever the direction (``hysteresis = 0``);
-- the seed's decoding (rising edges of A only, direction from B: 562 counts/rev): going
-  forward the count steps up when ``u`` passes an integer ``n`` (A rises there); going backward
-  A rises where it fell going forward, half a cycle further on, so the count steps down to ``n``
-  when ``u`` falls below ``n + 1 - 0.5``. That is a dead band of half a tick
-  (``hysteresis = 0.5``): the count after a direction change lags the angle.
+  motor): an edge at every integer ``u``, counted in both directions, so the count is always
+  ``floor(u)`` (``reverse_edge_offset = 0``);
+- the seed's decoding (an interrupt on the RISING edge of channel A only; +1 if B is high, else
+  -1: 562 counts/rev). Going forward A rises at every integer ``u = n``: +1. Going backward A
+  rises where it fell going forward, half a cycle further on, at ``u = n + 1/2``: -1. So the
+  counter steps up at integers and down at half-integers (``reverse_edge_offset = 0.5``). Over
+  a travel of whole ticks the count is right, but a wheel that turns back between the two
+  edges is miscounted: dithering across ``n + 1/2`` (say 0.4 -> 0.6 -> 0.4 ticks) loses one
+  count per swing, dithering across ``n`` gains one. The count can drift; that is what the
+  seed's decoder does.
 
-Between samples the motion is taken as monotonic, so the count after a sample is the previous
-count clipped to what is consistent with the new angle::
+Between two samples the motion is taken as monotonic (edges passed by a reversal inside one
+sample interval are not seen). With ``d = reverse_edge_offset``::
 
-    floor(u) <= count <= floor(u + hysteresis)        (count = clip(count, lo, hi))
+    forward  (u1 > u0):  count += floor(u1) - floor(u0)                 # integers in (u0, u1]
+    backward (u1 < u0):  count -= floor(u0 - d) - floor(u1 - d)         # n + d in (u1, u0]
 
 The first sample initialises the counter to ``floor(u)`` (the counter's zero is the joint's
 zero: the sim starts its joints at 0 rad).
@@ -38,33 +42,35 @@ import numpy as np
 
 #: The seed's decoding: rising edges of channel A only (section 5.5).
 DEFAULT_COUNTS_PER_REV = 562
-#: Dead band of the one-edge decoding [ticks] (0 for full quadrature, 2248 counts/rev).
-DEFAULT_HYSTERESIS = 0.5
+#: Where the edge counted going backward sits within a tick [ticks]: 0.5 for the seed's
+#: rising-edge-of-A decoding, 0 for full quadrature (2248 counts/rev).
+DEFAULT_REVERSE_EDGE_OFFSET = 0.5
 #: Speed over this many sample intervals (the seed: 10 loop iterations).
 DEFAULT_SPEED_WINDOW = 10
 
 
 @dataclasses.dataclass(frozen=True)
 class EncoderConfig:
-    """``counts_per_rev`` (>= 1, counts per wheel revolution), ``hysteresis`` [ticks, 0 <= h < 1]
-    and ``speed_window`` (>= 1 sample intervals)."""
+    """``counts_per_rev`` (>= 1, counts per wheel revolution), ``reverse_edge_offset``
+    [ticks, 0 <= d < 1] and ``speed_window`` (>= 1 sample intervals)."""
 
     counts_per_rev: int = DEFAULT_COUNTS_PER_REV
-    hysteresis: float = DEFAULT_HYSTERESIS
+    reverse_edge_offset: float = DEFAULT_REVERSE_EDGE_OFFSET
     speed_window: int = DEFAULT_SPEED_WINDOW
 
     def __post_init__(self) -> None:
         if (isinstance(self.counts_per_rev, bool) or int(self.counts_per_rev) != self.counts_per_rev
                 or self.counts_per_rev < 1):
             raise ValueError(f'counts_per_rev must be an integer >= 1, got {self.counts_per_rev!r}')
-        h = float(self.hysteresis)
-        if not math.isfinite(h) or not 0.0 <= h < 1.0:
-            raise ValueError(f'hysteresis must be in [0, 1) ticks, got {self.hysteresis!r}')
+        d = float(self.reverse_edge_offset)
+        if not math.isfinite(d) or not 0.0 <= d < 1.0:
+            raise ValueError(f'reverse_edge_offset must be in [0, 1) ticks, '
+                             f'got {self.reverse_edge_offset!r}')
         if (isinstance(self.speed_window, bool) or int(self.speed_window) != self.speed_window
                 or self.speed_window < 1):
             raise ValueError(f'speed_window must be an integer >= 1, got {self.speed_window!r}')
         object.__setattr__(self, 'counts_per_rev', int(self.counts_per_rev))
-        object.__setattr__(self, 'hysteresis', h)
+        object.__setattr__(self, 'reverse_edge_offset', d)
         object.__setattr__(self, 'speed_window', int(self.speed_window))
 
     @property
@@ -86,6 +92,7 @@ class EncoderModel:
     def reset(self) -> None:
         """Forget everything: the next sample initialises the counters again."""
         self.counts: np.ndarray | None = None
+        self._u: np.ndarray | None = None
         self._history: collections.deque = collections.deque(maxlen=self.config.speed_window + 1)
         self._time = 0.0
 
@@ -115,17 +122,19 @@ class EncoderModel:
         if not np.all(np.isfinite(a)):
             raise ValueError(f'angles must be finite, got {a.tolist()}')
         u = self._ticks(a)
-        lo = np.floor(u)
         if self.counts is None:
-            self.counts = lo.astype(np.int64)
+            self.counts = np.floor(u).astype(np.int64)
             self._time = 0.0
         else:
             if dt is None or not math.isfinite(float(dt)) or float(dt) <= 0.0:
                 raise ValueError(f'dt must be finite and > 0 s after the first sample, got {dt!r}')
-            hi = np.floor(u + self.config.hysteresis)
-            # floor(u) <= count <= floor(u + h): edges passed forward / backward since last time
-            self.counts = np.clip(self.counts, lo, hi).astype(np.int64)
+            d = self.config.reverse_edge_offset
+            u0 = self._u
+            up = np.floor(u) - np.floor(u0)              # integers in (u0, u]
+            down = np.floor(u0 - d) - np.floor(u - d)    # n + d in (u, u0]
+            self.counts = self.counts + np.where(u > u0, up, -down).astype(np.int64)
             self._time += float(dt)
+        self._u = u
         self._history.append((self._time, self.counts.copy()))
         t0, c0 = self._history[0]
         elapsed = self._time - t0

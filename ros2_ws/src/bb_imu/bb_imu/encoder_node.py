@@ -27,7 +27,7 @@ from bb_sim.node_runtime import run_node
 
 WARN_PERIOD = 5.0  # s (wall clock) between repeated warnings of one kind
 _DEFAULTS = EncoderConfig()
-_MODEL_PARAMS = ('counts_per_rev', 'hysteresis', 'speed_window')
+_MODEL_PARAMS = ('counts_per_rev', 'reverse_edge_offset', 'speed_window')
 
 
 def stamp_ns(stamp) -> int:
@@ -45,9 +45,10 @@ class EncoderNode(Node):
             description='encoder counts per wheel revolution (562: rising edges of one channel '
                         'as the seed decoded; 2248: full quadrature)',
             integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=0)]))
-        self.declare_parameter('hysteresis', d.hysteresis, ParameterDescriptor(
-            description='dead band of the decoding after a direction change, ticks '
-                        '(0.5 for one-edge decoding, 0 for full quadrature)',
+        self.declare_parameter('reverse_edge_offset', d.reverse_edge_offset, ParameterDescriptor(
+            description='position within a tick of the edge counted when turning backward, '
+                        'ticks: 0.5 = the seed decoder (interrupt on the rising edge of A only), '
+                        '0 = full quadrature',
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.99, step=0.0)]))
         self.declare_parameter('speed_window', d.speed_window, ParameterDescriptor(
             description='speed from the count difference over this many samples (seed: 10)',
@@ -68,8 +69,8 @@ class EncoderNode(Node):
                                             qos_profile_sensor_data)
         self.get_logger().info(
             f'encoders: {self.config.counts_per_rev} counts/rev '
-            f'(tick {self.config.tick * 1e3:.3f} mrad), hysteresis {self.config.hysteresis} '
-            f'ticks, speed over {self.config.speed_window} samples')
+            f'(tick {self.config.tick * 1e3:.3f} mrad), reverse edge at {self.config.reverse_edge_offset} '
+            f'tick, speed over {self.config.speed_window} samples')
 
     @staticmethod
     def _config(values: dict) -> EncoderConfig:

@@ -15,5 +15,5 @@ imu:
 encoders:
   ros__parameters:
     counts_per_rev: 562               # rising edges of channel A only, as the seed decoded
-    hysteresis: 0.5                   # ticks; 0.0 with counts_per_rev 2248 (full quadrature)
+    reverse_edge_offset: 0.5          # ticks: the seed's rising-edge-of-A decoder; 0.0 with 2248 (full quadrature)
     speed_window: 10                  # samples (the seed: 10 loop iterations)
