@@ -194,7 +194,23 @@ class Plant:
         self._held = False
         self._hold_pose = None
         self._push_force = None
+        self._axle_height = params.wheel_radius
+        self._axle_height = self._settled_axle_height()
         self.reset()
+
+    def _settled_axle_height(self, steps: int = 100) -> float:
+        """Axle height of the upright robot resting on its wheels (the contacts' penetration).
+
+        A robot placed with its wheels just touching the ground has no contact force in its
+        first step (Bullet's contact needs penetration), so a torque then spins the wheels
+        freely; starting at the settled height avoids that slip.
+        """
+        self.reset(0.0)
+        for _ in range(steps):
+            self.step_physics(0.0, 0.0)
+        pos, orn = pb.getBasePositionAndOrientation(self.robot, physicsClientId=self._client)
+        R = pb.getMatrixFromQuaternion(orn)
+        return pos[2] - self.params.com_height * R[8]
 
     # -- configuration -----------------------------------------------------------------------
     def _make_motor(self, dead_zone, backlash, pwm_bits, motor_inertia) -> GearMotor:
@@ -254,7 +270,7 @@ class Plant:
         self._rig = None
         self._held = False
         self._push_force = None
-        self._axle0 = (0.0, 0.0, self.params.wheel_radius + lift)
+        self._axle0 = (0.0, 0.0, self._axle_height + lift)
         self._set_body(self._axle0, initial_tilt, 0.0)
         for j in self.joints:
             pb.resetJointState(self.robot, j, 0.0, 0.0, physicsClientId=self._client)
@@ -346,10 +362,27 @@ class Plant:
         if self._rig is not None:
             profile, amplitude, period, t0 = self._rig
             theta, rate = rig_tilt(profile, self.t - t0, amplitude, period)
-            self._set_body(self._rig_axle, theta, rate)
+            self._drive_body(self._rig_axle, theta, rate)
         elif self._held:
             axle, tilt = self._hold_pose
-            self._set_body(axle, tilt, 0.0)
+            self._drive_body(axle, tilt, 0.0)
+
+    def _drive_body(self, axle, tilt: float, tilt_rate: float) -> None:
+        """Put the body on its held / rig trajectory after a physics step.
+
+        The hand (or the rig) acts on the body only: through the frictionless wheel joints it
+        cannot change the wheels' absolute spin, so the joint speeds (relative to the body) are
+        corrected by the change of the body's pitch rate.
+        """
+        cid = self._client
+        robot = self.robot
+        _, w = pb.getBaseVelocity(robot, physicsClientId=cid)
+        delta = w[1] - tilt_rate   # pitch rate the hand removes (pure pitch: world y = body y)
+        if delta != 0.0:
+            states = pb.getJointStates(robot, self.joints, physicsClientId=cid)
+            for j, st in zip(self.joints, states):
+                pb.resetJointState(robot, j, st[0], st[1] + delta, physicsClientId=cid)
+        self._set_body(axle, tilt, tilt_rate)
 
     def step_sensor_period(self, duty_left: float, duty_right: float) -> None:
         """``steps_per_sample`` physics steps with constant duties; IMU acceleration updated."""
