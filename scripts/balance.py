@@ -227,7 +227,6 @@ def run_parameters(opts: Options) -> dict:
     params = {
         'sim': sim,
         'imu': {'seed': int(opts.seed)},
-        'encoders': {'seed': int(opts.seed)},
         'balance_controller': {'fall_angle': float(opts.fall_angle)},
     }
     for node, values in (opts.params or {}).items():
@@ -421,9 +420,18 @@ def run(**options) -> RunResult:
             return bool(dead)
 
         # Start everything but the sim, wait until the nodes are in the graph, then the sim.
-        if specs:
-            for spec in specs[:-1]:
+        def start(spec) -> bool:
+            try:
                 graph.start(spec)
+                return True
+            except OSError as exc:
+                failures.append({'node': spec.name, 'exit_code': None, 'log_tail': '',
+                                 'reason': f'could not start {spec.cmd[0]}: {exc}'})
+                return False
+
+        if specs and not all(start(spec) for spec in specs[:-1]):
+            ended_by = 'node_failed'
+        if ended_by == 'start':
             deadline = time.monotonic() + STARTUP_TIMEOUT
             wanted = {'imu', 'encoders', 'tilt_estimator', 'balance_controller'}
             while flag.signum is None:
@@ -441,8 +449,9 @@ def run(**options) -> RunResult:
                     ended_by = 'node_failed'
                     break
             if ended_by == 'start' and flag.signum is None:
-                graph.start(specs[-1])
-                ended_by = 'running'
+                ended_by = 'running' if start(specs[-1]) else 'node_failed'
+        if flag.signum is not None:
+            ended_by = 'interrupted'
 
         # The run itself.
         switches = list(opts.switches)

@@ -1,0 +1,151 @@
+"""Unit tests of the launcher's helpers (no ROS graph): message definitions, the MCAP recorder
+read back by independent readers, option parsing, the run parameter file and the figures."""
+
+import math
+import os
+import sys
+
+import pytest
+
+SCRIPTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'scripts')
+sys.path.insert(0, SCRIPTS)
+
+import balance  # noqa: E402
+from bb_launch import msgdefs, summary  # noqa: E402
+from bb_launch.monitor import Series, stamp_reader  # noqa: E402
+from bb_launch.recorder import McapRecorder  # noqa: E402
+
+
+def _imu(t_ns, ax):
+    from sensor_msgs.msg import Imu
+    m = Imu()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+    m.header.frame_id = 'imu_link'
+    m.linear_acceleration.x = ax
+    m.linear_acceleration.z = 9.81
+    m.orientation_covariance[0] = -1.0
+    return m
+
+
+def test_full_definition_lists_each_dependency_once_in_rosbag2_format():
+    text = msgdefs.full_definition('sensor_msgs/msg/Imu')
+    sections = text.split('\n' + '=' * 80 + '\n')
+    names = [s.splitlines()[0] for s in sections[1:]]
+    assert names == ['MSG: std_msgs/Header', 'MSG: geometry_msgs/Quaternion',
+                     'MSG: geometry_msgs/Vector3', 'MSG: builtin_interfaces/Time'], names
+    assert sections[0].rstrip().endswith('float64[9] linear_acceleration_covariance # Row major x, y z')
+
+
+def test_full_definition_of_a_type_without_dependencies_is_its_file():
+    assert msgdefs.full_definition('std_msgs/msg/Float64') == \
+        msgdefs.msg_file_text('std_msgs', 'Float64')
+
+
+def test_recording_is_decoded_by_independent_readers(tmp_path):
+    """Written from rclpy's CDR bytes, read back by mcap-ros2-support and by rosbags."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64, Float64MultiArray
+    path = str(tmp_path / 'r.mcap')
+    with McapRecorder(path) as rec:
+        rec.add_topic('/imu/data_raw', 'sensor_msgs/msg/Imu')
+        rec.add_topic('/wheel_pwm', 'std_msgs/msg/Float64MultiArray')
+        rec.add_topic('/tilt', 'std_msgs/msg/Float64')
+        for k in range(5):
+            t_ns = 300_000_000 + k * 5_000_000
+            raw = serialize_message(_imu(t_ns, -0.1 * k))
+            rec.write('/imu/data_raw', raw, t_ns, stamp_reader(type(_imu(0, 0)))(raw))
+            rec.write('/wheel_pwm', serialize_message(Float64MultiArray(data=[0.1 * k, -0.1 * k])),
+                      t_ns, t_ns)
+            rec.write('/tilt', serialize_message(Float64(data=0.01 * k)), t_ns, t_ns)
+
+    from mcap_ros2.reader import read_ros2_messages
+    got = {}
+    for m in read_ros2_messages(path):
+        got.setdefault(m.channel.topic, []).append(m)
+    assert {t: len(v) for t, v in got.items()} == {'/imu/data_raw': 5, '/wheel_pwm': 5, '/tilt': 5}
+    imu = got['/imu/data_raw'][3]
+    assert imu.publish_time_ns == 315_000_000 and imu.ros_msg.header.stamp.nanosec == 315_000_000
+    assert imu.ros_msg.linear_acceleration.x == pytest.approx(-0.3)
+    assert imu.ros_msg.header.frame_id == 'imu_link'
+    assert list(got['/wheel_pwm'][2].ros_msg.data) == pytest.approx([0.2, -0.2])
+
+    from rosbags.highlevel import AnyReader
+    from pathlib import Path
+    with AnyReader([Path(path)]) as reader:
+        values = [reader.deserialize(raw, conn.msgtype).data
+                  for conn, _, raw in reader.messages()
+                  if conn.topic == '/tilt']
+    assert values == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04])
+
+
+def test_option_parsing_and_refusals():
+    assert balance.parse_push('2.5:0.3') == (2.5, 0.3, balance.PUSH_HEIGHT)
+    assert balance.parse_push('2.5:0.3:0.2') == (2.5, 0.3, 0.2)
+    assert balance.parse_switch('3:pid') == (3.0, 'pid')
+    assert balance.parse_kill('4:imu') == (4.0, 'imu')
+    for bad in ('2.5', 'a:b', '1:2:3:4'):
+        with pytest.raises(balance.UsageError):
+            balance.parse_push(bad)
+    with pytest.raises(balance.UsageError, match='MODE'):
+        balance.parse_switch('3:mpc')
+    with pytest.raises(balance.UsageError):
+        balance.Options(duration=-1).validate()
+    with pytest.raises(balance.UsageError):
+        balance.Options(initial_tilt=float('nan')).validate()
+    with pytest.raises(balance.UsageError):
+        balance.Options(controller='mpc').validate()
+    opts = balance.Options(switches=['5:lqr', '2:pid'], pushes=['1:0.2']).validate()
+    assert opts.switches == [(2.0, 'pid'), (5.0, 'lqr')]
+
+
+def test_main_refuses_bad_options_with_status_2(capsys):
+    assert balance.main(['--push', 'nonsense', '--duration', '1']) == balance.EXIT_USAGE
+    assert 'TIME:IMPULSE' in capsys.readouterr().err
+
+
+def test_parameter_file_has_one_section_per_node_with_typed_values(tmp_path):
+    import yaml
+    opts = balance.Options(initial_tilt=0.1, lockstep=True, seed=3, dead_zone=0.05,
+                           backlash=0.02, pushes=['2:0.25:0.15']).validate()
+    path = balance.write_params_file(balance.run_parameters(opts), str(tmp_path))
+    with open(path) as f:
+        doc = yaml.safe_load(f)
+    sim = doc['sim']['ros__parameters']
+    assert sim['initial_tilt'] == 0.1 and sim['lockstep'] is True and sim['seed'] == 3
+    assert sim['motor_dead_zone'] == 0.05 and sim['gear_backlash'] == 0.02
+    assert (sim['push_time'], sim['push_impulse'], sim['push_height']) == (2.0, 0.25, 0.15)
+    assert isinstance(sim['rate_factor'], float)   # a double parameter must not be an int
+    assert doc['imu']['ros__parameters']['seed'] == 3
+
+
+def _series(fn, t_end=5.0, dt=0.005):
+    s = Series()
+    n = int(round(t_end / dt))
+    s.true_tilt = [(k * dt, fn(k * dt)) for k in range(n + 1)]
+    return s
+
+
+def test_figures_of_a_decaying_tilt():
+    # theta = 0.15 exp(-(t - 0.3)/0.5) after release: |theta| < 2 deg once
+    # t - 0.3 > 0.5 ln(0.15 / rad(2 deg)) = 0.5 ln(4.297) = 0.7290 s
+    s = _series(lambda t: 0.15 if t < 0.3 else 0.15 * math.exp(-(t - 0.3) / 0.5))
+    s.est_tilt = [(t, th + 0.001) for t, th in s.true_tilt]
+    s.pwm = [(0.4, 0.2, 0.25), (0.5, -0.6, -0.5)]
+    f = summary.compute(s, duration=5.0, release_time=0.3, fall_angle=0.785, sim_time=5.0)
+    assert f['stayed_up'] and f['fell_at'] is None
+    assert f['settle_time'] == pytest.approx(0.729, abs=0.006)
+    assert f['peak_tilt_deg'] == pytest.approx(math.degrees(0.15))
+    assert f['rms_estimation_error_deg'] == pytest.approx(math.degrees(0.001))
+    assert f['peak_duty'] == pytest.approx(0.6)
+    # RMS over [2.65, 5] s: sqrt(0.15^2/4 (e^-9.4 - e^-18.8) / 2.35) = 4.45e-4 rad = 0.0255 deg
+    assert f['rms_tilt_tail_deg'] == pytest.approx(0.0255, rel=0.03)
+
+
+def test_figures_of_a_fall():
+    s = _series(lambda t: 0.15 if t < 0.3 else min(1.6, 0.15 * math.exp(3.0 * (t - 0.3))))
+    f = summary.compute(s, duration=5.0, release_time=0.3, fall_angle=0.785, sim_time=2.0)
+    # 0.15 exp(3 (t - 0.3)) = 0.785 at t = 0.3 + ln(5.233)/3 = 0.8517 s
+    assert f['fell_at'] == pytest.approx(0.8517, abs=0.006)
+    assert not f['stayed_up'] and f['settle_time'] is None
+    text = summary.format_summary({**f, 'ended_by': 'fell'})
+    assert 'FELL at t = 0.85 s' in text
