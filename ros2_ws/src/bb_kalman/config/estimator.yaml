@@ -1,0 +1,18 @@
+# Defaults of the tilt estimator nodes (kalman_node and complementary_node, node name
+# tilt_estimator). Equal to the code defaults in bb_kalman/settings.py (a unit test checks).
+# SI units, radians. The Kalman tuning is the seed's (degree units) times (pi/180)^2, which keeps
+# every ratio and so the filter's gain: see docs/estimation.md.
+# Each node declares only the parameters of its own filter and ignores the others.
+tilt_estimator:
+  ros__parameters:
+    init_samples: 50                 # stationary start-up samples (seed: 50)
+    max_gap: 0.1                     # s; a longer stamp gap (or a jump back) re-initialises
+    accel_range_g: 2.0               # MPU-6050 accelerometer full scale [g]
+    gyro_range_dps: 1000.0           # MPU-6050 gyro full scale [deg/s]
+    # Kalman filter (kalman_node)
+    q_angle: 9.138522593601256e-06   # rad^2/s       = 0.03 deg^2/s   (seed Q_angle)
+    q_bias: 3.0461741978670857e-06   # (rad/s)^2/s   = 0.01 (deg/s)^2/s (seed Q_gyro)
+    r_measure: 1.5230870989335429e-05  # rad^2       = 0.05 deg^2     (seed R)
+    p0: 0.0015230870989335428        # rad^2         = 5 deg^2        (seed sketch P_00, P_11)
+    # Complementary filter (complementary_node)
+    time_constant: 0.0844            # s; 1 - beta = K0 of the Kalman filter at 200 Hz
