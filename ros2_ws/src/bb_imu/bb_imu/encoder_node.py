@@ -18,6 +18,7 @@ import sys
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
@@ -40,19 +41,10 @@ class EncoderNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('encoders', **kwargs)
-        d = _DEFAULTS
-        self.declare_parameter('counts_per_rev', d.counts_per_rev, ParameterDescriptor(
-            description='encoder counts per wheel revolution (562: rising edges of one channel '
-                        'as the seed decoded; 2248: full quadrature)',
-            integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=0)]))
-        self.declare_parameter('reverse_edge_offset', d.reverse_edge_offset, ParameterDescriptor(
-            description='position within a tick of the edge counted when turning backward, '
-                        'ticks: 0.5 = the seed decoder (interrupt on the rising edge of A only), '
-                        '0 = full quadrature',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.99, step=0.0)]))
-        self.declare_parameter('speed_window', d.speed_window, ParameterDescriptor(
-            description='speed from the count difference over this many samples (seed: 10)',
-            integer_range=[IntegerRange(from_value=1, to_value=1000, step=0)]))
+        try:
+            self._declare_parameters()
+        except ParameterException as exc:  # out of a declared range, wrong type
+            raise ValueError(f'encoders: {exc}') from exc
         self.config = self._config({n: self.get_parameter(n).value for n in _MODEL_PARAMS})
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -71,6 +63,21 @@ class EncoderNode(Node):
             f'encoders: {self.config.counts_per_rev} counts/rev '
             f'(tick {self.config.tick * 1e3:.3f} mrad), reverse edge at {self.config.reverse_edge_offset} '
             f'tick, speed over {self.config.speed_window} samples')
+
+    def _declare_parameters(self) -> None:
+        d = _DEFAULTS
+        self.declare_parameter('counts_per_rev', d.counts_per_rev, ParameterDescriptor(
+            description='encoder counts per wheel revolution (562: rising edges of one channel '
+                        'as the seed decoded; 2248: full quadrature)',
+            integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=0)]))
+        self.declare_parameter('reverse_edge_offset', d.reverse_edge_offset, ParameterDescriptor(
+            description='position within a tick of the edge counted when turning backward, '
+                        'ticks: 0.5 = the seed decoder (interrupt on the rising edge of A only), '
+                        '0 = full quadrature',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.99, step=0.0)]))
+        self.declare_parameter('speed_window', d.speed_window, ParameterDescriptor(
+            description='speed from the count difference over this many samples (seed: 10)',
+            integer_range=[IntegerRange(from_value=1, to_value=1000, step=0)]))
 
     @staticmethod
     def _config(values: dict) -> EncoderConfig:

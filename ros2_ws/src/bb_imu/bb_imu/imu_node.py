@@ -21,6 +21,7 @@ import sys
 import numpy as np
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
@@ -51,6 +52,34 @@ class ImuNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('imu', **kwargs)
+        try:
+            self._declare_parameters()
+        except ParameterException as exc:  # out of a declared range, wrong type
+            raise ValueError(f'imu: {exc}') from exc
+
+        values = {name: self.get_parameter(name).value for name in _MODEL_PARAMS}
+        self.model = Mpu6050(self._config(values))  # ValueError -> exit status 2
+        self.frame_id = self.get_parameter('frame_id').value
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.dropped_nonfinite = 0
+        self.dropped_stale = 0
+        self.resets = 0
+        self.saturated = 0
+        self.published = 0
+        self._last_ns: int | None = None
+
+        self.pub = self.create_publisher(Imu, '/imu/data_raw', qos_profile_sensor_data)
+        self.sub = self.create_subscription(Imu, '/sim/imu', self._on_sim_imu,
+                                            qos_profile_sensor_data)
+        cfg = self.model.config
+        self.get_logger().info(
+            f'MPU-6050 model: +-{cfg.accel_range_g} g, +-{cfg.gyro_range_dps} deg/s, '
+            f'seed {cfg.seed}, accel {cfg.accel_noise_density:.4g} m/s^2/sqrt(Hz), '
+            f'gyro {cfg.gyro_noise_density:.4g} rad/s/sqrt(Hz), gyro bias '
+            f'{np.round(self.model.gyro_bias, 6).tolist()} rad/s')
+
+    def _declare_parameters(self) -> None:
         d = _DEFAULTS
         self.declare_parameter('seed', d.seed, ParameterDescriptor(
             description='seed of every random process of the IMU model (np.random.default_rng)',
@@ -81,28 +110,6 @@ class ImuNode(Node):
                                    floating_point_range=_frange(0.0, 0.1)))
         self.declare_parameter('frame_id', FRAME_ID, ParameterDescriptor(
             description='frame_id of /imu/data_raw', read_only=True))
-
-        values = {name: self.get_parameter(name).value for name in _MODEL_PARAMS}
-        self.model = Mpu6050(self._config(values))  # ValueError -> exit status 2
-        self.frame_id = self.get_parameter('frame_id').value
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-
-        self.dropped_nonfinite = 0
-        self.dropped_stale = 0
-        self.resets = 0
-        self.saturated = 0
-        self.published = 0
-        self._last_ns: int | None = None
-
-        self.pub = self.create_publisher(Imu, '/imu/data_raw', qos_profile_sensor_data)
-        self.sub = self.create_subscription(Imu, '/sim/imu', self._on_sim_imu,
-                                            qos_profile_sensor_data)
-        cfg = self.model.config
-        self.get_logger().info(
-            f'MPU-6050 model: +-{cfg.accel_range_g} g, +-{cfg.gyro_range_dps} deg/s, '
-            f'seed {cfg.seed}, accel {cfg.accel_noise_density:.4g} m/s^2/sqrt(Hz), '
-            f'gyro {cfg.gyro_noise_density:.4g} rad/s/sqrt(Hz), gyro bias '
-            f'{np.round(self.model.gyro_bias, 6).tolist()} rad/s')
 
     @staticmethod
     def _config(values: dict) -> Mpu6050Config:
