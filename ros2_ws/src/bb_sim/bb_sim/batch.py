@@ -1,0 +1,387 @@
+"""The node graph in one process, without DDS: the batch path of sweeps and benchmarks.
+
+:class:`BatchGraph` runs the cores the nodes run -- the PyBullet plant (``sim``), the MPU-6050
+model (``imu``), the encoder model (``encoders``), a tilt estimator behind its
+:class:`~bb_kalman.estimator.EstimatorRunner` (``tilt_estimator``) and the balance controller
+core (``balance_controller``) -- in lockstep, replicating the graph's data flow:
+
+for each sensor period k (sim time ``t_k = k / sensor_rate``, stamp ``t_k`` in integer ns):
+
+1. ``sim``: the plant's truth at ``t_k`` (``/sim/joint_states``, ``/sim/imu``, ``/sim/tilt``);
+2. ``encoders``: count edges and estimate speeds (the first sample only initialises, dt None);
+3. ``imu``: the first sample only starts the clock; later ones give an MPU-6050 reading with
+   ``dt`` from the stamps (so the IMU's k-th reading is the sim's sample k, as over DDS);
+4. ``tilt_estimator``: ``runner.process(stamp, gyro, accel)``; from the end of its start-up on,
+   an estimate (tilt, bias-corrected rate) stamped ``t_k``;
+5. ``balance_controller``: the contract's answer rule, with ``/joint_states`` arriving before
+   ``/imu/data`` (the shorter path; the rule makes the outcome independent of the order, except
+   at the very first estimate, see below): on ``/joint_states`` (stamp t) with no estimate ever,
+   or the newest one older than ``input_timeout``, the answer is ``[0, 0]`` (motors cut); on
+   ``/imu/data`` (stamp t) not yet answered, the answer is the core's duty for that estimate and
+   the joint states of stamp t;
+6. ``sim``: the answer is applied (or, without an answer, the previous command, as after a
+   lockstep timeout) and the plant steps one sensor period; the body is held still until
+   ``release_time``; pushes are applied at their period.
+
+The same seeds (``seed`` of the sim and of the IMU) give the same sequences as the graph.
+What is not replicated: wall-clock behaviour (the controller's 20 ms wall-time fallback for a
+pending estimate, the sim's lockstep timeout), parameter changes at run time, resets.
+
+Nothing here imports rclpy.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+
+from bb_sim.plant import Plant
+from bb_sim.robot_params import RobotParams, load_robot_params
+
+ESTIMATORS = ('kalman', 'complementary')
+CONTROLLERS = ('lqr', 'pid')
+
+
+def stamp_ns(t: float) -> int:
+    """Sim time [s] as an integer-nanosecond stamp (what the header carries)."""
+    return int(round(t * 1e9))
+
+
+@dataclasses.dataclass
+class Push:
+    """A horizontal impulse [N s] (+x forward) at ``height`` [m] above the axle, at time ``t``."""
+
+    t: float
+    impulse: float
+    height: float = 0.1
+
+
+@dataclasses.dataclass
+class BatchConfig:
+    """One lockstep run of the graph (SI units; defaults = the nodes' defaults).
+
+    ``rig`` = ``(profile, amplitude, period)`` puts the plant in rig mode at ``release_time``
+    (the body held still before, for the IMU's start-up, then moved kinematically with the
+    wheels in the air); ``imu`` / ``encoder`` / ``estimator_params`` /
+    ``controller_params`` are keyword overrides of the cores' configurations.
+    """
+
+    duration: float = 5.0
+    sensor_rate: float = 200.0
+    physics_rate: float = 1000.0
+    initial_tilt: float = 0.0
+    release_time: float = 0.3
+    seed: int = 0
+    imu_seed: int = 0
+    estimator: str = 'kalman'
+    controller: str = 'lqr'
+    dead_zone: float = 0.0
+    backlash: float = 0.0
+    pwm_bits: int = 0
+    rig: tuple | None = None
+    pushes: Sequence[Push] = ()
+    imu: dict = dataclasses.field(default_factory=dict)
+    encoder: dict = dataclasses.field(default_factory=dict)
+    estimator_params: dict = dataclasses.field(default_factory=dict)
+    controller_params: dict = dataclasses.field(default_factory=dict)
+    stop_when_fallen: bool = False
+
+    def __post_init__(self) -> None:
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f'estimator must be one of {ESTIMATORS}, got {self.estimator!r}')
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f'controller must be one of {CONTROLLERS}, got {self.controller!r}')
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f'duration must be > 0 s, got {self.duration!r}')
+
+
+@dataclasses.dataclass
+class BatchResult:
+    """Per-sample records (arrays of length n_samples) and counters of one run.
+
+    ``t`` [s]; ``tilt`` true tilt [rad]; ``tilt_rate`` [rad/s]; ``x`` axle travel [m];
+    ``estimate`` the published ``/tilt`` (NaN where none); ``accel_angle`` atan2(-ax, az) of
+    the raw IMU sample (NaN at sample 0, which the IMU does not publish); ``gyro_y`` raw gyro
+    rate (NaN at 0); ``duty`` the command applied after sample k; ``answered`` whether the
+    controller answered sample k; ``cut`` whether that answer was a motor cut.
+    """
+
+    t: np.ndarray
+    tilt: np.ndarray
+    tilt_rate: np.ndarray
+    x: np.ndarray
+    estimate: np.ndarray
+    accel_angle: np.ndarray
+    gyro_y: np.ndarray
+    duty: np.ndarray
+    answered: np.ndarray
+    cut: np.ndarray
+    gyro_bias_true: np.ndarray
+    raw_gyro: np.ndarray
+    raw_accel: np.ndarray
+    stamp_ns: np.ndarray
+    init_bias: float
+    fell: bool
+    fall_time: float | None
+    unanswered: int
+    final_state: dict
+
+    @property
+    def tilt_messages(self) -> np.ndarray:
+        """The ``/tilt`` sequence the estimator published, in order (NaNs left out)."""
+        return self.estimate[~np.isnan(self.estimate)]
+
+
+def _make_estimator(cfg: BatchConfig):
+    from bb_kalman.complementary import ComplementaryTilt
+    from bb_kalman.estimator import EstimatorRunner
+    from bb_kalman.tilt_kalman import TiltKalman
+    p = dict(cfg.estimator_params)
+    runner_keys = ('accel_range_g', 'gyro_range_dps', 'max_gap')
+    runner_kw = {k: p.pop(k) for k in runner_keys if k in p}
+    if cfg.estimator == 'kalman':
+        f = TiltKalman(**p)
+    else:
+        f = ComplementaryTilt(**p)
+    return f, EstimatorRunner(f, **runner_kw)
+
+
+def estimate_pitch(theta: float) -> float:
+    """The tilt the controller reads from the estimator's ``/imu/data`` orientation.
+
+    The estimator sends ``q = (0, sin(theta/2), 0, cos(theta/2))``; the controller takes the
+    pitch ``asin(2 (w y - z x))`` of it, which equals ``theta`` only to rounding: the batch path
+    does the same arithmetic so that it stays bit-identical to the graph.
+    """
+    half = 0.5 * theta
+    y, w = math.sin(half), math.cos(half)
+    s = 2.0 * (w * y - 0.0 * 0.0)
+    return math.asin(max(-1.0, min(1.0, s)))
+
+
+class ControllerShell:
+    """The controller node's answer rule around :class:`bb_control.controller.BalanceController`.
+
+    A port of ``bb_control.controller_node``'s answering state (answered stamps, joint states
+    by stamp, newest estimate and joint-state stamps, one pending estimate) without its
+    wall-clock parts (pending timeout, status) and without the sim-time watchdog (in lockstep
+    the sim waits for an answer, and the joint-state rule answers before the watchdog could).
+    Each handler returns ``(duty, cut)`` when the node would publish, else None.
+    """
+
+    def __init__(self, core, robot: RobotParams):
+        self.core = core
+        self.robot = robot
+        self.answered: set[int] = set()
+        self.joints: dict[int, tuple] = {}
+        self.newest_js_ns: int | None = None
+        self.newest_est_ns: int | None = None
+        self.pending: tuple | None = None
+        self.counters = dict(answered=0, zero_no_estimate=0, zero_stale_estimate=0,
+                             duplicates=0)
+
+    def _compute(self, t_ns, theta, theta_dot, phi, phi_dot):
+        res = self.core.step(theta, theta_dot, phi, phi_dot, t_ns * 1e-9)
+        self.answered.add(t_ns)
+        self.counters['answered'] += 1
+        return float(res.duty), res.cut_reason is not None
+
+    def _answer_pending(self, use_newest: bool):
+        t_ns, theta, theta_dot = self.pending
+        self.pending = None
+        if t_ns in self.joints:
+            phi, phi_dot = self.joints[t_ns]
+        elif self.newest_js_ns is not None and (use_newest or self.newest_js_ns >= t_ns):
+            phi, phi_dot = self.joints[self.newest_js_ns]
+        else:
+            phi, phi_dot = math.nan, math.nan
+        return self._compute(t_ns, theta, theta_dot, phi, phi_dot)
+
+    def on_joint_states(self, t_ns: int, position, velocity):
+        pos = (0 + float(position[0]) + float(position[1])) / 2.0   # wheel_mean(): sum / 2
+        vel = (0 + float(velocity[0]) + float(velocity[1])) / 2.0
+        self.joints[t_ns] = (pos, vel)
+        while len(self.joints) > 64:
+            del self.joints[next(iter(self.joints))]
+        if self.newest_js_ns is None or t_ns > self.newest_js_ns:
+            self.newest_js_ns = t_ns
+        if self.pending is not None and self.pending[0] <= t_ns:
+            return self._answer_pending(use_newest=False)
+        if t_ns in self.answered:
+            return None
+        if self.newest_est_ns is None:
+            reason = 'no estimate'
+        elif t_ns - self.newest_est_ns > self.core.limits.input_timeout * 1e9 + 1:
+            reason = 'stale estimate'
+        else:
+            return None
+        self.core.cut(reason)
+        self.answered.add(t_ns)
+        self.counters['zero_' + reason.replace(' ', '_')] += 1
+        return 0.0, True
+
+    def on_estimate(self, t_ns: int, theta_sent: float, theta_dot: float):
+        if t_ns in self.answered:
+            self.counters['duplicates'] += 1
+            return None
+        theta = estimate_pitch(theta_sent)
+        if self.newest_est_ns is None or t_ns > self.newest_est_ns:
+            self.newest_est_ns = t_ns
+        out = None
+        if self.pending is not None:
+            out = self._answer_pending(use_newest=True)
+        if self.newest_js_ns is not None and self.newest_js_ns >= t_ns:
+            phi, phi_dot = self.joints.get(t_ns, self.joints[self.newest_js_ns])
+            res = self._compute(t_ns, theta, float(theta_dot), phi, phi_dot)
+            return res if out is None else out
+        self.pending = (t_ns, theta, float(theta_dot))
+        return out
+
+
+class BatchGraph:
+    """Build the cores of one run from a :class:`BatchConfig`; :meth:`run` it once."""
+
+    def __init__(self, cfg: BatchConfig | None = None, robot: RobotParams | None = None,
+                 plant: Plant | None = None):
+        from bb_control.controller import BalanceController, SafetyLimits
+        from bb_imu.encoder import EncoderConfig, EncoderModel
+        from bb_imu.mpu6050 import Mpu6050, Mpu6050Config
+        self.cfg = cfg = cfg or BatchConfig()
+        self.robot = robot = robot or load_robot_params()
+        if plant is None:
+            plant = Plant(robot, physics_rate=cfg.physics_rate, sensor_rate=cfg.sensor_rate,
+                          dead_zone=cfg.dead_zone, backlash=cfg.backlash, pwm_bits=cfg.pwm_bits,
+                          seed=cfg.seed)
+            self._own_plant = True
+        else:
+            plant.configure_motors(dead_zone=cfg.dead_zone, backlash=cfg.backlash,
+                                   pwm_bits=cfg.pwm_bits)
+            self._own_plant = False
+        self.plant = plant
+        self.imu = Mpu6050(Mpu6050Config(seed=cfg.imu_seed, **cfg.imu))
+        self.encoders = EncoderModel(EncoderConfig(**cfg.encoder))
+        self.filter, self.runner = _make_estimator(cfg)
+        cp = dict(cfg.controller_params)
+        limits = SafetyLimits(**{k: cp.pop(k) for k in ('fall_angle', 'rearm_angle',
+                                                         'input_timeout') if k in cp})
+        self.controller = BalanceController(robot, mode=cfg.controller, limits=limits, **cp)
+        self.shell = ControllerShell(self.controller, robot)
+
+    def close(self) -> None:
+        if self._own_plant:
+            self.plant.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def run(self) -> BatchResult:
+        cfg, plant = self.cfg, self.plant
+        n = int(round(cfg.duration * cfg.sensor_rate))
+        plant.reset(cfg.initial_tilt)
+        plant.hold(cfg.release_time > 0.0)
+        rig_pending = cfg.rig is not None
+        if rig_pending and cfg.release_time <= 0.0:
+            plant.set_rig(*cfg.rig)
+            rig_pending = False
+        pushes = sorted(cfg.pushes, key=lambda p: p.t)
+        push_i = 0
+        rec = {k: np.full(n, np.nan) for k in ('t', 'tilt', 'tilt_rate', 'x', 'estimate',
+                                               'accel_angle', 'gyro_y', 'duty', 'bias')}
+        raw_g = np.full((n, 3), np.nan)
+        raw_a = np.full((n, 3), np.nan)
+        stamps = np.zeros(n, dtype=np.int64)
+        answered = np.zeros(n, dtype=bool)
+        cut = np.zeros(n, dtype=bool)
+        imu_last_ns = None
+        enc_last_ns = None
+        duty = 0.0
+        unanswered = 0
+        fell, fall_time = False, None
+        fall_angle = self.controller.limits.fall_angle
+        init_bias = math.nan
+        last_k = n - 1
+        for k in range(n):
+            s = plant.sample()
+            t_ns = stamp_ns(s.t)
+            rec['t'][k] = s.t
+            stamps[k] = t_ns
+            rec['tilt'][k] = s.tilt
+            rec['tilt_rate'][k] = s.tilt_rate
+            rec['x'][k] = s.x
+            answer = None
+            # encoders (/sim/joint_states -> /joint_states)
+            dt_enc = None if enc_last_ns is None else (t_ns - enc_last_ns) * 1e-9
+            enc_last_ns = t_ns
+            pos, vel = self.encoders.update(s.wheel_angle, dt_enc)
+            a = self.shell.on_joint_states(t_ns, pos, vel)
+            if a is not None:
+                answer = a
+            # imu (/sim/imu -> /imu/data_raw) -> estimator (/imu/data, /tilt)
+            if imu_last_ns is None:
+                imu_last_ns = t_ns
+            else:
+                dt = (t_ns - imu_last_ns) * 1e-9
+                imu_last_ns = t_ns
+                smp = self.imu.sample(s.imu_specific_force, s.imu_angular_velocity, dt)
+                g = smp.angular_velocity
+                acc = smp.linear_acceleration
+                rec['accel_angle'][k] = math.atan2(-float(acc[0]), float(acc[2]))
+                rec['gyro_y'][k] = float(g[1])
+                rec['bias'][k] = float(self.imu.gyro_bias[1])
+                raw_g[k] = g
+                raw_a[k] = acc
+                if self.runner.process(t_ns, (float(g[0]), float(g[1]), float(g[2])),
+                                       (float(acc[0]), float(acc[1]), float(acc[2]))):
+                    theta = self.filter.angle
+                    if math.isnan(init_bias):
+                        init_bias = self.filter.stats.bias if self.filter.stats else math.nan
+                    rec['estimate'][k] = theta
+                    a = self.shell.on_estimate(t_ns, theta, self.runner.rate_y)
+                    if a is not None and answer is None:
+                        answer = a
+            if answer is None:
+                unanswered += 1
+            else:
+                duty = answer[0]
+                answered[k] = True
+                cut[k] = answer[1]
+            rec['duty'][k] = duty
+            if not fell and cfg.rig is None and abs(s.tilt) > fall_angle:
+                fell, fall_time = True, s.t
+                if cfg.stop_when_fallen:
+                    last_k = k
+                    break
+            # sim: release, pushes, one sensor period
+            if plant.held and s.t >= cfg.release_time - 1e-12:
+                plant.hold(False)
+                if rig_pending:
+                    plant.set_rig(*cfg.rig)
+                    rig_pending = False
+            while push_i < len(pushes) and pushes[push_i].t <= s.t + 1e-12:
+                plant.push(pushes[push_i].impulse, pushes[push_i].height)
+                push_i += 1
+            plant.step_sensor_period(duty, duty)
+        m = last_k + 1
+        s = plant.sample()
+        final = dict(t=s.t, tilt=s.tilt, tilt_rate=s.tilt_rate, x=s.x, x_dot=s.x_dot,
+                     wheel_angle=tuple(s.wheel_angle), wheel_speed=tuple(s.wheel_speed))
+        return BatchResult(
+            t=rec['t'][:m], tilt=rec['tilt'][:m], tilt_rate=rec['tilt_rate'][:m],
+            x=rec['x'][:m], estimate=rec['estimate'][:m], accel_angle=rec['accel_angle'][:m],
+            gyro_y=rec['gyro_y'][:m], duty=rec['duty'][:m], answered=answered[:m],
+            cut=cut[:m], gyro_bias_true=rec['bias'][:m], raw_gyro=raw_g[:m],
+            raw_accel=raw_a[:m], stamp_ns=stamps[:m], init_bias=init_bias, fell=fell,
+            fall_time=fall_time, unanswered=unanswered, final_state=final)
+
+
+def run(cfg: BatchConfig | None = None, robot: RobotParams | None = None,
+        plant: Plant | None = None) -> BatchResult:
+    """Run one lockstep scenario in this process (see the module docstring)."""
+    with BatchGraph(cfg, robot, plant) as graph:
+        return graph.run()
