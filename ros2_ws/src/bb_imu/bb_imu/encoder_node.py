@@ -102,20 +102,22 @@ class EncoderNode(Node):
         self.model = None  # counters start again at the next sample
         return SetParametersResult(successful=True)
 
-    def _drop(self, why: str) -> None:
-        self.dropped_invalid += 1
-        self.get_logger().warning(
-            f'dropped a /sim/joint_states sample: {why} (dropped so far: '
-            f'{self.dropped_invalid})', throttle_duration_sec=WARN_PERIOD)
-
     def _on_joints(self, msg: JointState) -> None:
         names = list(msg.name)
         angles = list(msg.position)
+        # one warning call per reason: rclpy throttles per call site
         if not names or len(angles) != len(names):
-            self._drop(f'{len(names)} names but {len(angles)} positions')
+            self.dropped_invalid += 1
+            self.get_logger().warning(
+                f'dropped a /sim/joint_states sample: {len(names)} names but {len(angles)} '
+                f'positions (dropped so far: {self.dropped_invalid})',
+                throttle_duration_sec=WARN_PERIOD)
             return
         if not all(math.isfinite(a) for a in angles):
-            self._drop('non-finite position')
+            self.dropped_invalid += 1
+            self.get_logger().warning(
+                f'dropped a /sim/joint_states sample: non-finite position (dropped so far: '
+                f'{self.dropped_invalid})', throttle_duration_sec=WARN_PERIOD)
             return
         t = stamp_ns(msg.header.stamp)
         dt = None
