@@ -1,0 +1,223 @@
+"""The tilt estimator node shared by ``kalman_node`` and ``complementary_node``.
+
+A thin shell around a pure filter (:mod:`bb_kalman.tilt_kalman` or :mod:`bb_kalman.complementary`)
+driven through :class:`bb_kalman.estimator.EstimatorRunner`:
+
+- subscribes ``imu/data_raw`` (sensor_msgs/Imu, sensor-data QoS); ``dt`` from the header stamps;
+- publishes, for each accepted sample after the start-up, with the raw sample's header:
+  ``tilt`` (std_msgs/Float64, rad), ``imu/data`` (sensor_msgs/Imu: pitch quaternion about +y,
+  bias-corrected rates, covariances from the filter, acceleration passed through) and
+  ``~/gyro_bias`` (std_msgs/Float64, rad/s, the filter's estimate of the y gyro bias);
+- publishes a ``diagnostic_msgs/DiagnosticArray`` on ``/diagnostics`` once a second (status name
+  = the node's full name): counters of received, dropped and re-initialised samples, bias, state.
+
+Nothing is published on the data topics before the start-up is over. Topic names are relative
+and the bias topic is private, so two estimators run side by side with remaps, e.g.
+``-r __node:=tilt_cf -r /tilt:=/tilt_cf -r /imu/data:=/imu/data_cf``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Float64
+
+from bb_kalman.complementary import ComplementaryTilt
+from bb_kalman.estimator import (
+    COUNTER_NAMES, EV_NONFINITE, EV_OUTPUT, EV_REINIT_BACK, EV_REINIT_GAP, EV_SATURATED, EV_STALE,
+    EstimatorRunner)
+from bb_kalman.settings import NODE_NAME, PARAMS, ParamSpec, validate
+from bb_kalman.tilt_kalman import TiltKalman
+
+DEFAULT_FRAME = 'imu_link'
+UNKNOWN_VARIANCE = 1.0e6
+"""rad^2: variance given to roll and yaw, which this 1-axis filter does not estimate (REP-145)."""
+WARN_THROTTLE = 2.0   # s between repeated warnings of one kind
+DIAGNOSTICS_PERIOD = 1.0   # s
+
+# parameter name -> attribute of the filter it sets at run time
+_KALMAN_TUNING = {'q_angle': 'q_angle', 'q_bias': 'q_bias', 'r_measure': 'r', 'p0': 'p0'}
+
+
+def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+    if isinstance(spec.default, int):
+        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+    else:
+        d.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    return d
+
+
+def make_filter(kind: str, values: dict):
+    """The pure filter of ``kind`` ('kalman' or 'complementary') from parameter values."""
+    if kind == 'kalman':
+        return TiltKalman(q_angle=values['q_angle'], q_bias=values['q_bias'],
+                          r=values['r_measure'], p0=values['p0'],
+                          init_samples=values['init_samples'])
+    if kind == 'complementary':
+        return ComplementaryTilt(time_constant=values['time_constant'],
+                                 init_samples=values['init_samples'])
+    raise ValueError(f'unknown filter kind {kind!r}: kalman or complementary')
+
+
+class EstimatorNode(Node):
+    """Tilt estimator node around the filter ``kind`` ('kalman' or 'complementary')."""
+
+    def __init__(self, kind: str, node_name: str = NODE_NAME, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self._kind = kind
+        self._specs = {s.name: s for s in PARAMS[kind]}
+        values = {}
+        for name, spec in self._specs.items():
+            try:
+                values[name] = self.declare_parameter(name, spec.default, _descriptor(spec)).value
+            except ParameterException as exc:
+                raise ValueError(f'parameter {name}: {exc}') from exc
+            reason = validate(spec, values[name])
+            if reason is not None:
+                raise ValueError(f'parameter {reason}')
+        self._filter = make_filter(kind, values)
+        self._runner = EstimatorRunner(self._filter, values['accel_range_g'],
+                                       values['gyro_range_dps'], values['max_gap'])
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+
+        self._tilt_pub = self.create_publisher(Float64, 'tilt', qos_profile_sensor_data)
+        self._imu_pub = self.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
+        self._bias_pub = self.create_publisher(Float64, '~/gyro_bias', qos_profile_sensor_data)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._sub = self.create_subscription(Imu, 'imu/data_raw', self._on_imu,
+                                             qos_profile_sensor_data)
+        self._diag_timer = self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+        self._was_initialised = False
+        self._drops_since_report = 0
+        self.get_logger().info(
+            f'{kind} tilt estimator: waiting for {values["init_samples"]} stationary samples '
+            f'on {self._sub.topic_name}')
+
+    # -- parameters -------------------------------------------------------------------------
+    def _check_parameters(self, params) -> SetParametersResult:
+        for p in params:
+            spec = self._specs.get(p.name)
+            if spec is None:
+                continue
+            reason = validate(spec, p.value)
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params) -> None:
+        f = self._filter
+        for p in params:
+            if p.name in _KALMAN_TUNING and self._kind == 'kalman':
+                setattr(f, _KALMAN_TUNING[p.name], float(p.value))
+            elif p.name == 'time_constant' and self._kind == 'complementary':
+                f.time_constant = float(p.value)
+            elif p.name == 'init_samples':
+                f.init_samples = int(p.value)
+            elif p.name == 'max_gap':
+                self._runner.max_gap = float(p.value)
+            else:
+                continue
+            self.get_logger().info(f'{p.name} set to {p.value}')
+
+    # -- data -------------------------------------------------------------------------------
+    def _on_imu(self, msg: Imu) -> None:
+        stamp = msg.header.stamp
+        g = msg.angular_velocity
+        a = msg.linear_acceleration
+        runner = self._runner
+        if not runner.process(stamp.sec * 1_000_000_000 + stamp.nanosec,
+                              (g.x, g.y, g.z), (a.x, a.y, a.z)):
+            self._report(runner.last_event, stamp)
+            return
+        f = self._filter
+        theta = f.angle
+        var = f.angle_variance
+        if not (math.isfinite(theta) and math.isfinite(f.bias) and math.isfinite(var)):
+            # Cannot happen with finite input and positive tuning; never publish it if it does.
+            self.get_logger().error(f'filter state not finite (theta={theta}, bias={f.bias}); '
+                                    're-initialising')
+            runner.reset()
+            return
+        if runner.last_event != EV_OUTPUT:
+            self._report(runner.last_event, stamp)
+        if not self._was_initialised:
+            self._was_initialised = True
+            self.get_logger().info(
+                f'initialised from {f.init_count} samples: tilt {theta:.4f} rad, '
+                f'gyro bias ({runner.bias_x:.5f}, {f.bias:.5f}, {runner.bias_z:.5f}) rad/s')
+
+        out = Imu()
+        out.header.stamp = stamp
+        out.header.frame_id = msg.header.frame_id or DEFAULT_FRAME
+        half = 0.5 * theta                       # rotation by theta about +y
+        out.orientation.y = math.sin(half)
+        out.orientation.w = math.cos(half)
+        out.orientation_covariance = [UNKNOWN_VARIANCE, 0.0, 0.0,
+                                      0.0, var, 0.0,
+                                      0.0, 0.0, UNKNOWN_VARIANCE]
+        out.angular_velocity.x = runner.rate_x
+        out.angular_velocity.y = runner.rate_y
+        out.angular_velocity.z = runner.rate_z
+        cov = msg.angular_velocity_covariance
+        if cov[0] != -1.0:
+            cov = list(cov)
+            cov[4] += f.bias_variance            # the corrected rate inherits the bias's variance
+        out.angular_velocity_covariance = cov
+        out.linear_acceleration = a
+        out.linear_acceleration_covariance = msg.linear_acceleration_covariance
+        self._imu_pub.publish(out)
+        self._tilt_pub.publish(Float64(data=theta))
+        self._bias_pub.publish(Float64(data=f.bias))
+
+    def _report(self, event: str, stamp) -> None:
+        log = self.get_logger()
+        c = self._runner.counters
+        t = stamp.sec + stamp.nanosec * 1e-9
+        if event in (EV_NONFINITE, EV_SATURATED, EV_STALE):
+            self._drops_since_report += 1
+            log.warning(f'dropped a {event} sample at t={t:.4f} s ({c["dropped_" + event]} so far)',
+                        throttle_duration_sec=WARN_THROTTLE)
+        elif event in (EV_REINIT_GAP, EV_REINIT_BACK):
+            self._was_initialised = False
+            what = 'a stamp gap' if event == EV_REINIT_GAP else 'time jumping back'
+            log.warning(f're-initialising after {what} at t={t:.4f} s '
+                        f'({c[event]} so far)', throttle_duration_sec=WARN_THROTTLE)
+
+    def _publish_diagnostics(self) -> None:
+        f = self._filter
+        runner = self._runner
+        status = DiagnosticStatus()
+        status.name = self.get_fully_qualified_name()
+        status.hardware_id = DEFAULT_FRAME
+        if not f.initialised:
+            status.level = DiagnosticStatus.WARN
+            status.message = f'initialising ({f.init_count}/{f.init_samples} samples)'
+        elif self._drops_since_report:
+            status.level = DiagnosticStatus.WARN
+            status.message = f'{self._drops_since_report} samples dropped in the last period'
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = 'estimating'
+        self._drops_since_report = 0
+        values = [('filter', self._kind), ('initialised', str(f.initialised).lower())]
+        values += [(k, str(runner.counters[k])) for k in COUNTER_NAMES]
+        if f.initialised:
+            values += [('tilt', f'{f.angle:.6g}'), ('gyro_bias_y', f'{f.bias:.6g}'),
+                       ('gyro_bias_x', f'{runner.bias_x:.6g}'),
+                       ('gyro_bias_z', f'{runner.bias_z:.6g}'),
+                       ('tilt_variance', f'{f.angle_variance:.6g}')]
+        status.values = [KeyValue(key=k, value=v) for k, v in values]
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [status]
+        self._diag_pub.publish(msg)
