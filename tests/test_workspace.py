@@ -18,7 +18,7 @@ EMAIL = re.compile(r'^[^@\s]+@[^@\s]+\.[a-z]{2,}$')
 def test_colcon_lists_the_four_packages_as_ament_python():
     colcon = shutil.which('colcon')
     assert colcon, 'colcon not on PATH (run through scripts/test.sh)'
-    out = subprocess.run([colcon, 'list', '--base-paths', SRC], capture_output=True, text=True,
+    out = subprocess.run([colcon, '--log-base', os.devnull, 'list', '--base-paths', SRC], capture_output=True, text=True,
                          check=True).stdout
     found = {line.split('\t')[0]: line.split('\t')[-1] for line in out.splitlines() if line}
     assert found == {p: '(ros.ament_python)' for p in PACKAGES}, out
