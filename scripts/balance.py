@@ -54,6 +54,7 @@ FALL_GRACE = 0.5             # s of sim time recorded after a fall before the ru
 STALL_TIMEOUT = 30.0         # s wall time without sim time advancing -> the graph stalled
 STARTUP_TIMEOUT = 60.0       # s wall time for the nodes to appear in the graph
 PUSH_HEIGHT = 0.1            # m above the axle, where a push hits the body
+SIM_DURATION_MARGIN = 0.05   # s: the sim's own `duration` is the run's plus this
 DISCOVERY_PERIOD = 0.5       # s wall time between looks for new topics (status topics)
 
 EXIT_OK, EXIT_FELL, EXIT_USAGE, EXIT_NODE_FAILED, EXIT_STALLED, EXIT_NOT_DONE = 0, 1, 2, 3, 4, 5
@@ -73,6 +74,7 @@ class RunResult:
     plot: str | None = None
     log_dir: str | None = None
     failures: list = field(default_factory=list)
+    series: object = None    # bb_launch.monitor.Series: the samples the figures come from
 
     @property
     def ok(self) -> bool:
@@ -144,6 +146,7 @@ class Options:
     record: str | None = None
     plot: str | None = None
     summary_json: str | None = None
+    summary_text: str | None = None
     gui: bool = False
     dead_zone: float = 0.0
     backlash: float = 0.0
@@ -220,6 +223,8 @@ def run_parameters(opts: Options) -> dict:
         'gear_backlash': float(opts.backlash),
         'rate_factor': float(opts.rate_factor),
         'release_time': float(opts.release_time),
+        # A backstop: the sim stops itself one sample after the launcher's end of the run.
+        'duration': float(opts.duration) + SIM_DURATION_MARGIN,
     }
     if opts.pushes:   # the first push by parameters (exact in sim time), later ones by service
         t, impulse, height = opts.pushes[0]
@@ -363,7 +368,7 @@ def run(**options) -> RunResult:
     recording = opts.record
     if opts.plot and not recording:
         recording = os.path.join(log_dir, 'run.mcap')
-    for path in (recording, opts.plot, opts.summary_json):
+    for path in (recording, opts.plot, opts.summary_json, opts.summary_text):
         if path and os.path.dirname(os.path.abspath(path)):
             os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
 
@@ -386,15 +391,21 @@ def run(**options) -> RunResult:
         stack.callback(ctx.try_shutdown)
         monitor = Monitor(ctx, recorder)
         stack.callback(monitor.close)
-        executor = SingleThreadedExecutor(context=ctx)
+        if os.environ.get('BB_EXECUTOR', 'events') == 'single':
+            executor = SingleThreadedExecutor(context=ctx)
+        else:   # about half the CPU per message of the single-threaded executor
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor(context=ctx)
         executor.add_node(monitor.node)
         stack.callback(executor.shutdown)
         stack.callback(progress.close)
 
-        def spin(seconds: float) -> None:
+        def spin(seconds: float, until_end: bool = False) -> None:
             end = time.monotonic() + seconds
             while time.monotonic() < end:
                 executor.spin_once(timeout_sec=min(0.01, max(0.0, end - time.monotonic())))
+                if until_end and monitor.sim_time >= opts.duration:
+                    return
 
         params_file = write_params_file(run_parameters(opts), log_dir)
         graph = stack.enter_context(NodeGraph(graph_environment(domain_id), log_dir))
@@ -466,11 +477,18 @@ def run(**options) -> RunResult:
         scanned = 0
         fell_at = None
         while ended_by == 'running':
-            spin(0.05)
+            spin(0.05, until_end=True)
             now = time.monotonic()
             t = monitor.sim_time
             if flag.signum is not None:
                 ended_by = 'interrupted'
+                break
+            sim = graph.get('sim')
+            if sim.poll() == 0 and not sim.expected_exit:
+                # The sim stops itself at its `duration` (a sample after ours): a normal end.
+                sim.expected_exit = True
+                spin(0.2)
+                ended_by = 'duration'
                 break
             if check_dead():
                 ended_by = 'node_failed'
@@ -573,6 +591,9 @@ def run(**options) -> RunResult:
     else:
         shutil.rmtree(log_dir, ignore_errors=True)
     text = summary_mod.format_summary(figures)
+    if opts.summary_text:
+        with open(opts.summary_text, 'w', encoding='utf-8') as f:
+            f.write(text + '\n')
     if opts.summary_json:
         with open(opts.summary_json, 'w', encoding='utf-8') as f:
             json.dump(figures, f, indent=2, default=str)
@@ -580,7 +601,8 @@ def run(**options) -> RunResult:
         print(text, flush=True)
     return RunResult(exit_code=exit_code, ended_by=ended_by, figures=figures, summary=text,
                      recording=recording, plot=plot_path,
-                     log_dir=log_dir if keep_logs else None, failures=failures)
+                     log_dir=log_dir if keep_logs else None, failures=failures,
+                     series=monitor.series)
 
 
 def _status_figures(monitor) -> dict:
@@ -618,6 +640,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--record', metavar='FILE.mcap', help='record every topic to MCAP')
     p.add_argument('--plot', metavar='FILE.png', help='plot the run to a PNG at the end')
     p.add_argument('--summary-json', metavar='FILE', help='write the figures as JSON')
+    p.add_argument('--summary-text', metavar='FILE', help='write the printed summary to FILE')
     p.add_argument('--gui', action='store_true', help='PyBullet GUI window')
     p.add_argument('--dead-zone', type=float, default=0.0, metavar='DUTY',
                    help='motor dead zone, duty magnitude (default 0)')

@@ -166,8 +166,10 @@ def run(recording: str, output_png: str, title: str | None = None,
             entries = _status_entries(r.msg)
             times.append(rec.stamp(r.msg) if hasattr(r.msg, 'header') else r.log_time)
             modes.append(str(entries.get('mode', '?')))
-            cut = entries.get('motors_enabled', entries.get('enabled'))
-            cuts.append(None if cut is None else not _truthy(cut))
+            cut = entries.get('motors_cut')
+            if cut is None and 'motors_enabled' in entries:
+                cut = not _truthy(entries['motors_enabled'])
+            cuts.append(None if cut is None else _truthy(cut))
         names = sorted(set(modes))
         ax_mode.step(times, [names.index(m) for m in modes], where='post', label='mode')
         ax_mode.set_yticks(range(len(names)), names)

@@ -87,8 +87,29 @@ def flatten(msg, prefix: str = '') -> dict:
                     value[0], 'get_fields_and_field_types'):
                 for item in value:
                     out.update(flatten(item, prefix))
+            elif isinstance(value, str) and value[:1] == '{':
+                out.update(_flatten_json(value, key + '.'))
             else:
                 out[key] = value
+    return out
+
+
+def _flatten_json(text: str, prefix: str) -> dict:
+    """A JSON object in a string field (``std_msgs/String`` statuses) as dotted keys."""
+    import json
+    try:
+        obj = json.loads(text)
+    except ValueError:
+        return {prefix.rstrip('.'): text}
+    out = {}
+
+    def walk(o, p):
+        if isinstance(o, dict):
+            for k, v in o.items():
+                walk(v, f'{p}{k}.')
+        else:
+            out[p.rstrip('.')] = o
+    walk(obj, prefix)
     return out
 
 

@@ -53,14 +53,16 @@ def estimation_errors(true_tilt, est_tilt):
 def compute(series, *, duration: float, release_time: float, fall_angle: float,
             sim_time: float) -> dict:
     """The figures of a run (see module docstring)."""
-    true_tilt = series.true_tilt
+    end = duration + 1e-9   # the graph may run a little longer than asked: not counted
+    true_tilt = [s for s in series.true_tilt if s[0] <= end]
     after = [(t, th) for t, th in true_tilt if t >= release_time]
     fell_at = fall_time(true_tilt, release_time, fall_angle)
     until_fall = [(t, th) for t, th in after if fell_at is None or t < fell_at]
+    sim_time = min(sim_time, duration)
     tail_start = release_time + (1.0 - TAIL_FRACTION) * max(0.0, sim_time - release_time)
     tail = [th for t, th in until_fall if t >= tail_start]
-    errors = estimation_errors(true_tilt, series.est_tilt)
-    duties = [max(abs(l), abs(r)) for _, l, r in series.pwm]
+    errors = estimation_errors(true_tilt, [s for s in series.est_tilt if s[0] <= end])
+    duties = [max(abs(l), abs(r)) for t, l, r in series.pwm if t <= end]
     st = settle_time(until_fall, release_time) if fell_at is None else None
     return {
         'sim_time': sim_time,

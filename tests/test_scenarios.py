@@ -1,0 +1,280 @@
+"""Scenario suite: the real launcher, the real nodes, headless, in lockstep.
+
+Each test runs ``scripts/balance.py`` (its ``run()`` in-process, or the script as a subprocess
+where signals are the point), in its own ROS_DOMAIN_ID, and checks what a user cares about,
+with the measured figures in every failure message. Durations are short (a few seconds of sim
+time) so the whole suite fits a 2-core CI machine.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import psutil
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SCRIPTS = os.path.join(os.path.dirname(HERE), 'scripts')
+sys.path.insert(0, SCRIPTS)
+
+import balance  # noqa: E402
+from bb_launch import recording  # noqa: E402
+
+RELEASE = balance.RELEASE_TIME
+DEG = math.radians(1.0)
+INPUT_TIMEOUT = 0.05      # s, the controller's default (CONTRACT.md)
+SAMPLE = 0.005            # s, the sim's default sensor period (200 Hz)
+
+pytestmark = pytest.mark.timeout(240)
+
+
+def run(ros_domain, **options):
+    options.setdefault('lockstep', True)
+    options.setdefault('quiet', True)
+    return balance.run(domain_id=ros_domain, **options)
+
+
+def describe(result) -> str:
+    return f'\n{result.summary}\n'
+
+
+def max_abs_after(series, t0: float) -> float:
+    """max |theta| [rad] over samples with t >= t0 (inf if there are none)."""
+    values = [abs(th) for t, th in series.true_tilt if t >= t0]
+    return max(values) if values else math.inf
+
+
+def children_of(pid: int) -> list[psutil.Process]:
+    try:
+        return psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+
+
+def alive(procs) -> list[str]:
+    out = []
+    for p in procs:
+        try:
+            if p.is_running() and p.status() != psutil.STATUS_ZOMBIE:
+                out.append(f'{p.pid} {" ".join(p.cmdline()[:2])}')
+        except psutil.NoSuchProcess:
+            pass
+    return out
+
+
+# -- balancing -------------------------------------------------------------------------------
+@pytest.mark.parametrize('controller,estimator,band_deg,after', [
+    ('lqr', 'kalman', 2.0, 1.5),
+    ('lqr', 'complementary', 2.0, 1.5),
+    ('pid', 'kalman', 3.0, 3.0),
+    ('pid', 'complementary', 3.0, 3.0),
+])
+def test_balances_from_0_15_rad(ros_domain, controller, estimator, band_deg, after):
+    duration = 5.0
+    r = run(ros_domain, controller=controller, estimator=estimator, initial_tilt=0.15,
+            duration=duration)
+    f = r.figures
+    assert r.exit_code == 0 and f['stayed_up'], describe(r)
+    worst = max_abs_after(r.series, RELEASE + after)
+    assert worst < math.radians(band_deg), (
+        f'|theta| reached {math.degrees(worst):.2f} deg after {after} s from release '
+        f'(allowed {band_deg} deg)' + describe(r))
+    if controller == 'lqr':
+        assert f['rms_tilt_tail_deg'] < 0.5, describe(r)
+    assert f['rms_estimation_error_deg'] is not None and f['rms_estimation_error_deg'] < 1.0, \
+        describe(r)
+
+
+def test_recording_is_complete_and_readable_by_rosbags(ros_domain, tmp_path):
+    """Every contract topic in the file, as many messages as the launcher heard, real values."""
+    from pathlib import Path
+
+    from rosbags.highlevel import AnyReader
+    path = tmp_path / 'run.mcap'
+    r = run(ros_domain, duration=2.0, record=str(path), plot=str(tmp_path / 'run.png'))
+    assert r.exit_code == 0, describe(r)
+    counts, sim_tilt, raw_imu, pwm = {}, [], [], []
+    with AnyReader([path]) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        for conn, log_ns, raw in reader.messages():
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            if conn.topic in ('/sim/tilt', '/imu/data_raw', '/wheel_pwm'):
+                msg = reader.deserialize(raw, conn.msgtype)
+                {'/sim/tilt': sim_tilt, '/imu/data_raw': raw_imu, '/wheel_pwm': pwm}[
+                    conn.topic].append((log_ns, msg))
+    for topic, type_name in (('/clock', 'rosgraph_msgs/msg/Clock'),
+                             ('/sim/imu', 'sensor_msgs/msg/Imu'),
+                             ('/sim/joint_states', 'sensor_msgs/msg/JointState'),
+                             ('/sim/tilt', 'std_msgs/msg/Float64'),
+                             ('/imu/data_raw', 'sensor_msgs/msg/Imu'),
+                             ('/joint_states', 'sensor_msgs/msg/JointState'),
+                             ('/tilt', 'std_msgs/msg/Float64'),
+                             ('/imu/data', 'sensor_msgs/msg/Imu'),
+                             ('/wheel_pwm', 'std_msgs/msg/Float64MultiArray')):
+        assert types.get(topic) == type_name, (topic, types)
+        assert counts.get(topic, 0) == r.figures['message_counts'][topic] > 0, \
+            (topic, counts, r.figures['message_counts'])
+    # 2 s at 200 Hz: about 400 samples of the truth (the launcher ends at t >= 2 s).
+    assert 380 <= counts['/sim/tilt'] <= 420, counts
+    assert abs(sim_tilt[0][1].data - 0.15) < 1e-3, sim_tilt[0][1].data  # held at 0.15 rad
+    assert all(m.header.frame_id == 'imu_link' and m.orientation_covariance[0] == -1.0
+               for _, m in raw_imu), raw_imu[0]
+    assert all(len(m.data) == 2 and max(abs(v) for v in m.data) <= 1.0 for _, m in pwm)
+    assert os.path.getsize(tmp_path / 'run.png') > 10_000
+
+
+# -- disturbances and switches ----------------------------------------------------------------
+def test_recovers_from_a_push(ros_domain):
+    r = run(ros_domain, duration=5.0, pushes=['2.0:0.1'])
+    f = r.figures
+    peak_after_push = max_abs_after(r.series, 2.0)
+    assert r.exit_code == 0 and f['stayed_up'], describe(r)
+    assert peak_after_push > math.radians(1.0), (
+        f'the push did not move the robot: peak {math.degrees(peak_after_push):.2f} deg '
+        f'after it' + describe(r))
+    worst_end = max_abs_after(r.series, 4.0)
+    assert worst_end < math.radians(2.0), (
+        f'not back within 2 deg 2 s after the push: {math.degrees(worst_end):.2f} deg'
+        + describe(r))
+
+
+def test_switch_lqr_pid_lqr_is_bumpless(ros_domain, tmp_path):
+    path = str(tmp_path / 'run.mcap')
+    switches = [(2.0, 'pid'), (4.0, 'lqr')]
+    r = run(ros_domain, duration=6.0, switches=switches, record=path)
+    f = r.figures
+    assert r.exit_code == 0 and f['stayed_up'], describe(r)
+    assert [(s['mode'], s['ok']) for s in f['switches']] == [('pid', True), ('lqr', True)], \
+        describe(r)
+    pwm = recording.load(path, topics=['/wheel_pwm'])['/wheel_pwm']
+    duty = [(rec.log_time, rec.msg.data[0]) for rec in pwm if len(rec.msg.data) == 2]
+    jumps = []
+    for s in f['switches']:
+        window = [d for t, d in duty if s['time'] - 0.02 <= t <= s['time'] + 0.3]
+        jumps.append(max((abs(b - a) for a, b in zip(window, window[1:])), default=0.0))
+    steady = [d for t, d in duty if 1.0 <= t <= 1.9]
+    base = max((abs(b - a) for a, b in zip(steady, steady[1:])), default=0.0)
+    assert max(jumps) <= 0.05, (
+        f'duty jumped by {jumps} at the switches (steady-state jitter {base:.4f})' + describe(r))
+
+
+def test_dead_zone_and_backlash_as_in_the_seed(ros_domain):
+    """The seed's robot: worn gears (backlash) and a motor dead zone; its PID oscillated by
+    about +-4 deg. Measured here (seed 0, 6 s): see docs/launcher.md for the figures."""
+    results = {}
+    for controller in ('pid', 'lqr'):
+        results[controller] = run(ros_domain, controller=controller, duration=6.0,
+                                  dead_zone=DEAD_ZONE, backlash=BACKLASH)
+    text = ''.join(describe(r) for r in results.values())
+    pid, lqr = results['pid'], results['lqr']
+    # Expected (measured): both stay up, neither settles as well as without the defects.
+    assert pid.figures['stayed_up'] and lqr.figures['stayed_up'], text
+    amp_pid = max_abs_after(pid.series, 3.0)
+    amp_lqr = max_abs_after(lqr.series, 3.0)
+    assert amp_pid > math.radians(0.3), f'PID: no limit cycle ({math.degrees(amp_pid):.2f} deg)' + text
+    assert amp_lqr < math.radians(3.0), f'LQR: {math.degrees(amp_lqr):.2f} deg' + text
+
+
+DEAD_ZONE = 0.1     # duty
+BACKLASH = 0.05     # rad at the wheel
+
+
+# -- failures ----------------------------------------------------------------------------------
+def test_imu_silent_cuts_the_motors_within_the_input_timeout(ros_domain, tmp_path):
+    path = str(tmp_path / 'run.mcap')
+    r = run(ros_domain, duration=4.0, kills=['2.0:imu'], record=path)
+    assert not r.failures, describe(r)          # a scheduled stop is not a node failure
+    data = recording.load(path, topics=['/imu/data_raw', '/wheel_pwm'])
+    last_raw = max(recording.stamp(rec.msg) for rec in data['/imu/data_raw'])
+    assert 1.9 <= last_raw <= 2.3, f'last IMU sample at {last_raw:.3f} s' + describe(r)
+    # Allow the sample on which the estimate becomes stale plus one sample of ordering slack.
+    limit = last_raw + INPUT_TIMEOUT + 2 * SAMPLE
+    late = [(rec.log_time, list(rec.msg.data)) for rec in data['/wheel_pwm']
+            if rec.log_time > limit]
+    assert late, f'no command after {limit:.3f} s: the graph stopped stepping' + describe(r)
+    nonzero = [(t, d) for t, d in late if any(abs(v) > 0.0 for v in d)]
+    assert not nonzero, (f'motors not at zero {INPUT_TIMEOUT} s after the last IMU sample '
+                         f'({last_raw:.3f} s): {nonzero[:5]}' + describe(r))
+
+
+def _launcher_cmd(domain, *args):
+    return [sys.executable, os.path.join(SCRIPTS, 'balance.py'), '--lockstep',
+            '--domain-id', str(domain), *args]
+
+
+def _wait_for_child(proc, needle: str, timeout: float) -> psutil.Process:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for child in children_of(proc.pid):
+            try:
+                if any(needle in part for part in child.cmdline()):
+                    return child
+            except psutil.NoSuchProcess:
+                continue
+        if proc.poll() is not None:
+            break
+        time.sleep(0.1)
+    out = proc.stdout.read() if proc.poll() is not None else ''
+    raise AssertionError(f'no child process {needle} within {timeout} s; launcher: {out}')
+
+
+def test_killed_estimator_stops_the_graph_and_is_reported(ros_domain, ros_env, tmp_path):
+    proc = subprocess.Popen(_launcher_cmd(ros_domain, '--duration', '30'),
+                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+    try:
+        sim = _wait_for_child(proc, 'sim_node', 60)
+        children = children_of(proc.pid)
+        time.sleep(3.0)   # let it balance a while (wall time; the run is 30 s of sim time)
+        estimator = _wait_for_child(proc, 'kalman_node', 5)
+        estimator.kill()
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == balance.EXIT_NODE_FAILED, out
+    assert 'NODE FAILED     tilt_estimator: killed by signal 9' in out, out
+    assert not alive(children + [sim]), alive(children)
+
+
+def test_ctrl_c_leaves_no_process_and_a_readable_recording(ros_domain, ros_env, tmp_path):
+    path = str(tmp_path / 'run.mcap')
+    proc = subprocess.Popen(_launcher_cmd(ros_domain, '--duration', '60', '--record', path),
+                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+    try:
+        _wait_for_child(proc, 'sim_node', 60)
+        children = children_of(proc.pid)
+        time.sleep(3.0)   # some seconds of running graph
+        os.kill(proc.pid, signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == balance.EXIT_SIGINT, out
+    assert 'ended by interrupted' in out, out
+    assert not alive(children), alive(children)
+    data = recording.load(path)
+    assert len(data.get('/sim/tilt', [])) > 20 and len(data.get('/wheel_pwm', [])) > 20, \
+        {t: len(v) for t, v in data.items()}
+
+
+# -- determinism -------------------------------------------------------------------------------
+def test_lockstep_runs_with_the_same_seed_are_identical(ros_domain):
+    a = run(ros_domain, duration=3.0, seed=7)
+    b = run(ros_domain, duration=3.0, seed=7)
+    ta = [v for _, v in a.series.est_tilt]
+    tb = [v for _, v in b.series.est_tilt]
+    n = min(len(ta), len(tb))
+    first = next((i for i in range(n) if ta[i] != tb[i]), None)
+    assert n > 400 and first is None and abs(len(ta) - len(tb)) <= 1, (
+        f'/tilt sequences: {len(ta)} and {len(tb)} values, first difference at index {first}'
+        + (f' ({ta[first]!r} vs {tb[first]!r})' if first is not None else '')
+        + describe(a) + describe(b))
