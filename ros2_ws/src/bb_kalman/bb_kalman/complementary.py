@@ -21,7 +21,8 @@ same bandwidth as the seed-tuned Kalman filter at the seed's 200 Hz, i.e. its ac
 from __future__ import annotations
 
 
-from bb_kalman.estimator import DEFAULT_INIT_SAMPLES, StationaryStats, TiltEstimator, _positive
+from bb_kalman.estimator import (
+    DEFAULT_INIT_MAX_RATE_STD, DEFAULT_INIT_SAMPLES, StationaryStats, TiltEstimator, _positive)
 from bb_kalman.tilt_kalman import DEFAULT_R
 
 DEFAULT_TIME_CONSTANT = 0.0844
@@ -54,8 +55,9 @@ class ComplementaryTilt(TiltEstimator):
     ----------
     time_constant : float
         ``tau`` [s], > 0.
-    init_samples : int
-        Stationary start-up samples (the bias is their mean gyro rate).
+    init_samples, init_max_rate_std
+        Stationary start-up (the bias is the mean gyro rate; see
+        :class:`~bb_kalman.estimator.TiltEstimator`).
 
     :attr:`angle_variance` is a steady-state approximation (the filter has no covariance of its
     own): ``[(1-beta)^2 s_a^2 + beta^2 dt^2 s_g^2] / (1 - beta^2) + tau^2 s_g^2 / N``, with the
@@ -65,12 +67,13 @@ class ComplementaryTilt(TiltEstimator):
     """
 
     def __init__(self, time_constant: float = DEFAULT_TIME_CONSTANT,
-                 init_samples: int = DEFAULT_INIT_SAMPLES):
+                 init_samples: int = DEFAULT_INIT_SAMPLES,
+                 init_max_rate_std: float = DEFAULT_INIT_MAX_RATE_STD):
         self.time_constant = time_constant
         self._var_acc = DEFAULT_R
         self._var_rate = 0.0
         self._n_bias = 1
-        super().__init__(init_samples)
+        super().__init__(init_samples, init_max_rate_std)
 
     @property
     def time_constant(self) -> float:

@@ -23,6 +23,14 @@ from bb_kalman.accel_angle import (
 DEFAULT_INIT_SAMPLES = 50
 """Stationary samples averaged at start-up (the seed's ``zero_calculation()``: 50 samples)."""
 
+DEFAULT_INIT_MAX_RATE_STD = 0.05
+"""rad/s (2.9 deg/s): a start-up whose gyro rates spread more than this was not stationary.
+
+The MPU-6050's rate noise at 200 Hz is about 1e-3 rad/s; a robot that starts falling, or is
+moved, during the start-up spreads its rates far beyond the limit, and its mean rate would be
+a wrong bias. Such a start-up is discarded and begun again.
+"""
+
 DEFAULT_MAX_GAP = 0.1
 """s: a stamp gap longer than this re-initialises (20 periods at the seed's 200 Hz)."""
 
@@ -72,10 +80,16 @@ class TiltEstimator:
     ----------
     init_samples : int
         Number of stationary samples averaged before the first estimate (>= 1).
+    init_max_rate_std : float
+        rad/s; if the standard deviation of the start-up gyro rates exceeds it, the sensor
+        moved: the start-up is discarded and begins again (counted in :attr:`init_restarts`).
     """
 
-    def __init__(self, init_samples: int = DEFAULT_INIT_SAMPLES):
+    def __init__(self, init_samples: int = DEFAULT_INIT_SAMPLES,
+                 init_max_rate_std: float = DEFAULT_INIT_MAX_RATE_STD):
         self._init_samples = check_init_samples(init_samples)
+        self.init_max_rate_std = _positive('init_max_rate_std', init_max_rate_std)
+        self.init_restarts = 0
         self.stats: StationaryStats | None = None
         self.reset()
 
@@ -142,6 +156,10 @@ class TiltEstimator:
         # eq. 29: unbiased sample variance (0 for a single sample)
         var_rate = max(self._sum_rate2 - n * mean_rate * mean_rate, 0.0) / (n - 1) if n > 1 else 0.0
         var_th = max(self._sum_th2 - n * mean_th * mean_th, 0.0) / (n - 1) if n > 1 else 0.0
+        if var_rate > self.init_max_rate_std ** 2:      # moved during the start-up: again
+            self.init_restarts += 1
+            self.reset()
+            return False
         self.stats = StationaryStats(n, accel_pitch(self._sum_ax / n, self._sum_az / n),
                                      mean_rate, var_th, var_rate)
         self.start(self.stats)
@@ -296,6 +314,8 @@ class EstimatorRunner:
             self._sum_gz += gz
         ok = est.update(gy, accel[0], accel[2], dt)
         if not ok:
+            if est.init_count == 0:                       # the start-up began again (motion)
+                self._sum_gx = self._sum_gz = 0.0
             self.last_event = event or EV_INIT
             return False
         if not was_initialised:

@@ -61,10 +61,12 @@ def make_filter(kind: str, values: dict):
     if kind == 'kalman':
         return TiltKalman(q_angle=values['q_angle'], q_bias=values['q_bias'],
                           r=values['r_measure'], p0=values['p0'],
-                          init_samples=values['init_samples'])
+                          init_samples=values['init_samples'],
+                          init_max_rate_std=values['init_max_rate_std'])
     if kind == 'complementary':
         return ComplementaryTilt(time_constant=values['time_constant'],
-                                 init_samples=values['init_samples'])
+                                 init_samples=values['init_samples'],
+                                 init_max_rate_std=values['init_max_rate_std'])
     raise ValueError(f'unknown filter kind {kind!r}: kalman or complementary')
 
 
@@ -123,6 +125,8 @@ class EstimatorNode(Node):
                 f.time_constant = float(p.value)
             elif p.name == 'init_samples':
                 f.init_samples = int(p.value)
+            elif p.name == 'init_max_rate_std':
+                f.init_max_rate_std = float(p.value)
             elif p.name == 'max_gap':
                 self._runner.max_gap = float(p.value)
             else:
@@ -211,6 +215,7 @@ class EstimatorNode(Node):
         self._drops_since_report = 0
         values = [('filter', self._kind), ('initialised', str(f.initialised).lower())]
         values += [(k, str(runner.counters[k])) for k in COUNTER_NAMES]
+        values.append(('init_restarts', str(f.init_restarts)))
         if f.initialised:
             values += [('tilt', f'{f.angle:.6g}'), ('gyro_bias_y', f'{f.bias:.6g}'),
                        ('gyro_bias_x', f'{runner.bias_x:.6g}'),

@@ -33,7 +33,8 @@ import math
 
 import numpy as np
 
-from bb_kalman.estimator import DEFAULT_INIT_SAMPLES, TiltEstimator, _positive
+from bb_kalman.estimator import (
+    DEFAULT_INIT_MAX_RATE_STD, DEFAULT_INIT_SAMPLES, TiltEstimator, _positive)
 
 DEG2 = (math.pi / 180.0) ** 2
 """rad^2 per deg^2: the factor that converts the seed's degree tuning to radians."""
@@ -64,20 +65,21 @@ class TiltKalman(TiltEstimator):
         Variance of the accelerometer angle [rad^2] (``R``).
     p0 : float
         Both diagonal entries of the initial covariance ``P0 = p0 I`` (seed eqs. 27-28).
-    init_samples : int
-        Stationary start-up samples (see :class:`~bb_kalman.estimator.TiltEstimator`).
+    init_samples, init_max_rate_std
+        Stationary start-up (see :class:`~bb_kalman.estimator.TiltEstimator`).
 
     Read-outs: :attr:`angle`, :attr:`bias`, :attr:`P` (2x2 tuple), :attr:`gain` (last K).
     """
 
     def __init__(self, q_angle: float = DEFAULT_Q_ANGLE, q_bias: float = DEFAULT_Q_BIAS,
                  r: float = DEFAULT_R, p0: float = DEFAULT_P0,
-                 init_samples: int = DEFAULT_INIT_SAMPLES):
+                 init_samples: int = DEFAULT_INIT_SAMPLES,
+                 init_max_rate_std: float = DEFAULT_INIT_MAX_RATE_STD):
         self.q_angle = _positive('q_angle', q_angle)
         self.q_bias = _positive('q_bias', q_bias)
         self.r = _positive('r', r)
         self.p0 = _positive('p0', p0)
-        super().__init__(init_samples)
+        super().__init__(init_samples, init_max_rate_std)
 
     def set_tuning(self, q_angle=None, q_bias=None, r=None, p0=None) -> None:
         """Change Q, R (at once) and P0 (used at the next initialisation); all > 0."""

@@ -144,6 +144,7 @@ def test_gap_and_jump_back_reinitialise():
 def test_output_never_nan_under_random_garbage(kind):
     rng = np.random.default_rng(99)
     r = _runner(kind, n=10)
+    r.estimator.init_max_rate_std = 100.0     # the garbage is not stationary; start anyway
     t = 0
     outputs = 0
     for k in range(20000):
@@ -162,3 +163,26 @@ def test_output_never_nan_under_random_garbage(kind):
             assert all(math.isfinite(v) for v in vals), f'non-finite output at step {k}: {vals}'
             assert e.angle_variance >= 0.0
     assert outputs > 1000, f'only {outputs} estimates: {r.counters}'
+
+
+@pytest.mark.parametrize('kind', ['kalman', 'complementary'])
+def test_motion_during_start_up_restarts_it(kind):
+    """A robot falling during the start-up must not leave its fall rate as the gyro bias."""
+    r = _runner(kind, n=50)
+    bias = 0.002
+    t = 0
+    # the body tips over: rate ramps up from 0 (a fall), the start-up sees it and starts again
+    for k in range(50):
+        rate = bias + 0.05 * k
+        assert not r.process(t, (0.0, rate, 0.0), accel_of(0.05 + 0.0001 * k * k))
+        t += PERIOD_NS
+    assert r.estimator.init_restarts == 1 and r.estimator.init_count == 0
+    # then it lies still: a clean start-up from the 50 next samples
+    rng = np.random.default_rng(4)
+    for k in range(50):
+        ok = r.process(t, (0.001, bias + rng.normal(0, 1e-3), 0.0), accel_of(1.5))
+        t += PERIOD_NS
+    assert ok and r.estimator.bias == pytest.approx(bias, abs=5e-4)
+    assert r.bias_x == pytest.approx(0.001, abs=1e-12), 'x bias mixes samples of the failed start-up'
+    assert r.estimator.angle == pytest.approx(1.5, abs=1e-9)
+    assert r.estimator.init_restarts == 1
