@@ -61,7 +61,7 @@ def _actions(node, name, namespace, kind):
 
 
 def info_main(args):
-    with graph.DirectNode(args) as direct:
+    with graph.DirectNode(args, discover=False) as direct:
         node = direct.node
         target = args.node_name
         graph.wait_for_node(direct, target, True, graph.DEFAULT_TARGET_WAIT)

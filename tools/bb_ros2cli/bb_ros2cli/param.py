@@ -92,7 +92,8 @@ def _require_node(direct, node_name: str, include_hidden: bool) -> bool:
 
 
 def list_main(args):
-    with graph.DirectNode(args) as direct:
+    # With a node named, waiting for that node replaces the fixed discovery time.
+    with graph.DirectNode(args, discover=not args.node_name) as direct:
         node = direct.node
         target = graph.absolute_node_name(args.node_name)
         if target:
@@ -145,7 +146,7 @@ _GET_LABELS = {
 
 
 def get_main(args):
-    with graph.DirectNode(args) as direct:
+    with graph.DirectNode(args, discover=False) as direct:
         target = graph.absolute_node_name(args.node_name)
         if not _require_node(direct, target, args.include_hidden_nodes):
             return 'Node not found'
@@ -172,7 +173,7 @@ def get_main(args):
 
 
 def set_main(args):
-    with graph.DirectNode(args) as direct:
+    with graph.DirectNode(args, discover=False) as direct:
         target = graph.absolute_node_name(args.node_name)
         if not _require_node(direct, target, args.include_hidden_nodes):
             return 'Node not found'
@@ -197,7 +198,7 @@ def set_main(args):
 
 
 def describe_main(args):
-    with graph.DirectNode(args) as direct:
+    with graph.DirectNode(args, discover=False) as direct:
         target = graph.absolute_node_name(args.node_name)
         if not _require_node(direct, target, args.include_hidden_nodes):
             return 'Node not found'

@@ -175,8 +175,10 @@ def wait_for_msg_class(direct: graph.DirectNode, topic_name: str):
     msg_class = _msg_class_of_topic(direct.node, topic_name)
     if msg_class is not None:
         return msg_class
-    # No daemon: give discovery a little longer before declaring the topic absent.
-    direct.spin_until(lambda: _msg_class_of_topic(direct.node, topic_name) is not None, 1.0)
+    # No daemon: give discovery time (what ros2cli's daemon would already know) before
+    # declaring the topic absent.
+    direct.spin_until(lambda: _msg_class_of_topic(direct.node, topic_name) is not None,
+                      graph.DEFAULT_TARGET_WAIT)
     msg_class = _msg_class_of_topic(direct.node, topic_name)
     if msg_class is not None:
         return msg_class
@@ -327,7 +329,7 @@ def list_main(args):
 
 
 def info_main(args):
-    with graph.DirectNode(args) as direct:
+    with graph.DirectNode(args, discover=False) as direct:
         node = direct.node
         topic_name = graph.expand_topic(node, args.topic_name)
         direct.spin_until(lambda: graph.topic_types(node, topic_name) is not None,
@@ -335,6 +337,13 @@ def info_main(args):
         types = graph.topic_types(node, topic_name)
         if types is None:
             return "Unknown topic '%s'" % topic_name
+        if args.verbose:
+            # Endpoints can be discovered before their node's name: wait for the names.
+            def names_known():
+                infos = (node.get_publishers_info_by_topic(topic_name)
+                         + node.get_subscriptions_info_by_topic(topic_name))
+                return all(not i.node_name.startswith('_NODE_NAME_UNKNOWN') for i in infos)
+            direct.spin_until(names_known, graph.DEFAULT_TARGET_WAIT)
         end = '\n\n' if args.verbose else '\n'
         print('Type: %s' % (types[0] if len(types) == 1 else types), end=end)
         print('Publisher count: %d' % node.count_publishers(topic_name), end=end)
@@ -419,7 +428,7 @@ def _message_lost(status):
 
 def echo_main(args):
     echo = _Echo(args)
-    with graph.DirectNode(args) as direct:
+    with graph.DirectNode(args, discover=False) as direct:
         node = direct.node
         topic = graph.expand_topic(node, args.topic_name)
         if args.message_type is None:
@@ -525,7 +534,7 @@ def hz_main(args):
     if args.filter_expr:
         expr = args.filter_expr
         filter_fn = lambda m: eval(expr)  # noqa: E731,S307 - ros2cli's --filter semantics
-    with graph.DirectNode(args) as direct:
+    with graph.DirectNode(args, discover=False) as direct:
         node = direct.node
         msg_class = wait_for_msg_class(direct, args.topic_name)
         if msg_class is None:

@@ -1,0 +1,51 @@
+"""Helpers of the ros2 command's tests: run ``ros2`` as a subprocess, start fixture nodes."""
+
+import os
+import shutil
+import subprocess
+import sys
+
+import bb_graph_testing as bbt
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+FIXTURE = os.path.join(HERE, 'bb_cli_fixture_node.py')
+
+
+def ros2_executable() -> str:
+    """The ``ros2`` console script of this venv (the project's, or the real ros2cli)."""
+    candidate = os.path.join(os.path.dirname(sys.executable), 'ros2')
+    if os.path.isfile(candidate) and os.access(candidate, os.X_OK):
+        return candidate
+    found = shutil.which('ros2')
+    assert found, 'no ros2 command: run scripts/setup.sh (it installs tools/bb_ros2cli)'
+    return found
+
+
+def run_ros2(args, env, timeout=20.0) -> subprocess.CompletedProcess:
+    return subprocess.run([ros2_executable(), *args], env=env, capture_output=True, text=True,
+                          timeout=timeout, stdin=subprocess.DEVNULL)
+
+
+def start_ros2(args, env, name='ros2'):
+    """``ros2 ARGS`` in its own process group for a ``with`` block (stdout+stderr to a file)."""
+    return bbt.start_process([ros2_executable(), *args], env, name=name)
+
+
+def start_talker(env, topic, type_name, values, rate_hz, reliability='reliable'):
+    return bbt.start_process(bbt.python_command(FIXTURE, 'talker', topic, type_name, values,
+                                                str(rate_hz), reliability), env, name='talker')
+
+
+def start_param_node(env):
+    return bbt.start_process(bbt.python_command(FIXTURE, 'params'), env, name='param_node')
+
+
+def describe(result: subprocess.CompletedProcess) -> str:
+    return (f'exit {result.returncode}\n--- stdout ---\n{result.stdout}\n'
+            f'--- stderr ---\n{result.stderr}')
+
+
+def log_text(proc) -> str:
+    """Everything a process printed (also after it was stopped)."""
+    with open(proc.log_path, encoding='utf-8', errors='replace') as f:
+        return f.read()

@@ -1,0 +1,96 @@
+"""``ros2 topic echo`` against a real publisher: the exact text ros2cli prints.
+
+Expected texts are written by hand from ros2cli's format (rosidl_runtime_py.message_to_yaml:
+PyYAML block style, fields in .msg order, nested messages indented two spaces, sequences as
+``- item`` lines at the key's indentation, then ``---``).
+"""
+
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import bb_cli_testing as cli  # noqa: E402
+import bb_graph_testing as bbt  # noqa: E402
+
+JOINT_STATE_YAML = ('{header: {stamp: {sec: 12, nanosec: 500}, frame_id: base_link}, '
+                    'name: [left_wheel_joint, right_wheel_joint], position: [1.5, -2.0], '
+                    'velocity: [0.25, 0.5]}')
+
+JOINT_STATE_TEXT = """\
+header:
+  stamp:
+    sec: 12
+    nanosec: 500
+  frame_id: base_link
+name:
+- left_wheel_joint
+- right_wheel_joint
+position:
+- 1.5
+- -2.0
+velocity:
+- 0.25
+- 0.5
+effort: []
+---
+"""
+
+
+def test_echo_once_float64_prints_exactly_ros2cli_text(ros_env):
+    with cli.start_talker(ros_env, '/bb_value', 'std_msgs/msg/Float64', '{data: 1.5}', 20):
+        result = cli.run_ros2(['topic', 'echo', '/bb_value', '--once'], ros_env)
+    assert result.returncode == 0, cli.describe(result)
+    assert result.stdout == 'data: 1.5\n---\n', cli.describe(result)
+    assert result.stderr == '', cli.describe(result)
+
+
+def test_echo_once_joint_state_best_effort_publisher(ros_env):
+    # A best-effort publisher (like every sensor topic here): echo must match its QoS.
+    with cli.start_talker(ros_env, '/bb_joints', 'sensor_msgs/msg/JointState', JOINT_STATE_YAML,
+                          20, 'best_effort'):
+        result = cli.run_ros2(['topic', 'echo', '/bb_joints', '--once'], ros_env)
+        field = cli.run_ros2(['topic', 'echo', '/bb_joints', '--once', '--field',
+                              'header.stamp'], ros_env)
+        csv = cli.run_ros2(['topic', 'echo', '/bb_joints', 'sensor_msgs/JointState', '--once',
+                            '--csv', '--qos-reliability', 'best_effort'], ros_env)
+    assert result.returncode == 0, cli.describe(result)
+    assert result.stdout == JOINT_STATE_TEXT, cli.describe(result)
+    assert "array('d'" not in result.stdout
+    assert field.stdout == 'sec: 12\nnanosec: 500\n---\n', cli.describe(field)
+    assert csv.stdout == ('12,500,base_link,left_wheel_joint,right_wheel_joint,'
+                          '1.5,-2.0,0.25,0.5,\n'), cli.describe(csv)
+
+
+def test_echo_once_float64_multi_array(ros_env):
+    values = ('{layout: {dim: [{label: x, size: 3, stride: 3}], data_offset: 0}, '
+              'data: [1.0, 2.5, -3.0]}')
+    expected = """\
+layout:
+  dim:
+  - label: x
+    size: 3
+    stride: 3
+  data_offset: 0
+data:
+- 1.0
+- 2.5
+- -3.0
+---
+"""
+    with cli.start_talker(ros_env, '/bb_array', 'std_msgs/msg/Float64MultiArray', values, 20):
+        result = cli.run_ros2(['topic', 'echo', '/bb_array', 'std_msgs/msg/Float64MultiArray',
+                               '--once'], ros_env)
+    assert result.returncode == 0, cli.describe(result)
+    assert result.stdout == expected, cli.describe(result)
+
+
+def test_echo_waits_with_warning_until_topic_appears(ros_env):
+    with cli.start_ros2(['topic', 'echo', '/bb_late', '--once'], ros_env) as echo:
+        bbt.wait_for(lambda: 'does not appear to be published yet' in echo.output(), 15.0,
+                     describe=lambda: echo.output(), processes=[echo])
+        with cli.start_talker(ros_env, '/bb_late', 'std_msgs/msg/Float64', '{data: -0.25}', 20):
+            bbt.wait_for(lambda: echo.poll() is not None, 15.0, describe=lambda: echo.output())
+        assert echo.proc.returncode == 0, cli.log_text(echo)
+        assert cli.log_text(echo) == ('WARNING: topic [/bb_late] does not appear to be published yet\n'
+                                 'data: -0.25\n---\n')

@@ -1,0 +1,26 @@
+"""``ros2 topic pub``: ros2cli's printout, and the message reaches a subscriber."""
+
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import bb_cli_testing as cli  # noqa: E402
+import bb_graph_testing as bbt  # noqa: E402
+
+
+def test_pub_times_prints_loop_and_delivers(ros_env, test_node):
+    from std_msgs.msg import Float64
+    node, executor = test_node
+    received = []
+    node.create_subscription(Float64, '/bb_cmd', lambda m: received.append(m.data), 10)
+    with cli.start_ros2(['topic', 'pub', '/bb_cmd', 'std_msgs/Float64', '{data: 0.5}',
+                         '-r', '20', '--times', '3'], ros_env) as pub:
+        bbt.wait_for(lambda: pub.poll() is not None and len(received) >= 3, 20.0,
+                     executor=executor, describe=lambda: f'{received} {pub.output()}')
+    assert pub.proc.returncode == 0, cli.log_text(pub)
+    assert received == [0.5, 0.5, 0.5]
+    assert cli.log_text(pub) == (
+        'Waiting for at least 1 matching subscription(s)...\n'
+        'publisher: beginning loop\n'
+        + ''.join(f'publishing #{i}: std_msgs.msg.Float64(data=0.5)\n\n' for i in (1, 2, 3)))
