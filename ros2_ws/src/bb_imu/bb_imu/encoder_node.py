@@ -61,7 +61,8 @@ class EncoderNode(Node):
                                             qos_profile_sensor_data)
         self.get_logger().info(
             f'encoders: {self.config.counts_per_rev} counts/rev '
-            f'(tick {self.config.tick * 1e3:.3f} mrad), reverse edge at {self.config.reverse_edge_offset} '
+            f'(tick {self.config.tick * 1e3:.3f} mrad), reverse edge at '
+            f'{self.config.reverse_edge_offset} '
             f'tick, speed over {self.config.speed_window} samples')
 
     def _declare_parameters(self) -> None:

@@ -178,7 +178,10 @@ class ImuSample:
 
 
 def quantise(value: np.ndarray, lsb: float) -> tuple[np.ndarray, np.ndarray]:
-    """16-bit register for ``value`` (SI) with LSB ``lsb``: (raw int array, saturated bool array)."""
+    """16-bit register for ``value`` (SI) with LSB ``lsb``.
+
+    Returns (raw int array, saturated bool array: True where the register is at a limit).
+    """
     counts = np.rint(np.asarray(value, dtype=float) / lsb)
     saturated = (counts <= RAW_MIN) | (counts >= RAW_MAX)
     raw = np.clip(counts, RAW_MIN, RAW_MAX).astype(np.int64)

@@ -94,7 +94,8 @@ def test_integrated_gyro_at_rest_drifts_like_the_default_bias_and_walk():
         f'mean drift {drifts.mean():.3f} deg in {seconds} s vs {expected_mean:.3f} deg')
     ratio = drifts.std(ddof=1) / spread
     assert 0.5 < ratio < 1.6, (
-        f'drift spread {drifts.std(ddof=1):.3f} deg vs expected {spread:.3f} deg over {seeds} seeds')
+        f'drift spread {drifts.std(ddof=1):.3f} deg vs expected {spread:.3f} deg '
+        f'over {seeds} seeds')
 
 
 def test_bias_random_walk_std_grows_like_sqrt_t():
