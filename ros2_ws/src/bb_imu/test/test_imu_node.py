@@ -118,7 +118,12 @@ def test_imu_node_output_is_the_model_with_rep145_fields(imu_graph):
     wait_for(lambda: 'dropped a non-finite /sim/imu sample (dropped so far: 1)' in proc.output(),
              5.0, executor, processes=[proc], describe=lambda: proc.output()[-2000:])
     t = t0 + (n + 2) * STEP_NS
-    expect(exchange(t, *motion(n + 2)), t, *motion(n + 2), 2 * STEP_NS * 1e-9)
+    msg = expect(exchange(t, *motion(n + 2)), t, *motion(n + 2), 2 * STEP_NS * 1e-9)
+    # dt = 10 ms here: the white-noise variance halves (Nyquist band 50 Hz instead of 100 Hz)
+    assert msg.linear_acceleration_covariance[0] == pytest.approx(cfg.accel_variance(0.010),
+                                                                  rel=1e-12)
+    assert msg.angular_velocity_covariance[4] == pytest.approx(cfg.gyro_variance(0.010),
+                                                               rel=1e-12)
 
     # a repeated stamp is dropped: the next answer is for the next stamp
     pub.publish(sim_imu(t, *motion(n + 2)))
