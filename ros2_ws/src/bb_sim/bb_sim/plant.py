@@ -10,9 +10,9 @@ evaluated at every physics step with the wheel's current speed relative to the b
 Modes
 -----
 - free: the robot on the ground, driven by its motors (``balance`` mode of the sim node);
-- held (:meth:`Plant.hold`): the body is held still (pose reset, velocity zero at every physics
-  step) at the tilt it had when the hold began, as a hand holding the robot while the IMU
-  calibrates; wheels and motors keep running;
+- held (:meth:`Plant.hold`): the body is held still at the pose it had when the hold began (a
+  fixed constraint to the world during the step, and the pose reset after it), as a hand
+  holding the robot while the IMU calibrates; wheels and motors keep running;
 - rig (:meth:`Plant.set_rig`): the axle is held fixed ``RIG_CLEARANCE`` above the ground (wheels
   in the air) and the tilt follows a profile (:func:`rig_tilt`) kinematically, for tuning
   estimators without a controller.
@@ -193,6 +193,7 @@ class Plant:
         self._rig = None
         self._held = False
         self._hold_pose = None
+        self._hold_constraint = None
         self._push_force = None
         self._axle_height = params.wheel_radius
         self._axle_height = self._settled_axle_height()
@@ -268,6 +269,7 @@ class Plant:
         self.t = 0.0
         self.step_count = 0
         self._rig = None
+        self._remove_hold_constraint()
         self._held = False
         self._push_force = None
         self._axle0 = (0.0, 0.0, self._axle_height + lift)
@@ -290,7 +292,23 @@ class Plant:
             axle = (pos[0] - L * math.sin(tilt), pos[1], pos[2] - L * math.cos(tilt))
             self._hold_pose = (axle, tilt)
             self._set_body(axle, tilt, 0.0)
+            pos, orn = pb.getBasePositionAndOrientation(self.robot, physicsClientId=self._client)
+            # A fixed constraint to the world makes the step's dynamics those of a held body
+            # (wheels on the ground blocked by friction, in the air free); the pose is also
+            # reset after each step so that the hold is exact.
+            self._hold_constraint = pb.createConstraint(
+                self.robot, -1, -1, -1, pb.JOINT_FIXED, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], pos,
+                childFrameOrientation=orn, physicsClientId=self._client)
+            pb.changeConstraint(self._hold_constraint, maxForce=1.0e4,
+                                physicsClientId=self._client)
+        elif not held:
+            self._remove_hold_constraint()
         self._held = bool(held)
+
+    def _remove_hold_constraint(self) -> None:
+        if self._hold_constraint is not None:
+            pb.removeConstraint(self._hold_constraint, physicsClientId=self._client)
+            self._hold_constraint = None
 
     @property
     def held(self) -> bool:

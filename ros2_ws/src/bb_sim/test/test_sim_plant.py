@@ -170,7 +170,7 @@ def test_backlash_delays_the_wheel(params):
         plant.reset(lift=0.05)
         plant.hold(True)
         plant.step_physics(0.5, 0.5)
-        assert plant.sample().wheel_speed[0] == 0.0
+        assert abs(plant.sample().wheel_speed[0]) < 1e-9
         for _ in range(40):
             plant.step_physics(0.5, 0.5)
         assert plant.sample().wheel_speed[0] > 1.0

@@ -1,0 +1,473 @@
+"""``sim`` node: the PyBullet plant on the ROS graph (ground truth, ideal IMU, /clock, /wheel_pwm).
+
+A thin shell around :class:`bb_sim.plant.Plant`. The plant is stepped by one thread of its own
+(the "sim thread"); the executor thread only receives commands and service requests, which
+the sim thread picks up at its next physics step (real time) or sensor period (lockstep).
+
+Publishes (all stamped with the sim time of the sample, sensor-data QoS): ``/sim/imu``
+(sensor_msgs/Imu, frame ``imu_link``: true orientation, body-frame angular velocity and specific
+force at the mount point, covariances 0: known exactly), ``/sim/joint_states`` (both wheel
+joints, angle and speed relative to the body, effort = torque on the wheel), ``/sim/tilt``
+(std_msgs/Float64); ``/clock`` (reliable, keep last 1) and ``/sim/status`` (std_msgs/String,
+JSON counters). Subscribes ``/wheel_pwm`` (std_msgs/Float64MultiArray ``[left, right]`` duty,
+reliable keep last 1). Services ``/sim/reset`` and ``/sim/push`` (std_srvs/Trigger).
+
+Timing
+------
+- lockstep: for each sensor period k: publish /clock = t_k, then the samples stamped t_k, wait
+  for the first /wheel_pwm received after that (or ``lockstep_timeout`` wall seconds, counted),
+  apply it and simulate [t_k, t_k+1]. Timeouts before the first /wheel_pwm ever received (the
+  graph still starting, subscriptions not yet matched) are counted apart, as
+  ``lockstep_startup_timeouts``;
+- real time: the physics steps are paced to the wall clock times ``rate_factor`` (0: as fast as
+  possible) and each /wheel_pwm is applied from the physics step after it arrived.
+
+Sim time never runs backwards: ``/sim/reset`` puts the robot back in its initial state (held
+for ``release_time`` again, the scheduled push re-armed) and the episode restarts at the present
+sim time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64, Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+from bb_sim.motor import DEFAULT_MOTOR_INERTIA
+from bb_sim.node_runtime import run_node
+from bb_sim.plant import RIG_PROFILES, Plant, check_rates
+from bb_sim.robot_ros import declare_robot_params
+from bb_sim.urdf import IMU_LINK, WHEEL_JOINTS
+
+MODES = ('balance', 'rig')
+
+# name: (default, description, range (lo, hi) or choices, read_only). Equal to config/sim.yaml.
+PARAMETERS = {
+    'initial_tilt': (0.0, 'tilt at start and after /sim/reset [rad], + leaning forward',
+                     (-1.5, 1.5), False),
+    'release_time': (0.3, 'sim time after start/reset during which the body is held still at '
+                     'initial_tilt [s]', (0.0, 1.0e6), False),
+    'lockstep': (False, 'advance one sensor period only after a /wheel_pwm answered the last '
+                 'sample (or lockstep_timeout)', None, True),
+    'physics_rate': (1000.0, 'physics steps per second [Hz], an integer multiple of '
+                     'sensor_rate', (1.0, 100000.0), True),
+    'sensor_rate': (200.0, 'rate of the /sim/* samples [Hz]', (1.0, 10000.0), True),
+    'seed': (0, 'seed of everything random in the sim', (0, 2 ** 31 - 1), True),
+    'gui': (False, 'PyBullet GUI window instead of headless DIRECT mode', None, True),
+    'motor_dead_zone': (0.0, 'duty magnitude below which a motor gets no voltage',
+                        (0.0, 0.99), False),
+    'gear_backlash': (0.0, 'total backlash of each gearbox [rad]', (0.0, 0.5), False),
+    'motor_inertia': (DEFAULT_MOTOR_INERTIA, 'rotor-side inertia at the gearbox output, used '
+                      'with backlash [kg m^2]', (1.0e-9, 1.0e-2), False),
+    'pwm_bits': (0, 'duty quantisation: 0 off, 8 = the Arduino 8-bit PWM', (0, 16), False),
+    'rate_factor': (1.0, 'real-time mode: sim seconds per wall second (0: as fast as '
+                    'possible)', (0.0, 1000.0), False),
+    'lockstep_timeout': (1.0, 'lockstep: wall seconds to wait for /wheel_pwm before stepping '
+                         'anyway (counted)', (0.001, 60.0), False),
+    'command_timeout': (0.1, 'motors to zero when no valid /wheel_pwm for longer than this '
+                        '[s, sim time]', (0.001, 1.0e6), False),
+    'push_time': (-1.0, 'episode time of a scheduled push [s] (< 0: none)', (-1.0, 1.0e6),
+                  False),
+    'push_impulse': (0.0, 'horizontal impulse of a push, + forward [N s]', (-10.0, 10.0),
+                     False),
+    'push_height': (0.15, 'height above the axle where a push acts [m]', (0.0, 1.0), False),
+    'mode': ('balance', 'balance: robot on the ground; rig: axle fixed in the air, tilt '
+             'driven through rig_profile', MODES, True),
+    'rig_profile': ('sine', 'rig tilt profile', RIG_PROFILES, True),
+    'rig_amplitude': (0.1, 'rig tilt amplitude [rad]', (-1.5, 1.5), True),
+    'rig_period': (2.0, 'rig profile period [s]', (0.01, 1000.0), True),
+    'duration': (0.0, 'sim seconds after which the node exits with status 0 (0: forever)',
+                 (0.0, 1.0e9), False),
+    'status_period': (1.0, 'sim seconds between /sim/status messages', (0.01, 1.0e6), False),
+    'ground_friction': (1.0, 'tyre-ground Coulomb friction coefficient', (0.01, 10.0), True),
+}
+
+MOTOR_PARAMETERS = ('motor_dead_zone', 'gear_backlash', 'motor_inertia', 'pwm_bits')
+
+
+def _descriptor(name: str) -> ParameterDescriptor:
+    default, description, limits, read_only = PARAMETERS[name]
+    d = ParameterDescriptor(description=description, read_only=read_only)
+    if isinstance(limits, tuple) and not isinstance(default, bool):
+        if isinstance(default, int):
+            d.integer_range = [IntegerRange(from_value=int(limits[0]), to_value=int(limits[1]),
+                                            step=1)]
+        elif isinstance(default, float):
+            d.floating_point_range = [FloatingPointRange(from_value=float(limits[0]),
+                                                         to_value=float(limits[1]), step=0.0)]
+    if isinstance(limits, tuple) and isinstance(default, str):
+        d.additional_constraints = 'one of: ' + ', '.join(limits)
+    return d
+
+
+def check_parameter(name: str, value) -> str | None:
+    """Why ``value`` is not acceptable for parameter ``name`` (None: it is)."""
+    default, _, limits, _ = PARAMETERS[name]
+    if isinstance(default, bool):
+        return None if isinstance(value, bool) else f'{name} must be a bool, got {value!r}'
+    if isinstance(default, str):
+        if value not in limits:
+            return f'{name} must be one of {", ".join(limits)}, got {value!r}'
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return f'{name} must be a number, got {value!r}'
+    if isinstance(default, int) and not isinstance(value, int):
+        return f'{name} must be an integer, got {value!r}'
+    if not math.isfinite(value):
+        return f'{name} must be finite, got {value!r}'
+    if limits is not None and not limits[0] <= value <= limits[1]:
+        return f'{name} must be in [{limits[0]}, {limits[1]}], got {value!r}'
+    return None
+
+
+def stamp_ns(step_count: int, physics_rate: float, offset_ns: int) -> int:
+    """Sim time [ns] after ``step_count`` physics steps of an episode starting at ``offset_ns``."""
+    return offset_ns + int(round(step_count * 1.0e9 / physics_rate))
+
+
+class SimNode(Node):
+    """The simulator node (see module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__('sim', **kwargs)
+        self.cfg = {}
+        for name, (default, *_rest) in PARAMETERS.items():
+            try:
+                value = self.declare_parameter(name, default, _descriptor(name)).value
+            except ParameterException as exc:
+                raise ValueError(f'parameter {name}: {exc}') from exc
+            reason = check_parameter(name, value)
+            if reason:
+                raise ValueError(reason)
+            self.cfg[name] = value
+        self.robot = declare_robot_params(self)
+        check_rates(self.cfg['physics_rate'], self.cfg['sensor_rate'])  # ValueError if not
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.plant = Plant(self.robot, physics_rate=self.cfg['physics_rate'],
+                           sensor_rate=self.cfg['sensor_rate'], gui=self.cfg['gui'],
+                           dead_zone=self.cfg['motor_dead_zone'],
+                           backlash=self.cfg['gear_backlash'], pwm_bits=self.cfg['pwm_bits'],
+                           motor_inertia=self.cfg['motor_inertia'],
+                           ground_friction=self.cfg['ground_friction'], seed=self.cfg['seed'])
+
+        # Messages reused for every sample (no per-sample allocation of the big ones).
+        self._clock_msg = Clock()
+        self._imu_msg = Imu()
+        self._imu_msg.header.frame_id = IMU_LINK
+        self._joint_msg = JointState()
+        self._joint_msg.name = list(WHEEL_JOINTS)
+        self._tilt_msg = Float64()
+
+        clock_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                               history=HistoryPolicy.KEEP_LAST)
+        command_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                 history=HistoryPolicy.KEEP_LAST)
+        self._clock_pub = self.create_publisher(Clock, '/clock', clock_qos)
+        self._imu_pub = self.create_publisher(Imu, '/sim/imu', qos_profile_sensor_data)
+        self._joint_pub = self.create_publisher(JointState, '/sim/joint_states',
+                                                qos_profile_sensor_data)
+        self._tilt_pub = self.create_publisher(Float64, '/sim/tilt', qos_profile_sensor_data)
+        self._status_pub = self.create_publisher(String, '/sim/status', 10)
+        self.create_subscription(Float64MultiArray, '/wheel_pwm', self._on_wheel_pwm,
+                                 command_qos)
+        self.create_service(Trigger, '/sim/reset', self._on_reset)
+        self.create_service(Trigger, '/sim/push', self._on_push)
+
+        # Shared with the sim thread (plain attributes: assignments are atomic in CPython).
+        self._duty = (0.0, 0.0)
+        self._command_seq = 0            # every /wheel_pwm received, valid or not
+        self._last_command_ns = None     # sim time of the last valid command
+        self._wake = threading.Event()
+        self._stop = False
+        self._reset_requested = threading.Event()
+        self._reset_done = threading.Event()
+        self._push_requested = False
+        self._motors_dirty = False
+        self.counters = {'lockstep_timeouts': 0, 'lockstep_startup_timeouts': 0,
+                         'refused_commands': 0, 'command_timeouts': 0, 'commands': 0,
+                         'resets': 0, 'pushes': 0}
+        self._answered_once = False
+
+        self._offset_ns = 0
+        self._now_ns = 0
+        self._last_sample_ns = None
+        self._pushed = False
+        self._timed_out = True
+        self._thread = threading.Thread(target=self._run, name='sim', daemon=True)
+        self._thread.start()
+        self.get_logger().info(
+            f'sim: {self.cfg["mode"]} mode, {"lockstep" if self.cfg["lockstep"] else "real time x%g" % self.cfg["rate_factor"]}, '
+            f'physics {self.cfg["physics_rate"]:g} Hz, samples {self.cfg["sensor_rate"]:g} Hz, '
+            f'initial tilt {self.cfg["initial_tilt"]:g} rad held for {self.cfg["release_time"]:g} s')
+
+    # -- parameters ----------------------------------------------------------------------------
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        updates = {}
+        for p in params:
+            if p.name not in PARAMETERS:
+                continue
+            reason = check_parameter(p.name, p.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+            updates[p.name] = p.value
+        self.cfg.update(updates)
+        if any(name in MOTOR_PARAMETERS for name in updates):
+            self._motors_dirty = True
+        return SetParametersResult(successful=True)
+
+    # -- callbacks (executor thread) -------------------------------------------------------------
+    def _on_wheel_pwm(self, msg: Float64MultiArray) -> None:
+        data = msg.data
+        if len(data) != 2 or not (math.isfinite(data[0]) and math.isfinite(data[1])):
+            self.counters['refused_commands'] += 1
+            self.get_logger().warn(
+                f'/wheel_pwm refused (need 2 finite duties [left, right], got {list(data)!r}); '
+                f'{self.counters["refused_commands"]} refused so far, keeping the last valid '
+                f'command', throttle_duration_sec=1.0)
+        else:
+            self._duty = (float(data[0]), float(data[1]))
+            self._last_command_ns = self._now_ns
+            self.counters['commands'] += 1
+        self._command_seq += 1
+        self._answered_once = True
+        self._wake.set()
+
+    def _on_reset(self, request, response):
+        self._reset_done.clear()
+        self._reset_requested.set()
+        self._wake.set()
+        done = self._reset_done.wait(timeout=5.0)
+        response.success = bool(done)
+        response.message = (f'reset to initial tilt {self.cfg["initial_tilt"]:g} rad at sim time '
+                            f'{self._offset_ns * 1e-9:.9f} s' if done else 'reset timed out')
+        return response
+
+    def _on_push(self, request, response):
+        self._push_requested = True
+        self._wake.set()
+        response.success = True
+        response.message = (f'push of {self.cfg["push_impulse"]:g} N s at '
+                            f'{self.cfg["push_height"]:g} m queued at sim time '
+                            f'{self._now_ns * 1e-9:.3f} s')
+        return response
+
+    # -- the sim thread --------------------------------------------------------------------------
+    def _start_episode(self) -> None:
+        plant = self.plant
+        if self._last_sample_ns is not None:
+            # the new episode's first sample comes one period after the last one published
+            self._offset_ns = self._last_sample_ns + int(round(1e9 / plant.sensor_rate))
+        self._now_ns = self._offset_ns
+        if self.cfg['mode'] == 'rig':
+            plant.reset(0.0)
+            plant.set_rig(self.cfg['rig_profile'], self.cfg['rig_amplitude'],
+                          self.cfg['rig_period'])
+        else:
+            plant.reset(self.cfg['initial_tilt'])
+            plant.hold(self.cfg['release_time'] > 0.0)
+        self._pushed = False
+        self._duty = (0.0, 0.0)
+        self._last_command_ns = None
+        self._timed_out = True   # no command yet: motors off, not counted as a timeout
+
+    def _before_period(self) -> None:
+        """Requests, release and the scheduled push, at a sensor period boundary."""
+        plant = self.plant
+        cfg = self.cfg
+        if self._reset_requested.is_set():
+            self._reset_requested.clear()
+            self.counters['resets'] += 1
+            self._start_episode()
+            self._reset_done.set()
+        if self._motors_dirty:
+            self._motors_dirty = False
+            plant.configure_motors(cfg['motor_dead_zone'], cfg['gear_backlash'],
+                                   cfg['pwm_bits'], cfg['motor_inertia'])
+        if plant.held and plant.t >= cfg['release_time'] - 0.5 * plant.dt:
+            plant.hold(False)
+        push_time = cfg['push_time']
+        scheduled = (not self._pushed and push_time >= 0.0
+                     and plant.t >= push_time - 0.5 * plant.dt)
+        if scheduled or self._push_requested:
+            self._pushed = self._pushed or scheduled
+            self._push_requested = False
+            if cfg['push_impulse'] != 0.0:
+                plant.push(cfg['push_impulse'], cfg['push_height'])
+                self.counters['pushes'] += 1
+                self.get_logger().info(
+                    f'push {cfg["push_impulse"]:g} N s at {cfg["push_height"]:g} m, '
+                    f'sim time {self._now_ns * 1e-9:.3f} s')
+
+    def _command(self) -> tuple[float, float]:
+        """The duty to apply now: the last valid command, zero once it is too old."""
+        last = self._last_command_ns
+        if last is None:
+            return 0.0, 0.0
+        if (self._now_ns - last) * 1e-9 > self.cfg['command_timeout']:
+            if not self._timed_out:
+                self._timed_out = True
+                self.counters['command_timeouts'] += 1
+                self.get_logger().warn(
+                    f'no valid /wheel_pwm for more than {self.cfg["command_timeout"]:g} s: '
+                    f'motors off', throttle_duration_sec=1.0)
+            return 0.0, 0.0
+        self._timed_out = False
+        return self._duty
+
+    def _publish_sample(self) -> None:
+        s = self.plant.sample()
+        ns = self._now_ns
+        sec, nanosec = divmod(ns, 1_000_000_000)
+        clock = self._clock_msg
+        clock.clock.sec, clock.clock.nanosec = sec, nanosec
+        self._clock_pub.publish(clock)
+        imu = self._imu_msg
+        imu.header.stamp = clock.clock
+        o, w, f = s.imu_orientation, s.imu_angular_velocity, s.imu_specific_force
+        q = imu.orientation
+        q.x, q.y, q.z, q.w = o
+        v = imu.angular_velocity
+        v.x, v.y, v.z = w
+        a = imu.linear_acceleration
+        a.x, a.y, a.z = f
+        self._imu_pub.publish(imu)
+        js = self._joint_msg
+        js.header.stamp = clock.clock
+        js.position = list(s.wheel_angle)
+        js.velocity = list(s.wheel_speed)
+        js.effort = list(s.wheel_torque)
+        self._joint_pub.publish(js)
+        self._tilt_msg.data = s.tilt
+        self._tilt_pub.publish(self._tilt_msg)
+        self._last_sample_ns = ns
+
+    def _publish_status(self, rtf: float) -> None:
+        status = dict(self.counters)
+        status.update(sim_time=round(self._now_ns * 1e-9, 6),
+                      episode_time=round(self.plant.t, 6),
+                      real_time_factor=round(rtf, 3), held=self.plant.held,
+                      mode=self.cfg['mode'], lockstep=self.cfg['lockstep'])
+        self._status_pub.publish(String(data=json.dumps(status, sort_keys=True)))
+
+    def _wait_for_answer(self, seq0: int) -> None:
+        """Lockstep: wait for the first /wheel_pwm after ``seq0`` (or the wall timeout)."""
+        deadline = time.monotonic() + self.cfg['lockstep_timeout']
+        while self._command_seq == seq0:
+            if self._stop or self._reset_requested.is_set():
+                return
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                if not self._answered_once:
+                    # the graph is still starting (subscriptions not matched yet)
+                    self.counters['lockstep_startup_timeouts'] += 1
+                    return
+                self.counters['lockstep_timeouts'] += 1
+                self.get_logger().warn(
+                    f'lockstep: no /wheel_pwm within {self.cfg["lockstep_timeout"]:g} s for '
+                    f'the sample at {self._now_ns * 1e-9:.3f} s '
+                    f'({self.counters["lockstep_timeouts"]} timeouts)',
+                    throttle_duration_sec=1.0)
+                self._publish_status(0.0)
+                return
+            self._wake.wait(remaining)
+            self._wake.clear()
+
+    def _run(self) -> None:
+        plant = self.plant
+        rate = self.cfg['physics_rate']
+        n = plant.steps_per_sample
+        try:
+            self._start_episode()
+            wall0, sim0 = time.monotonic(), self._now_ns
+            status_wall, status_sim = wall0, self._now_ns
+            next_status_ns = self._now_ns
+            while not self._stop:
+                self._before_period()
+                self._now_ns = stamp_ns(plant.step_count, rate, self._offset_ns)
+                lockstep = self.cfg['lockstep']
+                seq0 = self._command_seq
+                self._wake.clear()
+                self._publish_sample()
+                if self._now_ns >= next_status_ns:
+                    wall = time.monotonic()
+                    rtf = (self._now_ns - status_sim) * 1e-9 / max(wall - status_wall, 1e-9)
+                    self._publish_status(rtf)
+                    status_wall, status_sim = wall, self._now_ns
+                    next_status_ns = self._now_ns + int(self.cfg['status_period'] * 1e9)
+                duration = self.cfg['duration']
+                if duration > 0.0 and self._now_ns * 1e-9 >= duration - 0.5 * plant.dt:
+                    self.get_logger().info(
+                        f'duration {duration:g} s of sim time reached: shutting down')
+                    self._publish_status(0.0)
+                    self.context.try_shutdown()
+                    return
+                if lockstep:
+                    self._wait_for_answer(seq0)
+                    if self._stop:
+                        return
+                    if self._reset_requested.is_set():
+                        continue
+                    duty = self._command()
+                    for i in range(n):
+                        if i == n - 1:
+                            plant.mark_imu_velocity()
+                        plant.step_physics(duty[0], duty[1])
+                    plant.update_imu_acceleration()
+                    wall0, sim0 = time.monotonic(), stamp_ns(plant.step_count, rate,
+                                                             self._offset_ns)
+                else:
+                    factor = self.cfg['rate_factor']
+                    for i in range(n):
+                        self._now_ns = stamp_ns(plant.step_count, rate, self._offset_ns)
+                        duty = self._command()
+                        if i == n - 1:
+                            plant.mark_imu_velocity()
+                        plant.step_physics(duty[0], duty[1])
+                        if factor > 0.0:
+                            target = wall0 + (stamp_ns(plant.step_count, rate, self._offset_ns)
+                                              - sim0) * 1e-9 / factor
+                            ahead = target - time.monotonic()
+                            if ahead > 2e-4:
+                                time.sleep(ahead)
+                            elif ahead < -0.5:
+                                # far behind (machine overloaded): do not try to catch up
+                                wall0, sim0 = time.monotonic(), stamp_ns(
+                                    plant.step_count, rate, self._offset_ns)
+                    plant.update_imu_acceleration()
+                    if factor <= 0.0:
+                        wall0, sim0 = time.monotonic(), stamp_ns(plant.step_count, rate,
+                                                                 self._offset_ns)
+        except Exception as exc:  # noqa: BLE001 - report and stop the node
+            if not self._stop and self.context.ok():
+                self.get_logger().error(f'sim thread failed: {exc!r}')
+                self.context.try_shutdown()
+
+    def destroy_node(self):
+        self._stop = True
+        self._wake.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=5.0)
+        self.plant.close()
+        return super().destroy_node()
+
+
+def main(args=None):
+    import sys
+    sys.exit(run_node(SimNode, args))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,28 @@
+# Defaults of the sim node (bb_sim sim_node), equal to the code's defaults (a test checks).
+# The robot's physical parameters are in robot.yaml (passed to every node).
+sim:
+  ros__parameters:
+    initial_tilt: 0.0          # rad, + leaning forward, at start and after /sim/reset
+    release_time: 0.3          # s (sim): body held still at initial_tilt until then
+    lockstep: false            # step one sensor period per /wheel_pwm answer (or timeout)
+    physics_rate: 1000.0       # Hz, an integer multiple of sensor_rate
+    sensor_rate: 200.0         # Hz, /sim/* samples (the seed's loop rate)
+    seed: 0
+    gui: false                 # PyBullet GUI window
+    motor_dead_zone: 0.0       # duty magnitude below which a motor gets no voltage
+    gear_backlash: 0.0         # rad, total dead band of each gearbox
+    motor_inertia: 4.0e-06     # kg m^2, rotor side at the gearbox output (with backlash only)
+    pwm_bits: 0                # 0: continuous duty; 8: Arduino 8-bit PWM
+    rate_factor: 1.0           # real-time mode: sim s per wall s (0: as fast as possible)
+    lockstep_timeout: 1.0      # wall s to wait for /wheel_pwm in lockstep (counted)
+    command_timeout: 0.1       # s (sim): motors off when no valid /wheel_pwm for longer
+    push_time: -1.0            # s of episode time of a scheduled push (< 0: none)
+    push_impulse: 0.0          # N s, horizontal, + forward
+    push_height: 0.15          # m above the axle
+    mode: balance              # balance | rig
+    rig_profile: sine          # sine | square | steps
+    rig_amplitude: 0.1         # rad
+    rig_period: 2.0            # s
+    duration: 0.0              # s (sim) then exit 0; 0: run forever
+    status_period: 1.0         # s (sim) between /sim/status messages
+    ground_friction: 1.0       # tyre-ground Coulomb friction coefficient

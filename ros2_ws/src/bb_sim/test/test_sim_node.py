@@ -1,0 +1,224 @@
+"""The sim node over real DDS: topics, rates, stamps, lockstep, reset, push, refused commands."""
+
+import json
+import math
+import os
+import re
+import time
+
+import pytest
+import yaml
+from bb_graph_testing import node_command, start_node, start_process, wait_for
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64, Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+from bb_sim.sim_node import PARAMETERS
+
+CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                      'config', 'sim.yaml')
+COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         history=HistoryPolicy.KEEP_LAST)
+CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       history=HistoryPolicy.KEEP_LAST)
+
+
+def stamp(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+class Probe:
+    """Subscribes to everything the sim publishes; records (wall time, message)."""
+
+    def __init__(self, node):
+        self.node = node
+        self.imu, self.joints, self.tilt, self.clock, self.status = [], [], [], [], []
+        node.create_subscription(Imu, '/sim/imu', self._rec(self.imu), qos_profile_sensor_data)
+        node.create_subscription(JointState, '/sim/joint_states', self._rec(self.joints),
+                                 qos_profile_sensor_data)
+        node.create_subscription(Float64, '/sim/tilt', self._rec(self.tilt),
+                                 qos_profile_sensor_data)
+        node.create_subscription(Clock, '/clock', self._rec(self.clock), CLOCK_QOS)
+        node.create_subscription(String, '/sim/status', self._rec(self.status), 10)
+        self.pwm = node.create_publisher(Float64MultiArray, '/wheel_pwm', COMMAND_QOS)
+
+    @staticmethod
+    def _rec(store):
+        return lambda msg: store.append((time.monotonic(), msg))
+
+    def last_status(self) -> dict:
+        return json.loads(self.status[-1][1].data) if self.status else {}
+
+    def send(self, *duties):
+        self.pwm.publish(Float64MultiArray(data=[float(d) for d in duties]))
+
+
+def call(node, executor, name, timeout=10.0):
+    client = node.create_client(Trigger, name)
+    wait_for(lambda: client.service_is_ready(), timeout, executor, describe=lambda: name)
+    future = client.call_async(Trigger.Request())
+    wait_for(future.done, timeout, executor, describe=lambda: f'{name} answer')
+    return future.result()
+
+
+def test_yaml_defaults_equal_code_defaults():
+    with open(CONFIG, encoding='utf-8') as f:
+        params = yaml.safe_load(f)['sim']['ros__parameters']
+    defaults = {name: spec[0] for name, spec in PARAMETERS.items()}
+    assert params == defaults
+    assert all(type(params[k]) is type(v) for k, v in defaults.items())
+
+
+def test_real_time_publishes_every_topic_at_the_sensor_rate(ros_env, test_node):
+    node, executor = test_node
+    probe = Probe(node)
+    with start_node('bb_sim', 'sim_node', ros_env,
+                    params={'sensor_rate': 200.0, 'status_period': 0.2}) as proc:
+        wait_for(lambda: len(probe.imu) >= 300, 30.0, executor, processes=[proc],
+                 describe=lambda: f'{len(probe.imu)} /sim/imu samples')
+    imu = probe.imu[-250:]
+    stamps = [stamp(m) for _, m in imu]
+    steps = {b - a for a, b in zip(stamps, stamps[1:])}
+    # best effort may drop a sample, but every stamp is on the 5 ms grid of sim time
+    assert all(s % 5_000_000 == 0 for s in stamps), stamps[:5]
+    assert min(steps) == 5_000_000, sorted(steps)[:5]
+    missing = (stamps[-1] - stamps[0]) // 5_000_000 + 1 - len(stamps)
+    assert missing <= 5, f'{missing} of {len(stamps)} samples missed'
+    wall = imu[-1][0] - imu[0][0]
+    rate = (len(imu) - 1) / wall
+    sim_rate = (stamps[-1] - stamps[0]) * 1e-9 / wall
+    assert 150 < rate < 250 and 0.8 < sim_rate < 1.2, (
+        f'received {rate:.1f} /sim/imu per wall s, sim time at {sim_rate:.2f} x real time')
+    # every topic, same stamps
+    joint_stamps = {stamp(m) for _, m in probe.joints}
+    clock_stamps = {m.clock.sec * 1_000_000_000 + m.clock.nanosec for _, m in probe.clock}
+    assert len(set(stamps) - joint_stamps) <= 5 and len(set(stamps) - clock_stamps) <= 5
+    assert len(probe.tilt) >= 200 and len(probe.status) >= 2
+    js = probe.joints[-1][1]
+    assert list(js.name) == ['left_wheel_joint', 'right_wheel_joint']
+    assert len(js.position) == len(js.velocity) == len(js.effort) == 2
+    m = imu[-1][1]
+    assert m.header.frame_id == 'imu_link'
+    assert m.linear_acceleration.z == pytest.approx(9.81, abs=0.05), m.linear_acceleration
+    assert m.orientation.w == pytest.approx(1.0, abs=1e-3)
+    status = probe.last_status()
+    assert status['refused_commands'] == 0 and status['sim_time'] > 1.0, status
+
+
+def test_lockstep_waits_for_each_answer_and_counts_timeouts(ros_env, test_node):
+    node, executor = test_node
+    probe = Probe(node)
+    answered = []
+    answering = [True]
+
+    def answer(msg):
+        if answering[0]:
+            answered.append(stamp(msg))
+            probe.send(0.0, 0.0)
+
+    node.create_subscription(JointState, '/sim/joint_states', answer, qos_profile_sensor_data)
+    params = {'lockstep': True, 'lockstep_timeout': 0.25, 'status_period': 0.05,
+              'release_time': 0.0}
+    with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
+        wait_for(lambda: len(answered) >= 300, 30.0, executor, processes=[proc],
+                 describe=lambda: f'{len(answered)} samples answered')
+        # Everything answered so far: the sim never stepped without an answer.
+        status = probe.last_status()
+        stamps = [stamp(m) for _, m in probe.joints]
+        steps = {b - a for a, b in zip(stamps, stamps[1:])}
+        assert steps == {5_000_000}, sorted(steps)[:5]
+        assert status.get('lockstep_timeouts') == 0, status
+        # Silence: one sample per lockstep_timeout, each counted.
+        answering[0] = False
+        t0 = time.monotonic()
+        n0 = len(probe.joints)
+        wait_for(lambda: probe.last_status().get('lockstep_timeouts', 0) >= 3, 10.0, executor,
+                 processes=[proc], describe=lambda: f'status {probe.last_status()}')
+        elapsed = time.monotonic() - t0
+        samples = len(probe.joints) - n0
+        timeouts = probe.last_status()['lockstep_timeouts']
+    assert elapsed > 0.5, f'3 timeouts of 0.25 s took only {elapsed:.2f} s'
+    assert samples <= timeouts + 1, f'{samples} samples in {elapsed:.2f} s, {timeouts} timeouts'
+
+
+def test_reset_returns_to_the_initial_state(ros_env, test_node):
+    node, executor = test_node
+    probe = Probe(node)
+    params = {'initial_tilt': 0.1, 'release_time': 0.1, 'rate_factor': 2.0,
+              'status_period': 0.1}
+    with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
+        wait_for(lambda: probe.tilt and probe.tilt[-1][1].data > 0.5, 20.0, executor,
+                 processes=[proc], describe=lambda: f'{len(probe.tilt)} tilts')
+        before = stamp(probe.imu[-1][1])
+        result = call(node, executor, '/sim/reset')
+        assert result.success, result.message
+        # the message names the sim time at which the new episode starts
+        start = round(float(re.search(r'sim time ([0-9.]+) s', result.message).group(1)) * 1e9)
+        wait_for(lambda: probe.imu and stamp(probe.imu[-1][1]) > start + 20_000_000, 10.0,
+                 executor, processes=[proc])
+        held = [m for _, m in probe.imu if start <= stamp(m) < start + 90_000_000]
+        js = [m for _, m in probe.joints if start <= stamp(m) < start + 90_000_000]
+    assert start > before, ('sim time must not run backwards', start, before)
+    assert len(held) >= 5 and js, f'{len(held)} samples while held'
+    for m in held:   # held at the initial tilt, at rest
+        tilt = 2 * math.atan2(m.orientation.y, m.orientation.w)
+        assert tilt == pytest.approx(0.1, abs=1e-5), tilt
+        assert m.angular_velocity.y == pytest.approx(0.0, abs=1e-3)
+    assert max(abs(p) for m in js for p in m.position) < 1e-3, js[0]
+
+
+def test_bad_commands_are_refused_counted_and_the_last_valid_one_kept(ros_env, test_node):
+    node, executor = test_node
+    probe = Probe(node)
+    params = {'release_time': 1.0e5, 'status_period': 0.05, 'command_timeout': 0.5,
+              'push_impulse': 0.1}
+    with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
+        wait_for(lambda: probe.pwm.get_subscription_count() > 0 and probe.status, 20.0,
+                 executor, processes=[proc])
+
+        def speed():
+            return probe.joints[-1][1].velocity[0] if probe.joints else 0.0
+
+        # held robot (the hand carries the weight): the wheels spin close to the no-load speed
+        no_load = 0.316 * 12.0 / (0.316 * 0.855 + 0.002 * 7.2)
+        probe.send(0.5, 0.5)
+        wait_for(lambda: speed() > 0.4 * no_load, 5.0, executor, processes=[proc],
+                 describe=lambda: f'wheel speed {speed()}, status {probe.last_status()}')
+        driven = speed()
+        # /wheel_pwm keeps the last 1: one at a time, each counted
+        for k, bad in enumerate(([0.1], [math.nan, 0.0], [0.0, math.inf], [0.1, 0.2, 0.3])):
+            probe.send(*bad)
+            wait_for(lambda: probe.last_status().get('refused_commands') == k + 1, 5.0,
+                     executor, processes=[proc], describe=lambda: f'status {probe.last_status()}')
+        # still the last valid command
+        assert speed() == pytest.approx(driven, rel=0.01), (speed(), driven)
+        assert 'refused' in proc.output()
+        # no more commands: after command_timeout the motors are off (braking), counted once
+        wait_for(lambda: probe.last_status().get('command_timeouts') == 1, 5.0, executor,
+                 processes=[proc], describe=lambda: f'status {probe.last_status()}')
+        wait_for(lambda: abs(speed()) < 0.05, 2.0, executor,
+                 describe=lambda: f'wheel speed {speed()}')
+        result = call(node, executor, '/sim/push')
+        assert result.success
+        wait_for(lambda: probe.last_status().get('pushes') == 1, 5.0, executor,
+                 processes=[proc], describe=lambda: f'status {probe.last_status()}')
+
+
+def test_duration_ends_the_node_with_status_0(ros_env):
+    cmd = node_command('bb_sim', 'sim_node',
+                       params={'duration': 0.5, 'rate_factor': 0.0, 'physics_rate': 2000.0})
+    with start_process(cmd, ros_env, name='sim_node') as proc:
+        wait_for(lambda: proc.poll() is not None, 20.0, describe=lambda: proc.output()[-2000:])
+        assert proc.poll() == 0, proc.output()[-2000:]
+
+
+def test_bad_physics_rate_is_refused_with_exit_status_2(ros_env):
+    cmd = node_command('bb_sim', 'sim_node', params={'physics_rate': 1000.0,
+                                                      'sensor_rate': 300.0})
+    with start_process(cmd, ros_env, name='sim_node') as proc:
+        wait_for(lambda: proc.poll() is not None, 20.0, describe=lambda: proc.output()[-2000:])
+        out = proc.output()
+        assert proc.poll() == 2, out[-2000:]
+        assert 'integer multiple' in out, out[-2000:]
