@@ -61,11 +61,12 @@ class StationaryStats:
         self.n = n                          # number of samples
         self.theta_acc = theta_acc          # accelerometer pitch of the mean specific force [rad]
         self.bias = bias                    # mean gyro rate [rad/s]
-        self.theta_acc_var = theta_acc_var  # variance of the per-sample accelerometer pitch [rad^2]
+        self.theta_acc_var = theta_acc_var  # variance of the per-sample accel. pitch [rad^2]
         self.rate_var = rate_var            # variance of the gyro rate [(rad/s)^2]
 
     def __repr__(self):
-        return (f'StationaryStats(n={self.n}, theta_acc={self.theta_acc:.6g}, bias={self.bias:.6g}, '
+        return (f'StationaryStats(n={self.n}, theta_acc={self.theta_acc:.6g}, '
+                f'bias={self.bias:.6g}, '
                 f'theta_acc_var={self.theta_acc_var:.3g}, rate_var={self.rate_var:.3g})')
 
 
@@ -154,7 +155,8 @@ class TiltEstimator:
         mean_rate = self._sum_rate / n
         mean_th = self._sum_th / n
         # eq. 29: unbiased sample variance (0 for a single sample)
-        var_rate = max(self._sum_rate2 - n * mean_rate * mean_rate, 0.0) / (n - 1) if n > 1 else 0.0
+        var_rate = (max(self._sum_rate2 - n * mean_rate * mean_rate, 0.0) / (n - 1)
+                    if n > 1 else 0.0)
         var_th = max(self._sum_th2 - n * mean_th * mean_th, 0.0) / (n - 1) if n > 1 else 0.0
         if var_rate > self.init_max_rate_std ** 2:      # moved during the start-up: again
             self.init_restarts += 1

@@ -189,7 +189,8 @@ class EstimatorNode(Node):
         t = stamp.sec + stamp.nanosec * 1e-9
         if event in (EV_NONFINITE, EV_SATURATED, EV_STALE):
             self._drops_since_report += 1
-            log.warning(f'dropped a {event} sample at t={t:.4f} s ({c["dropped_" + event]} so far)',
+            log.warning(f'dropped a {event} sample at t={t:.4f} s '
+                        f'({c["dropped_" + event]} so far)',
                         throttle_duration_sec=WARN_THROTTLE)
         elif event in (EV_REINIT_GAP, EV_REINIT_BACK):
             self._was_initialised = False

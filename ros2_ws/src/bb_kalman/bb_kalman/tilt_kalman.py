@@ -83,8 +83,8 @@ class TiltKalman(TiltEstimator):
 
     def set_tuning(self, q_angle=None, q_bias=None, r=None, p0=None) -> None:
         """Change Q, R (at once) and P0 (used at the next initialisation); all > 0."""
-        values = {k: _positive(k, v) for k, v in
-                  (('q_angle', q_angle), ('q_bias', q_bias), ('r', r), ('p0', p0)) if v is not None}
+        given = (('q_angle', q_angle), ('q_bias', q_bias), ('r', r), ('p0', p0))
+        values = {k: _positive(k, v) for k, v in given if v is not None}
         for k, v in values.items():
             setattr(self, k, v)
 

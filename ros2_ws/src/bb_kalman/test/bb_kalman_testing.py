@@ -33,8 +33,9 @@ class ImuProbe:
         self.bias = []       # gyro_bias values
         self.diag = []       # key/value dicts of our node's diagnostic status
         self.sent = []
-        node.create_subscription(Imu, imu, lambda m: self.imu.__setitem__(stamp_ns(m.header.stamp), m),
-                                 qos_profile_sensor_data)
+        node.create_subscription(
+            Imu, imu, lambda m: self.imu.__setitem__(stamp_ns(m.header.stamp), m),
+            qos_profile_sensor_data)
         node.create_subscription(Float64, tilt, lambda m: self.tilt.append(m.data),
                                  qos_profile_sensor_data)
         node.create_subscription(Float64, bias, lambda m: self.bias.append(m.data),
@@ -104,7 +105,7 @@ class ImuProbe:
                              f'output:\n{self.proc.output()[-1500:]}')
 
     def tilt_of(self, t_ns):
-        """Tilt of the estimate for stamp ``t_ns``, from its quaternion; it must be on /tilt too."""
+        """Tilt of the estimate for stamp ``t_ns`` from its quaternion (must be on /tilt too)."""
         q = self.imu[t_ns].orientation
         theta = 2.0 * math.atan2(q.y, q.w)
         bbt.wait_for(lambda: any(abs(v - theta) < 1e-12 for v in self.tilt), 5.0, self.executor,

@@ -20,8 +20,9 @@ REMAPS = {'__node': 'tilt_cf', '/tilt': '/tilt_cf', '/imu/data': '/imu/data_cf'}
 def _set_double(node, executor, proc, service, name, value):
     client = node.create_client(SetParameters, service)
     bbt.wait_for(client.service_is_ready, 10.0, executor, processes=[proc])
-    future = client.call_async(SetParameters.Request(parameters=[Parameter(
-        name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))]))
+    value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    future = client.call_async(SetParameters.Request(parameters=[Parameter(name=name,
+                                                                           value=value)]))
     bbt.wait_for(future.done, 10.0, executor, processes=[proc])
     node.destroy_client(client)
     return future.result().results[0]

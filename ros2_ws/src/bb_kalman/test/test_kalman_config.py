@@ -22,7 +22,8 @@ def test_yaml_defaults_equal_code_defaults():
     assert set(params) == set(specs), f'yaml {sorted(params)} vs code {sorted(specs)}'
     for name, spec in specs.items():
         assert type(params[name]) is type(spec.default), f'{name}: type differs'
-        assert params[name] == spec.default, f'{name}: yaml {params[name]!r}, code {spec.default!r}'
+        assert params[name] == spec.default, \
+            f'{name}: yaml {params[name]!r}, code {spec.default!r}'
         assert validate(spec, spec.default) is None
 
 

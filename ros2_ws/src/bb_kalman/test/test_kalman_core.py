@@ -211,16 +211,18 @@ def test_r_and_q_angle_trade_speed_for_smoothness_on_a_square_wave():
         'Q_angle x10': _rise_and_noise(q_angle=10 * DEFAULT_Q_ANGLE),
         'Q_angle /10': _rise_and_noise(q_angle=DEFAULT_Q_ANGLE / 10),
     }
-    report = f'seed tuning: rise {base[0]:.3f} s, noise {math.degrees(base[1]):.4f} deg; ' + '; '.join(
-        f'{k}: rise {v[0]:.3f} s, noise {math.degrees(v[1]):.4f} deg' for k, v in runs.items())
+    report = '; '.join(f'{k}: rise {v[0]:.3f} s, noise {math.degrees(v[1]):.4f} deg'
+                       for k, v in {'seed tuning': base, **runs}.items())
     for slow in ('R x10', 'Q_angle /10'):
         rise, noise = runs[slow]
-        assert rise > 1.5 * base[0] and noise < base[1], f'{slow} not slower and smoother: {report}'
+        assert rise > 1.5 * base[0] and noise < base[1], \
+            f'{slow} not slower and smoother: {report}'
     for fast in ('R /10', 'Q_angle x10'):
         rise, noise = runs[fast]
         assert rise < base[0] / 1.5 and noise > base[1], f'{fast} not faster and noisier: {report}'
     assert math.isfinite(base[0]) and base[0] < 0.3, report
-    assert base[1] < ACC_SIGMA / 3, f'seed tuning filters too little of the accelerometer: {report}'
+    assert base[1] < ACC_SIGMA / 3, \
+        f'seed tuning filters too little of the accelerometer: {report}'
 
 
 def test_bias_estimate_converges_to_a_constant_gyro_bias():
@@ -250,7 +252,7 @@ def test_bias_estimate_converges_to_a_constant_gyro_bias():
     # with the bias found, the angle is far better than the accelerometer's
     rms = float(np.sqrt(np.mean((ang[-400:] - theta[-400:]) ** 2)))
     assert rms < ACC_SIGMA / 2, \
-        f'angle RMS error {math.degrees(rms):.4f} deg vs accelerometer {math.degrees(ACC_SIGMA):.4f}'
+        f'angle RMS error {math.degrees(rms):.4f} deg, accelerometer {math.degrees(ACC_SIGMA):.4f}'
 
 
 def test_invalid_tuning_is_refused():

@@ -159,7 +159,8 @@ def test_output_never_nan_under_random_garbage(kind):
         if r.process(t, tuple(g), tuple(a)):
             outputs += 1
             e = r.estimator
-            vals = (e.angle, e.bias, e.angle_variance, e.bias_variance, r.rate_x, r.rate_y, r.rate_z)
+            vals = (e.angle, e.bias, e.angle_variance, e.bias_variance,
+                    r.rate_x, r.rate_y, r.rate_z)
             assert all(math.isfinite(v) for v in vals), f'non-finite output at step {k}: {vals}'
             assert e.angle_variance >= 0.0
     assert outputs > 1000, f'only {outputs} estimates: {r.counters}'
@@ -183,6 +184,7 @@ def test_motion_during_start_up_restarts_it(kind):
         ok = r.process(t, (0.001, bias + rng.normal(0, 1e-3), 0.0), accel_of(1.5))
         t += PERIOD_NS
     assert ok and r.estimator.bias == pytest.approx(bias, abs=5e-4)
-    assert r.bias_x == pytest.approx(0.001, abs=1e-12), 'x bias mixes samples of the failed start-up'
+    assert r.bias_x == pytest.approx(0.001, abs=1e-12), \
+        'the x bias mixes in samples of the failed start-up'
     assert r.estimator.angle == pytest.approx(1.5, abs=1e-9)
     assert r.estimator.init_restarts == 1

@@ -51,7 +51,8 @@ def test_kalman_node_over_dds(ros_env, test_node):
 
         # -- start-up: nothing before N_INIT samples, then one output per sample -------------
         first, stamp = probe.start_up(t0=2.0, n_init=N_INIT, tilt=TILT, bias=BIAS)
-        assert first >= N_INIT - 1, f'output for sample {first} before the {N_INIT}-sample start-up'
+        assert first >= N_INIT - 1, \
+            f'output for sample {first} before the end of the {N_INIT}-sample start-up'
         imu = probe.imu[stamp]
         assert imu.header.frame_id == 'imu_link'
         theta = probe.tilt_of(stamp)
