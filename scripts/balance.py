@@ -60,6 +60,8 @@ DISCOVERY_PERIOD = 0.5       # s wall time between looks for new topics (status 
 EXIT_OK, EXIT_FELL, EXIT_USAGE, EXIT_NODE_FAILED, EXIT_STALLED, EXIT_NOT_DONE = 0, 1, 2, 3, 4, 5
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
+CONTROLLER_STATUS = '/balance_controller/status'
+SIM_STATUS_PERIOD = 0.1      # s of sim time between /sim/status (its counters feed the summary)
 NODE_NAMES = ('sim', 'imu', 'encoders', 'tilt_estimator', 'balance_controller')
 
 
@@ -225,6 +227,7 @@ def run_parameters(opts: Options) -> dict:
         'release_time': float(opts.release_time),
         # A backstop: the sim stops itself one sample after the launcher's end of the run.
         'duration': float(opts.duration) + SIM_DURATION_MARGIN,
+        'status_period': SIM_STATUS_PERIOD,
     }
     if opts.pushes:   # the first push by parameters (exact in sim time), later ones by service
         t, impulse, height = opts.pushes[0]
@@ -528,6 +531,7 @@ def run(**options) -> RunResult:
                 ended_by = 'stalled'
                 break
             tilt = true_tilt[-1][1] if true_tilt else None
+            mode = monitor.series.status.get(CONTROLLER_STATUS, {}).get('data.mode', mode)
             progress.update(t, tilt, mode)
         if monitor.clock_received:
             progress.update(monitor.sim_time, monitor.series.true_tilt[-1][1]
@@ -607,7 +611,7 @@ def run(**options) -> RunResult:
 
 def _status_figures(monitor) -> dict:
     """Lockstep timeouts and dropped messages from the nodes' status topics (None if absent)."""
-    timeouts = monitor.status_value('lockstep_timeouts', 'timeouts')
+    timeouts = monitor.series.status.get('/sim/status', {}).get('data.lockstep_timeouts')
     dropped = 0
     found = False
     for topic, values in monitor.series.status.items():

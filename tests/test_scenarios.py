@@ -187,11 +187,19 @@ BACKLASH = 0.05     # rad at the wheel
 # -- failures ----------------------------------------------------------------------------------
 def test_imu_silent_cuts_the_motors_within_the_input_timeout(ros_domain, tmp_path):
     path = str(tmp_path / 'run.mcap')
-    r = run(ros_domain, duration=4.0, kills=['2.0:imu'], record=path)
+    r = run(ros_domain, duration=3.0, kills=['2.0:imu'], record=path)
     assert not r.failures, describe(r)          # a scheduled stop is not a node failure
     data = recording.load(path, topics=['/imu/data_raw', '/wheel_pwm'])
     last_raw = max(recording.stamp(rec.msg) for rec in data['/imu/data_raw'])
     assert 1.9 <= last_raw <= 2.3, f'last IMU sample at {last_raw:.3f} s' + describe(r)
+    # Meaningful only if the robot was balancing, motors on, when the IMU went silent.
+    recent = [abs(th) for t, th in r.series.true_tilt if last_raw - 0.5 <= t <= last_raw]
+    assert recent and max(recent) < math.radians(5.0), (
+        f'not balancing when the IMU stopped: |theta| up to '
+        f'{math.degrees(max(recent, default=math.nan)):.1f} deg in the 0.5 s before' + describe(r))
+    before = [rec for rec in data['/wheel_pwm'] if last_raw - 0.5 <= rec.log_time <= last_raw]
+    assert any(abs(v) > 0.0 for rec in before for v in rec.msg.data), \
+        'motors already at zero before the IMU stopped' + describe(r)
     # Allow the sample on which the estimate becomes stale plus one sample of ordering slack.
     limit = last_raw + INPUT_TIMEOUT + 2 * SAMPLE
     late = [(rec.log_time, list(rec.msg.data)) for rec in data['/wheel_pwm']
@@ -204,7 +212,7 @@ def test_imu_silent_cuts_the_motors_within_the_input_timeout(ros_domain, tmp_pat
 
 def _launcher_cmd(domain, *args):
     return [sys.executable, os.path.join(SCRIPTS, 'balance.py'), '--lockstep',
-            '--domain-id', str(domain), *args]
+            '--domain-id', str(domain), '--no-stop-on-fall', *args]
 
 
 def _wait_for_child(proc, needle: str, timeout: float) -> psutil.Process:

@@ -3,7 +3,8 @@
 It subscribes to every topic of the contract (and, as they appear, to every other topic of the
 graph such as the nodes' status topics), takes the raw CDR bytes of each message (``raw=True``)
 for the recording, and decodes the few it needs for the run's figures. Sim time is the newest
-``/clock`` it heard. It also performs the run's scheduled controller switches (``mode`` through
+``/clock`` or header stamp it heard (the executor serves messages in arrival order, so each
+unstamped sample such as ``/sim/tilt`` is tagged with the time of its sample). It also performs the run's scheduled controller switches (``mode`` through
 ``/balance_controller/set_parameters``, as ``ros2 param set`` does) and can publish ``[0, 0]``
 on ``/wheel_pwm`` when the launcher stops a failed graph.
 
@@ -142,7 +143,7 @@ class Monitor:
                          parameter_overrides=[Parameter('use_sim_time', value=True)])
         self.recorder = recorder
         self.series = Series()
-        self.sim_time = 0.0            # newest /clock [s]
+        self.sim_time = 0.0            # newest /clock or sample stamp [s]
         self.clock_received = False
         self.counts: dict[str, int] = {}
         self.switch_results: list[dict] = []
@@ -203,7 +204,7 @@ class Monitor:
         if topic == '/clock':
             def on_clock(raw):
                 msg = deserialize_message(raw, cls)
-                self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
+                self.sim_time = max(self.sim_time, msg.clock.sec + msg.clock.nanosec * 1e-9)
                 self.clock_received = True
                 self._record(topic, raw, None)
             return on_clock
@@ -226,7 +227,11 @@ class Monitor:
             return on_pwm
         if topic in CONTRACT_TOPICS:
             def on_plain(raw):
-                self._record(topic, raw, stamp(raw) if stamp else None)
+                ns = stamp(raw) if stamp else None
+                if ns is not None and ns * 1e-9 > self.sim_time:
+                    # A sample stamped t_k proves sim time t_k even if /clock is late.
+                    self.sim_time = ns * 1e-9
+                self._record(topic, raw, ns)
             return on_plain
 
         def on_other(raw):  # status topics and anything else: keep the newest, decoded
