@@ -4,11 +4,14 @@ import json
 import math
 import os
 import re
+import signal
 import time
 
 import pytest
 import yaml
 from bb_graph_testing import node_command, start_node, start_process, wait_for
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
@@ -204,6 +207,37 @@ def test_bad_commands_are_refused_counted_and_the_last_valid_one_kept(ros_env, t
         assert result.success
         wait_for(lambda: probe.last_status().get('pushes') == 1, 5.0, executor,
                  processes=[proc], describe=lambda: f'status {probe.last_status()}')
+
+
+def set_parameter(node, executor, name, value):
+    client = node.create_client(SetParameters, '/sim/set_parameters')
+    wait_for(lambda: client.service_is_ready(), 10.0, executor)
+    future = client.call_async(SetParameters.Request(
+        parameters=[Parameter(name, value=value).to_parameter_msg()]))
+    wait_for(future.done, 10.0, executor)
+    return future.result().results[0]
+
+
+def test_parameters_at_run_time_are_checked(ros_env, test_node):
+    node, executor = test_node
+    with start_node('bb_sim', 'sim_node', ros_env, params={'release_time': 0.0}) as proc:
+        result = set_parameter(node, executor, 'gear_backlash', math.nan)
+        assert not result.successful and 'nan' in result.reason.lower(), result.reason
+        result = set_parameter(node, executor, 'motor_dead_zone', 1.5)
+        assert not result.successful, result.reason
+        result = set_parameter(node, executor, 'physics_rate', 2000.0)
+        assert not result.successful, 'physics_rate is read-only'
+        result = set_parameter(node, executor, 'gear_backlash', 0.05)
+        assert result.successful, result.reason
+        result = set_parameter(node, executor, 'pwm_bits', 8)
+        assert result.successful, result.reason
+        probe = Probe(node)
+        wait_for(lambda: len(probe.status) >= 2, 10.0, executor, processes=[proc])
+        # SIGTERM stops it cleanly
+        os.kill(proc.proc.pid, signal.SIGTERM)
+        wait_for(lambda: proc.poll() is not None, 10.0)
+        assert proc.poll() == 0, proc.output()[-2000:]
+        assert 'Traceback' not in proc.output(), proc.output()[-2000:]
 
 
 def test_duration_ends_the_node_with_status_0(ros_env):
