@@ -93,6 +93,7 @@ def run(rig_duration: float = RIG_DURATION, balance_duration: float = BALANCE_DU
     from bb_sim import batch
     scenarios = {}
     cfg = batch.BatchConfig(duration=rig_duration, rig=('square', RIG_AMPLITUDE, RIG_PERIOD),
+                            rig_hold=True,
                             seed=seed, imu_seed=seed)
     progress(f'  rig square wave +-{RIG_AMPLITUDE} rad, period {RIG_PERIOD} s, '
              f'{rig_duration} s ...')

@@ -45,9 +45,9 @@ ESTIMATORS = ('kalman', 'complementary')
 CONTROLLERS = ('lqr', 'pid')
 
 
-def stamp_ns(t: float) -> int:
-    """Sim time [s] as an integer-nanosecond stamp (what the header carries)."""
-    return int(round(t * 1e9))
+def sim_stamp_ns(step_count: int, physics_rate: float, offset_ns: int = 0) -> int:
+    """The sim node's stamp [ns] after ``step_count`` physics steps (``sim_node.stamp_ns``)."""
+    return offset_ns + int(round(step_count * 1.0e9 / physics_rate))
 
 
 @dataclasses.dataclass
@@ -63,9 +63,19 @@ class Push:
 class BatchConfig:
     """One lockstep run of the graph (SI units; defaults = the nodes' defaults).
 
-    ``rig`` = ``(profile, amplitude, period)`` puts the plant in rig mode at ``release_time``
-    (the body held still before, for the IMU's start-up, then moved kinematically with the
-    wheels in the air); ``imu`` / ``encoder`` / ``estimator_params`` /
+    ``rig`` = ``(profile, amplitude, period)`` is the sim's rig mode (``mode: rig``): axle in
+    the air, tilt driven kinematically from t = 0 like the sim node does; with ``rig_hold`` the
+    body is instead held still at 0 until ``release_time`` (so that the estimator's start-up
+    sees a still IMU) and the profile starts then (not what the sim node does).
+    ``command_timeout`` is the sim's (motors to 0 when the last command is older).
+    ``first_sample``: the first sample the other nodes receive (in the graph the samples
+    published before DDS matched the subscribers are lost; 0 = all received).
+    ``lost_first_estimates``: how many of the first estimates reach the controller after the
+    joint states of their sample. Until the controller has taken an estimate, such an estimate
+    is answered [0, 0] by the joint-state rule and then dropped as already answered (the node
+    only notes an estimate it has not answered); in the graph this is a race between the two
+    paths. 0: the first estimate is taken (once one is, the order no longer matters).
+    ``stop_when_fallen`` ends the run at the first sample beyond the controller's fall angle. ``imu`` / ``encoder`` / ``estimator_params`` /
     ``controller_params`` are keyword overrides of the cores' configurations.
     """
 
@@ -87,6 +97,10 @@ class BatchConfig:
     encoder: dict = dataclasses.field(default_factory=dict)
     estimator_params: dict = dataclasses.field(default_factory=dict)
     controller_params: dict = dataclasses.field(default_factory=dict)
+    rig_hold: bool = False
+    command_timeout: float = 0.1
+    first_sample: int = 0
+    lost_first_estimates: int = 0
     stop_when_fallen: bool = False
 
     def __post_init__(self) -> None:
@@ -94,6 +108,10 @@ class BatchConfig:
             raise ValueError(f'estimator must be one of {ESTIMATORS}, got {self.estimator!r}')
         if self.controller not in CONTROLLERS:
             raise ValueError(f'controller must be one of {CONTROLLERS}, got {self.controller!r}')
+        if int(self.lost_first_estimates) != self.lost_first_estimates or \
+                self.lost_first_estimates < 0:
+            raise ValueError(f'lost_first_estimates must be an integer >= 0, got '
+                             f'{self.lost_first_estimates!r}')
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise ValueError(f'duration must be > 0 s, got {self.duration!r}')
 
@@ -280,15 +298,24 @@ class BatchGraph:
     def __exit__(self, *exc):
         self.close()
 
+    def _start_episode(self) -> bool:
+        """The sim node's episode start; returns True if a held rig is still to be started."""
+        cfg, plant = self.cfg, self.plant
+        if cfg.rig is not None:
+            plant.reset(0.0)
+            if cfg.rig_hold and cfg.release_time > 0.0:
+                plant.hold(True)
+                return True
+            plant.set_rig(*cfg.rig)
+            return False
+        plant.reset(cfg.initial_tilt)
+        plant.hold(cfg.release_time > 0.0)
+        return False
+
     def run(self) -> BatchResult:
         cfg, plant = self.cfg, self.plant
         n = int(round(cfg.duration * cfg.sensor_rate))
-        plant.reset(cfg.initial_tilt)
-        plant.hold(cfg.release_time > 0.0)
-        rig_pending = cfg.rig is not None
-        if rig_pending and cfg.release_time <= 0.0:
-            plant.set_rig(*cfg.rig)
-            rig_pending = False
+        rig_pending = self._start_episode()
         pushes = sorted(cfg.pushes, key=lambda p: p.t)
         push_i = 0
         rec = {k: np.full(n, np.nan) for k in ('t', 'tilt', 'tilt_rate', 'x', 'estimate',
@@ -300,72 +327,96 @@ class BatchGraph:
         cut = np.zeros(n, dtype=bool)
         imu_last_ns = None
         enc_last_ns = None
-        duty = 0.0
+        command = 0.0                 # the sim's last valid command (both wheels)
+        last_command_ns = None
         unanswered = 0
         fell, fall_time = False, None
         fall_angle = self.controller.limits.fall_angle
         init_bias = math.nan
         last_k = n - 1
+        half_dt = 0.5 * plant.dt
+        lost = 0
         for k in range(n):
+            # sim, _before_period(): release (and a held rig's start), scheduled pushes
+            if plant.held and plant.t >= cfg.release_time - half_dt:
+                plant.hold(False)
+                if rig_pending:
+                    plant.set_rig(*cfg.rig)
+                    rig_pending = False
+            while push_i < len(pushes) and plant.t >= pushes[push_i].t - half_dt:
+                if pushes[push_i].impulse != 0.0:
+                    plant.push(pushes[push_i].impulse, pushes[push_i].height)
+                push_i += 1
+            t_ns = sim_stamp_ns(plant.step_count, plant.physics_rate)
             s = plant.sample()
-            t_ns = stamp_ns(s.t)
             rec['t'][k] = s.t
             stamps[k] = t_ns
             rec['tilt'][k] = s.tilt
             rec['tilt_rate'][k] = s.tilt_rate
             rec['x'][k] = s.x
             answer = None
-            # encoders (/sim/joint_states -> /joint_states)
-            dt_enc = None if enc_last_ns is None else (t_ns - enc_last_ns) * 1e-9
-            enc_last_ns = t_ns
-            pos, vel = self.encoders.update(s.wheel_angle, dt_enc)
-            a = self.shell.on_joint_states(t_ns, pos, vel)
-            if a is not None:
-                answer = a
-            # imu (/sim/imu -> /imu/data_raw) -> estimator (/imu/data, /tilt)
-            if imu_last_ns is None:
-                imu_last_ns = t_ns
-            else:
-                dt = (t_ns - imu_last_ns) * 1e-9
-                imu_last_ns = t_ns
-                smp = self.imu.sample(s.imu_specific_force, s.imu_angular_velocity, dt)
-                g = smp.angular_velocity
-                acc = smp.linear_acceleration
-                rec['accel_angle'][k] = math.atan2(-float(acc[0]), float(acc[2]))
-                rec['gyro_y'][k] = float(g[1])
-                rec['bias'][k] = float(self.imu.gyro_bias[1])
-                raw_g[k] = g
-                raw_a[k] = acc
-                if self.runner.process(t_ns, (float(g[0]), float(g[1]), float(g[2])),
-                                       (float(acc[0]), float(acc[1]), float(acc[2]))):
-                    theta = self.filter.angle
-                    if math.isnan(init_bias):
-                        init_bias = self.filter.stats.bias if self.filter.stats else math.nan
-                    rec['estimate'][k] = theta
-                    a = self.shell.on_estimate(t_ns, theta, self.runner.rate_y)
-                    if a is not None and answer is None:
-                        answer = a
+            if k >= cfg.first_sample:
+                # encoders (/sim/joint_states -> /joint_states)
+                dt_enc = None if enc_last_ns is None else (t_ns - enc_last_ns) * 1e-9
+                enc_last_ns = t_ns
+                pos, vel = self.encoders.update(s.wheel_angle, dt_enc)
+                estimate = None
+                # imu (/sim/imu -> /imu/data_raw) -> estimator (/imu/data, /tilt)
+                if imu_last_ns is None:
+                    imu_last_ns = t_ns            # the first sample only starts the clock
+                else:
+                    dt = (t_ns - imu_last_ns) * 1e-9
+                    imu_last_ns = t_ns
+                    smp = self.imu.sample(s.imu_specific_force, s.imu_angular_velocity, dt)
+                    g = smp.angular_velocity
+                    acc = smp.linear_acceleration
+                    gyro = (float(g[0]), float(g[1]), float(g[2]))
+                    accel = (float(acc[0]), float(acc[1]), float(acc[2]))
+                    rec['accel_angle'][k] = math.atan2(-accel[0], accel[2])
+                    rec['gyro_y'][k] = gyro[1]
+                    rec['bias'][k] = float(self.imu.gyro_bias[1])
+                    raw_g[k] = gyro
+                    raw_a[k] = accel
+                    if self.runner.process(t_ns, gyro, accel):
+                        theta = self.filter.angle
+                        if math.isnan(init_bias) and self.filter.stats is not None:
+                            init_bias = self.filter.stats.bias
+                        rec['estimate'][k] = theta
+                        estimate = (theta, self.runner.rate_y)
+                # balance_controller: /joint_states and /imu/data of this sample, in the
+                # configured order (the graph's order is a race; see module docstring)
+                if estimate is not None and self.shell.newest_est_ns is None \
+                        and lost < cfg.lost_first_estimates:
+                    lost += 1         # this estimate comes after its sample's joint states
+                    answer = self.shell.on_joint_states(t_ns, pos, vel)
+                    a = self.shell.on_estimate(t_ns, *estimate)
+                elif estimate is not None and self.shell.newest_est_ns is None:
+                    answer = self.shell.on_estimate(t_ns, *estimate)
+                    a = self.shell.on_joint_states(t_ns, pos, vel)
+                else:
+                    answer = self.shell.on_joint_states(t_ns, pos, vel)
+                    a = None if estimate is None else self.shell.on_estimate(t_ns, *estimate)
+                if answer is None:
+                    answer = a
+            # sim: the first /wheel_pwm after the sample (or a lockstep timeout), then
+            # _command(): the last valid command, zero once older than command_timeout
             if answer is None:
                 unanswered += 1
             else:
-                duty = answer[0]
+                command = answer[0]
+                last_command_ns = t_ns
                 answered[k] = True
                 cut[k] = answer[1]
+            if last_command_ns is None or (t_ns - last_command_ns) * 1e-9 > cfg.command_timeout:
+                duty = 0.0
+            else:
+                duty = command
             rec['duty'][k] = duty
             if not fell and cfg.rig is None and abs(s.tilt) > fall_angle:
                 fell, fall_time = True, s.t
                 if cfg.stop_when_fallen:
                     last_k = k
                     break
-            # sim: release, pushes, one sensor period
-            if plant.held and s.t >= cfg.release_time - 1e-12:
-                plant.hold(False)
-                if rig_pending:
-                    plant.set_rig(*cfg.rig)
-                    rig_pending = False
-            while push_i < len(pushes) and pushes[push_i].t <= s.t + 1e-12:
-                plant.push(pushes[push_i].impulse, pushes[push_i].height)
-                push_i += 1
             plant.step_sensor_period(duty, duty)
         m = last_k + 1
         s = plant.sample()

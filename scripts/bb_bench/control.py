@@ -1,0 +1,161 @@
+"""Control quality on the batch path: settle time, recoverable tilt, push, steady state.
+
+Every figure is measured for each controller (LQR, PID, with the Kalman filter in the loop)
+on two drive trains: ``ideal`` motors, and the ``seed`` drive train with a dead zone of
+``SEED_DEAD_ZONE`` (the seed's sketch adds a PWM offset of 10/255 in each direction to get past
+it) and a gear backlash of ``SEED_BACKLASH`` (the seed reports "significant backlash" without a
+figure: this one is an assumption, about 3 degrees).
+
+Definitions (sim time; the body is held at the initial tilt until 0.3 s, then released):
+
+- *recovered*: never beyond the controller's ``fall_angle`` and ``|theta| < RECOVER_BAND`` over
+  the last second of a ``RECOVER_DURATION`` run;
+- *settle time* from 0.15 rad: from the release until ``|theta|`` stays below ``SETTLE_BAND``;
+- *largest recoverable initial tilt*: bisection (to ``TILT_TOL``) on the initial tilt of
+  *recovered*, with the controller's default parameters (its ``rearm_angle`` = 0.175 rad keeps
+  the motors off beyond that until the body comes back within it) and with
+  ``rearm_angle`` raised to ``fall_angle - 0.01`` (the control law's own reach); beside it the
+  bound of :mod:`bb_bench.capture` (full voltage, nonlinear model);
+- *largest push survived*: balanced from 0 rad, an impulse at ``PUSH_TIME`` at ``PUSH_HEIGHT``
+  above the axle; bisection (to ``PUSH_TOL``) on the impulse of *recovered* (run to
+  ``PUSH_TIME + 3 s``);
+- *steady*: balanced from 0 rad, RMS true tilt and RMS duty over ``STEADY_FROM`` ..
+  ``STEADY_DURATION``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+SEED_DEAD_ZONE = 10.0 / 255.0
+SEED_BACKLASH = 0.05
+DRIVES = {'ideal': dict(dead_zone=0.0, backlash=0.0),
+          'seed': dict(dead_zone=SEED_DEAD_ZONE, backlash=SEED_BACKLASH)}
+CONTROLLERS = ('lqr', 'pid')
+SETTLE_TILT = 0.15
+SETTLE_BAND = 0.0175      # rad (1 degree)
+SETTLE_DURATION = 6.0
+RECOVER_BAND = 0.05       # rad
+RECOVER_DURATION = 4.0
+TILT_TOL = 0.005
+PUSH_TIME = 1.5
+PUSH_HEIGHT = 0.15        # m, the sim node's default push_height
+PUSH_TOL = 0.005
+PUSH_MAX = 2.0            # N s
+STEADY_FROM = 2.0
+STEADY_DURATION = 10.0
+
+
+def _run(controller: str, drive: str, seed: int = 0, **kw):
+    from bb_sim import batch
+    cfg = batch.BatchConfig(controller=controller, seed=seed, imu_seed=seed,
+                            **DRIVES[drive], **kw)
+    return batch.run(cfg)
+
+
+def recovered(res) -> bool:
+    if res.fell:
+        return False
+    last = res.t >= res.t[-1] - 1.0
+    return bool(np.max(np.abs(res.tilt[last])) < RECOVER_BAND)
+
+
+def settle_time(res, release: float = 0.3) -> float:
+    """Time after the release until |tilt| stays below SETTLE_BAND (NaN if never / fell)."""
+    if res.fell:
+        return math.nan
+    outside = np.nonzero(np.abs(res.tilt) >= SETTLE_BAND)[0]
+    if len(outside) == 0:
+        return 0.0
+    last = outside[-1]
+    if last == len(res.t) - 1:
+        return math.nan
+    return float(res.t[last + 1] - release)
+
+
+def bisect(ok, lo: float, hi: float, tol: float) -> float:
+    """Largest x in [lo, hi] with ok(x), assuming ok is monotone (ok(lo) checked)."""
+    if not ok(lo):
+        return math.nan
+    if ok(hi):
+        return hi
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def run(controllers=CONTROLLERS, drives=tuple(DRIVES), seed: int = 0, quick: bool = False,
+        progress=print) -> dict:
+    """All control figures; ``quick`` shortens every run (smoke test), figures then rough."""
+    from bb_control.controller import DEFAULT_FALL_ANGLE
+    from bb_sim.robot_params import load_robot_params
+    from bb_bench.capture import largest_recoverable_tilt
+    scale = 0.25 if quick else 1.0
+    tol = 0.05 if quick else 1.0
+    rec_dur = max(1.5, RECOVER_DURATION * scale)
+    robot = load_robot_params()
+    bound = largest_recoverable_tilt(robot, tol=1e-3 if quick else 1e-4)
+    out = {'bound_bang_bang': bound, 'results': {}}
+    runs = [0]
+
+    def go(controller, drive, **kw):
+        runs[0] += 1
+        return _run(controller, drive, seed, **kw)
+
+    for drive in drives:
+        for c in controllers:
+            progress(f'  {c} / {drive} drive ...')
+            r = {}
+            res = go(c, drive, initial_tilt=SETTLE_TILT, duration=SETTLE_DURATION * scale)
+            r['settle_time'] = settle_time(res)
+            r['settle_fell'] = res.fell
+            for label, params in (('default', {}),
+                                  ('rearm_wide', {'rearm_angle': DEFAULT_FALL_ANGLE - 0.01})):
+                def ok(th, params=params):
+                    return recovered(go(c, drive, initial_tilt=th, duration=rec_dur,
+                                        controller_params=dict(params), stop_when_fallen=True))
+                r[f'max_tilt_{label}'] = bisect(ok, 0.0, min(bound * 1.2, 0.7),
+                                                TILT_TOL / tol if quick else TILT_TOL)
+
+            def survives(j):
+                from bb_sim.batch import Push
+                return recovered(go(c, drive, duration=PUSH_TIME + max(1.5, 3.0 * scale),
+                                    pushes=[Push(PUSH_TIME, j, PUSH_HEIGHT)],
+                                    stop_when_fallen=True))
+            r['max_push'] = bisect(survives, 0.0, PUSH_MAX, PUSH_TOL * (10 if quick else 1))
+            res = go(c, drive, duration=max(STEADY_FROM + 1.0, STEADY_DURATION * scale))
+            m = res.t >= min(STEADY_FROM, res.t[-1] - 1.0)
+            r['steady_fell'] = res.fell
+            r['steady_rms_tilt'] = float(np.sqrt(np.mean(res.tilt[m] ** 2)))
+            r['steady_rms_duty'] = float(np.sqrt(np.mean(res.duty[m] ** 2)))
+            out['results'][(c, drive)] = r
+    out['runs'] = runs[0]
+    return out
+
+
+def report(res: dict) -> str:
+    from bb_bench.common import fmt, table
+    b = res['bound_bang_bang']
+    rows = []
+    for (c, drive), r in res['results'].items():
+        rows.append([c, drive,
+                     fmt(r['settle_time'], 2) + (' (fell)' if r['settle_fell'] else ''),
+                     fmt(r['max_tilt_default'], 3), fmt(r['max_tilt_rearm_wide'], 3),
+                     fmt(100 * r['max_tilt_rearm_wide'] / b, 0) + ' %',
+                     fmt(r['max_push'], 3),
+                     fmt(math.degrees(r['steady_rms_tilt']), 3)
+                     + (' (fell)' if r['steady_fell'] else ''),
+                     fmt(r['steady_rms_duty'], 3)])
+    s = table(rows, ['controller', 'drive', 'settle s (0.15 rad)', 'max tilt rad (default)',
+                     'max tilt rad (rearm wide)', 'of bound', 'max push N s',
+                     'steady RMS tilt deg', 'steady RMS duty'])
+    s += (f'\nbound: full {12:.0f} V bang-bang on the nonlinear model recovers up to '
+          f'{b:.4f} rad ({math.degrees(b):.2f} deg); target: LQR >= 90 % of it '
+          f'({0.9 * b:.4f} rad). {res["runs"]} batch runs.')
+    return s
