@@ -18,8 +18,13 @@ from rclpy.validate_full_topic_name import validate_full_topic_name
 
 HIDDEN_NODE_PREFIX = '_'
 DEFAULT_SPIN_TIME = 0.5
-# How long a verb that names a target waits for it to be discovered.
-DEFAULT_TARGET_WAIT = 3.0
+# How long a verb that names a target (node, topic) waits for it to be discovered. Fast DDS
+# usually discovers a local participant within 0.1 s, but on a loaded machine it can take a
+# few seconds (its announcement period after the initial burst is 3 s).
+try:
+    DEFAULT_TARGET_WAIT = float(os.environ.get('BB_ROS2CLI_DISCOVERY_WAIT', '10'))
+except ValueError:
+    DEFAULT_TARGET_WAIT = 10.0
 
 
 def add_spin_time_argument(parser) -> None:

@@ -86,7 +86,8 @@ data:
 
 
 def test_echo_waits_with_warning_until_topic_appears(ros_env):
-    with cli.start_ros2(['topic', 'echo', '/bb_late', '--once'], ros_env) as echo:
+    quick = dict(ros_env, BB_ROS2CLI_DISCOVERY_WAIT='1.0')  # warn after 1 s, not 10 s
+    with cli.start_ros2(['topic', 'echo', '/bb_late', '--once'], quick) as echo:
         bbt.wait_for(lambda: 'does not appear to be published yet' in echo.output(), 15.0,
                      describe=lambda: echo.output(), processes=[echo])
         with cli.start_talker(ros_env, '/bb_late', 'std_msgs/msg/Float64', '{data: -0.25}', 20):

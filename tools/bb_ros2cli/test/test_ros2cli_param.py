@@ -53,6 +53,6 @@ def test_param_set_changes_live_node_and_refusal_prints_reason(ros_env, test_nod
             cli.describe(described)
         assert proc.poll() is None, proc.output()
 
-    missing = cli.run_ros2(['param', 'get', '/no_such_node', 'mode', '--spin-time', '0.2'],
-                           ros_env)
+    quick = dict(ros_env, BB_ROS2CLI_DISCOVERY_WAIT='1.0')
+    missing = cli.run_ros2(['param', 'get', '/no_such_node', 'mode'], quick)
     assert (missing.returncode, missing.stderr) == (1, 'Node not found\n'), cli.describe(missing)

@@ -14,7 +14,8 @@ import bb_graph_testing as bbt  # noqa: E402
 
 def test_sigint_ends_echo_and_hz_quietly(ros_env):
     with cli.start_ros2(['topic', 'echo', '/bb_nothing', 'std_msgs/msg/Float64'], ros_env) as echo, \
-            cli.start_ros2(['topic', 'hz', '/bb_nowhere'], ros_env) as hz:
+            cli.start_ros2(['topic', 'hz', '/bb_nowhere'],
+                           dict(ros_env, BB_ROS2CLI_DISCOVERY_WAIT='1.0')) as hz:
         bbt.wait_for(lambda: 'does not appear' in hz.output(), 15.0,
                      describe=lambda: repr(hz.output()) + repr(echo.output()), processes=[echo, hz])
         echo_status, hz_status = echo.stop(), hz.stop()
