@@ -88,6 +88,8 @@ PARAMETERS = {
     'rig_profile': ('sine', 'rig tilt profile', RIG_PROFILES, True),
     'rig_amplitude': (0.1, 'rig tilt amplitude [rad]', (-1.5, 1.5), True),
     'rig_period': (2.0, 'rig profile period [s]', (0.01, 1000.0), True),
+    'rig_hold': (False, 'rig mode: hold still at tilt 0 until release_time (IMU calibration), '
+                 'then start the profile (false: the profile starts at once)', None, True),
     'duration': (0.0, 'sim seconds after which the node exits with status 0 (0: forever)',
                  (0.0, 1.0e9), False),
     'status_period': (1.0, 'sim seconds between /sim/status messages', (0.01, 1.0e6), False),
@@ -206,6 +208,7 @@ class SimNode(Node):
         self._last_sample_ns = None
         self._pushed = False
         self._timed_out = True
+        self._rig_pending = False
         self._thread = threading.Thread(target=self._run, name='sim', daemon=True)
         self._thread.start()
         self.get_logger().info(
@@ -271,10 +274,15 @@ class SimNode(Node):
             # the new episode's first sample comes one period after the last one published
             self._offset_ns = self._last_sample_ns + int(round(1e9 / plant.sensor_rate))
         self._now_ns = self._offset_ns
+        self._rig_pending = False
         if self.cfg['mode'] == 'rig':
             plant.reset(0.0)
-            plant.set_rig(self.cfg['rig_profile'], self.cfg['rig_amplitude'],
-                          self.cfg['rig_period'])
+            if self.cfg['rig_hold'] and self.cfg['release_time'] > 0.0:
+                plant.hold(True)
+                self._rig_pending = True
+            else:
+                plant.set_rig(self.cfg['rig_profile'], self.cfg['rig_amplitude'],
+                              self.cfg['rig_period'])
         else:
             plant.reset(self.cfg['initial_tilt'])
             plant.hold(self.cfg['release_time'] > 0.0)
@@ -298,6 +306,9 @@ class SimNode(Node):
                                    cfg['pwm_bits'], cfg['motor_inertia'])
         if plant.held and plant.t >= cfg['release_time'] - 0.5 * plant.dt:
             plant.hold(False)
+            if self._rig_pending:
+                self._rig_pending = False
+                plant.set_rig(cfg['rig_profile'], cfg['rig_amplitude'], cfg['rig_period'])
         push_time = cfg['push_time']
         scheduled = (not self._pushed and push_time >= 0.0
                      and plant.t >= push_time - 0.5 * plant.dt)

@@ -23,6 +23,7 @@ sim:
     rig_profile: sine          # sine | square | steps
     rig_amplitude: 0.1         # rad
     rig_period: 2.0            # s
+    rig_hold: false            # rig: held at tilt 0 until release_time, then the profile starts
     duration: 0.0              # s (sim) then exit 0; 0: run forever
     status_period: 1.0         # s (sim) between /sim/status messages
     ground_friction: 1.0       # tyre-ground Coulomb friction coefficient

@@ -176,6 +176,25 @@ def test_reset_returns_to_the_initial_state(ros_env, test_node):
     assert max(abs(p) for m in js for p in m.position) < 1e-3, js[0]
 
 
+@pytest.mark.parametrize('rig_hold', [False, True])
+def test_rig_mode_drives_the_tilt_through_the_profile(ros_env, test_node, rig_hold):
+    node, executor = test_node
+    probe = Probe(node)
+    amplitude, period, release = 0.2, 0.4, 0.1
+    params = {'mode': 'rig', 'rig_profile': 'sine', 'rig_amplitude': amplitude,
+              'rig_period': period, 'rig_hold': rig_hold, 'release_time': release,
+              'rate_factor': 4.0}
+    with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
+        wait_for(lambda: len(probe.imu) >= 100, 20.0, executor, processes=[proc],
+                 describe=lambda: f'{len(probe.imu)} samples')
+    t0 = release if rig_hold else 0.0
+    for _, m in probe.imu:
+        t = stamp(m) * 1e-9
+        tilt = 2 * math.atan2(m.orientation.y, m.orientation.w)
+        expected = amplitude * math.sin(2 * math.pi * (t - t0) / period) if t >= t0 else 0.0
+        assert tilt == pytest.approx(expected, abs=1e-6), (t, tilt, expected)
+
+
 def test_bad_commands_are_refused_counted_and_the_last_valid_one_kept(ros_env, test_node):
     node, executor = test_node
     probe = Probe(node)
