@@ -34,7 +34,35 @@ def _on_sigint(signum, frame):
     raise KeyboardInterrupt
 
 
-def build_parser() -> argparse.ArgumentParser:
+COMMANDS = (
+    ('node', 'Various node related sub-commands'),
+    ('param', 'Various param related sub-commands'),
+    ('pkg', 'Various package related sub-commands'),
+    ('run', 'Run a package specific executable'),
+    ('topic', 'Various topic related sub-commands'),
+)
+
+
+def _populate(name: str, command_parser) -> None:
+    """Add the verbs of one command (imported only when that command runs: rclpy is slow)."""
+    if name == 'run':
+        from bb_ros2cli import pkg
+        pkg.add_run_arguments(command_parser)
+    elif name == 'pkg':
+        from bb_ros2cli import pkg
+        _add_verbs(command_parser, name, pkg.add_pkg_arguments)
+    elif name == 'topic':
+        from bb_ros2cli import topic
+        _add_verbs(command_parser, name, topic.add_arguments)
+    elif name == 'node':
+        from bb_ros2cli import node
+        _add_verbs(command_parser, name, node.add_arguments)
+    elif name == 'param':
+        from bb_ros2cli import param
+        _add_verbs(command_parser, name, param.add_arguments)
+
+
+def build_parser(argv=None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='ros2',
         description='ros2 is an extensible command-line tool for ROS 2.\n\n'
@@ -42,19 +70,12 @@ def build_parser() -> argparse.ArgumentParser:
                     'param)',
         formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(title='Commands', dest='_command', metavar='')
-
-    from bb_ros2cli import node, param, pkg, topic
-
-    p = commands.add_parser('node', help='Various node related sub-commands')
-    _add_verbs(p, 'node', node.add_arguments)
-    p = commands.add_parser('param', help='Various param related sub-commands')
-    _add_verbs(p, 'param', param.add_arguments)
-    p = commands.add_parser('pkg', help='Various package related sub-commands')
-    _add_verbs(p, 'pkg', pkg.add_pkg_arguments)
-    p = commands.add_parser('run', help='Run a package specific executable')
-    pkg.add_run_arguments(p)
-    p = commands.add_parser('topic', help='Various topic related sub-commands')
-    _add_verbs(p, 'topic', topic.add_arguments)
+    words = sys.argv[1:] if argv is None else list(argv)
+    selected = next((w for w in words if not w.startswith('-')), None)
+    for name, help_text in COMMANDS:
+        command_parser = commands.add_parser(name, help=help_text)
+        if name == selected:
+            _populate(name, command_parser)
     return parser
 
 
@@ -66,7 +87,7 @@ def _add_verbs(command_parser, name, add_arguments) -> None:
 
 
 def _run(argv) -> int:
-    parser = build_parser()
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     verb_main = getattr(args, 'verb_main', None)
     if verb_main is None:

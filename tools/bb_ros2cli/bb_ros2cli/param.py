@@ -213,8 +213,6 @@ def describe_main(args):
             print('  Constraints:')
             if d.read_only:
                 print('    Read only: true')
-            if d.dynamic_typing:
-                print('    Dynamic type: true')
             ranges = list(d.floating_point_range) + list(d.integer_range)
             if ranges:
                 r = ranges[0]
