@@ -42,7 +42,8 @@ side speed ``w_m`` and the contact side ``s`` in {-1, 0, +1}:
 
 The body always receives the stator reaction (``-(a - c w_m)`` averaged over the step), the wheel
 the transmitted torque; their difference is what changes the rotor side's momentum. With
-``backlash = 0`` the model is the direct drive ``tau = a - c w_w`` on the wheel, ``-tau`` on the body.
+``backlash = 0`` the model is the direct drive ``tau = a - c w_w`` on the wheel, ``-tau`` on the
+body.
 
 Numerical limits
 ----------------

@@ -265,7 +265,8 @@ class Plant:
         Sim time restarts at 0; hold, rig mode and a pending push are cleared.
         """
         if not (math.isfinite(initial_tilt) and abs(initial_tilt) < math.pi / 2):
-            raise ValueError(f'initial_tilt must be finite and within +-pi/2, got {initial_tilt!r}')
+            raise ValueError(
+                f'initial_tilt must be finite and within +-pi/2, got {initial_tilt!r}')
         self.t = 0.0
         self.step_count = 0
         self._rig = None
@@ -334,7 +335,8 @@ class Plant:
         Applied as a constant force ``impulse / dt`` during the next physics step.
         """
         if not (math.isfinite(impulse) and math.isfinite(height)):
-            raise ValueError(f'push impulse and height must be finite, got {impulse!r}, {height!r}')
+            raise ValueError(
+                f'push impulse and height must be finite, got {impulse!r}, {height!r}')
         self._push_force = (impulse / self.dt, float(height))
 
     # -- stepping -------------------------------------------------------------------------------

@@ -31,15 +31,15 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import threading
 import time
 
-import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, qos_profile_sensor_data
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray, String
@@ -211,10 +211,12 @@ class SimNode(Node):
         self._rig_pending = False
         self._thread = threading.Thread(target=self._run, name='sim', daemon=True)
         self._thread.start()
+        cfg = self.cfg
+        timing = 'lockstep' if cfg['lockstep'] else f'real time x{cfg["rate_factor"]:g}'
         self.get_logger().info(
-            f'sim: {self.cfg["mode"]} mode, {"lockstep" if self.cfg["lockstep"] else "real time x%g" % self.cfg["rate_factor"]}, '
-            f'physics {self.cfg["physics_rate"]:g} Hz, samples {self.cfg["sensor_rate"]:g} Hz, '
-            f'initial tilt {self.cfg["initial_tilt"]:g} rad held for {self.cfg["release_time"]:g} s')
+            f'sim: {cfg["mode"]} mode, {timing}, physics {cfg["physics_rate"]:g} Hz, samples '
+            f'{cfg["sensor_rate"]:g} Hz, initial tilt {cfg["initial_tilt"]:g} rad held for '
+            f'{cfg["release_time"]:g} s')
 
     # -- parameters ----------------------------------------------------------------------------
     def _on_set_parameters(self, params) -> SetParametersResult:
@@ -476,7 +478,6 @@ class SimNode(Node):
 
 
 def main(args=None):
-    import sys
     sys.exit(run_node(SimNode, args))
 
 

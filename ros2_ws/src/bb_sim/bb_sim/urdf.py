@@ -1,4 +1,4 @@
-"""The robot's URDF, generated from :class:`bb_sim.robot_params.RobotParams` (no file to keep in sync).
+"""The robot's URDF, generated from :class:`bb_sim.robot_params.RobotParams` (nothing to sync).
 
 Links and frames (REP-103, x forward, y left, z up):
 

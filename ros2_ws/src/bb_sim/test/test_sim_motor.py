@@ -22,12 +22,14 @@ def test_stall_torque_and_no_load_speed_follow_from_km_ke_r():
     assert stall == pytest.approx(p.motor_km * 12.0 / p.motor_resistance, rel=1e-12)
     no_load = m.no_load_speed
     assert m.torque(12.0, no_load) == pytest.approx(0.0, abs=1e-12)
-    expected = p.motor_km * 12.0 / (p.motor_km * p.motor_ke + p.motor_friction * p.motor_resistance)
+    expected = p.motor_km * 12.0 / (p.motor_km * p.motor_ke
+                                    + p.motor_friction * p.motor_resistance)
     assert no_load == pytest.approx(expected, rel=1e-12)
     # The figures beside the seed's datasheet (reported, not required to agree: the seed's
     # K_m, K_e, R were estimated separately and give a lower stall torque than the datasheet).
     ratio = stall / SEED_DATASHEET_STALL_TORQUE
-    msg = (f'stall torque K_m V/R = {stall:.4f} N m vs datasheet {SEED_DATASHEET_STALL_TORQUE} N m '
+    msg = (f'stall torque K_m V/R = {stall:.4f} N m vs datasheet '
+           f'{SEED_DATASHEET_STALL_TORQUE} N m '
            f'(ratio {ratio:.3f}); no-load speed {no_load:.2f} rad/s = '
            f'{no_load * 60 / (2 * math.pi):.1f} rpm')
     print(msg)
