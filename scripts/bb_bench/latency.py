@@ -118,7 +118,7 @@ class StandInSim:
                                qos_profile_sensor_data)
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import Imu, JointState
-        from std_msgs.msg import Float64, Float64MultiArray
+        from std_msgs.msg import Float64, Float64MultiArray, String
         from bb_sim.node_runtime import make_executor
 
         self.rate = float(sensor_rate)
@@ -134,6 +134,9 @@ class StandInSim:
         self.node.create_subscription(Float64MultiArray, '/wheel_pwm', self._on_pwm, reliable1)
         self._tilt_sub = None
         self.tilt_seen = 0
+        self.controller_status = None     # newest /balance_controller/status counters
+        self.node.create_subscription(String, '/balance_controller/status',
+                                      self._on_status, 10)
         self._msgs = (Clock, Imu, JointState, Float64)
         self.executor = make_executor(context)
         self.executor.add_node(self.node)
@@ -162,6 +165,11 @@ class StandInSim:
             rec.answer_ns[self._current] = now
         else:
             rec.extra_answers += 1
+
+    def _on_status(self, msg) -> None:
+        import json
+        with contextlib.suppress(ValueError, KeyError, TypeError):
+            self.controller_status = dict(json.loads(msg.data)['counters'])
 
     def _on_tilt(self, msg) -> None:
         self.tilt_seen += 1
@@ -350,6 +358,7 @@ def measure(kind: str, rate: float, seconds: float, domain_id: int, executor: st
         if sim.tilt_seen == 0:
             raise RuntimeError(f'{kind}: no /tilt within {connect_timeout} s of running')
         sim.run(warmup, record=False)
+        status0 = sim.controller_status
         ps = {role: psutil.Process(p.proc.pid) for role, p in procs.items()}
         me = psutil.Process()
         cpu0 = {role: _cpu_seconds(p) for role, p in ps.items()}
@@ -360,7 +369,14 @@ def measure(kind: str, rate: float, seconds: float, domain_id: int, executor: st
         me1 = me.cpu_times()
         cpu = {role: 100.0 * (_cpu_seconds(p) - cpu0[role]) / wall for role, p in ps.items()}
         cpu['sim'] = 100.0 * ((me1.user - me0.user) + (me1.system - me0.system)) / wall
+        sim.spin_for(1.2)      # one more controller status (published once a second)
+        status1 = sim.controller_status
         out = rec.result()
+        if kind == 'graph' and status0 and status1:
+            # answers computed from an estimate vs motor cuts, over about the window
+            published = status1.get('published', 0) - status0.get('published', 0)
+            computed = status1.get('answered', 0) - status0.get('answered', 0)
+            out['controller_computed_pct'] = 100.0 * computed / published if published else 0.0
         out.update(kind=kind, rate=rate, executor=executor, seconds=seconds, cpu=cpu,
                    cpu_nodes=sum(v for k, v in cpu.items() if k != 'sim'),
                    cpu_total=sum(cpu.values()),

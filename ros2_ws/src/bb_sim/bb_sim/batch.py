@@ -3,29 +3,31 @@
 :class:`BatchGraph` runs the cores the nodes run -- the PyBullet plant (``sim``), the MPU-6050
 model (``imu``), the encoder model (``encoders``), a tilt estimator behind its
 :class:`~bb_kalman.estimator.EstimatorRunner` (``tilt_estimator``) and the balance controller
-core (``balance_controller``) -- in lockstep, replicating the graph's data flow:
+core behind a port of the node's answer rule (``balance_controller``) -- in lockstep, with the
+graph's data flow, arithmetic and seeds, so that a run gives the graph's numbers to the bit
+(``tests/test_batch_vs_graph.py`` checks it). For each sensor period k:
 
-for each sensor period k (sim time ``t_k = k / sensor_rate``, stamp ``t_k`` in integer ns):
-
-1. ``sim``: the plant's truth at ``t_k`` (``/sim/joint_states``, ``/sim/imu``, ``/sim/tilt``);
-2. ``encoders``: count edges and estimate speeds (the first sample only initialises, dt None);
+1. ``sim`` (``sim_node._before_period``): release the body once ``t >= release_time``
+   (``- dt/2``), apply a push that is due; the stamp ``round(step_count * 1e9 / physics_rate)``
+   ns; the plant's truth (``/sim/joint_states``, ``/sim/imu``, ``/sim/tilt``);
+2. ``encoders``: count edges and estimate speeds (the first sample initialises, dt None);
 3. ``imu``: the first sample only starts the clock; later ones give an MPU-6050 reading with
-   ``dt`` from the stamps (so the IMU's k-th reading is the sim's sample k, as over DDS);
+   ``dt`` from the stamps;
 4. ``tilt_estimator``: ``runner.process(stamp, gyro, accel)``; from the end of its start-up on,
-   an estimate (tilt, bias-corrected rate) stamped ``t_k``;
-5. ``balance_controller``: the contract's answer rule, with ``/joint_states`` arriving before
-   ``/imu/data`` (the shorter path; the rule makes the outcome independent of the order, except
-   at the very first estimate, see below): on ``/joint_states`` (stamp t) with no estimate ever,
-   or the newest one older than ``input_timeout``, the answer is ``[0, 0]`` (motors cut); on
-   ``/imu/data`` (stamp t) not yet answered, the answer is the core's duty for that estimate and
-   the joint states of stamp t;
-6. ``sim``: the answer is applied (or, without an answer, the previous command, as after a
-   lockstep timeout) and the plant steps one sensor period; the body is held still until
-   ``release_time``; pushes are applied at their period.
+   an estimate: tilt (sent as a quaternion and read back by the controller with ``asin``,
+   :func:`estimate_pitch`) and the bias-corrected rate;
+5. ``balance_controller``: :class:`ControllerShell` (the node's rule: each stamp answered at
+   most once; ``[0, 0]`` on joint states while no estimate was taken or the newest is older
+   than ``input_timeout``; otherwise the core's duty for the estimate and the joint states of
+   its stamp). ``/joint_states`` comes first (the shorter path) except for the race at the
+   start described at ``BatchConfig.lost_first_estimates``;
+6. ``sim``: the answer (the first ``/wheel_pwm`` after the sample) becomes the command; the
+   duty applied is the last command, 0 once it is older than ``command_timeout`` (as after a
+   lockstep timeout); the plant steps one sensor period.
 
-The same seeds (``seed`` of the sim and of the IMU) give the same sequences as the graph.
-What is not replicated: wall-clock behaviour (the controller's 20 ms wall-time fallback for a
-pending estimate, the sim's lockstep timeout), parameter changes at run time, resets.
+Not replicated: wall-clock behaviour (the controller's pending timeout, the sim's lockstep
+timeout other than through ``first_sample``), the controller's sim-time watchdog (in lockstep
+the joint-state rule answers first), parameter changes at run time, ``/sim/reset``.
 
 Nothing here imports rclpy.
 """

@@ -1,0 +1,301 @@
+#!/usr/bin/env python3
+"""Benchmarks of the balancebot testbed, each beside the baseline that bounds it, in one run.
+
+    scripts/bench.py all                 # everything (several minutes)
+    scripts/bench.py latency --rates 200 1000 --seconds 20
+    scripts/bench.py simspeed | cost | estimation | control
+    scripts/bench.py all --quick         # a tiny budget (the smoke test runs this)
+
+Sub-commands (figures and definitions: docs/benchmarks.md):
+
+- ``latency``: real time, sim sample -> /wheel_pwm answer, p50/p90/p99/max, missed samples, CPU
+  per node; the real nodes beside bare rclpy relays (same topics, QoS, executor);
+- ``simspeed``: lockstep sim seconds per wall second of the whole graph, beside bare PyBullet
+  stepping of the same robot with the same per-step I/O (and the batch path);
+- ``cost``: microseconds per call of every core;
+- ``estimation``: RMS / max tilt error of each estimator on a rig square wave and a balancing
+  run with a drifting gyro bias (batch path);
+- ``control``: settle time, largest recoverable tilt (beside the full-voltage bound), largest
+  push, steady RMS tilt and duty, with ideal motors and with the seed's dead zone and backlash.
+
+Graph benchmarks take a ROS_DOMAIN_ID (``--domain``; default: a free one, leased machine-wide
+like the tests do) and keep DDS on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
+``--json FILE`` writes every figure for programs. Exit status 0 when every benchmark ran (a
+missed target is reported, not an error), 1 when one failed to run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+import traceback
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+from bb_bench import common  # noqa: E402
+
+COMMANDS = ('latency', 'simspeed', 'cost', 'estimation', 'control')
+RATES = (200.0, 1000.0)
+LATENCY_SECONDS = 20.0
+SIMSPEED_SECONDS = 10.0
+EXECUTOR = 'events'
+
+# Targets of issue 7 (2-core machine).
+TARGET_P99_200 = 2.0          # ms
+TARGET_RATIO_P50_200 = 1.3
+TARGET_CPU_200 = 40.0         # % of one core, whole graph
+TARGET_MISSED_1000 = 0.1      # %
+TARGET_P99_1000 = 3.0         # ms
+TARGET_LOCKSTEP_RTF = 4.0
+TARGET_LQR_FRACTION = 0.9
+
+
+def _verdict(ok: bool, text: str) -> str:
+    return f'{"MET   " if ok else "MISSED"} {text}'
+
+
+# ------------------------------------------------------------------------------------ latency
+def run_latency(domain: int | None = None, rates=RATES, seconds: float = LATENCY_SECONDS,
+                executor: str = EXECUTOR, estimator: str = 'kalman', controller: str = 'lqr',
+                warmup: float = 1.0, progress=print) -> dict:
+    """Graph and relay baseline at each rate (alternating, same run)."""
+    from bb_bench import latency
+    out = {'runs': []}
+    with common.Domain(domain) as dom:
+        for rate in rates:
+            for kind in ('relay', 'graph'):
+                progress(f'latency: {kind} at {rate:g} Hz, {seconds:g} s ({executor} executor) ...')
+                r = latency.measure(kind, rate, seconds, dom.domain_id, executor=executor,
+                                    estimator=estimator, controller=controller, warmup=warmup)
+                out['runs'].append(r)
+    return out
+
+
+def report_latency(res: dict) -> str:
+    from bb_bench.common import table
+    rows = []
+    by = {}
+    for r in res['runs']:
+        by[(r['kind'], r['rate'])] = r
+        cpu = r['cpu']
+        per = ', '.join(f'{k} {v:.1f}' for k, v in cpu.items())
+        extra = ''
+        if r['kind'] == 'graph' and 'controller_computed_pct' in r:
+            extra = f" ({r['controller_computed_pct']:.0f} % computed)"
+        rows.append([f"{r['kind']}{extra}", f"{r['rate']:g}", f"{r['p50']:.3f}",
+                     f"{r['p90']:.3f}", f"{r['p99']:.3f}", f"{r['max']:.3f}",
+                     f"{r['missed']}/{r['samples']} ({r['missed_pct']:.2f} %)",
+                     f"{r['cpu_nodes']:.1f}", f"{r['cpu_total']:.1f}", per])
+    s = table(rows, ['variant', 'Hz', 'p50 ms', 'p90 ms', 'p99 ms', 'max ms', 'missed',
+                     'CPU nodes %', 'CPU +sim %', 'CPU per process % of one core'])
+    lines = [s]
+    for r in res['runs']:
+        if 'exact' in r:
+            e = r['exact']
+            lines.append(f"relay {r['rate']:g} Hz, answers attributed by stamp (exact): p50 "
+                         f"{e['p50']:.3f} p99 {e['p99']:.3f} max {e['max']:.3f} ms, "
+                         f"{r['answered_exact']}/{r['samples']} answered at all")
+    for rate in sorted({r['rate'] for r in res['runs']}):
+        g, b = by.get(('graph', rate)), by.get(('relay', rate))
+        if g and b:
+            lines.append(f'{rate:g} Hz: graph / relay p50 {g["p50"] / b["p50"]:.2f}, '
+                         f'p99 {g["p99"] / b["p99"]:.2f}')
+        if g and rate == 200.0:
+            lines.append(_verdict(g['p99'] < TARGET_P99_200,
+                                  f'200 Hz p99 {g["p99"]:.3f} ms < {TARGET_P99_200} ms'))
+            if b:
+                ratio = g['p50'] / b['p50']
+                lines.append(_verdict(ratio <= TARGET_RATIO_P50_200,
+                                      f'200 Hz p50 ratio {ratio:.2f} <= {TARGET_RATIO_P50_200}'))
+            lines.append(_verdict(g['missed'] == 0, f'200 Hz missed {g["missed"]} == 0'))
+            lines.append(_verdict(g['cpu_total'] < TARGET_CPU_200,
+                                  f'200 Hz whole graph CPU {g["cpu_total"]:.1f} % (sim '
+                                  f'{g["cpu"]["sim"]:.1f} %) < {TARGET_CPU_200} % of one core'))
+        if g and rate == 1000.0:
+            lines.append(_verdict(g['missed_pct'] < TARGET_MISSED_1000,
+                                  f'1000 Hz missed {g["missed_pct"]:.2f} % < '
+                                  f'{TARGET_MISSED_1000} % (relay baseline '
+                                  f'{b["missed_pct"] if b else math.nan:.2f} %)'))
+            lines.append(_verdict(g['p99'] < TARGET_P99_1000,
+                                  f'1000 Hz p99 {g["p99"]:.3f} ms < {TARGET_P99_1000} ms'))
+    return '\n'.join(lines)
+
+
+# ----------------------------------------------------------------------------------- simspeed
+def run_simspeed(domain: int | None = None, seconds: float = SIMSPEED_SECONDS,
+                 rate: float = 200.0, executor: str = EXECUTOR, progress=print) -> dict:
+    """Lockstep graph RTF beside bare PyBullet, the bb_sim plant alone and the batch path."""
+    from bb_bench import bare_pybullet, graph
+    from bb_sim import batch
+    from bb_sim.robot_params import load_robot_params
+    robot = load_robot_params()
+    out = {'rate': rate, 'seconds': seconds}
+    progress(f'simspeed: bare PyBullet, {seconds:g} sim s ...')
+    out['bare'] = bare_pybullet.speed(robot, seconds, sensor_rate=rate)
+    progress('simspeed: bb_sim plant alone (step_sensor_period + sample) ...')
+    from bb_sim.plant import Plant
+    with Plant(robot, sensor_rate=rate) as plant:
+        plant.reset(0.0)
+        n = int(round(seconds * rate))
+        t0 = time.perf_counter()
+        for _ in range(n):
+            plant.step_sensor_period(0.0, 0.0)
+            plant.sample()
+        wall = time.perf_counter() - t0
+    out['plant'] = {'realtime_factor': seconds / wall, 'wall_s': wall}
+    progress('simspeed: batch path (all cores, one process) ...')
+    with batch.BatchGraph(batch.BatchConfig(duration=seconds, sensor_rate=rate,
+                                            initial_tilt=0.05)) as bg:
+        t0 = time.perf_counter()      # the run only (not PyBullet's start-up)
+        bg.run()
+        wall = time.perf_counter() - t0
+    out['batch'] = {'realtime_factor': seconds / wall, 'wall_s': wall}
+    progress(f'simspeed: node graph in lockstep, {seconds:g} sim s ...')
+    with common.Domain(domain) as dom:
+        g = graph.run_lockstep(dom.domain_id, seconds + 0.5, sensor_rate=rate,
+                               executor=executor, full=False)
+    c = g['clock']
+    # from 0.5 s of sim time on (the start waits for DDS matching) to the end
+    i0 = next((i for i, (_, ns) in enumerate(c) if ns >= 500_000_000), None)
+    if i0 is None or len(c) - i0 < 2:
+        raise RuntimeError(f'lockstep graph: only {len(c)} /clock messages heard')
+    wall = c[-1][0] - c[i0][0]
+    span = (c[-1][1] - c[i0][1]) * 1e-9
+    out['graph'] = {'realtime_factor': span / wall, 'wall_s': wall, 'sim_s': span,
+                    'lockstep_timeouts': g['status'].get('/sim/status', {}).get(
+                        'lockstep_timeouts')}
+    return out
+
+
+def report_simspeed(res: dict) -> str:
+    from bb_bench.common import table
+    g, b = res['graph'], res['bare']
+    rows = [['node graph, lockstep (5 processes, DDS)', f"{g['realtime_factor']:.2f}",
+             f"{g['sim_s']:.2f} sim s in {g['wall_s']:.2f} s"],
+            ['batch path (same cores, one process)', f"{res['batch']['realtime_factor']:.1f}", ''],
+            ['bb_sim plant alone', f"{res['plant']['realtime_factor']:.1f}", ''],
+            ['bare PyBullet, same robot and per-step I/O', f"{b['realtime_factor']:.1f}",
+             f"{b['physics_steps_per_s']:.0f} physics steps/s"]]
+    s = table(rows, ['at %g Hz samples, 1 kHz physics' % res['rate'], 'sim s / wall s', ''])
+    s += f"\ngraph / bare PyBullet: {g['realtime_factor'] / b['realtime_factor']:.3f}"
+    s += '\n' + _verdict(g['realtime_factor'] >= TARGET_LOCKSTEP_RTF,
+                         f"lockstep {g['realtime_factor']:.2f}x real time >= "
+                         f"{TARGET_LOCKSTEP_RTF}x (lockstep timeouts: {g['lockstep_timeouts']})")
+    return s
+
+
+# ------------------------------------------------------------------------------ the rest
+def run_cost(quick: bool = False, progress=print) -> dict:
+    from bb_bench import cost
+    progress('cost: timing every core ...')
+    return cost.run(number=200 if quick else 5000, repeat=3 if quick else 9,
+                    progress=progress)
+
+
+def run_estimation(quick: bool = False, progress=print) -> dict:
+    from bb_bench import estimation
+    if quick:
+        return estimation.run(rig_duration=2.0, balance_duration=1.5, progress=progress)
+    return estimation.run(progress=progress)
+
+
+def run_control(quick: bool = False, progress=print) -> dict:
+    from bb_bench import control
+    if quick:
+        return control.run(quick=True, controllers=('lqr',), progress=progress)
+    return control.run(progress=progress)
+
+
+def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates=RATES,
+        seconds: float | None = None, executor: str = EXECUTOR, progress=print) -> dict:
+    """Run the chosen benchmarks; returns ``{'machine': ..., name: figures, 'errors': ...}``."""
+    from bb_bench import control, cost, estimation
+    results = {'machine': common.machine(), 'errors': {}}
+    reports = {}
+    for name in commands:
+        t0 = time.monotonic()
+        try:
+            if name == 'latency':
+                r = run_latency(domain, rates, seconds or (2.0 if quick else LATENCY_SECONDS),
+                                executor, warmup=0.3 if quick else 1.0, progress=progress)
+                reports[name] = report_latency(r)
+            elif name == 'simspeed':
+                r = run_simspeed(domain, seconds or (1.0 if quick else SIMSPEED_SECONDS),
+                                 executor=executor, progress=progress)
+                reports[name] = report_simspeed(r)
+            elif name == 'cost':
+                r = run_cost(quick, progress)
+                reports[name] = cost.report(r)
+            elif name == 'estimation':
+                r = run_estimation(quick, progress)
+                reports[name] = estimation.report(r)
+            elif name == 'control':
+                r = run_control(quick, progress)
+                reports[name] = control.report(r)
+            else:
+                raise ValueError(f'unknown benchmark {name!r}: one of {COMMANDS}')
+            r['wall_s'] = time.monotonic() - t0
+            results[name] = r
+        except Exception as exc:  # noqa: BLE001 - report and go on with the others
+            results['errors'][name] = f'{exc!r}\n{traceback.format_exc()}'
+            reports[name] = f'FAILED: {exc!r}'
+    results['reports'] = reports
+    return results
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {(', '.join(k) if isinstance(k, tuple) else str(k)): _jsonable(v)
+                for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if hasattr(x, 'item'):
+        return x.item()
+    return x
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog='See docs/benchmarks.md for the figures and methods.')
+    p.add_argument('command', choices=COMMANDS + ('all',), help='which benchmark')
+    p.add_argument('--quick', action='store_true', help='tiny budget (seconds), rough figures')
+    p.add_argument('--domain', type=int, default=None,
+                   help='ROS_DOMAIN_ID for graph benchmarks (default: a free one, leased)')
+    p.add_argument('--rates', type=float, nargs='+', default=list(RATES),
+                   help=f'latency: sensor rates, Hz (default {" ".join(f"{r:g}" for r in RATES)})')
+    p.add_argument('--seconds', type=float, default=None,
+                   help=f'latency: measured seconds per variant (default {LATENCY_SECONDS:g}); '
+                        f'simspeed: sim seconds (default {SIMSPEED_SECONDS:g})')
+    p.add_argument('--executor', choices=('events', 'single'), default=EXECUTOR,
+                   help=f'executor of every node and relay (BB_EXECUTOR; default {EXECUTOR})')
+    p.add_argument('--json', metavar='FILE', help='write every figure as JSON')
+    a = p.parse_args(argv)
+    commands = COMMANDS if a.command == 'all' else (a.command,)
+    m = common.machine()
+    print(f'machine: {common.format_machine(m)}')
+    res = run(commands, a.quick, a.domain, a.rates, a.seconds, a.executor)
+    print()
+    for name in commands:
+        print(f'== {name} ' + '=' * (70 - len(name)))
+        print(res['reports'][name])
+        print()
+    m = common.machine()
+    print(f'load average at the end: {m["loadavg"]}')
+    for name, err in res['errors'].items():
+        print(f'\n{name} failed:\n{err}', file=sys.stderr)
+    if a.json:
+        with open(a.json, 'w', encoding='utf-8') as f:
+            json.dump(_jsonable({k: v for k, v in res.items()}), f, indent=1)
+    return 1 if res['errors'] else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
