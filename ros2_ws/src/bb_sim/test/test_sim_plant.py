@@ -187,3 +187,38 @@ def test_bad_physics_rate_is_refused(params, physics_rate, sensor_rate):
 def test_rates():
     assert check_rates(1000.0, 200.0) == 5
     assert check_rates(1000.0, 1000.0) == 1
+
+
+def _truth_lqr_run(params, seconds=6.0, **motor):
+    """A discrete LQR on the true state (not the project's controller): tilt trace."""
+    import scipy.linalg
+    model = linearized_model(params)
+    ad, bd = model.discretize(0.005)
+    q, r = np.diag([10.0, 1.0, 100.0, 1.0]), np.array([[1.0]])
+    p = scipy.linalg.solve_discrete_are(ad, bd, q, r)
+    k = np.linalg.solve(r + bd.T @ p @ bd, bd.T @ p @ ad)[0]
+    tilts = []
+    with Plant(params, **motor) as plant:
+        plant.reset(initial_tilt=0.05)
+        while plant.t < seconds:
+            s = plant.sample()
+            volts = -float(k @ (s.x, s.x_dot, s.tilt, s.tilt_rate))
+            duty = max(-1.0, min(1.0, volts / params.supply_voltage))
+            plant.step_sensor_period(duty, duty)
+            tilts.append(s.tilt)
+            if abs(s.tilt) > 0.8:
+                break
+    return np.array(tilts)
+
+
+def test_backlash_turns_balancing_into_a_limit_cycle(params):
+    clean = _truth_lqr_run(params)
+    worn = _truth_lqr_run(params, backlash=0.05)
+    assert len(clean) == len(worn) == 1200, 'the robot fell'
+    rms_clean = np.sqrt(np.mean(clean[-600:] ** 2))
+    rms_worn = np.sqrt(np.mean(worn[-600:] ** 2))
+    msg = (f'tilt rms over the last 3 s: {math.degrees(rms_clean):.4f} deg without backlash, '
+           f'{math.degrees(rms_worn):.3f} deg with 0.05 rad (peak '
+           f'{math.degrees(np.abs(worn[-600:]).max()):.3f} deg)')
+    print(msg)
+    assert rms_clean < 1e-4 and rms_worn > 1e-3, msg
