@@ -161,6 +161,10 @@ class Plant:
         if self._client < 0:
             raise RuntimeError('PyBullet: could not connect a physics client')
         cid = self._client
+        if gui:
+            pb.configureDebugVisualizer(pb.COV_ENABLE_GUI, 0, physicsClientId=cid)
+            pb.resetDebugVisualizerCamera(0.8, 30.0, -15.0, [0.0, 0.0, 0.1],
+                                          physicsClientId=cid)
         pb.resetSimulation(physicsClientId=cid)
         pb.setGravity(0.0, 0.0, -params.gravity, physicsClientId=cid)
         pb.setTimeStep(self.dt, physicsClientId=cid)
