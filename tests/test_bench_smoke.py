@@ -1,0 +1,93 @@
+"""Smoke test of scripts/bench.py: every benchmark runs on a tiny budget and gives figures.
+
+No timed assertions (the machine is shared): only that each benchmark runs, measures what it
+says (samples, answers, every core, every estimator) and that its figures are sane numbers.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+import pytest
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                'scripts'))
+
+import bench  # noqa: E402
+
+
+def _quiet(*_args, **_kwargs):
+    pass
+
+
+@pytest.mark.timeout(240)
+def test_latency_smoke(ros_domain):
+    res = bench.run_latency(ros_domain, rates=(200.0,), seconds=1.0, warmup=0.2,
+                            progress=_quiet)
+    kinds = {r['kind']: r for r in res['runs']}
+    assert set(kinds) == {'relay', 'graph'}
+    for kind, r in kinds.items():
+        assert r['samples'] == 200, f'{kind}: {r["samples"]} samples published, expected 200'
+        answered = r['samples'] - r['missed']
+        assert answered > 0, f'{kind}: no sample answered in time: {r}'
+        assert 0.0 < r['p50'] <= r['p99'] <= r['max'], f'{kind}: percentiles {r}'
+        assert set(r['cpu']) == {'imu', 'encoders', 'estimator', 'controller', 'sim'}
+        assert all(v >= 0.0 for v in r['cpu'].values()), r['cpu']
+    assert kinds['relay']['answered_exact'] > 0, 'the relays answers carry no stamp'
+    text = bench.report_latency(res)
+    assert 'graph / relay p50' in text and '200 Hz p99' in text, text
+
+
+@pytest.mark.timeout(240)
+def test_simspeed_smoke(ros_domain):
+    res = bench.run_simspeed(ros_domain, seconds=1.0, progress=_quiet)
+    for name in ('graph', 'batch', 'plant', 'bare'):
+        rtf = res[name]['realtime_factor']
+        assert math.isfinite(rtf) and rtf > 0.0, f'{name}: real-time factor {rtf}'
+    assert res['graph']['sim_s'] > 0.4, res['graph']
+    assert 'lockstep' in bench.report_simspeed(res)
+
+
+def test_cost_smoke():
+    res = bench.run_cost(quick=True, progress=_quiet)
+    assert not res['missing'], f'cores not timed: {res["missing"]}'
+    expected = ('kalman (scalar)', 'kalman (matrix)', 'complementary', 'pid',
+                'lqr (duty = -K x)', 'mpu6050', 'encoder', 'motor (direct)')
+    for name in expected:
+        assert name in res['cores'], f'{name} missing from {sorted(res["cores"])}'
+    assert any(k.startswith('plant physics step') for k in res['cores'])
+    assert all(us > 0.0 and math.isfinite(us) for us in res['cores'].values()), res['cores']
+
+
+def test_estimation_smoke():
+    from bb_bench import estimation
+    res = bench.run_estimation(quick=True, progress=_quiet)
+    assert set(res['scenarios']) == {'rig square', 'balancing'}
+    for name, sc in res['scenarios'].items():
+        assert set(sc['errors']) == {'kalman', 'complementary', 'accelerometer only',
+                                     'gyro integrated'}, name
+        assert sc['replay_equals_loop'], f'{name}: the replayed Kalman differs from the loop'
+        for est, (rms, mx, n) in sc['errors'].items():
+            assert n > 0 and 0.0 <= rms <= mx and math.isfinite(mx), (name, est, rms, mx, n)
+    assert 'gyro integrated' in estimation.report(res)
+
+
+def test_control_smoke():
+    from bb_bench import control
+    res = bench.run_control(quick=True, progress=_quiet)
+    # the full-voltage bound: between the small-angle and the lying-down extremes
+    assert 0.1 < res['bound_bang_bang'] < math.pi / 2, res['bound_bang_bang']
+    assert set(res['results']) == {('lqr', 'ideal'), ('lqr', 'seed')}
+    for key, r in res['results'].items():
+        for name in ('settle_time', 'max_tilt_default', 'max_tilt_rearm_wide', 'max_push',
+                     'steady_rms_tilt', 'steady_rms_duty'):
+            assert name in r, (key, name)
+        assert r['steady_rms_duty'] >= 0.0
+    assert 'bound' in control.report(res)
+
+
+def test_main_rejects_an_unknown_command(capsys):
+    with pytest.raises(SystemExit):
+        bench.main(['nonsense'])
