@@ -142,6 +142,8 @@ def stamp_ns(step_count: int, physics_rate: float, offset_ns: int) -> int:
 class SimNode(Node):
     """The simulator node (see module docstring)."""
 
+    failure = None   # set when the sim thread died: main() then exits with status 1
+
     def __init__(self, **kwargs):
         super().__init__('sim', **kwargs)
         self.cfg = {}
@@ -465,6 +467,7 @@ class SimNode(Node):
                                                                  self._offset_ns)
         except Exception as exc:  # noqa: BLE001 - report and stop the node
             if not self._stop and self.context.ok():
+                SimNode.failure = repr(exc)
                 self.get_logger().error(f'sim thread failed: {exc!r}')
                 self.context.try_shutdown()
 
@@ -478,7 +481,10 @@ class SimNode(Node):
 
 
 def main(args=None):
-    sys.exit(run_node(SimNode, args))
+    status = run_node(SimNode, args)
+    if status == 0 and SimNode.failure is not None:
+        status = 1
+    sys.exit(status)
 
 
 if __name__ == '__main__':
