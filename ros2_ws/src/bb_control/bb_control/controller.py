@@ -220,6 +220,17 @@ class BalanceController:
         self._blend_offset = 0.0
         self._blend_rate = 0.0
 
+    def restart(self) -> None:
+        """Back to the state at construction (a sim reset): not armed, no estimate yet."""
+        self.armed = False
+        self.fallen = False
+        self.saturated = False
+        self.cut_reason = 'not armed'
+        self.last_voltage = 0.0
+        self.last_duty = 0.0
+        self.last_t = None
+        self._reset_controllers(0.0)
+
     # ---------------------------------------------------------------- stepping
     def _cut(self, reason: str) -> StepResult:
         if self.cut_reason != reason:

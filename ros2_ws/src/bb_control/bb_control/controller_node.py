@@ -1,0 +1,413 @@
+"""Node ``balance_controller``: the balance controller between the estimate and the motors.
+
+A thin shell around :class:`bb_control.controller.BalanceController`. ``lqr_node`` and
+``pid_node`` start the same node in mode ``lqr`` / ``pid``; ``mode`` can be changed at run time
+(bumpless).
+
+Inputs: ``/imu/data`` (orientation -> tilt = pitch about +y; ``angular_velocity.y`` = the
+bias-corrected tilt rate) and ``/joint_states`` (mean angle and speed of ``left_wheel_joint`` and
+``right_wheel_joint``, relative to the body), both with the sensor-data QoS. Output:
+``/wheel_pwm`` ``[left, right]`` duty in [-1, 1] (reliable, keep last 1) and a JSON status on
+``/balance_controller/status`` (std_msgs/String).
+
+Answering rules (each sample stamp is answered at most once, so lockstep is deterministic):
+
+- ``/imu/data`` stamp t: ignored if t was answered. If a ``/joint_states`` with stamp >= t is
+  there, compute with the joint state of stamp t (or the newest) and publish; else t is pending;
+- ``/joint_states`` stamp t: a pending estimate with stamp <= t is computed and published now.
+  Else, with no estimate ever or the newest older than ``input_timeout`` and t not yet
+  answered: publish [0, 0] (``no estimate`` / ``stale estimate``) and mark t answered;
+- a pending estimate older than ``pending_timeout`` (wall clock) is computed with the newest
+  joint state;
+- a sim-time watchdog publishes [0, 0] when the newest estimate is older than
+  ``input_timeout`` (once when that happens, then again only after ``input_timeout`` without
+  any other command).
+
+A sample stamp earlier than the newest one by more than one second is a sim reset: the
+controller restarts (not armed until upright).
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import math
+import time
+
+from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
+                                SetParametersResult)
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from bb_control import controller as core
+from bb_control.controller import MODES, BalanceController, SafetyLimits
+from bb_control.pid import PidGains
+from bb_sim.node_runtime import run_node
+from bb_sim.robot_ros import declare_robot_params
+
+WHEEL_JOINTS = ('left_wheel_joint', 'right_wheel_joint')
+RESET_JUMP_NS = 1_000_000_000      # a stamp this much older than the newest = sim reset
+WARN_PERIOD = 5.0                  # s between repeated warnings of one kind
+
+# Parameter defaults (config/controller.yaml holds the same values; a test checks).
+DEFAULTS = {
+    'fall_angle': core.DEFAULT_FALL_ANGLE,
+    'rearm_angle': core.DEFAULT_REARM_ANGLE,
+    'input_timeout': core.DEFAULT_INPUT_TIMEOUT,
+    'control_period': core.DEFAULT_CONTROL_PERIOD,
+    'blend_time': core.DEFAULT_BLEND_TIME,
+    'pending_timeout': 0.02,
+    'watchdog_period': 0.01,
+    'status_period': 0.2,
+    'lqr.q_diag': [float(q) for q in core.DEFAULT_LQR_Q_DIAG],
+    'lqr.r': float(core.DEFAULT_LQR_R),
+    'lqr.discrete': core.DEFAULT_LQR_DISCRETE,
+    **{f'pid.{k}': float(v) for k, v in core.DEFAULT_PID.items()},
+}
+
+_PID_KEYS = tuple(f'pid.{k}' for k in core.DEFAULT_PID)
+_GAIN_MAX = 1e4
+
+
+def stamp_ns(stamp) -> int:
+    """builtin_interfaces/Time as integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def pitch_of(q) -> float:
+    """Pitch about +y [rad] of a geometry_msgs/Quaternion (ZYX Euler angles)."""
+    s = 2.0 * (q.w * q.y - q.z * q.x)
+    if not math.isfinite(s):
+        return math.nan
+    return math.asin(max(-1.0, min(1.0, s)))
+
+
+def wheel_mean(msg: JointState):
+    """(mean angle, mean speed) of the two wheel joints of a JointState; NaN if missing."""
+    try:
+        idx = [list(msg.name).index(j) for j in WHEEL_JOINTS]
+        pos = sum(msg.position[i] for i in idx) / 2.0
+        vel = sum(msg.velocity[i] for i in idx) / 2.0
+    except (ValueError, IndexError):
+        return math.nan, math.nan
+    return float(pos), float(vel)
+
+
+def _range(lo: float, hi: float) -> list:
+    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+
+
+class BalanceControllerNode(Node):
+    """The ``balance_controller`` node (see module docstring)."""
+
+    def __init__(self, mode: str = 'lqr', **kwargs):
+        super().__init__('balance_controller', **kwargs)
+        self._declare_parameters(mode)
+        self.robot = declare_robot_params(self)
+        values = {name: self.get_parameter(name).value for name in DEFAULTS}
+        values['mode'] = self.get_parameter('mode').value
+        problem = self._check(values)
+        if problem:
+            raise ValueError(f'balance_controller: {problem}')
+        self.ctrl = BalanceController(
+            self.robot, mode=values['mode'], limits=self._limits(values),
+            pid_gains=self._pid_values(values), lqr_q_diag=values['lqr.q_diag'],
+            lqr_r=values['lqr.r'], control_period=values['control_period'],
+            lqr_discrete=values['lqr.discrete'], blend_time=values['blend_time'])
+        self.values = values
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        # Answering state.
+        self._answered = collections.deque(maxlen=256)   # stamps (ns) answered, in order
+        self._answered_set: set[int] = set()
+        self._joints = collections.OrderedDict()          # stamp ns -> (phi, phi_dot)
+        self._newest_js_ns: int | None = None
+        self._newest_est_ns: int | None = None
+        self._pending = None                              # (stamp ns, theta, theta_dot, wall)
+        self._last_state = None                           # [x, x_dot, theta, theta_dot]
+        self._last_pub_wall = 0.0
+        self._watchdog_cut = False
+        self._warned = {}
+        self.counters = collections.Counter()
+
+        reliable1 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                               reliability=ReliabilityPolicy.RELIABLE)
+        self.pub = self.create_publisher(Float64MultiArray, '/wheel_pwm', reliable1)
+        self.status_pub = self.create_publisher(String, '/balance_controller/status', 10)
+        self.create_subscription(Imu, '/imu/data', self._on_imu, qos_profile_sensor_data)
+        self.create_subscription(JointState, '/joint_states', self._on_joints,
+                                 qos_profile_sensor_data)
+        self.watchdog = self.create_timer(values['watchdog_period'], self._on_watchdog)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.pending_timer = self.create_timer(
+            min(0.005, values['pending_timeout'] / 2), self._on_pending_timer, clock=steady)
+        self.status_timer = self.create_timer(values['status_period'], self._publish_status,
+                                              clock=steady)
+        K = ', '.join(f'{k:.4g}' for k in self.ctrl.K)
+        self.get_logger().info(
+            f'balance_controller: mode {self.ctrl.mode}; LQR K = [{K}] V per (m, m/s, rad, '
+            f'rad/s), {"discrete at " + str(values["control_period"]) + " s" if values["lqr.discrete"] else "continuous"}'
+            f'; PID kp {values["pid.kp"]} ki {values["pid.ki"]} kd {values["pid.kd"]}')
+
+    # ------------------------------------------------------------------ parameters
+    def _declare_parameters(self, mode: str) -> None:
+        d = DEFAULTS
+        self.declare_parameter('mode', mode, ParameterDescriptor(
+            description='controller: "lqr" or "pid"; can be changed at run time (bumpless)',
+            additional_constraints='one of: lqr, pid'))
+        self.declare_parameter('fall_angle', d['fall_angle'], ParameterDescriptor(
+            description='motors off beyond this |tilt|, rad', floating_point_range=_range(0.01, 1.5)))
+        self.declare_parameter('rearm_angle', d['rearm_angle'], ParameterDescriptor(
+            description='after a fall, motors on again only within this |tilt|, rad '
+                        '(< fall_angle)', floating_point_range=_range(0.005, 1.5)))
+        self.declare_parameter('input_timeout', d['input_timeout'], ParameterDescriptor(
+            description='motors off when the newest estimate is older than this, s (sim time)',
+            floating_point_range=_range(0.001, 10.0)))
+        self.declare_parameter('control_period', d['control_period'], ParameterDescriptor(
+            description='sample period the discrete LQR is designed for, s (the sensor period)',
+            floating_point_range=_range(1e-4, 0.1), read_only=True))
+        self.declare_parameter('blend_time', d['blend_time'], ParameterDescriptor(
+            description='after a mode switch the output difference decays linearly over this, s',
+            floating_point_range=_range(0.0, 5.0)))
+        self.declare_parameter('pending_timeout', d['pending_timeout'], ParameterDescriptor(
+            description='an estimate waiting for its joint state longer than this (wall '
+                        'clock, s) is computed with the newest joint state',
+            floating_point_range=_range(0.001, 1.0), read_only=True))
+        self.declare_parameter('watchdog_period', d['watchdog_period'], ParameterDescriptor(
+            description='period of the sim-time watchdog, s',
+            floating_point_range=_range(0.001, 1.0), read_only=True))
+        self.declare_parameter('status_period', d['status_period'], ParameterDescriptor(
+            description='period of /balance_controller/status (wall clock), s',
+            floating_point_range=_range(0.01, 10.0), read_only=True))
+        self.declare_parameter('lqr.q_diag', d['lqr.q_diag'], ParameterDescriptor(
+            type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+            description='LQR state weights diag(Q) for [x, x_dot, theta, theta_dot] in SI '
+                        'units, >= 0 (seed: Q = C\'C = I)'))
+        self.declare_parameter('lqr.r', d['lqr.r'], ParameterDescriptor(
+            description='LQR input weight R, 1/V^2, > 0 (seed: 1)',
+            floating_point_range=_range(1e-6, 1e6)))
+        self.declare_parameter('lqr.discrete', d['lqr.discrete'], ParameterDescriptor(
+            description='true: discrete LQR at control_period (ZOH); false: continuous LQR',
+            read_only=True))
+        pid_doc = {
+            'kp': ('proportional gain on the tilt error, V/rad', _GAIN_MAX),
+            'ki': ('integral gain, V/(rad s)', _GAIN_MAX),
+            'kd': ('derivative gain on the bias-corrected gyro rate, V/(rad/s)', _GAIN_MAX),
+            'i_limit': ('the tilt integral is clamped to [-i_limit, i_limit], rad s', 100.0),
+            'k_x': ('outer loop: tilt set-point per metre of travel, rad/m', 10.0),
+            'k_v': ('outer loop: tilt set-point per m/s of speed, rad/(m/s)', 10.0),
+            'max_tilt_ref': ('outer loop: |tilt set-point| limit, rad', 0.5),
+        }
+        for key, (text, hi) in pid_doc.items():
+            self.declare_parameter(f'pid.{key}', d[f'pid.{key}'], ParameterDescriptor(
+                description=f'PID {text}', floating_point_range=_range(0.0, hi)))
+
+    @staticmethod
+    def _limits(values) -> SafetyLimits:
+        return SafetyLimits(values['fall_angle'], values['rearm_angle'], values['input_timeout'])
+
+    @staticmethod
+    def _pid_values(values) -> dict:
+        return {k[len('pid.'):]: float(values[k]) for k in _PID_KEYS}
+
+    def _check(self, values) -> str | None:
+        """The reason ``values`` (all parameters) are not acceptable, or None."""
+        mode = values['mode']
+        if mode not in MODES:
+            return f'mode must be one of {", ".join(MODES)}, got {mode!r}'
+        for name, value in values.items():
+            if name in ('mode', 'lqr.discrete', 'lqr.q_diag'):
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                return f'{name} must be a number, got {value!r}'
+            if not math.isfinite(value):
+                return f'{name} must be finite, got {value!r}'
+            if value < 0:
+                return f'{name} must be >= 0, got {value!r}'
+        q = list(values['lqr.q_diag'])
+        if len(q) != 4 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0
+                                  for v in q):
+            return f'lqr.q_diag must be 4 finite numbers >= 0, got {q!r}'
+        if not values['lqr.r'] > 0:
+            return f'lqr.r must be > 0, got {values["lqr.r"]!r}'
+        try:
+            self._limits(values)
+            PidGains(output_limit=self.robot.supply_voltage if hasattr(self, 'robot') else 12.0,
+                     **self._pid_values(values))
+        except (TypeError, ValueError) as exc:
+            return str(exc)
+        return None
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        new = dict(self.values)
+        for p in params:
+            if p.name in new:
+                value = p.value
+                if p.name == 'lqr.q_diag' and value is not None:
+                    value = [float(v) for v in value]
+                new[p.name] = value
+        problem = self._check(new)
+        if problem:
+            return SetParametersResult(successful=False, reason=problem)
+        try:
+            if (new['lqr.q_diag'] != self.values['lqr.q_diag']
+                    or new['lqr.r'] != self.values['lqr.r']):
+                self.ctrl.set_lqr_weights(new['lqr.q_diag'], new['lqr.r'])
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.ctrl.set_limits(self._limits(new))
+        if any(new[k] != self.values[k] for k in _PID_KEYS):
+            self.ctrl.set_pid_gains(self._pid_values(new))
+        self.ctrl.blend_time = float(new['blend_time'])
+        if new['mode'] != self.ctrl.mode:
+            self.ctrl.set_mode(new['mode'], self._last_state)
+            self.get_logger().info(f'mode -> {new["mode"]} (bumpless)')
+        self.values = new
+        self._publish_status()
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ answering
+    def _mark_answered(self, t_ns: int) -> None:
+        if len(self._answered) == self._answered.maxlen:
+            self._answered_set.discard(self._answered[0])
+        self._answered.append(t_ns)
+        self._answered_set.add(t_ns)
+
+    def _publish(self, duty: float) -> None:
+        msg = Float64MultiArray()
+        msg.data = [float(duty), float(duty)]
+        self.pub.publish(msg)
+        self._last_pub_wall = time.monotonic()
+        self.counters['published'] += 1
+
+    def _check_reset(self, t_ns: int) -> None:
+        newest = max(v for v in (self._newest_est_ns, self._newest_js_ns, -1) if v is not None)
+        if newest >= 0 and t_ns < newest - RESET_JUMP_NS:
+            self.get_logger().info('sample stamps jumped back in time: sim reset, restarting')
+            self.counters['resets'] += 1
+            self._answered.clear()
+            self._answered_set.clear()
+            self._joints.clear()
+            self._newest_js_ns = None
+            self._newest_est_ns = None
+            self._pending = None
+            self._last_state = None
+            self.ctrl.restart()
+
+    def _compute(self, t_ns: int, theta: float, theta_dot: float, phi: float,
+                 phi_dot: float) -> None:
+        res = self.ctrl.step(theta, theta_dot, phi, phi_dot, t_ns * 1e-9)
+        r = self.robot.wheel_radius
+        self._last_state = [r * (phi + theta), r * (phi_dot + theta_dot), theta, theta_dot]
+        self._mark_answered(t_ns)
+        self._watchdog_cut = False
+        self._publish(res.duty)
+        self.counters['answered'] += 1
+
+    def _on_imu(self, msg: Imu) -> None:
+        t_ns = stamp_ns(msg.header.stamp)
+        self._check_reset(t_ns)
+        self.counters['imu'] += 1
+        if t_ns in self._answered_set:
+            self.counters['duplicates'] += 1
+            return
+        theta = pitch_of(msg.orientation)
+        theta_dot = float(msg.angular_velocity.y)
+        if self._newest_est_ns is None or t_ns > self._newest_est_ns:
+            self._newest_est_ns = t_ns
+        if self._pending is not None:        # an older one still waits: answer it now
+            self._answer_pending(use_newest=True)
+        if self._newest_js_ns is not None and self._newest_js_ns >= t_ns:
+            phi, phi_dot = self._joints.get(t_ns, self._joints[self._newest_js_ns])
+            self._compute(t_ns, theta, theta_dot, phi, phi_dot)
+        else:
+            self._pending = (t_ns, theta, theta_dot, time.monotonic())
+
+    def _answer_pending(self, use_newest: bool) -> None:
+        t_ns, theta, theta_dot, _ = self._pending
+        self._pending = None
+        if t_ns in self._joints:
+            phi, phi_dot = self._joints[t_ns]
+        elif self._newest_js_ns is not None and (use_newest or self._newest_js_ns >= t_ns):
+            phi, phi_dot = self._joints[self._newest_js_ns]
+        else:
+            phi, phi_dot = math.nan, math.nan       # never any joint state: cut
+        self._compute(t_ns, theta, theta_dot, phi, phi_dot)
+
+    def _on_joints(self, msg: JointState) -> None:
+        t_ns = stamp_ns(msg.header.stamp)
+        self._check_reset(t_ns)
+        self.counters['joint_states'] += 1
+        self._joints[t_ns] = wheel_mean(msg)
+        while len(self._joints) > 64:
+            self._joints.popitem(last=False)
+        if self._newest_js_ns is None or t_ns > self._newest_js_ns:
+            self._newest_js_ns = t_ns
+        if self._pending is not None and self._pending[0] <= t_ns:
+            self._answer_pending(use_newest=False)
+            return
+        if t_ns in self._answered_set:
+            return
+        if self._newest_est_ns is None:
+            reason = 'no estimate'
+        elif t_ns - self._newest_est_ns > self.ctrl.limits.input_timeout * 1e9 + 1:
+            reason = 'stale estimate'
+        else:
+            return       # the estimate of this stamp is on its way
+        self.ctrl.cut(reason)
+        self._mark_answered(t_ns)
+        self._publish(0.0)
+        self.counters['zero_' + reason.replace(' ', '_')] += 1
+
+    def _on_pending_timer(self) -> None:
+        if self._pending is not None and \
+                time.monotonic() - self._pending[3] > self.values['pending_timeout']:
+            self.counters['pending_timeouts'] += 1
+            self._answer_pending(use_newest=True)
+
+    def _on_watchdog(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        if self._newest_est_ns is None:
+            return     # before the first estimate the joint-state answers cover it
+        reason = self.ctrl.check_timeout(now_ns * 1e-9)
+        if reason is None:
+            return
+        quiet = time.monotonic() - self._last_pub_wall > self.ctrl.limits.input_timeout
+        if not self._watchdog_cut or quiet:
+            if not self._watchdog_cut:
+                self._warn('stale', f'motors cut: {reason} (newest estimate '
+                                    f'{(now_ns - self._newest_est_ns) * 1e-9:.3f} s old)')
+            self.ctrl.cut(reason)
+            self._watchdog_cut = True
+            self.counters['watchdog_cuts'] += 1
+            self._publish(0.0)
+
+    def _warn(self, kind: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self._warned.get(kind, -math.inf) > WARN_PERIOD:
+            self._warned[kind] = now
+            self.get_logger().warning(text)
+
+    def _publish_status(self) -> None:
+        st = self.ctrl.status()
+        st['counters'].update(self.counters)
+        st['newest_estimate_stamp'] = (None if self._newest_est_ns is None
+                                       else self._newest_est_ns * 1e-9)
+        msg = String()
+        msg.data = json.dumps(st, sort_keys=True)
+        self.status_pub.publish(msg)
+
+
+def main_lqr(args=None):
+    """``ros2 run bb_control lqr_node``: the controller starting in mode lqr."""
+    import sys
+    sys.exit(run_node(BalanceControllerNode, args, mode='lqr'))
+
+
+def main_pid(args=None):
+    """``ros2 run bb_control pid_node``: the controller starting in mode pid."""
+    import sys
+    sys.exit(run_node(BalanceControllerNode, args, mode='pid'))

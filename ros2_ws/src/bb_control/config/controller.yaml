@@ -1,0 +1,26 @@
+# Defaults of the balance_controller node (bb_control/controller_node.py DEFAULTS; a test
+# checks that the two agree). `mode` is not here on purpose: it is chosen by the executable
+# (lqr_node -> lqr, pid_node -> pid) and would otherwise override that choice.
+# The LQR gain is not here either: it is computed at start from the robot parameters.
+balance_controller:
+  ros__parameters:
+    fall_angle: 0.785        # rad: motors off beyond this |tilt| (45 deg)
+    rearm_angle: 0.175       # rad: motors on again only within this |tilt| (10 deg)
+    input_timeout: 0.05      # s (sim time): motors off when the newest estimate is older
+    control_period: 0.005    # s: the discrete LQR is designed for this sample period
+    blend_time: 0.2          # s: output blend after a mode switch
+    pending_timeout: 0.02    # s (wall): an estimate waiting longer for its joint state uses the newest
+    watchdog_period: 0.01    # s (sim time)
+    status_period: 0.2       # s (wall) between /balance_controller/status messages
+    lqr:
+      q_diag: [1.0, 1.0, 1.0, 1.0]   # diag(Q) for [x, x_dot, theta, theta_dot] (seed: Q = I)
+      r: 1.0                         # R, input in volts (seed: 1)
+      discrete: true                 # discrete LQR at control_period (false: continuous)
+    pid:
+      kp: 55.0           # V/rad
+      ki: 10.0           # V/(rad s)
+      kd: 5.0            # V/(rad/s), on the bias-corrected gyro rate
+      i_limit: 0.2       # rad s: integral clamped to [-i_limit, i_limit]
+      k_x: 0.05          # rad/m: outer loop, tilt set-point per metre of travel
+      k_v: 0.6           # rad/(m/s): outer loop, tilt set-point per m/s
+      max_tilt_ref: 0.1  # rad: outer loop set-point limit

@@ -1,0 +1,247 @@
+"""balance_controller over real DDS: answers, safety cuts, mode switch and refused values.
+
+The test plays sim + estimator: it publishes /clock, /imu/data and /joint_states sample by
+sample (5 ms apart in sim time), waits for each /wheel_pwm answer, and compares it with the
+pure core fed the same numbers.
+"""
+
+import json
+import math
+
+import pytest
+from builtin_interfaces.msg import Time
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, String
+
+import bb_graph_testing as bbt
+from bb_control.controller import BalanceController
+from bb_sim.robot_params import load_robot_params
+
+PERIOD_NS = 5_000_000
+T0_NS = 2_000_000_000
+
+
+def stamp(t_ns):
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+class Rig:
+    """The test's side of the graph."""
+
+    def __init__(self, node, executor, proc):
+        self.node, self.executor, self.proc = node, executor, proc
+        reliable1 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                               reliability=ReliabilityPolicy.RELIABLE)
+        self.clock = node.create_publisher(Clock, '/clock', reliable1)
+        self.imu = node.create_publisher(Imu, '/imu/data', qos_profile_sensor_data)
+        self.js = node.create_publisher(JointState, '/joint_states', qos_profile_sensor_data)
+        self.pwm = []
+        self.status = []
+        node.create_subscription(Float64MultiArray, '/wheel_pwm',
+                                 lambda m: self.pwm.append(list(m.data)), reliable1)
+        node.create_subscription(String, '/balance_controller/status',
+                                 lambda m: self.status.append(json.loads(m.data)), 10)
+        self.wait(lambda: (node.count_subscribers('/imu/data') >= 1
+                           and node.count_subscribers('/joint_states') >= 1
+                           and node.count_publishers('/wheel_pwm') >= 1),
+                  20.0, 'controller not discovered')
+
+    def wait(self, pred, timeout, what=''):
+        bbt.wait_for(pred, timeout, self.executor, describe=lambda: (
+            f'{what}; pwm so far {self.pwm[-5:]}; status {self.status[-1:] if self.status else None}'),
+            processes=[self.proc])
+
+    def send_clock(self, t_ns):
+        self.clock.publish(Clock(clock=stamp(t_ns)))
+
+    def send_js(self, t_ns, phi=0.0, phi_dot=0.0):
+        m = JointState()
+        m.header.stamp = stamp(t_ns)
+        m.name = ['left_wheel_joint', 'right_wheel_joint']
+        m.position = [phi, phi]
+        m.velocity = [phi_dot, phi_dot]
+        self.js.publish(m)
+
+    def send_imu(self, t_ns, theta, theta_dot):
+        m = Imu()
+        m.header.stamp = stamp(t_ns)
+        m.header.frame_id = 'imu_link'
+        m.orientation.y = math.sin(theta / 2) if math.isfinite(theta) else math.nan
+        m.orientation.w = math.cos(theta / 2) if math.isfinite(theta) else math.nan
+        m.angular_velocity.y = theta_dot
+        self.imu.publish(m)
+
+    def sample(self, t_ns, theta, theta_dot, phi=0.0, phi_dot=0.0, timeout=5.0):
+        """One lockstep period: clock, estimate, joint state; returns the answer (duty)."""
+        n = len(self.pwm)
+        self.send_clock(t_ns)
+        self.send_imu(t_ns, theta, theta_dot)
+        self.send_js(t_ns, phi, phi_dot)
+        self.wait(lambda: len(self.pwm) > n, timeout, f'no answer to sample {t_ns * 1e-9:.3f} s')
+        assert len(self.pwm) == n + 1, f'more than one answer to one sample: {self.pwm[n:]}'
+        left, right = self.pwm[-1]
+        assert left == right
+        return left
+
+    def warm_up(self, t_ns):
+        """Joint states alone until one is answered (zero: no estimate): discovery done."""
+        while True:
+            n = len(self.pwm)
+            self.send_clock(t_ns)
+            self.send_js(t_ns)
+            try:
+                self.wait(lambda: len(self.pwm) > n, 0.5)
+            except AssertionError:
+                t_ns += PERIOD_NS
+                if t_ns > T0_NS + 40 * PERIOD_NS * 50:
+                    raise
+                continue
+            assert self.pwm[-1] == [0.0, 0.0], self.pwm[-1]
+            return t_ns + PERIOD_NS
+
+    def set_params(self, **values):
+        from rclpy.parameter_client import AsyncParameterClient
+        if not hasattr(self, '_client'):
+            self._client = AsyncParameterClient(self.node, 'balance_controller')
+        client = self._client
+        self.wait(lambda: client.services_are_ready(), 10.0, 'parameter services')
+        future = client.set_parameters([Parameter(k.replace('__', '.'), value=v)
+                                        for k, v in values.items()])
+        self.wait(future.done, 10.0, 'set_parameters')
+        return future.result().results
+
+
+@pytest.fixture
+def rig(ros_env, test_node):
+    node, executor = test_node
+    with bbt.start_node('bb_control', 'lqr_node', ros_env,
+                        params={'use_sim_time': True, 'status_period': 0.05}) as proc:
+        yield Rig(node, executor, proc)
+
+
+def test_answers_equal_the_core_and_safety_cuts(rig):
+    robot = load_robot_params()
+    ref = BalanceController(robot, mode='lqr')
+    t = rig.warm_up(T0_NS)
+    # a short trajectory: tilt decaying, wheels turning
+    for k in range(30):
+        theta = 0.12 * math.exp(-k / 10)
+        theta_dot = -1.2 * math.exp(-k / 10)
+        phi, phi_dot = 0.02 * k, 4.0 - 0.1 * k
+        got = rig.sample(t, theta, theta_dot, phi, phi_dot)
+        want = ref.step(theta, theta_dot, phi, phi_dot, t * 1e-9).duty
+        assert got == pytest.approx(want, abs=1e-9), f'sample {k}: node {got}, core {want}'
+        assert got != 0.0
+        t += PERIOD_NS
+    last_est = t - PERIOD_NS
+
+    # NaN in the estimate: cut at once
+    assert rig.sample(t, math.nan, 0.0) == 0.0
+    t += PERIOD_NS
+    assert rig.sample(t, 0.05, math.inf) == 0.0
+    t += PERIOD_NS
+    rig.wait(lambda: any(s['last_cut_reason'] == 'non-finite input' for s in rig.status), 5.0,
+             'status with the cut reason')
+    assert rig.sample(t, 0.05, 0.0) != 0.0
+    last_est = t
+    t += PERIOD_NS
+
+    # the estimator goes silent, joint states go on: zeros answered once older than 50 ms
+    answers = []
+    while t <= last_est + 80 * 1_000_000:
+        n = len(rig.pwm)
+        rig.send_clock(t)
+        rig.send_js(t)
+        if t - last_est > 50_000_000:
+            rig.wait(lambda: len(rig.pwm) > n, 5.0, f'no zero for js at {t * 1e-9:.3f}')
+            answers.append((t - last_est, rig.pwm[-1]))
+        t += PERIOD_NS
+    assert answers and all(a[1] == [0.0, 0.0] for a in answers), answers
+    assert answers[0][0] <= 55_000_000, f'first cut after {answers[0][0] * 1e-6:.1f} ms'
+    rig.wait(lambda: rig.status and rig.status[-1]['last_cut_reason'] == 'stale estimate',
+             5.0, 'status stale estimate')
+
+
+def test_watchdog_cuts_on_silence_in_sim_time(rig):
+    t = rig.warm_up(T0_NS)
+    for _ in range(3):
+        assert rig.sample(t, 0.1, 0.0) != 0.0
+        t += PERIOD_NS
+    last_est = t - PERIOD_NS
+    n = len(rig.pwm)
+    # only the clock advances (no joint states either): the sim-time watchdog must cut
+    while len(rig.pwm) == n:
+        assert t - last_est <= 80_000_000, f'no cut {(t - last_est) * 1e-6:.0f} ms after silence'
+        rig.send_clock(t)
+        try:
+            rig.wait(lambda: len(rig.pwm) > n, 0.2)
+        except AssertionError:
+            pass
+        t += PERIOD_NS
+    age_ms = (t - PERIOD_NS - last_est) * 1e-6
+    assert rig.pwm[-1] == [0.0, 0.0]
+    assert age_ms <= 50 + 10 + 5 + 1e-6, f'watchdog cut when the estimate was {age_ms:.0f} ms old'
+    assert age_ms > 50 - 1e-6, f'cut too early: {age_ms:.0f} ms'
+
+
+def test_fall_cuts_and_rearm_needs_upright(rig):
+    t = rig.warm_up(T0_NS)
+    assert rig.sample(t, 0.1, 0.0) != 0.0
+    for theta in (0.9, 0.5, 0.2):
+        t += PERIOD_NS
+        assert rig.sample(t, theta, 0.0) == 0.0, f'motors on at {theta} rad after a fall'
+    rig.wait(lambda: rig.status and rig.status[-1]['fallen'] and not rig.status[-1]['armed'],
+             5.0, 'status fallen')
+    t += PERIOD_NS
+    assert rig.sample(t, 0.1, 0.0) != 0.0, 'not re-armed upright'
+    rig.wait(lambda: rig.status and rig.status[-1]['armed'], 5.0, 'status armed')
+
+
+def test_mode_switch_and_refused_values(rig):
+    t = rig.warm_up(T0_NS)
+    duties = []
+    for k in range(10):
+        duties.append(rig.sample(t, 0.1 * math.exp(-k / 5), -0.5, 0.01 * k, 1.0))
+        t += PERIOD_NS
+    res = rig.set_params(mode='pid')
+    assert res[0].successful, res[0].reason
+    for k in range(10, 20):
+        duties.append(rig.sample(t, 0.1 * math.exp(-k / 5), -0.5, 0.01 * k, 1.0))
+        t += PERIOD_NS
+    jump = abs(duties[10] - duties[9])
+    assert jump < 0.05, f'duty jump {jump:.4f} at the switch ({duties[8:12]})'
+    rig.wait(lambda: rig.status and rig.status[-1]['mode'] == 'pid', 5.0, 'status mode pid')
+    for name, value, reason in [('mode', 'foo', 'mode'), ('pid__kp', -1.0, ''),
+                                ('fall_angle', math.nan, 'fall_angle'),
+                                ('rearm_angle', 1.0, 'smaller'),
+                                ('lqr__q_diag', [1.0, 1.0, 1.0], '4 finite'),
+                                ('lqr__q_diag', [1.0, -1.0, 1.0, 1.0], '4 finite')]:
+        res = rig.set_params(**{name: value})
+        assert not res[0].successful, f'{name}={value} accepted'
+        assert reason in res[0].reason, res[0].reason
+    rig.wait(lambda: rig.status and rig.status[-1]['mode'] == 'pid', 5.0, 'mode kept')
+    assert rig.sample(t, 0.1, 0.0) != 0.0, 'still balancing after refused values'
+    res = rig.set_params(mode='lqr', fall_angle=0.6)
+    assert res[0].successful and res[1].successful
+    rig.wait(lambda: rig.status and rig.status[-1]['mode'] == 'lqr', 5.0, 'status mode lqr')
+
+
+def test_pid_node_starts_in_pid_and_bad_start_values_exit_2(ros_env, test_node):
+    node, executor = test_node
+    status = []
+    node.create_subscription(String, '/balance_controller/status',
+                             lambda m: status.append(json.loads(m.data)), 10)
+    with bbt.start_node('bb_control', 'pid_node', ros_env,
+                        params={'status_period': 0.05}) as proc:
+        bbt.wait_for(lambda: bool(status), 20.0, executor, processes=[proc],
+                     describe=lambda: proc.output()[-2000:])
+        assert status[-1]['mode'] == 'pid' and not status[-1]['armed']
+        assert status[-1]['last_cut_reason'] == 'not armed'
+    with bbt.start_node('bb_control', 'lqr_node', ros_env,
+                        params={'rearm_angle': 0.9, 'fall_angle': 0.5}) as proc:
+        bbt.wait_for(lambda: proc.poll() is not None, 20.0, describe=lambda: proc.output())
+        assert proc.poll() == 2, proc.output()
+        assert 'rearm_angle' in proc.output(), proc.output()
