@@ -150,6 +150,43 @@ def test_lockstep_waits_for_each_answer_and_counts_timeouts(ros_env, test_node):
     assert samples <= timeouts + 1, f'{samples} samples in {elapsed:.2f} s, {timeouts} timeouts'
 
 
+def lockstep_run(ros_env, node, executor, samples=200):
+    """A fake controller answering each /sim/imu with a duty from its tilt: {stamp: tilt}."""
+    probe = Probe(node)
+    tilts = {}
+
+    def answer(msg):
+        tilt = 2 * math.atan2(msg.orientation.y, msg.orientation.w)
+        tilts[stamp(msg)] = tilt
+        # 0 while held at 0.02 rad: an unanswered first sample (the graph starting) then
+        # makes no difference
+        duty = 8.0 * (tilt - 0.02)
+        probe.send(duty, duty)
+
+    sub = node.create_subscription(Imu, '/sim/imu', answer, qos_profile_sensor_data)
+    params = {'lockstep': True, 'initial_tilt': 0.02, 'release_time': 0.05,
+              'status_period': 0.1}
+    with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
+        wait_for(lambda: len(tilts) >= samples, 30.0, executor, processes=[proc],
+                 describe=lambda: f'{len(tilts)} samples')
+        status = probe.last_status()
+    node.destroy_subscription(sub)
+    assert status.get('lockstep_timeouts') == 0, status
+    return tilts
+
+
+def test_lockstep_is_deterministic(ros_env, test_node):
+    node, executor = test_node
+    first = lockstep_run(ros_env, node, executor)
+    second = lockstep_run(ros_env, node, executor)
+    common = sorted(set(first) & set(second))
+    assert len(common) >= 190, f'only {len(common)} common sample stamps'
+    spread = max(first.values()) - min(first.values())
+    assert spread > 0.005, f'the robot should move (tilt spread {spread:.4f} rad)'
+    diff = max(abs(first[t] - second[t]) for t in common)
+    assert diff == 0.0, f'two lockstep runs differ by up to {diff:.3g} rad'
+
+
 def test_reset_returns_to_the_initial_state(ros_env, test_node):
     node, executor = test_node
     probe = Probe(node)
