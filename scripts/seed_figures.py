@@ -583,7 +583,7 @@ def _batch_balance(cfg, lqr_gain=None):
         return graph.run(), graph.controller.K.copy()
 
 
-def _loop_metrics(t, theta, u, x, t0: float = 0.0):
+def _loop_metrics(t, theta, u, x, t0: float = 0.0) -> dict:
     """Settling (|theta| within SETTLE_BAND for good), peaks of |V| and |x|, fall time."""
     m = t >= t0
     settle = _settle_time(t[m] - t0, theta[m], SETTLE_BAND)
@@ -694,10 +694,13 @@ def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) 
                         f'diverges (|theta| > 0.785 rad at {m["fall"]:.2f} s)'))
     for name, (t, xs, u, res, _) in sim.items():
         m = _loop_metrics(t, xs[:, 2], u, xs[:, 0])
+        after = u[t >= 0]
+        m['chatter_v'] = float(np.std(np.diff(after)) / math.sqrt(2.0))
         values['pybullet: ' + name] = m
         rows.append(Row('28-29', f'PyBullet (batch), {name}: theta within 1 deg / peak |V| / '
-                        f'x at {dur:g} s', '-',
+                        f'x at {dur:g} s / voltage chatter', '-',
                         f'{_fmt_time(m["settle"])} / {m["peak_v"]:.1f} V / {m["final_x"]:+.3f} m'
+                        f' / {m["chatter_v"]:.2f} V'
                         if m['fall'] is None and not res.fell else
                         f'falls ({_fmt_time(m["fall"] if m["fall"] is not None else math.nan, 2)}'
                         ' after release)'))
@@ -729,8 +732,9 @@ def figures_pid(plt, budget: Budget, seed: int, output_dir: str, files, values) 
         (f'PID, dead zone + backlash {bl2:.0f} deg', 'pid', DEAD_ZONE, BACKLASH_WORN),
         (f'LQR, dead zone + backlash {bl1:.0f} deg', 'lqr', DEAD_ZONE, BACKLASH),
     )
-    fig, axes = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True, sharey=True)
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 8.0))
     tail = max(2.0, budget.pid_duration / 2)
+    why = None           # the run whose estimate the third panel shows
     for ax, (est_label, est_params) in zip(axes, _estimators()):
         for name, ctrl, dz, bl in cases:
             cfg = BatchConfig(duration=release + budget.pid_duration,
@@ -756,6 +760,8 @@ def figures_pid(plt, budget: Budget, seed: int, output_dir: str, files, values) 
                 fell=res.fell, amplitude_deg=amp, estimate_rms_deg=est_rms,
                 fall_time=None if not res.fell else res.fall_time - release)
             ax.plot(t[t >= 0], th[t >= 0], lw=0.9, label=name)
+            if why is None and ctrl == 'pid' and dz > 0 and bl == BACKLASH:
+                why = (name, est_label, t, res)
             seed_says = ('+-4 deg with the USB cable, falls without it'
                          if (dz > 0 and bl > 0 and ctrl == 'pid') else '-')
             rows.append(Row('30', f'{name}; {est_label}', seed_says, outcome))
@@ -766,7 +772,22 @@ def figures_pid(plt, budget: Budget, seed: int, output_dir: str, files, values) 
         ax.set_ylabel('true tilt [deg]')
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=7, loc='lower left', ncol=2)
+    for ax in axes[:2]:
+        ax.set_xlim(-0.2, budget.pid_duration + 0.2)
     axes[1].set_xlabel('time since release [s]')
+    name, est_label, t, res = why
+    ok = t >= 0
+    ax = axes[2]
+    ax.plot(t[ok], np.degrees(res.tilt[ok]), 'k-', lw=1.0, label='true tilt')
+    ax.plot(t[ok], np.degrees(res.estimate[ok]), 'C0-', lw=1.0, label='estimate (/tilt)')
+    ax.plot(t[ok], np.degrees(res.accel_angle[ok]), '.', ms=1.5, color='0.6',
+            label='accelerometer angle')
+    ax.set_ylim(-20, 20)
+    ax.set_ylabel('angle [deg]')
+    ax.set_title(f'why it falls: {name}; {est_label}'.replace('^2', '$^2$'), fontsize=9)
+    ax.legend(fontsize=7, loc='lower left')
+    ax.grid(True, alpha=0.3)
+    axes[2].set_xlabel('time since release [s]')
     fig.suptitle('Fig. 30 (sim): dead zone and gear backlash, released at '
                  f'{math.degrees(PID_INITIAL_TILT):.1f} deg (dashed: +-4 deg)', fontsize=11)
     _save(fig, output_dir, 'seed_fig30_pid_backlash.png', files)
