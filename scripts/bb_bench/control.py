@@ -19,7 +19,8 @@ Definitions (sim time; the body is held at the initial tilt until 0.3 s, then re
 - *largest push survived*: balanced from 0 rad, an impulse at ``PUSH_TIME`` at ``PUSH_HEIGHT``
   above the axle; bisection (to ``PUSH_TOL``) on the impulse of *recovered* (run to
   ``PUSH_TIME + 3 s``);
-- *steady*: balanced from 0 rad, RMS true tilt and RMS duty over ``STEADY_FROM`` ..
+- *steady*: from ``STEADY_TILT`` (exactly upright, a dead zone would keep the motors off
+  and nothing would ever move the robot), RMS true tilt and RMS duty over ``STEADY_FROM`` ..
   ``STEADY_DURATION``.
 """
 
@@ -45,6 +46,7 @@ PUSH_HEIGHT = 0.15        # m, the sim node's default push_height
 PUSH_TOL = 0.005
 PUSH_MAX = 2.0            # N s
 STEADY_FROM = 2.0
+STEADY_TILT = 0.05        # rad: from exactly upright nothing would ever move the robot
 STEADY_DURATION = 10.0
 
 
@@ -129,7 +131,8 @@ def run(controllers=CONTROLLERS, drives=tuple(DRIVES), seed: int = 0, quick: boo
                                     pushes=[Push(PUSH_TIME, j, PUSH_HEIGHT)],
                                     stop_when_fallen=True))
             r['max_push'] = bisect(survives, 0.0, PUSH_MAX, PUSH_TOL * (10 if quick else 1))
-            res = go(c, drive, duration=max(STEADY_FROM + 1.0, STEADY_DURATION * scale))
+            res = go(c, drive, initial_tilt=STEADY_TILT,
+                     duration=max(STEADY_FROM + 1.0, STEADY_DURATION * scale))
             m = res.t >= min(STEADY_FROM, res.t[-1] - 1.0)
             r['steady_fell'] = res.fell
             r['steady_rms_tilt'] = float(np.sqrt(np.mean(res.tilt[m] ** 2)))

@@ -7,9 +7,10 @@ models, estimator and controller cores as the graph, in lockstep):
   kinematically by a square wave (amplitude ``RIG_AMPLITUDE``, period ``RIG_PERIOD``);
 - ``balancing``: the robot balancing under the LQR from ``BALANCE_TILT`` with the seed's
   accelerometer noise (the IMU defaults) and a drifting gyro bias (random walk
-  ``DRIFT_WALK``, ten times the IMU default, plus the default constant bias).
+  ``DRIFT_WALK``, ten times the IMU default, plus the default constant bias); the loop's
+  estimator is ``LOOP_ESTIMATOR``.
 
-The loop runs with the Kalman filter; every estimator is then run over the *same* raw IMU
+The rig runs with the Kalman filter in the loop; every estimator is then run over the *same* raw IMU
 samples (``/imu/data_raw`` as recorded) through its own ``EstimatorRunner``, so all see the
 same data (in the rig there is no feedback, so this equals running each in the loop).
 Beside them: the accelerometer-only angle ``atan2(-ax, az)`` of each sample and the
@@ -32,13 +33,18 @@ BALANCE_TILT = 0.05      # rad
 BALANCE_DURATION = 30.0  # s
 DRIFT_WALK = 1.0e-3      # rad/s/sqrt(s)
 SEED = 0
+#: The estimator in the loop of the balancing run. With the seed-tuned Kalman filter (or the
+#: default complementary filter) in the loop the LQR lets the robot fall within seconds (see
+#: docs/benchmarks.md); every estimator is replayed on the same raw samples anyway.
+LOOP_ESTIMATOR = ('complementary', {'time_constant': 0.5})
 
 
-def _replay(kind: str, stamps, gyro, accel):
+def _replay(kind: str, stamps, gyro, accel, params=None):
     from bb_kalman.complementary import ComplementaryTilt
     from bb_kalman.estimator import EstimatorRunner
     from bb_kalman.tilt_kalman import TiltKalman
-    f = TiltKalman() if kind == 'kalman' else ComplementaryTilt()
+    params = params or {}
+    f = TiltKalman(**params) if kind == 'kalman' else ComplementaryTilt(**params)
     runner = EstimatorRunner(f)
     out = np.full(len(stamps), np.nan)
     for k in range(len(stamps)):
@@ -66,8 +72,14 @@ def _gyro_integrated(stamps, gyro, accel, init_samples: int):
     return out
 
 
-def errors(res, t_from: float = 0.0) -> dict:
-    """{name: (rms, max)} [rad] of every estimator on one batch result, after ``t_from``."""
+def errors(res, t_from: float = 0.0, loop=('kalman', {})) -> dict:
+    """{name: (rms, max, n)} [rad] of every estimator on one batch result.
+
+    Over the samples from ``t_from`` on at which the estimators give an estimate, up to the
+    first sample beyond 0.785 rad (a fall) if any. ``loop`` = (kind, params) of the estimator
+    that ran in the loop: its replay must equal the loop's /tilt (``replay_equals_loop``), and
+    it gets a row of its own when its parameters are not the defaults.
+    """
     from bb_kalman.estimator import DEFAULT_INIT_SAMPLES
     est = {}
     for kind in ('kalman', 'complementary'):
@@ -75,11 +87,18 @@ def errors(res, t_from: float = 0.0) -> dict:
     est['accelerometer only'] = np.arctan2(-res.raw_accel[:, 0], res.raw_accel[:, 2])
     est['gyro integrated'] = _gyro_integrated(res.stamp_ns, res.raw_gyro, res.raw_accel,
                                               DEFAULT_INIT_SAMPLES)
-    # the in-loop /tilt must equal the replayed Kalman (same samples, same core)
-    loop = res.estimate
-    both = ~np.isnan(loop) & ~np.isnan(est['kalman'])
-    replay_ok = bool(np.array_equal(loop[both], est['kalman'][both]))
+    kind, params = loop
+    replay = est[kind]
+    if params:
+        replay, _ = _replay(kind, res.stamp_ns, res.raw_gyro, res.raw_accel, params)
+        label = kind + ' ' + ', '.join(f'{k}={v:g}' for k, v in params.items()) + ' (loop)'
+        est[label] = replay
+    both = ~np.isnan(res.estimate) & ~np.isnan(replay)
+    replay_ok = bool(both.any() and np.array_equal(res.estimate[both], replay[both]))
     ready = ~np.isnan(est['kalman']) & (res.t >= t_from)
+    fallen = np.nonzero(np.abs(res.tilt) > 0.785)[0]
+    if len(fallen):
+        ready[fallen[0]:] = False
     out = {}
     for name, e in est.items():
         m = ready & ~np.isnan(e)
@@ -101,11 +120,13 @@ def run(rig_duration: float = RIG_DURATION, balance_duration: float = BALANCE_DU
     scenarios['rig square'] = dict(errors(res, t_from=cfg.release_time), fell=False,
                                    duration=rig_duration)
     cfg = batch.BatchConfig(duration=balance_duration, initial_tilt=BALANCE_TILT, seed=seed,
-                            imu_seed=seed, imu=dict(gyro_bias_random_walk=DRIFT_WALK))
-    progress(f'  balancing (LQR) from {BALANCE_TILT} rad, gyro bias walk {DRIFT_WALK} '
-             f'rad/s/sqrt(s), {balance_duration} s ...')
+                            imu_seed=seed, imu=dict(gyro_bias_random_walk=DRIFT_WALK),
+                            estimator=LOOP_ESTIMATOR[0], estimator_params=LOOP_ESTIMATOR[1])
+    progress(f'  balancing (LQR, loop estimator {LOOP_ESTIMATOR[0]} {LOOP_ESTIMATOR[1]}) from '
+             f'{BALANCE_TILT} rad, gyro bias walk {DRIFT_WALK} rad/s/sqrt(s), '
+             f'{balance_duration} s ...')
     res = batch.run(cfg)
-    e = errors(res, t_from=cfg.release_time)
+    e = errors(res, t_from=cfg.release_time, loop=LOOP_ESTIMATOR)
     drift = res.gyro_bias_true[~np.isnan(res.gyro_bias_true)]
     scenarios['balancing'] = dict(e, fell=res.fell, fall_time=res.fall_time,
                                   duration=balance_duration,
@@ -122,7 +143,7 @@ def report(res: dict) -> str:
                 for est, (rms, mx, n) in sc['errors'].items()]
         head = f'{name} ({sc["duration"]:.0f} s'
         if sc.get('fell'):
-            head += f', ROBOT FELL at {sc["fall_time"]:.2f} s: errors include the fall'
+            head += f', ROBOT FELL at {sc["fall_time"]:.2f} s: errors up to the fall'
         if 'bias_drift' in sc:
             head += f', true gyro bias drifted {sc["bias_drift"]:+.2e} rad/s'
         head += f'; in-loop /tilt == replayed Kalman: {sc["replay_equals_loop"]})'
