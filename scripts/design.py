@@ -97,10 +97,11 @@ def _fmt(a) -> str:
 def run(model: str = 'derived', q=DEFAULT_Q, r: float = DEFAULT_R,
         period: float = DEFAULT_PERIOD, gain=None, seed_sketch_units: bool = False,
         theta0: float = DEFAULT_THETA0, duration: float = DEFAULT_DURATION,
-        robot_file: str | None = None, out=sys.stdout) -> dict:
+        robot_file: str | None = None, out=None) -> dict:
     """Print the design report; return its figures (for tests)."""
     if not (np.isfinite(period) and period > 0):
         raise ValueError(f'period must be a finite number > 0 s, got {period!r}')
+    out = sys.stdout if out is None else out
     robot = load_robot_params(robot_file)
     m = MODELS[model](robot)
     p = lambda *a: print(*a, file=out)  # noqa: E731
