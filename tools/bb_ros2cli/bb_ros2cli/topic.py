@@ -461,7 +461,7 @@ def echo_main(args):
         while rclpy.ok() and not echo.done:
             rclpy.spin_once(node, timeout_sec=0.1)
         if echo.error is not None:
-            if isinstance(echo.error, RuntimeError):
+            if isinstance(echo.error, (RuntimeError, BrokenPipeError)):
                 raise echo.error
             raise RuntimeError(str(echo.error))
     return 0
