@@ -207,7 +207,8 @@ def run_estimation(quick: bool = False, progress=print) -> dict:
 def run_control(quick: bool = False, progress=print) -> dict:
     from bb_bench import control
     if quick:
-        return control.run(quick=True, controllers=('lqr',), progress=progress)
+        return control.run(quick=True, controllers=('lqr',), estimators=('kalman',),
+                           progress=progress)
     return control.run(progress=progress)
 
 

@@ -35,6 +35,10 @@ SEED_BACKLASH = 0.05
 DRIVES = {'ideal': dict(dead_zone=0.0, backlash=0.0),
           'seed': dict(dead_zone=SEED_DEAD_ZONE, backlash=SEED_BACKLASH)}
 CONTROLLERS = ('lqr', 'pid')
+#: Estimators in the loop: the default (the seed-tuned Kalman filter) and a complementary filter
+#: with a slower accelerometer correction, with which the robot balances (docs/benchmarks.md).
+ESTIMATORS = {'kalman': ('kalman', {}),
+              'compl. 0.5 s': ('complementary', {'time_constant': 0.5})}
 SETTLE_TILT = 0.15
 SETTLE_BAND = 0.0175      # rad (1 degree)
 SETTLE_DURATION = 6.0
@@ -50,10 +54,11 @@ STEADY_TILT = 0.05        # rad: from exactly upright nothing would ever move th
 STEADY_DURATION = 10.0
 
 
-def _run(controller: str, drive: str, seed: int = 0, **kw):
+def _run(controller: str, drive: str, estimator: str = 'kalman', seed: int = 0, **kw):
     from bb_sim import batch
-    cfg = batch.BatchConfig(controller=controller, seed=seed, imu_seed=seed,
-                            **DRIVES[drive], **kw)
+    kind, params = ESTIMATORS[estimator]
+    cfg = batch.BatchConfig(controller=controller, seed=seed, imu_seed=seed, estimator=kind,
+                            estimator_params=dict(params), **DRIVES[drive], **kw)
     return batch.run(cfg)
 
 
@@ -92,10 +97,9 @@ def bisect(ok, lo: float, hi: float, tol: float) -> float:
     return lo
 
 
-def run(controllers=CONTROLLERS, drives=tuple(DRIVES), seed: int = 0, quick: bool = False,
-        progress=print) -> dict:
+def run(controllers=CONTROLLERS, drives=tuple(DRIVES), estimators=tuple(ESTIMATORS),
+        seed: int = 0, quick: bool = False, progress=print) -> dict:
     """All control figures; ``quick`` shortens every run (smoke test), figures then rough."""
-    from bb_control.controller import DEFAULT_FALL_ANGLE
     from bb_sim.robot_params import load_robot_params
     from bb_bench.capture import largest_recoverable_tilt
     scale = 0.25 if quick else 1.0
@@ -106,48 +110,57 @@ def run(controllers=CONTROLLERS, drives=tuple(DRIVES), seed: int = 0, quick: boo
     out = {'bound_bang_bang': bound, 'results': {}}
     runs = [0]
 
-    def go(controller, drive, **kw):
-        runs[0] += 1
-        return _run(controller, drive, seed, **kw)
-
-    for drive in drives:
-        for c in controllers:
-            progress(f'  {c} / {drive} drive ...')
-            r = {}
-            res = go(c, drive, initial_tilt=SETTLE_TILT, duration=SETTLE_DURATION * scale)
-            r['settle_time'] = settle_time(res)
-            r['settle_fell'] = res.fell
-            for label, params in (('default', {}),
-                                  ('rearm_wide', {'rearm_angle': DEFAULT_FALL_ANGLE - 0.01})):
-                def ok(th, params=params):
-                    return recovered(go(c, drive, initial_tilt=th, duration=rec_dur,
-                                        controller_params=dict(params), stop_when_fallen=True))
-                r[f'max_tilt_{label}'] = bisect(ok, 0.0, min(bound * 1.2, 0.7),
-                                                TILT_TOL / tol if quick else TILT_TOL)
-
-            def survives(j):
-                from bb_sim.batch import Push
-                return recovered(go(c, drive, duration=PUSH_TIME + max(1.5, 3.0 * scale),
-                                    pushes=[Push(PUSH_TIME, j, PUSH_HEIGHT)],
-                                    stop_when_fallen=True))
-            r['max_push'] = bisect(survives, 0.0, PUSH_MAX, PUSH_TOL * (10 if quick else 1))
-            res = go(c, drive, initial_tilt=STEADY_TILT,
-                     duration=max(STEADY_FROM + 1.0, STEADY_DURATION * scale))
-            m = res.t >= min(STEADY_FROM, res.t[-1] - 1.0)
-            r['steady_fell'] = res.fell
-            r['steady_rms_tilt'] = float(np.sqrt(np.mean(res.tilt[m] ** 2)))
-            r['steady_rms_duty'] = float(np.sqrt(np.mean(res.duty[m] ** 2)))
-            out['results'][(c, drive)] = r
+    for est in estimators:
+        for drive in drives:
+            for c in controllers:
+                progress(f'  {c} / {drive} drive / {est} ...')
+                out['results'][(c, drive, est)] = _one(c, drive, est, seed, scale, tol, rec_dur,
+                                                       bound, quick, runs)
     out['runs'] = runs[0]
     return out
+
+
+def _one(c, drive, est, seed, scale, tol, rec_dur, bound, quick, runs) -> dict:
+    """Every figure of one (controller, drive train, estimator)."""
+    from bb_control.controller import DEFAULT_FALL_ANGLE
+    from bb_sim.batch import Push
+
+    def go(**kw):
+        runs[0] += 1
+        return _run(c, drive, est, seed, **kw)
+
+    r = {}
+    res = go(initial_tilt=SETTLE_TILT, duration=SETTLE_DURATION * scale)
+    r['settle_time'] = settle_time(res)
+    r['settle_fell'] = res.fell
+    for label, params in (('default', {}),
+                          ('rearm_wide', {'rearm_angle': DEFAULT_FALL_ANGLE - 0.01})):
+        def ok(th, params=params):
+            return recovered(go(initial_tilt=th, duration=rec_dur,
+                                controller_params=dict(params), stop_when_fallen=True))
+        r[f'max_tilt_{label}'] = bisect(ok, 0.0, min(bound * 1.2, 0.7),
+                                        TILT_TOL / tol if quick else TILT_TOL)
+
+    def survives(j):
+        return recovered(go(duration=PUSH_TIME + max(1.5, 3.0 * scale),
+                            pushes=[Push(PUSH_TIME, j, PUSH_HEIGHT)], stop_when_fallen=True))
+    r['max_push'] = bisect(survives, 0.0, PUSH_MAX, PUSH_TOL * (10 if quick else 1))
+    res = go(initial_tilt=STEADY_TILT, duration=max(STEADY_FROM + 1.0, STEADY_DURATION * scale))
+    m = res.t >= min(STEADY_FROM, res.t[-1] - 1.0)
+    r['steady_fell'] = res.fell
+    r['steady_rms_tilt'] = float(np.sqrt(np.mean(res.tilt[m] ** 2)))
+    r['steady_rms_duty'] = float(np.sqrt(np.mean(res.duty[m] ** 2)))
+    return r
 
 
 def report(res: dict) -> str:
     from bb_bench.common import fmt, table
     b = res['bound_bang_bang']
+    lqr_best = max((r['max_tilt_rearm_wide'] for (c, _, _), r in res['results'].items()
+                    if c == 'lqr' and not math.isnan(r['max_tilt_rearm_wide'])), default=math.nan)
     rows = []
-    for (c, drive), r in res['results'].items():
-        rows.append([c, drive,
+    for (c, drive, est), r in res['results'].items():
+        rows.append([c, drive, est,
                      fmt(r['settle_time'], 2) + (' (fell)' if r['settle_fell'] else ''),
                      fmt(r['max_tilt_default'], 3), fmt(r['max_tilt_rearm_wide'], 3),
                      fmt(100 * r['max_tilt_rearm_wide'] / b, 0) + ' %',
@@ -155,10 +168,13 @@ def report(res: dict) -> str:
                      fmt(math.degrees(r['steady_rms_tilt']), 3)
                      + (' (fell)' if r['steady_fell'] else ''),
                      fmt(r['steady_rms_duty'], 3)])
-    s = table(rows, ['controller', 'drive', 'settle s (0.15 rad)', 'max tilt rad (default)',
+    s = table(rows, ['controller', 'drive', 'estimator', 'settle s (0.15 rad)', 'max tilt rad (default)',
                      'max tilt rad (rearm wide)', 'of bound', 'max push N s',
                      'steady RMS tilt deg', 'steady RMS duty'])
     s += (f'\nbound: full {12:.0f} V bang-bang on the nonlinear model recovers up to '
           f'{b:.4f} rad ({math.degrees(b):.2f} deg); target: LQR >= 90 % of it '
           f'({0.9 * b:.4f} rad). {res["runs"]} batch runs.')
+    ok = not math.isnan(lqr_best) and lqr_best >= 0.9 * b
+    s += (f'\n{"MET   " if ok else "MISSED"} LQR recovers from {fmt(lqr_best, 4)} rad at best '
+          f'(rearm wide) = {fmt(100 * lqr_best / b, 0)} % of the bound, target 90 %')
     return s
