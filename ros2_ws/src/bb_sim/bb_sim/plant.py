@@ -10,9 +10,11 @@ evaluated at every physics step with the wheel's current speed relative to the b
 Modes
 -----
 - free: the robot on the ground, driven by its motors (``balance`` mode of the sim node);
-- held (:meth:`Plant.hold`): the body is held still at the pose it had when the hold began (a
-  fixed constraint to the world during the step, and the pose reset after it), as a hand
-  holding the robot while the IMU calibrates; wheels and motors keep running;
+- held (:meth:`Plant.hold`): the body is held still at the tilt and position it had when the
+  hold began, as a hand holding the robot while the IMU calibrates; on the ground the robot
+  rests on its wheels (prismatic constraint along z: tyre friction resists wheel torques),
+  lifted it is fixed in space (fixed constraint); after each step the tilt and horizontal
+  position are reset exactly; wheels and motors keep running;
 - rig (:meth:`Plant.set_rig`): the axle is held fixed ``RIG_CLEARANCE`` above the ground (wheels
   in the air) and the tilt follows a profile (:func:`rig_tilt`) kinematically, for tuning
   estimators without a controller.
@@ -197,6 +199,7 @@ class Plant:
         self._rig = None
         self._held = False
         self._hold_pose = None
+        self._hold_kinematic = False
         self._hold_constraint = None
         self._push_force = None
         self._axle_height = params.wheel_radius
@@ -298,11 +301,16 @@ class Plant:
             self._hold_pose = (axle, tilt)
             self._set_body(axle, tilt, 0.0)
             pos, orn = pb.getBasePositionAndOrientation(self.robot, physicsClientId=self._client)
-            # A fixed constraint to the world makes the step's dynamics those of a held body
-            # (wheels on the ground blocked by friction, in the air free); the pose is also
-            # reset after each step so that the hold is exact.
+            # On the ground, the hand keeps the tilt and the horizontal position but lets the
+            # robot rest on its wheels (a prismatic constraint along z: the weight is on the
+            # tyres, whose friction resists a wheel torque). Lifted, the body is fixed in space
+            # (a fixed constraint). After each step the tilt (and position, but the height on
+            # the ground) is reset exactly.
+            on_ground = axle[2] < self._axle_height + 1.0e-3
+            self._hold_kinematic = not on_ground
             self._hold_constraint = pb.createConstraint(
-                self.robot, -1, -1, -1, pb.JOINT_FIXED, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], pos,
+                self.robot, -1, -1, -1, pb.JOINT_PRISMATIC if on_ground else pb.JOINT_FIXED,
+                [0.0, 0.0, 1.0], [0.0, 0.0, 0.0], pos,
                 childFrameOrientation=orn, physicsClientId=self._client)
             pb.changeConstraint(self._hold_constraint, maxForce=1.0e4,
                                 physicsClientId=self._client)
@@ -389,24 +397,30 @@ class Plant:
             self._drive_body(self._rig_axle, theta, rate)
         elif self._held:
             axle, tilt = self._hold_pose
-            self._drive_body(axle, tilt, 0.0)
+            self._drive_body(axle, tilt, 0.0, free_z=not self._hold_kinematic)
 
-    def _drive_body(self, axle, tilt: float, tilt_rate: float) -> None:
+    def _drive_body(self, axle, tilt: float, tilt_rate: float, free_z: bool = False) -> None:
         """Put the body on its held / rig trajectory after a physics step.
 
         The hand (or the rig) acts on the body only: through the frictionless wheel joints it
         cannot change the wheels' absolute spin, so the joint speeds (relative to the body) are
-        corrected by the change of the body's pitch rate.
+        corrected by the change of the body's pitch rate. With ``free_z`` the axle keeps the
+        height and vertical speed the step gave it (the robot rests on its wheels).
         """
         cid = self._client
         robot = self.robot
-        _, w = pb.getBaseVelocity(robot, physicsClientId=cid)
+        v, w = pb.getBaseVelocity(robot, physicsClientId=cid)
+        vz = 0.0
+        if free_z:
+            pos, _ = pb.getBasePositionAndOrientation(robot, physicsClientId=cid)
+            axle = (axle[0], axle[1], pos[2] - self.params.com_height * math.cos(tilt))
+            vz = v[2]
         delta = w[1] - tilt_rate   # pitch rate the hand removes (pure pitch: world y = body y)
         if delta != 0.0:
             states = pb.getJointStates(robot, self.joints, physicsClientId=cid)
             for j, st in zip(self.joints, states):
                 pb.resetJointState(robot, j, st[0], st[1] + delta, physicsClientId=cid)
-        self._set_body(axle, tilt, tilt_rate)
+        self._set_body(axle, tilt, tilt_rate, (0.0, 0.0, vz))
 
     def step_sensor_period(self, duty_left: float, duty_right: float) -> None:
         """``steps_per_sample`` physics steps with constant duties; IMU acceleration updated."""
