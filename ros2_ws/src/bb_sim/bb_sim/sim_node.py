@@ -409,6 +409,7 @@ class SimNode(Node):
             wall0, sim0 = time.monotonic(), self._now_ns
             status_wall, status_sim = wall0, self._now_ns
             next_status_ns = self._now_ns
+            last_factor = self.cfg['rate_factor']
             while not self._stop:
                 self._before_period()
                 self._now_ns = stamp_ns(plant.step_count, rate, self._offset_ns)
@@ -445,6 +446,11 @@ class SimNode(Node):
                                                              self._offset_ns)
                 else:
                     factor = self.cfg['rate_factor']
+                    if factor != last_factor:
+                        # a new pace (parameter changed): restart the pacing reference here
+                        last_factor = factor
+                        wall0, sim0 = time.monotonic(), stamp_ns(plant.step_count, rate,
+                                                                 self._offset_ns)
                     for i in range(n):
                         self._now_ns = stamp_ns(plant.step_count, rate, self._offset_ns)
                         duty = self._command()
