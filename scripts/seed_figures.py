@@ -67,6 +67,7 @@ DEAD_ZONE = 10.0 / 255.0
 # Backlash of a worn spur gearbox at the wheel: 3 deg (total play), and a badly worn 6 deg.
 BACKLASH = 3.0 * DEG
 BACKLASH_WORN = 6.0 * DEG
+SETTLE_TIME = 0.5             # s: a held robot settles onto its wheels (ideal az) by then
 SETTLE_BAND = 1.0 * DEG       # rad: "back to upright" = |theta| stays within 1 deg
 PID_INITIAL_TILT = 0.05       # rad: the robot released nearly upright, as when balancing by hand
 
@@ -113,10 +114,11 @@ def _robot():
 def _held_imu(plant, tilt: float, duration: float, seed: int, imu_kwargs=None):
     """The plant held still at ``tilt``; its ideal IMU signals through a seeded MPU-6050.
 
-    Returns ``(t, gyro_y, accel, spread)``: sample times [s] (the first reading at one period,
-    as the IMU node's first sample only starts its clock), gyro rate about +y [rad/s], the
-    (N, 3) specific force [m/s^2], and the largest change of the ideal signals over the run
-    (they are constant for a body held still).
+    Returns ``(t, gyro_y, accel, spread, ideal)``: sample times [s] (the first reading at one
+    period, as the IMU node's first sample only starts its clock), gyro rate about +y [rad/s],
+    the (N, 3) specific force [m/s^2], the largest change of the ideal signals after the first
+    ``SETTLE_TIME`` (the held robot settles onto its wheels first), and the last ideal
+    signals ``(f_x, f_y, f_z, w_x, w_y, w_z)``.
     """
     from bb_imu.mpu6050 import Mpu6050, Mpu6050Config
     imu = Mpu6050(Mpu6050Config(seed=seed, **(imu_kwargs or {})))
@@ -127,21 +129,23 @@ def _held_imu(plant, tilt: float, duration: float, seed: int, imu_kwargs=None):
     t = np.empty(n)
     gyro = np.empty(n)
     accel = np.empty((n, 3))
+    settled = int(round(SETTLE_TIME * plant.sensor_rate))
     first = None
     spread = 0.0
     for k in range(n):
         plant.step_sensor_period(0.0, 0.0)
         s = plant.sample()
         ideal = np.concatenate([s.imu_specific_force, s.imu_angular_velocity])
-        if first is None:
-            first = ideal
-        spread = max(spread, float(np.max(np.abs(ideal - first))))
+        if k >= settled:
+            if first is None:
+                first = ideal
+            spread = max(spread, float(np.max(np.abs(ideal - first))))
         smp = imu.sample(s.imu_specific_force, s.imu_angular_velocity, dt)
         t[k] = s.t
         gyro[k] = smp.angular_velocity[1]
         accel[k] = smp.linear_acceleration
     plant.hold(False)
-    return t, gyro, accel, spread, first
+    return t, gyro, accel, spread, ideal
 
 
 def _mpu_at_rest(ideal, n: int, seed: int):
@@ -201,7 +205,8 @@ def figures_rest(plt, plant, budget: Budget, seed: int, output_dir: str, files, 
     i30 = int(round(30.0 * SENSOR_RATE)) - 1
     drift30 = math.degrees(angle[i30])
     drift30_corr = math.degrees(angle_corr[i30])
-    # the same 30 s over more seeds (the held plant's ideal signals are constant: reuse them)
+    # the same 30 s over more seeds (the held plant's ideal signals are constant once settled:
+    # reuse them)
     many = []
     many_corr = []
     for s in range(seed + 1, seed + budget.drift_seeds):
@@ -685,19 +690,19 @@ def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) 
     for name, (t, xs, u) in lin.items():
         m = _loop_metrics(t, xs[:, 2], u, xs[:, 0])
         values['linear: ' + name] = m
-        seed_says = ('back to upright within a fraction of a second, |V| < 12 V'
+        seed_says = ('back to upright within a fraction of a second, abs(V) < 12 V'
                      if name.startswith('seed K, seed') else '-')
-        rows.append(Row('28-29', f'linear, {name}: theta within 1 deg / peak |V| / x at '
+        rows.append(Row('28-29', f'linear, {name}: theta within 1 deg / peak abs(V) / x at '
                         f'{dur:g} s', seed_says,
                         f'{_fmt_time(m["settle"])} / {m["peak_v"]:.1f} V / {m["final_x"]:+.3f} m'
                         if m['fall'] is None else
-                        f'diverges (|theta| > 0.785 rad at {m["fall"]:.2f} s)'))
+                        f'diverges (abs(theta) > 0.785 rad at {m["fall"]:.2f} s)'))
     for name, (t, xs, u, res, _) in sim.items():
         m = _loop_metrics(t, xs[:, 2], u, xs[:, 0])
         after = u[t >= 0]
         m['chatter_v'] = float(np.std(np.diff(after)) / math.sqrt(2.0))
         values['pybullet: ' + name] = m
-        rows.append(Row('28-29', f'PyBullet (batch), {name}: theta within 1 deg / peak |V| / '
+        rows.append(Row('28-29', f'PyBullet (batch), {name}: theta within 1 deg / peak abs(V) / '
                         f'x at {dur:g} s / voltage chatter', '-',
                         f'{_fmt_time(m["settle"])} / {m["peak_v"]:.1f} V / {m["final_x"]:+.3f} m'
                         f' / {m["chatter_v"]:.2f} V'
@@ -801,7 +806,8 @@ def format_table(rows) -> str:
     """The rows as a markdown table."""
     lines = ['| fig. | quantity | seed report | simulation |', '|---|---|---|---|']
     for r in rows:
-        lines.append(f'| {r.figure} | {r.quantity} | {r.seed} | {r.sim} |')
+        cells = (str(c).replace('|', '\\|') for c in (r.figure, r.quantity, r.seed, r.sim))
+        lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
 
 

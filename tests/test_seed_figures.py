@@ -63,8 +63,9 @@ def test_rest_figures_match_the_imu_model(quick):
     assert 1.5 < v['drift30_deg'] < 4.5, v['drift30_deg']
     assert v['drift30_corr_rms_deg'] < 0.5 * abs(v['drift30_mean_deg']), \
         (v['drift30_corr_rms_deg'], v['drift30_mean_deg'])
-    # a body held still gives constant ideal IMU signals
-    assert v['rest_signal_spread'] < 1e-6, v['rest_signal_spread']
+    # a body held still gives constant ideal IMU signals once it has settled on its wheels
+    # (far below the accelerometer's 0.039 m/s^2 of noise)
+    assert v['rest_signal_spread'] < 1e-4, v['rest_signal_spread']
 
 
 def test_p0_cases(quick):
