@@ -311,13 +311,16 @@ class BalanceControllerNode(Node):
         t_ns = stamp_ns(msg.header.stamp)
         self._check_reset(t_ns)
         self.counters['imu'] += 1
+        # The estimate exists even when its stamp was already answered (by a zero while the
+        # estimator lagged): count it for the staleness test, so that the next joint state
+        # waits for its estimate again and the lockstep graph falls back in step.
+        if self._newest_est_ns is None or t_ns > self._newest_est_ns:
+            self._newest_est_ns = t_ns
         if t_ns in self._answered_set:
             self.counters['duplicates'] += 1
             return
         theta = pitch_of(msg.orientation)
         theta_dot = float(msg.angular_velocity.y)
-        if self._newest_est_ns is None or t_ns > self._newest_est_ns:
-            self._newest_est_ns = t_ns
         if self._pending is not None:        # an older one still waits: answer it now
             self._answer_pending(use_newest=True)
         if self._newest_js_ns is not None and self._newest_js_ns >= t_ns:
@@ -372,9 +375,9 @@ class BalanceControllerNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         if self._newest_est_ns is None:
             return     # before the first estimate the joint-state answers cover it
-        reason = self.ctrl.check_timeout(now_ns * 1e-9)
-        if reason is None:
+        if now_ns - self._newest_est_ns <= self.ctrl.limits.input_timeout * 1e9 + 1:
             return
+        reason = 'stale estimate'
         quiet = time.monotonic() - self._last_pub_wall > self.ctrl.limits.input_timeout
         if not self._watchdog_cut or quiet:
             if not self._watchdog_cut:

@@ -245,3 +245,31 @@ def test_pid_node_starts_in_pid_and_bad_start_values_exit_2(ros_env, test_node):
         bbt.wait_for(lambda: proc.poll() is not None, 20.0, describe=lambda: proc.output())
         assert proc.poll() == 2, proc.output()
         assert 'rearm_angle' in proc.output(), proc.output()
+
+
+def test_lagging_estimator_falls_back_in_step(rig):
+    """Joint states answered with zeros while no estimate exists; a late estimate (of an
+    already answered stamp) is not answered again but makes the next joint state wait for its
+    own estimate, so a lockstep sim cannot run away from the estimator."""
+    t = rig.warm_up(T0_NS)
+    for _ in range(5):
+        n = len(rig.pwm)
+        rig.send_clock(t)
+        rig.send_js(t)
+        rig.wait(lambda: len(rig.pwm) > n, 5.0, 'no zero while there is no estimate')
+        assert rig.pwm[-1] == [0.0, 0.0]
+        t += PERIOD_NS
+    late = t - 2 * PERIOD_NS                       # answered already
+    n = len(rig.pwm)
+    rig.send_imu(late, 0.1, 0.0)
+    rig.wait(lambda: rig.status and rig.status[-1]['newest_estimate_stamp'] is not None
+             and abs(rig.status[-1]['newest_estimate_stamp'] - late * 1e-9) < 1e-9, 5.0,
+             'late estimate registered')
+    assert len(rig.pwm) == n, f'an answered stamp was answered again: {rig.pwm[n:]}'
+    rig.send_clock(t)
+    rig.send_js(t)                                 # must now wait for the estimate of t
+    with pytest.raises(AssertionError):
+        rig.wait(lambda: len(rig.pwm) > n, 0.3)
+    rig.send_imu(t, 0.1, 0.0)
+    rig.wait(lambda: len(rig.pwm) > n, 5.0, 'estimate not answered')
+    assert rig.pwm[-1][0] > 0.0, rig.pwm[-1]
