@@ -37,6 +37,9 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bb_launch import summary as summary_mod  # noqa: E402
 from bb_launch.processes import NodeGraph, NodeSpec, find_executable  # noqa: E402
 
+NODE_TOPICS = {'/imu/data_raw': 1, '/joint_states': 1, '/tilt': 1, '/imu/data': 1,
+               '/wheel_pwm': 2}   # publishers the monitor must be matched with (own pwm too)
+
 # Defaults (reused in --help).
 CONTROLLER = 'lqr'
 ESTIMATOR = 'kalman'
@@ -47,12 +50,18 @@ INITIAL_TILT = 0.15          # rad
 DURATION = 10.0              # s of sim time
 SEED = 0
 RATE_FACTOR = 1.0            # real-time mode: sim time per wall time
+# Fast DDS transports of the graph (unless FASTDDS_BUILTIN_TRANSPORTS is set): UDP on loopback.
+# With the default shared-memory transport, 2 runs in 12 here had the launcher matched with a
+# publisher yet receiving nothing from it for the whole run; 0 in 7 with UDPv4 (docs/launcher.md).
+FASTDDS_TRANSPORTS = 'UDPv4'
 DEFAULT_DOMAIN_ID = 77       # when neither --domain-id nor ROS_DOMAIN_ID is given
 RELEASE_TIME = 0.3           # s, the sim's default: held still at initial_tilt until then
 FALL_ANGLE = 0.785           # rad, the controller's default: beyond this the robot has fallen
 FALL_GRACE = 0.5             # s of sim time recorded after a fall before the run ends
 STALL_TIMEOUT = 30.0         # s wall time without sim time advancing -> the graph stalled
 STARTUP_TIMEOUT = 60.0       # s wall time for the nodes to appear in the graph
+LATE_SAMPLE = 0.05           # s: the first /sim sample heard later than this is reported
+MATCH_TIMEOUT = 20.0         # s wall time for DDS to match the launcher with the nodes
 PUSH_HEIGHT = 0.1            # m above the axle, where a push hits the body
 SIM_DURATION_MARGIN = 0.05   # s: the sim's own `duration` is the run's plus this
 DISCOVERY_PERIOD = 0.5       # s wall time between looks for new topics (status topics)
@@ -284,6 +293,7 @@ def graph_environment(domain_id: int) -> dict:
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env.setdefault('FASTDDS_BUILTIN_TRANSPORTS', FASTDDS_TRANSPORTS)
     env['PYTHONUNBUFFERED'] = '1'
     env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
     return env
@@ -355,6 +365,26 @@ def run(**options) -> RunResult:
     """Run the graph once with ``options`` (see :class:`Options`); never raises for a failed
     run, only for bad options (:class:`UsageError`)."""
     opts = Options(**options).validate()
+    domain_id = choose_domain(opts)
+    with _environ(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                  FASTDDS_BUILTIN_TRANSPORTS=FASTDDS_TRANSPORTS):
+        return _run(opts, domain_id)
+
+
+@contextlib.contextmanager
+def _environ(**defaults):
+    """Set environment variables the user has not set, for the duration of the run."""
+    added = [k for k in defaults if k not in os.environ]
+    for k in added:
+        os.environ[k] = defaults[k]
+    try:
+        yield
+    finally:
+        for k in added:
+            os.environ.pop(k, None)
+
+
+def _run(opts: Options, domain_id: int) -> RunResult:
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -363,8 +393,6 @@ def run(**options) -> RunResult:
     from bb_launch.monitor import Monitor
     from bb_launch.recorder import McapRecorder
 
-    domain_id = choose_domain(opts)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     own_log_dir = opts.log_dir is None
     log_dir = tempfile.mkdtemp(prefix='balancebot-run-') if own_log_dir else opts.log_dir
     os.makedirs(log_dir, exist_ok=True)
@@ -378,6 +406,7 @@ def run(**options) -> RunResult:
     flag = StopFlag()
     failures: list[dict] = []
     not_done: list[str] = []
+    warnings: list[str] = []
     ended_by = 'start'
     mode = opts.controller
     monitor = None
@@ -447,6 +476,7 @@ def run(**options) -> RunResult:
             ended_by = 'node_failed'
         if ended_by == 'start':
             deadline = time.monotonic() + STARTUP_TIMEOUT
+            match_deadline = time.monotonic() + MATCH_TIMEOUT
             wanted = {'imu', 'encoders', 'tilt_estimator', 'balance_controller'}
             while flag.signum is None:
                 spin(0.05)
@@ -454,7 +484,13 @@ def run(**options) -> RunResult:
                     ended_by = 'node_failed'
                     break
                 names = set(monitor.node.get_node_names())
-                if wanted <= names:
+                if wanted <= names and not monitor.unmatched(NODE_TOPICS):
+                    break
+                if wanted <= names and time.monotonic() > match_deadline:
+                    # DDS has not matched every endpoint yet: go on, the summary counts tell.
+                    warnings.append('the launcher was not connected to '
+                                    + ', '.join(monitor.unmatched(NODE_TOPICS))
+                                    + f' after {MATCH_TIMEOUT:.0f} s')
                     break
                 if time.monotonic() > deadline:
                     failures.append({'node': ', '.join(sorted(wanted - names)), 'exit_code': None,
@@ -554,6 +590,10 @@ def run(**options) -> RunResult:
                                   release_time=opts.release_time, fall_angle=opts.fall_angle,
                                   sim_time=monitor.sim_time)
     figures.update(_status_figures(monitor))
+    heard = monitor.series.true_tilt[0][0] if monitor.series.true_tilt else None
+    if heard is not None and heard > LATE_SAMPLE:
+        warnings.append(f'the launcher heard the sim only from t = {heard:.3f} s on (DDS '
+                        f'discovery was late): the figures start there')
     if ended_by == 'interrupted':
         exit_code = EXIT_SIGTERM if flag.signum == signal.SIGTERM else EXIT_SIGINT
     elif ended_by == 'node_failed' or failures:
@@ -571,7 +611,10 @@ def run(**options) -> RunResult:
         'initial_tilt': opts.initial_tilt, 'lockstep': opts.lockstep, 'seed': opts.seed,
         'domain_id': domain_id, 'ended_by': ended_by, 'exit_code': exit_code,
         'switches': monitor.switch_results, 'pushes': pushes_done, 'kills': opts.kills,
-        'failures': failures, 'not_done': not_done, 'message_counts': dict(monitor.counts),
+        'failures': failures, 'not_done': not_done, 'warnings': warnings,
+        'first_sample_heard': (monitor.series.true_tilt[0][0] if monitor.series.true_tilt
+                               else None),
+        'message_counts': dict(monitor.counts),
         'recording': recording, 'log_dir': None,
     })
 

@@ -2,9 +2,9 @@
 
     python launcher_fake_node.py ROLE [--die-at SIM_SECONDS] --ros-args ...
 
-ROLE sim publishes /clock and /sim/tilt (a slow sine around 0.01 rad) every 5 ms of sim time as
-fast as it can; tilt_estimator answers each /sim/tilt with /tilt (+0.001 rad); balance_controller
-answers each /tilt with /wheel_pwm; imu and encoders only exist. ``--die-at`` makes the node
+ROLE sim publishes /clock, /sim/imu (orientation only) and /sim/tilt (a slow sine around
+0.01 rad) every 5 ms of sim time as fast as it can; tilt_estimator answers each /sim/imu with
+/imu/data and /tilt (+0.001 rad); balance_controller answers each /tilt with /wheel_pwm; imu and encoders only offer their topics. ``--die-at`` makes the node
 exit with status 7 at that sim time (a crash, as the launcher sees it).
 """
 
@@ -16,10 +16,19 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64, Float64MultiArray
 
 NAMES = {'sim': 'sim', 'imu': 'imu', 'encoders': 'encoders',
          'tilt_estimator': 'tilt_estimator', 'balance_controller': 'balance_controller'}
+
+
+def oriented(stamp, theta):
+    """An Imu message stamped ``stamp`` whose orientation is a rotation theta about +y."""
+    m = Imu()
+    m.header.stamp = stamp
+    m.orientation.y, m.orientation.w = math.sin(theta / 2), math.cos(theta / 2)
+    return m
 
 
 def main():
@@ -34,11 +43,21 @@ def main():
     if role == 'sim':
         clock = node.create_publisher(Clock, '/clock', reliable)
         tilt = node.create_publisher(Float64, '/sim/tilt', qos_profile_sensor_data)
+        imu = node.create_publisher(Imu, '/sim/imu', qos_profile_sensor_data)
+    elif role == 'imu':       # publishers only: the launcher waits to be matched with them
+        node.create_publisher(Imu, '/imu/data_raw', qos_profile_sensor_data)
+    elif role == 'encoders':
+        from sensor_msgs.msg import JointState
+        node.create_publisher(JointState, '/joint_states', qos_profile_sensor_data)
     elif role == 'tilt_estimator':
         pub = node.create_publisher(Float64, '/tilt', qos_profile_sensor_data)
-        node.create_subscription(Float64, '/sim/tilt',
-                                 lambda m: pub.publish(Float64(data=m.data + 0.001)),
-                                 qos_profile_sensor_data)
+        est = node.create_publisher(Imu, '/imu/data', qos_profile_sensor_data)
+
+        def on_imu(m):
+            theta = 2.0 * math.atan2(m.orientation.y, m.orientation.w) + 0.001
+            est.publish(oriented(m.header.stamp, theta))
+            pub.publish(Float64(data=theta))
+        node.create_subscription(Imu, '/sim/imu', on_imu, qos_profile_sensor_data)
     elif role == 'balance_controller':
         pub = node.create_publisher(Float64MultiArray, '/wheel_pwm', reliable)
         node.declare_parameter('mode', 'lqr')
@@ -51,7 +70,7 @@ def main():
     try:
         k = 0
         if role == 'sim':   # like a lockstep sim: start once the estimator and the monitor hear
-            while rclpy.ok() and tilt.get_subscription_count() < 2:
+            while rclpy.ok() and imu.get_subscription_count() < 2:
                 rclpy.spin_once(node, timeout_sec=0.05)
         while rclpy.ok():
             if role == 'sim':
@@ -60,6 +79,7 @@ def main():
                 msg = Clock()
                 msg.clock.sec, msg.clock.nanosec = int(t), int(round((t % 1.0) * 1e9))
                 clock.publish(msg)
+                imu.publish(oriented(msg.clock, 0.01 * math.sin(t)))
                 tilt.publish(Float64(data=0.01 * math.sin(t)))
                 state['t'] = t
                 rclpy.spin_once(node, timeout_sec=0.0)

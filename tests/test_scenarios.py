@@ -276,13 +276,17 @@ def test_ctrl_c_leaves_no_process_and_a_readable_recording(ros_domain, ros_env, 
 
 # -- determinism -------------------------------------------------------------------------------
 def test_lockstep_runs_with_the_same_seed_are_identical(ros_domain):
+    """Same seed, lockstep: the same estimate for every sample (compared stamp by stamp, so a
+    sample the launcher itself missed cannot hide or fake a difference)."""
     a = run(ros_domain, duration=3.0, seed=7)
     b = run(ros_domain, duration=3.0, seed=7)
-    ta = [v for _, v in a.series.est_tilt]
-    tb = [v for _, v in b.series.est_tilt]
-    n = min(len(ta), len(tb))
-    first = next((i for i in range(n) if ta[i] != tb[i]), None)
-    assert n > 400 and first is None and abs(len(ta) - len(tb)) <= 1, (
-        f'/tilt sequences: {len(ta)} and {len(tb)} values, first difference at index {first}'
-        + (f' ({ta[first]!r} vs {tb[first]!r})' if first is not None else '')
-        + describe(a) + describe(b))
+    ea, eb = dict(a.series.est_tilt), dict(b.series.est_tilt)
+    common = sorted(set(ea) & set(eb))
+    diff = [(t, ea[t], eb[t]) for t in common if ea[t] != eb[t]]
+    assert len(common) > 400 and not diff, (
+        f'{len(ea)} and {len(eb)} estimates, {len(common)} at common stamps, '
+        f'{len(diff)} differ; first: {diff[:3]}' + describe(a) + describe(b))
+    # And the raw /tilt sequences (in order) agree where both runs heard the same samples.
+    ta, tb = a.series.tilt_values, b.series.tilt_values
+    if len(ta) == len(ea) and len(tb) == len(eb) and len(ta) == len(tb):
+        assert ta == tb, 'the /tilt sequences differ' + describe(a) + describe(b)

@@ -36,6 +36,8 @@ CONTRACT_TOPICS = {
     '/wheel_pwm': ('std_msgs/msg/Float64MultiArray', True),
     '/clock': ('rosgraph_msgs/msg/Clock', True),
 }
+# What the figures need (without a recording the monitor hears only these and the statuses).
+FIGURE_TOPICS = frozenset({'/sim/imu', '/imu/data', '/tilt', '/wheel_pwm', '/clock'})
 # Topics never recorded (ROS infrastructure).
 IGNORED_TOPICS = frozenset({'/rosout', '/parameter_events'})
 HISTORY_DEPTH = 500   # deep queues: the monitor never drops what it could not read yet
@@ -128,8 +130,10 @@ def _number(text):
 @dataclass
 class Series:
     """What the monitor keeps for the figures (sim time [s] per sample)."""
-    true_tilt: list = field(default_factory=list)   # (t, rad) from /sim/tilt
-    est_tilt: list = field(default_factory=list)    # (t, rad) from /tilt
+    true_tilt: list = field(default_factory=list)   # (stamp, rad) from /sim/imu
+    est_tilt: list = field(default_factory=list)    # (stamp, rad) from /imu/data
+    sim_tilt_values: list = field(default_factory=list)  # every /sim/tilt, in order
+    tilt_values: list = field(default_factory=list)      # every /tilt, in order
     pwm: list = field(default_factory=list)         # (t, left, right) from /wheel_pwm
     status: dict = field(default_factory=dict)      # topic -> newest flattened message
     status_text: dict = field(default_factory=dict)  # topic -> newest message as decoded
@@ -158,7 +162,7 @@ class Monitor:
             SetParameters, '/balance_controller/set_parameters')
         self._push_client = None
         for topic, (type_name, reliable) in CONTRACT_TOPICS.items():
-            if topic != '/clock':
+            if topic != '/clock' and (recorder is not None or topic in FIGURE_TOPICS):
                 self.subscribe(topic, type_name, reliable)
         # /clock last: when several messages are ready at once, the executor serves the others
         # first, so each sample is tagged with the sim time it was published at.
@@ -179,6 +183,11 @@ class Monitor:
                                     QOS_YAML.format(rel=1 if reliable else 2))
         handler = self._handler(topic, cls)
         self._subs[topic] = self.node.create_subscription(cls, topic, handler, qos, raw=True)
+
+    def unmatched(self, wanted: dict) -> list[str]:
+        """Topics of ``wanted`` (topic -> publishers) whose subscription has fewer matches."""
+        return [t for t, n in wanted.items()
+                if t in self._subs and self._subs[t].get_publisher_count() < n]
 
     def discover(self) -> None:
         """Subscribe to topics that appeared in the graph since the last call."""
@@ -208,16 +217,26 @@ class Monitor:
                 self.clock_received = True
                 self._record(topic, raw, None)
             return on_clock
-        if topic == '/sim/tilt':
-            def on_true(raw):
-                series.true_tilt.append((self.sim_time, deserialize_message(raw, cls).data))
+        if topic in ('/sim/imu', '/imu/data'):
+            # The tilt of a sample at the sample's own stamp: pitch of the orientation (equal to
+            # /sim/tilt and /tilt to 1e-10 rad), so pairs never depend on arrival order.
+            out = series.true_tilt if topic == '/sim/imu' else series.est_tilt
+
+            def on_oriented(raw):
+                msg = deserialize_message(raw, cls)
+                t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                self.sim_time = max(self.sim_time, t)
+                out.append((t, pitch(msg.orientation)))
+                self._record(topic, raw, int(msg.header.stamp.sec) * 1_000_000_000
+                             + int(msg.header.stamp.nanosec))
+            return on_oriented
+        if topic in ('/sim/tilt', '/tilt'):
+            out_values = series.sim_tilt_values if topic == '/sim/tilt' else series.tilt_values
+
+            def on_value(raw):
+                out_values.append(deserialize_message(raw, cls).data)
                 self._record(topic, raw, None)
-            return on_true
-        if topic == '/tilt':
-            def on_est(raw):
-                series.est_tilt.append((self.sim_time, deserialize_message(raw, cls).data))
-                self._record(topic, raw, None)
-            return on_est
+            return on_value
         if topic == '/wheel_pwm':
             def on_pwm(raw):
                 data = list(deserialize_message(raw, cls).data)
@@ -326,5 +345,6 @@ class Monitor:
         self.node.destroy_node()
 
 
-def tilt_deg(rad: float) -> float:
-    return math.degrees(rad)
+def pitch(q) -> float:
+    """Pitch about +y [rad] of a quaternion (ZYX Euler angles): the tilt theta."""
+    return math.asin(max(-1.0, min(1.0, 2.0 * (q.w * q.y - q.z * q.x))))

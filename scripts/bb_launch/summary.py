@@ -43,7 +43,7 @@ def settle_time(true_tilt, release_time: float, band_deg: float = SETTLE_BAND_DE
 
 
 def estimation_errors(true_tilt, est_tilt):
-    """Pairs each estimate with the true tilt of the same sim time (sample) -> errors [rad]."""
+    """Pairs each estimate with the true tilt of the same sample (stamp) -> errors [rad]."""
     truth = {}
     for t, th in true_tilt:
         truth[round(t, 6)] = th
@@ -132,6 +132,10 @@ def format_summary(figures: dict) -> str:
         lines.append(f"  NODE FAILED     {f['node']}: {f['reason']}")
         for line in f.get('log_tail', '').rstrip().splitlines()[-8:]:
             lines.append(f'      | {line}')
+    for w in figures.get('warnings', []):
+        lines.append(f'  warning         {w}')
+    for n in figures.get('not_done', []):
+        lines.append(f'  NOT DONE        {n}')
     for key, label in (('recording', 'recording'), ('plot', 'plot'), ('log_dir', 'node logs')):
         if figures.get(key):
             lines.append(f'  {label:<15} {figures[key]}')
