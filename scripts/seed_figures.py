@@ -631,6 +631,18 @@ def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) 
         xd = np.gradient(res.x, res.t)
         xs = np.column_stack([res.x, xd, res.tilt, res.tilt_rate])
         sim[name] = (t, xs, res.duty * robot.supply_voltage, res, k_used)
+    # where the PyBullet voltage chatter comes from: the same run with other encoders
+    chatter = {}
+    for enc_name, enc in (('100000 counts/rev, 10-sample speed window (the default window)',
+                           dict(counts_per_rev=100000, reverse_edge_offset=0.0)),
+                          ('2248 counts/rev (full quadrature), 1-sample speed window',
+                           dict(counts_per_rev=2248, reverse_edge_offset=0.0,
+                                speed_window=1))):
+        res, _ = _batch_balance(dataclasses.replace(cfg, estimator_params=dict(high_r),
+                                                    encoder=enc))
+        u = res.duty[res.t >= release] * robot.supply_voltage
+        chatter[enc_name] = (float(np.std(np.diff(u)) / math.sqrt(2.0)), res.fell)
+    values['chatter_by_encoder'] = chatter
     values['k_matlab_lqr'] = k_matlab.tolist()
     values['k_derived_lqr'] = k_derived.tolist()
     values['k_discrete'] = sim['project LQR, ' + sketch_label][4].tolist()
@@ -709,6 +721,10 @@ def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) 
                         if m['fall'] is None and not res.fell else
                         f'falls ({_fmt_time(m["fall"] if m["fall"] is not None else math.nan, 2)}'
                         ' after release)'))
+    for enc_name, (ch, fell) in chatter.items():
+        rows.append(Row('28-29', f'PyBullet (batch), project LQR, {high_r_label}, encoder '
+                        f'{enc_name}: voltage chatter', '-',
+                        'falls' if fell else f'{ch:.2f} V'))
     return rows
 
 
