@@ -713,11 +713,13 @@ def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) 
         m = _loop_metrics(t, xs[:, 2], u, xs[:, 0])
         after = u[t >= 0]
         m['chatter_v'] = float(np.std(np.diff(after)) / math.sqrt(2.0))
+        m['swing_deg'] = float(np.degrees(np.max(np.abs(xs[t >= 1.0, 2])))) if t[-1] > 1 \
+            else math.nan
         values['pybullet: ' + name] = m
         rows.append(Row('28-29', f'PyBullet (batch), {name}: theta within 1 deg / peak abs(V) / '
-                        f'x at {dur:g} s / voltage chatter', '-',
+                        f'x at {dur:g} s / voltage chatter / largest abs(theta) after 1 s', '-',
                         f'{_fmt_time(m["settle"])} / {m["peak_v"]:.1f} V / {m["final_x"]:+.3f} m'
-                        f' / {m["chatter_v"]:.2f} V'
+                        f' / {m["chatter_v"]:.2f} V / {m["swing_deg"]:.1f} deg'
                         if m['fall'] is None and not res.fell else
                         f'falls ({_fmt_time(m["fall"] if m["fall"] is not None else math.nan, 2)}'
                         ' after release)'))
@@ -769,8 +771,13 @@ def figures_pid(plt, budget: Budget, seed: int, output_dir: str, files, values) 
             est_err = np.degrees(res.estimate - res.tilt)[t >= 0]
             est_rms = float(np.sqrt(np.nanmean(est_err ** 2)))
             if res.fell:
+                # while still nearly upright: from 0.2 s after the release to |theta| = 20 deg
+                upright = (t >= 0.2) & (np.abs(th) < 20.0)
+                bias_deg = float(np.nanmean(np.degrees(res.estimate - res.tilt)[upright])) \
+                    if upright.any() else math.nan
                 outcome = (f'falls {res.fall_time - release:.2f} s after release '
-                           f'(estimate RMS error {est_rms:.1f} deg)')
+                           f'(estimate RMS error {est_rms:.1f} deg; estimate - truth from 0.2 s '
+                           f'until abs(theta) = 20 deg: mean {bias_deg:+.1f} deg)')
                 amp = math.nan
             else:
                 amp = 0.5 * float(np.max(th[late]) - np.min(th[late]))
