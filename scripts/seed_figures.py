@@ -168,7 +168,7 @@ def _pitch(accel) -> np.ndarray:
 
 
 def _settle_time(t, err, band: float) -> float:
-    """First time after which ``|err|`` stays within ``band`` (NaN entries ignored); inf if never."""
+    """First time after which ``|err|`` stays within ``band`` (NaNs ignored); inf if never."""
     bad = np.flatnonzero(~(np.abs(err) <= band) & ~np.isnan(err))
     if len(bad) == 0:
         return float(t[0])
