@@ -26,6 +26,10 @@ COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        history=HistoryPolicy.KEEP_LAST)
+# Best effort like the sensor-data profile (so it matches the sim's publishers), but a deep
+# queue: a probe busy on a loaded machine must not drop what the sim did publish.
+PROBE_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT,
+                       history=HistoryPolicy.KEEP_LAST)
 
 
 def stamp(msg) -> int:
@@ -38,11 +42,10 @@ class Probe:
     def __init__(self, node):
         self.node = node
         self.imu, self.joints, self.tilt, self.clock, self.status = [], [], [], [], []
-        node.create_subscription(Imu, '/sim/imu', self._rec(self.imu), qos_profile_sensor_data)
+        node.create_subscription(Imu, '/sim/imu', self._rec(self.imu), PROBE_QOS)
         node.create_subscription(JointState, '/sim/joint_states', self._rec(self.joints),
-                                 qos_profile_sensor_data)
-        node.create_subscription(Float64, '/sim/tilt', self._rec(self.tilt),
-                                 qos_profile_sensor_data)
+                                 PROBE_QOS)
+        node.create_subscription(Float64, '/sim/tilt', self._rec(self.tilt), PROBE_QOS)
         node.create_subscription(Clock, '/clock', self._rec(self.clock), CLOCK_QOS)
         node.create_subscription(String, '/sim/status', self._rec(self.status), 10)
         self.pwm = node.create_publisher(Float64MultiArray, '/wheel_pwm', COMMAND_QOS)
