@@ -20,8 +20,9 @@ Answering rules (each sample stamp is answered at most once, so lockstep is dete
 - a pending estimate older than ``pending_timeout`` (wall clock) is computed with the newest
   joint state;
 - a sim-time watchdog publishes [0, 0] when the newest estimate is older than
-  ``input_timeout`` (once when that happens, then again only after ``input_timeout`` without
-  any other command).
+  ``input_timeout`` and no command was published for ``input_timeout`` (sim time): while joint
+  states flow, their zero answers are the cut, and no extra message can be mistaken by a
+  lockstep sim for the answer to a later sample.
 
 A sample stamp earlier than the newest one by more than one second is a sim reset: the
 controller restarts (not armed until upright).
@@ -128,7 +129,7 @@ class BalanceControllerNode(Node):
         self._newest_est_ns: int | None = None
         self._pending = None                              # (stamp ns, theta, theta_dot, wall)
         self._last_state = None                           # [x, x_dot, theta, theta_dot]
-        self._last_pub_wall = 0.0
+        self._last_pub_sim_ns: int | None = None     # node clock (sim time) of the last command
         self._watchdog_cut = False
         self._warned = {}
         self.counters = collections.Counter()
@@ -280,7 +281,7 @@ class BalanceControllerNode(Node):
         msg = Float64MultiArray()
         msg.data = [float(duty), float(duty)]
         self.pub.publish(msg)
-        self._last_pub_wall = time.monotonic()
+        self._last_pub_sim_ns = self.get_clock().now().nanoseconds
         self.counters['published'] += 1
 
     def _check_reset(self, t_ns: int) -> None:
@@ -378,15 +379,19 @@ class BalanceControllerNode(Node):
         if now_ns - self._newest_est_ns <= self.ctrl.limits.input_timeout * 1e9 + 1:
             return
         reason = 'stale estimate'
-        quiet = time.monotonic() - self._last_pub_wall > self.ctrl.limits.input_timeout
-        if not self._watchdog_cut or quiet:
-            if not self._watchdog_cut:
-                self._warn('stale', f'motors cut: {reason} (newest estimate '
-                                    f'{(now_ns - self._newest_est_ns) * 1e-9:.3f} s old)')
-            self.ctrl.cut(reason)
-            self._watchdog_cut = True
-            self.counters['watchdog_cuts'] += 1
-            self._publish(0.0)
+        # Publish only when nothing else did for input_timeout of sim time: while joint states
+        # flow their zero answers cover the cut, and an extra zero could be taken by a lockstep
+        # sim as the answer to a later sample.
+        if self._last_pub_sim_ns is not None and \
+                now_ns - self._last_pub_sim_ns <= self.ctrl.limits.input_timeout * 1e9 + 1:
+            return
+        if not self._watchdog_cut:
+            self._warn('stale', f'motors cut: {reason} (newest estimate '
+                                f'{(now_ns - self._newest_est_ns) * 1e-9:.3f} s old)')
+        self.ctrl.cut(reason)
+        self._watchdog_cut = True
+        self.counters['watchdog_cuts'] += 1
+        self._publish(0.0)
 
     def _warn(self, kind: str, text: str) -> None:
         now = time.monotonic()

@@ -163,6 +163,13 @@ def test_answers_equal_the_core_and_safety_cuts(rig):
     assert answers[0][0] <= 55_000_000, f'first cut after {answers[0][0] * 1e-6:.1f} ms'
     rig.wait(lambda: rig.status and rig.status[-1]['last_cut_reason'] == 'stale estimate',
              5.0, 'status stale estimate')
+    # while joint states flow their answers are the cut: no extra watchdog message that a
+    # lockstep sim could take for the answer to a later sample
+    sent_js = rig.status[-1]['counters']['joint_states']
+    rig.wait(lambda: rig.status[-1]['counters'].get('watchdog_cuts', 0) > 0
+             or rig.status[-1]['counters']['published'] == len(rig.pwm), 5.0, 'status')
+    assert rig.status[-1]['counters'].get('watchdog_cuts', 0) == 0, rig.status[-1]['counters']
+    assert sent_js > 0
 
 
 def test_watchdog_cuts_on_silence_in_sim_time(rig):
