@@ -148,10 +148,12 @@ class BalanceControllerNode(Node):
         self.status_timer = self.create_timer(values['status_period'], self._publish_status,
                                               clock=steady)
         K = ', '.join(f'{k:.4g}' for k in self.ctrl.K)
+        kind = (f'discrete at {values["control_period"]} s' if values['lqr.discrete']
+                else 'continuous')
         self.get_logger().info(
             f'balance_controller: mode {self.ctrl.mode}; LQR K = [{K}] V per (m, m/s, rad, '
-            f'rad/s), {"discrete at " + str(values["control_period"]) + " s" if values["lqr.discrete"] else "continuous"}'
-            f'; PID kp {values["pid.kp"]} ki {values["pid.ki"]} kd {values["pid.kd"]}')
+            f'rad/s), {kind}; PID kp {values["pid.kp"]} ki {values["pid.ki"]} '
+            f'kd {values["pid.kd"]} k_x {values["pid.k_x"]} k_v {values["pid.k_v"]}')
 
     # ------------------------------------------------------------------ parameters
     def _declare_parameters(self, mode: str) -> None:

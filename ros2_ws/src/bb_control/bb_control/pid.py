@@ -106,8 +106,9 @@ class TiltPid:
     def initialize_from_output(self, u: float, state) -> float:
         """Bumpless transfer: set the integral so that the output for this state equals ``u``.
 
-        ``state`` is ``[x, x_dot, theta, theta_dot]`` (m, m/s, rad, rad/s). Returns the residual ``u - output`` that the integral could not absorb (``ki = 0`` or
-        the clamp at ``i_limit``); the caller blends that residual out.
+        ``state`` is ``[x, x_dot, theta, theta_dot]`` (m, m/s, rad, rad/s). Returns the
+        residual ``u - output`` that the integral could not absorb (``ki = 0`` or the clamp at
+        ``i_limit``); the caller blends that residual out.
         """
         x, x_dot, theta, theta_dot = (float(v) for v in state)
         g = self.gains
