@@ -16,9 +16,10 @@ Timing
 ------
 - lockstep: for each sensor period k: publish /clock = t_k, then the samples stamped t_k, wait
   for the first /wheel_pwm received after that (or ``lockstep_timeout`` wall seconds, counted),
-  apply it and simulate [t_k, t_k+1]. Timeouts before the first /wheel_pwm ever received (the
-  graph still starting, subscriptions not yet matched) are counted apart, as
-  ``lockstep_startup_timeouts``;
+  apply it and simulate [t_k, t_k+1]. Before the first sample it waits (up to 5 wall s) for a
+  subscriber of /sim/imu or /sim/joint_states and a publisher of /wheel_pwm. Timeouts before
+  the first /wheel_pwm ever received (the graph still starting, subscriptions not yet matched)
+  are counted apart, as ``lockstep_startup_timeouts``;
 - real time: the physics steps are paced to the wall clock times ``rate_factor`` (0: as fast as
   possible) and each /wheel_pwm is applied from the physics step after it arrived.
 
@@ -97,6 +98,7 @@ PARAMETERS = {
 }
 
 MOTOR_PARAMETERS = ('motor_dead_zone', 'gear_backlash', 'motor_inertia', 'pwm_bits')
+STARTUP_WAIT = 5.0   # lockstep: wall s to wait for a listener and a commander before stepping
 
 
 def _descriptor(name: str) -> ParameterDescriptor:
@@ -400,12 +402,32 @@ class SimNode(Node):
             self._wake.wait(remaining)
             self._wake.clear()
 
+    def _wait_for_graph(self, timeout: float = STARTUP_WAIT) -> None:
+        """Lockstep: before the first sample, wait until someone listens and commands.
+
+        Up to ``timeout`` wall seconds for a subscriber of /sim/imu or /sim/joint_states and a
+        publisher of /wheel_pwm, so that the first samples are not published into the void.
+        """
+        deadline = time.monotonic() + timeout
+        while not self._stop and time.monotonic() < deadline:
+            listening = (self._imu_pub.get_subscription_count() > 0
+                         or self._joint_pub.get_subscription_count() > 0)
+            if listening and self.count_publishers('/wheel_pwm') > 0:
+                return
+            time.sleep(0.01)
+        if not self._stop:
+            self.get_logger().warn(
+                f'lockstep: no /sim/* subscriber and /wheel_pwm publisher after {timeout:g} s; '
+                f'stepping anyway')
+
     def _run(self) -> None:
         plant = self.plant
         rate = self.cfg['physics_rate']
         n = plant.steps_per_sample
         try:
             self._start_episode()
+            if self.cfg['lockstep']:
+                self._wait_for_graph()
             wall0, sim0 = time.monotonic(), self._now_ns
             status_wall, status_sim = wall0, self._now_ns
             next_status_ns = self._now_ns

@@ -235,6 +235,28 @@ def test_rig_mode_drives_the_tilt_through_the_profile(ros_env, test_node, rig_ho
         assert tilt == pytest.approx(expected, abs=1e-6), (t, tilt, expected)
 
 
+def test_scheduled_push_tips_the_robot_at_push_time(ros_env, test_node):
+    node, executor = test_node
+    probe = Probe(node)
+    # lockstep with the probe answering: the sim waits at t = 0 until the probe listens
+    node.create_subscription(Imu, '/sim/imu', lambda m: probe.send(0.0, 0.0), PROBE_QOS)
+    params = {'lockstep': True, 'lockstep_timeout': 0.5, 'release_time': 0.05,
+              'push_time': 0.1, 'push_impulse': -0.3, 'push_height': 0.2,
+              'status_period': 0.05}
+    with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
+        wait_for(lambda: probe.imu and stamp(probe.imu[-1][1]) > 200_000_000, 20.0,
+                 executor, processes=[proc])
+        wait_for(lambda: probe.last_status().get('pushes') == 1, 5.0, executor,
+                 processes=[proc], describe=lambda: f'status {probe.last_status()}')
+    rates = {stamp(m): m.angular_velocity.y for _, m in probe.imu}
+    before = [w for t, w in rates.items() if t <= 100_000_000]
+    after = [w for t, w in rates.items() if 105_000_000 <= t <= 150_000_000]
+    assert before and after, (len(before), len(after), len(rates), min(rates), max(rates))
+    # upright and still until the push; a backward push above the centre of mass tips it back
+    assert max(abs(w) for w in before) < 1e-6, before
+    assert max(after) < -0.5, f'tilt rate after a -0.3 N s push: {after}'
+
+
 def test_bad_commands_are_refused_counted_and_the_last_valid_one_kept(ros_env, test_node):
     node, executor = test_node
     probe = Probe(node)
