@@ -20,6 +20,6 @@
       motor_km: 0.316           # K_m torque constant at the wheel [N m/A], section 6.3
       motor_resistance: 7.2     # R armature resistance [ohm], Table 4
       motor_friction: 0.002     # b viscous friction [N m s/rad], Table 4
-      imu_height: 0.15          # IMU above the axle, on the body's centre line [m]: not in the seed
+      imu_height: 0.102         # IMU above the axle, on the body centre line, at the height of the centre of mass [m]: not in the seed (docs/imu_placement.md)
       supply_voltage: 12.0      # 3S LiPo / motor rating [V]
       gravity: 9.81             # g [m/s^2], Table 4
