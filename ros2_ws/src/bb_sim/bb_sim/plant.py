@@ -335,6 +335,7 @@ class Plant:
         rig_tilt(profile, 0.0, amplitude, period)  # validates
         if not (math.isfinite(amplitude) and abs(amplitude) < math.pi / 2):
             raise ValueError(f'rig amplitude must be within +-pi/2 rad, got {amplitude!r}')
+        self.hold(False)
         self._rig = (profile, float(amplitude), float(period), self.t)
         axle = (self._axle0[0], self._axle0[1], self.params.wheel_radius + RIG_CLEARANCE)
         self._rig_axle = axle
