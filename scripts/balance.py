@@ -61,6 +61,9 @@ FALL_GRACE = 0.5             # s of sim time recorded after a fall before the ru
 STALL_TIMEOUT = 30.0         # s wall time without sim time advancing -> the graph stalled
 STARTUP_TIMEOUT = 60.0       # s wall time for the nodes to appear in the graph
 LATE_SAMPLE = 0.05           # s: the first /sim sample heard later than this is reported
+START_GATE_TIMEOUT = 60.0    # s wall: the sim's lockstep_timeout until the launcher starts it
+GATE_SETTLE = 1.0            # s wall for the other nodes to match the sim, after the launcher
+LOCKSTEP_TIMEOUT = 1.0       # s wall: the sim's lockstep_timeout once running (its default)
 MATCH_TIMEOUT = 20.0         # s wall time for DDS to match the launcher with the nodes
 PUSH_HEIGHT = 0.1            # m above the axle, where a push hits the body
 SIM_DURATION_MARGIN = 0.05   # s: the sim's own `duration` is the run's plus this
@@ -238,6 +241,8 @@ def run_parameters(opts: Options) -> dict:
         'duration': float(opts.duration) + SIM_DURATION_MARGIN,
         'status_period': SIM_STATUS_PERIOD,
     }
+    if opts.lockstep:   # the start gate (see run()): the first sample waits for the launcher
+        sim['lockstep_timeout'] = START_GATE_TIMEOUT
     if opts.pushes:   # the first push by parameters (exact in sim time), later ones by service
         t, impulse, height = opts.pushes[0]
         sim.update(push_time=float(t), push_impulse=float(impulse), push_height=float(height))
@@ -463,6 +468,32 @@ def _run(opts: Options, domain_id: int) -> RunResult:
             return bool(dead)
 
         # Start everything but the sim, wait until the nodes are in the graph, then the sim.
+        def start_gate() -> str:
+            """Lockstep start: the sim waits (lockstep_timeout = START_GATE_TIMEOUT) for an
+            answer to its first sample, which nobody hears while DDS is still matching. Once
+            the launcher and the sim are matched (and GATE_SETTLE s more for the other nodes),
+            the timeout goes back to LOCKSTEP_TIMEOUT and the launcher answers that sample
+            with [0, 0]: every node then hears the run from the second sample on."""
+            deadline = time.monotonic() + STARTUP_TIMEOUT
+            while not monitor.sim_connected():
+                spin(0.05)
+                if check_dead():
+                    return 'node_failed'
+                if flag.signum is not None:
+                    return 'interrupted'
+                if time.monotonic() > deadline:
+                    warnings.append('lockstep start: the launcher never connected to the sim')
+                    return 'running'
+            spin(GATE_SETTLE)
+            if not monitor.set_sim_parameter('lockstep_timeout', LOCKSTEP_TIMEOUT, spin=spin):
+                warnings.append('lockstep start: could not set the sim\'s lockstep_timeout')
+            if monitor.sim_time == 0.0 and monitor.counts.get('/wheel_pwm', 0) == 0:
+                monitor.publish_zero()
+            else:
+                warnings.append('lockstep start: the graph started before the launcher '
+                                'released it (a node heard the first sample)')
+            return 'running'
+
         def start(spec) -> bool:
             try:
                 graph.start(spec)
@@ -500,6 +531,8 @@ def _run(opts: Options, domain_id: int) -> RunResult:
                     break
             if ended_by == 'start' and flag.signum is None:
                 ended_by = 'running' if start(specs[-1]) else 'node_failed'
+                if ended_by == 'running' and opts.lockstep:
+                    ended_by = start_gate()
         if flag.signum is not None:
             ended_by = 'interrupted'
 

@@ -4,8 +4,9 @@
 
 ROLE sim publishes /clock, /sim/imu (orientation only) and /sim/tilt (a slow sine around
 0.01 rad) every 5 ms of sim time as fast as it can; tilt_estimator answers each /sim/imu with
-/imu/data and /tilt (+0.001 rad); balance_controller answers each /tilt with /wheel_pwm; imu and encoders only offer their topics. ``--die-at`` makes the node
-exit with status 7 at that sim time (a crash, as the launcher sees it).
+/imu/data and /tilt (+0.001 rad); balance_controller answers each /tilt with /wheel_pwm; imu
+and encoders only offer their topics. ``--die-at`` makes the node exit with status 7 at that
+sim time (a crash, as the launcher sees it).
 """
 
 import math

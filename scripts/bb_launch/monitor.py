@@ -276,6 +276,38 @@ class Monitor:
         msg.data = [0.0, 0.0]
         self._zero_pub.publish(msg)
 
+    def sim_connected(self) -> bool:
+        """The launcher hears the sim's samples and the sim hears the launcher's /wheel_pwm."""
+        subs = [self._subs.get(t) for t in ('/clock', '/sim/imu')]
+        return all(s is not None and s.get_publisher_count() >= 1 for s in subs) and \
+            self._zero_pub.get_subscription_count() >= 1
+
+    def set_sim_parameter(self, name: str, value: float, timeout: float = 5.0,
+                          spin=None) -> bool:
+        """Set a double parameter of the sim; waits for the answer (spinning with ``spin``)."""
+        import time as _time
+
+        from rcl_interfaces.msg import Parameter as ParamMsg, ParameterType, ParameterValue
+        from rcl_interfaces.srv import SetParameters
+        client = self.node.create_client(SetParameters, '/sim/set_parameters')
+        try:
+            deadline = _time.monotonic() + timeout
+            while not client.service_is_ready():
+                if _time.monotonic() > deadline:
+                    return False
+                spin(0.02)
+            req = SetParameters.Request()
+            req.parameters = [ParamMsg(name=name, value=ParameterValue(
+                type=ParameterType.PARAMETER_DOUBLE, double_value=float(value)))]
+            future = client.call_async(req)
+            while not future.done():
+                if _time.monotonic() > deadline:
+                    return False
+                spin(0.02)
+            return bool(future.result().results[0].successful)
+        finally:
+            self.node.destroy_client(client)
+
     def set_mode(self, mode: str, at: float) -> None:
         """Ask the controller to switch ``mode`` (asynchronously; the result is kept)."""
         from rcl_interfaces.msg import Parameter as ParamMsg, ParameterType, ParameterValue
