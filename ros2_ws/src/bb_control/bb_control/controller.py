@@ -34,9 +34,11 @@ import numpy as np
 
 from bb_control import lqr as lqr_mod
 from bb_control.model import linearized_model
+from bb_control.observer import StateObserver
 from bb_control.pid import PidGains, TiltPid
 
 MODES = ('lqr', 'pid')
+SPEED_SOURCES = ('observer', 'encoder')
 
 # Defaults (the node's parameter defaults and config/controller.yaml are these).
 DEFAULT_FALL_ANGLE = 0.785
@@ -47,6 +49,9 @@ DEFAULT_BLEND_TIME = 0.2
 DEFAULT_LQR_Q_DIAG = lqr_mod.DEFAULT_Q_DIAG
 DEFAULT_LQR_R = lqr_mod.DEFAULT_R
 DEFAULT_LQR_DISCRETE = True
+# The travel speed the controllers use: 'observer' (model + applied voltage + encoder angle,
+# bb_control/observer.py) or 'encoder' (r (phi_dot + theta_dot) from the encoders' speed).
+DEFAULT_SPEED_SOURCE = 'observer'
 # PID tuned on the nonlinear model at 200 Hz (docs/control.md, "Tuning the PID").
 DEFAULT_PID = dict(kp=55.0, ki=10.0, kd=5.0, i_limit=0.2, k_x=0.05, k_v=0.6, max_tilt_ref=0.1)
 
@@ -117,9 +122,12 @@ class BalanceController:
                  pid_gains=None, lqr_q_diag=DEFAULT_LQR_Q_DIAG, lqr_r=DEFAULT_LQR_R,
                  control_period: float = DEFAULT_CONTROL_PERIOD,
                  lqr_discrete: bool = DEFAULT_LQR_DISCRETE,
-                 blend_time: float = DEFAULT_BLEND_TIME):
+                 blend_time: float = DEFAULT_BLEND_TIME,
+                 speed_source: str = DEFAULT_SPEED_SOURCE):
         if mode not in MODES:
             raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
+        if speed_source not in SPEED_SOURCES:
+            raise ValueError(f'speed_source must be one of {SPEED_SOURCES}, got {speed_source!r}')
         if not (math.isfinite(blend_time) and blend_time >= 0):
             raise ValueError(f'blend_time must be >= 0 s, got {blend_time!r}')
         self.robot = robot
@@ -127,6 +135,9 @@ class BalanceController:
         self.control_period = float(control_period)
         self.lqr_discrete = bool(lqr_discrete)
         self.blend_time = float(blend_time)
+        self.speed_source = speed_source
+        self.observer = StateObserver(linearized_model(robot), self.control_period)
+        self.speed_estimate = 0.0      # the travel speed the controllers used last, m/s
         self._lqr = None
         self.set_lqr_weights(lqr_q_diag, lqr_r)
         self._pid = None
@@ -137,7 +148,8 @@ class BalanceController:
         self.saturated = False
         self.cut_reason: str | None = 'not armed'
         self.last_cut_reason: str | None = 'not armed'
-        self.last_voltage = 0.0      # the last voltage sent (after the blend, before clamping)
+        self.last_voltage = 0.0      # the last voltage sent (clamped to the supply: applied)
+        self._last_state = None      # [x, x_dot, theta, theta_dot] the last step used
         self.last_duty = 0.0
         self.last_t: float | None = None   # sample time of the newest estimate
         self.x_ref = 0.0
@@ -185,8 +197,9 @@ class BalanceController:
     def set_mode(self, mode: str, state=None) -> None:
         """Switch to ``mode`` bumplessly (ValueError for an unknown mode).
 
-        ``state`` = the newest ``[x, x_dot, theta, theta_dot]``; the incoming controller is
-        initialised so that its first output continues the outgoing one's last output.
+        ``state`` = the newest ``[x, x_dot, theta, theta_dot]`` (default: the state the last
+        step used); the incoming controller is initialised so that its first output continues
+        the outgoing one's last output.
         """
         if mode not in MODES:
             raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
@@ -195,8 +208,10 @@ class BalanceController:
         self.counters['switches'] += 1
         previous_output = self.last_voltage
         self.mode = mode
+        if state is None:
+            state = self._last_state
         if state is None or not self.armed:
-            self._reset_controllers()
+            self._reset_controllers(self.x_ref)
             return
         state = [float(v) for v in state]
         rel = [state[0] - self.x_ref, state[1], state[2], state[3]]
@@ -217,6 +232,7 @@ class BalanceController:
     def _reset_controllers(self, x_ref: float = 0.0) -> None:
         self.x_ref = float(x_ref)
         self._pid.reset(x_ref)
+        self.observer.reset()
         self._blend_offset = 0.0
         self._blend_rate = 0.0
 
@@ -229,6 +245,7 @@ class BalanceController:
         self.last_voltage = 0.0
         self.last_duty = 0.0
         self.last_t = None
+        self._last_state = None
         self._reset_controllers(0.0)
 
     # ---------------------------------------------------------------- stepping
@@ -291,6 +308,13 @@ class BalanceController:
             else:
                 return self._cut('fallen' if self.fallen else 'not armed')
         self.cut_reason = None
+        if self.speed_source == 'observer':
+            # the voltage applied since the last sample is the last one sent (0 after a cut)
+            steps = max(1, int(round(dt / self.control_period))) if dt > 0 else 1
+            x_dot = float(self.observer.update(self.last_voltage, [x, theta, theta_dot],
+                                               steps=steps, x_dot_init=x_dot)[1])
+        self.speed_estimate = x_dot
+        self._last_state = [x, x_dot, theta, theta_dot]
         if self.mode == 'lqr':
             u = self._lqr.voltage([x - self.x_ref, x_dot, theta, theta_dot])
         else:
@@ -315,5 +339,6 @@ class BalanceController:
         return dict(mode=self.mode, armed=self.armed, fallen=self.fallen,
                     saturated=self.saturated, motors_cut=self.cut_reason is not None,
                     cut_reason=self.cut_reason, last_cut_reason=self.last_cut_reason,
-                    duty=self.last_duty, lqr_gain=[float(k) for k in self._lqr.K],
+                    duty=self.last_duty, speed_source=self.speed_source,
+                    speed_estimate=self.speed_estimate, lqr_gain=[float(k) for k in self._lqr.K],
                     pid_integral=self._pid.integral, counters=dict(self.counters))

@@ -66,6 +66,7 @@ DEFAULTS = {
     'lqr.q_diag': [float(q) for q in core.DEFAULT_LQR_Q_DIAG],
     'lqr.r': float(core.DEFAULT_LQR_R),
     'lqr.discrete': core.DEFAULT_LQR_DISCRETE,
+    'speed_source': core.DEFAULT_SPEED_SOURCE,
     **{f'pid.{k}': float(v) for k, v in core.DEFAULT_PID.items()},
 }
 
@@ -117,7 +118,8 @@ class BalanceControllerNode(Node):
             self.robot, mode=values['mode'], limits=self._limits(values),
             pid_gains=self._pid_values(values), lqr_q_diag=values['lqr.q_diag'],
             lqr_r=values['lqr.r'], control_period=values['control_period'],
-            lqr_discrete=values['lqr.discrete'], blend_time=values['blend_time'])
+            lqr_discrete=values['lqr.discrete'], blend_time=values['blend_time'],
+            speed_source=values['speed_source'])
         self.values = values
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -128,7 +130,6 @@ class BalanceControllerNode(Node):
         self._newest_js_ns: int | None = None
         self._newest_est_ns: int | None = None
         self._pending = None                              # (stamp ns, theta, theta_dot, wall)
-        self._last_state = None                           # [x, x_dot, theta, theta_dot]
         self._last_pub_sim_ns: int | None = None     # node clock (sim time) of the last command
         self._watchdog_cut = False
         self._warned = {}
@@ -192,6 +193,10 @@ class BalanceControllerNode(Node):
         self.declare_parameter('lqr.r', d['lqr.r'], ParameterDescriptor(
             description='LQR input weight R, 1/V^2, > 0 (seed: 1)',
             floating_point_range=_range(1e-6, 1e6)))
+        self.declare_parameter('speed_source', d['speed_source'], ParameterDescriptor(
+            description='travel speed used by the controllers: "observer" (model + applied '
+                        'voltage + encoder angle) or "encoder" (the encoders\' speed)',
+            additional_constraints='one of: observer, encoder'))
         self.declare_parameter('lqr.discrete', d['lqr.discrete'], ParameterDescriptor(
             description='true: discrete LQR at control_period (ZOH); false: continuous LQR',
             read_only=True))
@@ -222,7 +227,7 @@ class BalanceControllerNode(Node):
         if mode not in MODES:
             return f'mode must be one of {", ".join(MODES)}, got {mode!r}'
         for name, value in values.items():
-            if name in ('mode', 'lqr.discrete', 'lqr.q_diag'):
+            if name in ('mode', 'lqr.discrete', 'lqr.q_diag', 'speed_source'):
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 return f'{name} must be a number, got {value!r}'
@@ -230,6 +235,9 @@ class BalanceControllerNode(Node):
                 return f'{name} must be finite, got {value!r}'
             if value < 0:
                 return f'{name} must be >= 0, got {value!r}'
+        if values['speed_source'] not in core.SPEED_SOURCES:
+            return (f'speed_source must be one of {", ".join(core.SPEED_SOURCES)}, '
+                    f'got {values["speed_source"]!r}')
         q = list(values['lqr.q_diag'])
         if len(q) != 4 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0
                                   for v in q):
@@ -265,8 +273,11 @@ class BalanceControllerNode(Node):
         if any(new[k] != self.values[k] for k in _PID_KEYS):
             self.ctrl.set_pid_gains(self._pid_values(new))
         self.ctrl.blend_time = float(new['blend_time'])
+        if new['speed_source'] != self.ctrl.speed_source:
+            self.ctrl.speed_source = new['speed_source']
+            self.ctrl.observer.reset()
         if new['mode'] != self.ctrl.mode:
-            self.ctrl.set_mode(new['mode'], self._last_state)
+            self.ctrl.set_mode(new['mode'])
             self.get_logger().info(f'mode -> {new["mode"]} (bumpless)')
         self.values = new
         self._publish_status()
@@ -297,14 +308,11 @@ class BalanceControllerNode(Node):
             self._newest_js_ns = None
             self._newest_est_ns = None
             self._pending = None
-            self._last_state = None
             self.ctrl.restart()
 
     def _compute(self, t_ns: int, theta: float, theta_dot: float, phi: float,
                  phi_dot: float) -> None:
         res = self.ctrl.step(theta, theta_dot, phi, phi_dot, t_ns * 1e-9)
-        r = self.robot.wheel_radius
-        self._last_state = [r * (phi + theta), r * (phi_dot + theta_dot), theta, theta_dot]
         self._mark_answered(t_ns)
         self._watchdog_cut = False
         self._publish(res.duty)

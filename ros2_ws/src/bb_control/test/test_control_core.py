@@ -148,7 +148,8 @@ def test_duty_clamped_and_saturation_flag(robot):
     ctrl = BalanceController(robot)
     r = ctrl.step(0.17, 5.0, 0.0, 0.0, 0.0)
     assert r.duty == 1.0 and r.saturated and ctrl.status()['saturated']
-    r = ctrl.step(-0.17, -5.0, 0.0, 0.0, 0.005)
+    ctrl = BalanceController(robot)
+    r = ctrl.step(-0.17, -5.0, 0.0, 0.0, 0.0)
     assert r.duty == -1.0 and r.saturated
 
 
@@ -169,3 +170,66 @@ def test_bad_mode(robot):
     with pytest.raises(ValueError, match='mode'):
         ctrl.set_mode('LQR')
     assert ctrl.mode == 'lqr'
+
+
+def closed_loop_encoders(ctrl, robot, t_end=4.0, window=10, counts_per_rev=562):
+    """As closed_loop, but the wheel angle quantised to encoder ticks and the speed differenced
+    over ``window`` samples (as the encoder node does). Returns t, theta, duty."""
+    import collections
+    tick = 2 * math.pi / counts_per_rev
+    hist = collections.deque(maxlen=window + 1)
+    s = np.array([0.0, 0.0, 0.15, 0.0])
+    ths, duties = [], []
+    for k in range(int(round(t_end / PERIOD))):
+        th, thd, phi, _ = measurements(s, robot)
+        phi_q = round(phi / tick) * tick
+        hist.append(phi_q)
+        phi_dot = (hist[-1] - hist[0]) / (PERIOD * (len(hist) - 1)) if len(hist) > 1 else 0.0
+        res = ctrl.step(th, thd, phi_q, phi_dot, k * PERIOD)
+        for _ in range(5):
+            s = model.rk4_step(s, res.duty * robot.supply_voltage, PERIOD / 5, robot)
+        ths.append(s[2])
+        duties.append(res.duty)
+    return np.arange(len(ths)) * PERIOD, np.array(ths), np.array(duties)
+
+
+def test_observer_speed_stops_the_chatter_that_encoder_speed_causes(robot):
+    """The encoders' 50 ms differenced speed in the LQR's large speed gain makes the duty
+    chatter between the limits; the observer's speed does not."""
+    t, th, duty = closed_loop_encoders(BalanceController(robot, speed_source='encoder'), robot)
+    chatter = float(np.std(duty[t >= 2.0]))
+    assert chatter > 0.5, f'encoder speed: duty std {chatter:.3f} (expected chatter)'
+    t, th, duty = closed_loop_encoders(BalanceController(robot, speed_source='observer'), robot)
+    calm = float(np.std(duty[t >= 2.0]))
+    assert calm < 0.05, f'observer speed: duty std {calm:.3f}'
+    assert np.max(np.abs(th[t >= 1.5])) < math.radians(2), np.degrees(np.max(np.abs(th[t >= 1.5])))
+    ctrl = BalanceController(robot, mode='pid')
+    t, th, duty = closed_loop_encoders(ctrl, robot, t_end=5.0)
+    assert np.max(np.abs(th[t >= 3.0])) < math.radians(3) and np.std(duty[t >= 2.0]) < 0.05
+
+
+def test_observer_tracks_the_true_speed(robot):
+    from bb_control.observer import StateObserver
+    lin = model.linearized_model(robot)
+    obs = StateObserver(lin, PERIOD)
+    s = np.array([0.0, 0.0, 0.0, 0.0])
+    tick = 2 * math.pi / 562
+    errors, speeds = [], []
+    K = lqr_gain(robot)
+    for k in range(400):
+        u = 3.0 * math.sin(2 * math.pi * 1.5 * k * PERIOD) - float(K @ s)   # the true state
+        phi = s[0] / robot.wheel_radius - s[2]
+        x_meas = robot.wheel_radius * (round(phi / tick) * tick + s[2])
+        est = obs.update(u_prev if k else 0.0, [x_meas, s[2], s[3]])
+        errors.append(est[1] - s[1])
+        speeds.append(s[1])
+        u_prev = u
+        for _ in range(5):
+            s = model.rk4_step(s, u, PERIOD / 5, robot)
+    rms = float(np.sqrt(np.mean(np.square(errors[100:]))))
+    peak = float(np.max(np.abs(s)))
+    assert rms < 0.005, f'speed error RMS {rms:.5f} m/s (speed RMS {np.std(speeds):.4f})'
+    assert np.std(speeds) > 10 * rms, (rms, np.std(speeds))
+    assert peak > 0.01, s   # the robot really moved
+    with pytest.raises(ValueError, match='period'):
+        StateObserver(lin, 0.0)

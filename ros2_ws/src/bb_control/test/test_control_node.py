@@ -225,7 +225,8 @@ def test_mode_switch_and_refused_values(rig):
                                 ('fall_angle', math.nan, 'fall_angle'),
                                 ('rearm_angle', 1.0, 'smaller'),
                                 ('lqr__q_diag', [1.0, 1.0, 1.0], '4 finite'),
-                                ('lqr__q_diag', [1.0, -1.0, 1.0, 1.0], '4 finite')]:
+                                ('lqr__q_diag', [1.0, -1.0, 1.0, 1.0], '4 finite'),
+                                ('speed_source', 'gps', 'speed_source')]:
         res = rig.set_params(**{name: value})
         assert not res[0].successful, f'{name}={value} accepted'
         assert reason in res[0].reason, res[0].reason
