@@ -5,19 +5,14 @@ physics, lockstep) runs as the real graph (five processes over DDS) and on the b
 (one process, the same cores). Compared: the /tilt sequence (by the stamps of /imu/data),
 the true tilt /sim/tilt of every sample, and the final wheel state.
 
-Two things of the graph are races, not data flow, and are read off the graph run and given
-to the batch run so that both do the same thing:
-
-- the start: the sim publishes its first sample before DDS has matched the subscribers, so
-  the first sample the nodes receive is found from the first estimate's stamp (the estimator
-  publishes from its 50th raw sample; the IMU drops its first one);
-- the order in which the controller handles /joint_states and /imu/data of the first
-  estimated samples: until it has taken one estimate, an estimate that comes after its
-  sample's joint states is answered [0, 0] and dropped (found from the controller's counters
-  of "no estimate" answers and duplicates).
-
-With those, the data flow is the same and the comparison is exact (to the last bit): any
-difference is a difference of the data flow, and the assertion says where it starts.
+The graph's start-up is a race, not data flow: the sim publishes its first samples before
+DDS has matched every subscription (each node starts with the first sample it hears), and
+until the controller has taken an estimate, an estimate that reaches it after its sample's
+joint states is answered [0, 0] and dropped, while the sim, answered, goes on. Which sample
+each node started with and the first sample the controller computed a command for are read
+off the graph run (:func:`start_up_of`) and given to the batch run. Everything after that is
+data flow, and the comparison is exact (to the last bit): any difference is a difference of
+the data flow, and the assertion says where it starts.
 """
 
 from __future__ import annotations
@@ -36,6 +31,29 @@ INITIAL_TILT = 0.05
 SEED = 0
 RATE = 200.0
 INIT_SAMPLES = 50     # the estimator's default start-up samples
+ATTEMPTS = 3
+
+
+def unclean_start(g: dict, period_ns: int) -> str | None:
+    """Why this graph run's start cannot be replicated (None: it can).
+
+    During the start-up the sim advances on the controller's [0, 0] answers to the joint
+    states and does not wait for the IMU -> estimator path; on a loaded machine the estimator
+    can then fall more than its queue (keep last 5) behind and lose raw samples. Which ones is
+    not observable from outside, so such a run is not compared (and the test runs the graph
+    again). Clean: the estimator took every raw sample from the imu node's first one on.
+    """
+    raw_k = [st // period_ns for st, _, _ in g['raw']]
+    est_k = [st // period_ns for st in g['est_stamps']]
+    if est_k[0] - raw_k[0] != INIT_SAMPLES - 1:
+        return (f'estimator start-up from raw sample {raw_k[0]} to its first estimate at '
+                f'{est_k[0]}: not {INIT_SAMPLES} samples')
+    missing = sorted(set(k for k in raw_k if k >= est_k[0]) - set(est_k))
+    if missing:
+        return f'no estimate for raw samples {missing[:5]}'
+    if any('re-initialising' in v for v in g['logs'].values()):
+        return 'the estimator re-initialised'
+    return None
 
 
 @pytest.mark.timeout(240)
@@ -43,31 +61,38 @@ def test_batch_path_reproduces_the_lockstep_graph(ros_domain):
     from bb_bench import graph
     from bb_sim import batch
 
-    g = graph.run_lockstep(ros_domain, DURATION, estimator='kalman', controller='lqr',
-                           seed=SEED, initial_tilt=INITIAL_TILT, sensor_rate=RATE, full=True,
-                           sim_first=True, lockstep_timeout=12.0)
-    logs = '\n'.join(f'--- {k}:\n{v[-800:]}' for k, v in g['logs'].items())
-    assert g['est_stamps'], f'the graph published no estimate\n{logs}'
-    assert len(g['tilt']) == len(g['est_stamps']), (
-        f'/tilt ({len(g["tilt"])}) and /imu/data ({len(g["est_stamps"])}) counts differ: '
-        f'the recorder lost messages')
     period_ns = int(round(1e9 / RATE))
-    first_est_k = g['est_stamps'][0] // period_ns
-    first_sample = first_est_k - INIT_SAMPLES
+    attempts = []
+    for _ in range(ATTEMPTS):
+        g = graph.run_lockstep(ros_domain, DURATION, estimator='kalman', controller='lqr',
+                               seed=SEED, initial_tilt=INITIAL_TILT, sensor_rate=RATE,
+                               full=True, sim_first=True, lockstep_timeout=12.0)
+        logs = '\n'.join(f'--- {k}:\n{v[-800:]}' for k, v in g['logs'].items())
+        assert g['est_stamps'] and g['raw'], f'the graph published no estimate\n{logs}'
+        assert len(g['tilt']) == len(g['est_stamps']), (
+            f'/tilt ({len(g["tilt"])}) and /imu/data ({len(g["est_stamps"])}) counts differ: '
+            f'the recorder lost messages')
+        why = unclean_start(g, period_ns)
+        if why is None:
+            break
+        attempts.append(why)
+    else:
+        pytest.fail(f'no clean start-up of the graph in {ATTEMPTS} runs: {attempts}')
+    starts = start_up_of(g, period_ns)
+    cfg = dict(duration=DURATION, initial_tilt=INITIAL_TILT, seed=SEED, imu_seed=SEED,
+               sensor_rate=RATE)
+    b = batch.run(batch.BatchConfig(**cfg, **starts))
     ctrl = g['status'].get('/balance_controller/status', {}).get('counters', {})
-    zeros = ctrl.get('zero_no_estimate')
-    assert zeros is not None, f'no controller status heard: {g["status"]}'
-    # estimates that lost the race against their joint states before the first one was taken
-    lost = ctrl.get('duplicates', 0)
-    assert zeros == first_est_k - first_sample + lost, (
-        f'controller counters {ctrl} do not fit a start at sample {first_sample} with the first '
-        f'estimate at sample {first_est_k}')
-    assert 'reinit' not in logs and 're-initialising' not in logs, (
-        f'the estimator re-initialised in the graph (lost samples at the start):\n{logs}')
-
-    b = batch.run(batch.BatchConfig(duration=DURATION, initial_tilt=INITIAL_TILT, seed=SEED,
-                                    imu_seed=SEED, sensor_rate=RATE, first_sample=first_sample,
-                                    lost_first_estimates=lost))
+    # the plant: the wheels of every sample (they carry every command applied)
+    batch_wheels = {int(st): tuple(w) for st, w in zip(b.stamp_ns, b.wheel_angle)}
+    wdiff = [st for st, pos, _ in g['sim_joint'] if st in batch_wheels
+             and tuple(pos) != batch_wheels[st]]
+    graph_cmds = [d[0] for d in g['pwm'] if d[0] != 0.0][:3]
+    batch_cmds = [float(d) for d in b.duty if d != 0.0][:3]
+    assert not wdiff, (
+        f'the wheels differ from sample {wdiff[0] // period_ns} on ({len(wdiff)} samples; '
+        f'starts {starts}; first commands graph {graph_cmds}, batch {batch_cmds}; '
+        f'controller counters {ctrl}; sim {g["status"].get("/sim/status")})')
     # /tilt by stamp
     batch_tilt = {int(s): v for s, v in zip(b.stamp_ns, b.estimate) if not np.isnan(v)}
     graph_tilt = dict(zip(g['est_stamps'], g['tilt']))
@@ -80,8 +105,8 @@ def test_batch_path_reproduces_the_lockstep_graph(ros_domain):
     assert not diffs, (
         f'/tilt differs at {len(diffs)} of {len(common)} stamps, first at '
         f'{diffs[0][0] * 1e-9:.3f} s by {diffs[0][1]:.3e} rad, largest '
-        f'{max(abs(d) for _, d in diffs):.3e} rad (first sample {first_sample}, {lost} first estimates lost, '
-        f'controller counters {ctrl})')
+        f'{max(abs(d) for _, d in diffs):.3e} rad (starts {starts}, '
+        f'controller counters {ctrl})\n{logs}')
     # the truth, sample by sample: /sim/tilt arrives with /sim/joint_states (one per sample)
     assert len(g['sim_tilt']) == len(g['sim_joint']), (
         f'the recorder heard {len(g["sim_tilt"])} /sim/tilt and {len(g["sim_joint"])} '
@@ -103,3 +128,54 @@ def test_batch_path_reproduces_the_lockstep_graph(ros_domain):
         f'{fin["wheel_speed"]}')
     assert g['sim_tilt'][-1] == fin['tilt'], (
         f'final tilt differs: graph {g["sim_tilt"][-1]!r}, batch {fin["tilt"]!r}')
+
+
+def start_up_of(g: dict, period_ns: int) -> dict:
+    """The outcomes of the graph's start-up races, read off its run (see module docstring).
+
+    - the encoders' (and the controller's) first sample: the sim counts the samples it had
+      to time out on before the first answer (before its first estimate the controller answers
+      every joint state at once);
+    - the first sample the controller computed a command for: the first sample after which the
+      graph's wheels differ from a batch run with the motors off (the plant is deterministic);
+    - the imu node's first sample: the one whose batch run gives the graph's first raw sample
+      (the noise sequence depends on how many samples the model has drawn);
+    - the estimator's first raw sample: 49 before its first estimate (50 start-up samples).
+    """
+    from bb_sim import batch
+    base = dict(duration=DURATION, initial_tilt=INITIAL_TILT, seed=SEED, imu_seed=SEED,
+                sensor_rate=RATE)
+    first_enc = int(g['status']['/sim/status']['lockstep_startup_timeouts'])
+    moved = None
+    js = {st: pos for st, pos, _ in g['sim_joint']}
+    with batch.BatchGraph(batch.BatchConfig(**base, first_sample=10 ** 9)) as bg:
+        plant = bg.plant
+        plant.reset(INITIAL_TILT)
+        plant.hold(True)
+        for k in range(int(round(DURATION * RATE)) + 1):
+            if plant.held and plant.t >= 0.3 - 0.5 * plant.dt:
+                plant.hold(False)
+            st = batch.sim_stamp_ns(plant.step_count, plant.physics_rate)
+            s = plant.sample()
+            if st in js and tuple(js[st]) != tuple(s.wheel_angle):
+                moved = k
+                break
+            plant.step_sensor_period(0.0, 0.0)
+    # never: the controller never took an estimate (every one lost the race), motors off
+    first_control = 10 ** 9 if moved is None else moved - 1
+    first_est_k = g['est_stamps'][0] // period_ns
+    raw_k = g['raw'][0][0] // period_ns
+    for first_imu in range(raw_k - 1, -1, -1):
+        probe = batch.run(batch.BatchConfig(**dict(base, duration=(raw_k + 1) / RATE),
+                                            first_imu_sample=first_imu,
+                                            first_encoder_sample=10 ** 9))
+        if tuple(probe.raw_gyro[raw_k]) == tuple(g['raw'][0][1]) and \
+                tuple(probe.raw_accel[raw_k]) == tuple(g['raw'][0][2]):
+            break
+    else:
+        raise AssertionError(f'no start of the imu node reproduces its first raw sample '
+                             f'{g["raw"][0]}')
+    return dict(first_imu_sample=first_imu,
+                first_estimator_sample=first_est_k - (INIT_SAMPLES - 1),
+                first_encoder_sample=first_enc,
+                lost_first_estimates=max(0, first_control - first_est_k))

@@ -44,6 +44,7 @@ class Recorder:
         self.clock = []              # (wall monotonic, sim ns)
         self.tilt = []               # /tilt values (no stamp on Float64)
         self.est_stamps = []         # /imu/data stamps (the estimates' samples)
+        self.raw = []                # /imu/data_raw: (stamp ns, gyro xyz, accel xyz)
         self.sim_tilt = []
         self.sim_joint = []          # (stamp ns, positions, velocities)
         self.pwm = []
@@ -54,6 +55,7 @@ class Recorder:
             n.create_subscription(Float64, '/tilt', lambda m: self.tilt.append(m.data), deep)
             n.create_subscription(Imu, '/imu/data',
                                   lambda m: self.est_stamps.append(_stamp(m)), deep)
+            n.create_subscription(Imu, '/imu/data_raw', self._on_raw, deep)
             n.create_subscription(Float64, '/sim/tilt',
                                   lambda m: self.sim_tilt.append(m.data), deep)
             n.create_subscription(JointState, '/sim/joint_states', self._on_joints, deep)
@@ -68,6 +70,10 @@ class Recorder:
 
     def _on_clock(self, msg) -> None:
         self.clock.append((time.monotonic(), msg.clock.sec * 1_000_000_000 + msg.clock.nanosec))
+
+    def _on_raw(self, msg) -> None:
+        g, a = msg.angular_velocity, msg.linear_acceleration
+        self.raw.append((_stamp(msg), (g.x, g.y, g.z), (a.x, a.y, a.z)))
 
     def _on_joints(self, msg) -> None:
         self.sim_joint.append((_stamp(msg), tuple(msg.position), tuple(msg.velocity)))
@@ -151,6 +157,7 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
             rec.spin_for(0.05)
         rec.spin_for(0.3)   # the last messages
         out = {'clock': rec.clock, 'tilt': rec.tilt, 'est_stamps': rec.est_stamps,
+               'raw': rec.raw,
                'sim_tilt': rec.sim_tilt, 'sim_joint': rec.sim_joint, 'pwm': rec.pwm}
         st = {k: json.loads(v) for k, v in rec.status.items()}
         out['status'] = st

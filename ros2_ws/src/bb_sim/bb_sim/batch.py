@@ -71,7 +71,11 @@ class BatchConfig:
     sees a still IMU) and the profile starts then (not what the sim node does).
     ``command_timeout`` is the sim's (motors to 0 when the last command is older).
     ``first_sample``: the first sample the other nodes receive (in the graph the samples
-    published before DDS matched the subscribers are lost; 0 = all received).
+    published before DDS matched the subscribers are lost; 0 = all received); per node:
+    ``first_imu_sample`` (first ``/sim/imu`` the imu node gets), ``first_estimator_sample``
+    (first ``/imu/data_raw`` the estimator takes: not before ``first_imu_sample + 1``),
+    ``first_encoder_sample`` (first ``/sim/joint_states`` of the encoders and so of the
+    controller); None = from ``first_sample``.
     ``lost_first_estimates``: how many of the first estimates reach the controller after the
     joint states of their sample. Until the controller has taken an estimate, such an estimate
     is answered [0, 0] by the joint-state rule and then dropped as already answered (the node
@@ -102,6 +106,9 @@ class BatchConfig:
     rig_hold: bool = False
     command_timeout: float = 0.1
     first_sample: int = 0
+    first_imu_sample: int | None = None
+    first_estimator_sample: int | None = None
+    first_encoder_sample: int | None = None
     lost_first_estimates: int = 0
     stop_when_fallen: bool = False
 
@@ -140,6 +147,7 @@ class BatchResult:
     answered: np.ndarray
     cut: np.ndarray
     gyro_bias_true: np.ndarray
+    wheel_angle: np.ndarray
     raw_gyro: np.ndarray
     raw_accel: np.ndarray
     stamp_ns: np.ndarray
@@ -322,6 +330,7 @@ class BatchGraph:
         push_i = 0
         rec = {k: np.full(n, np.nan) for k in ('t', 'tilt', 'tilt_rate', 'x', 'estimate',
                                                'accel_angle', 'gyro_y', 'duty', 'bias')}
+        wheels = np.full((n, 2), np.nan)
         raw_g = np.full((n, 3), np.nan)
         raw_a = np.full((n, 3), np.nan)
         stamps = np.zeros(n, dtype=np.int64)
@@ -338,6 +347,11 @@ class BatchGraph:
         last_k = n - 1
         half_dt = 0.5 * plant.dt
         lost = 0
+        first_imu = cfg.first_sample if cfg.first_imu_sample is None else cfg.first_imu_sample
+        first_est = first_imu + 1 if cfg.first_estimator_sample is None \
+            else cfg.first_estimator_sample
+        first_enc = cfg.first_sample if cfg.first_encoder_sample is None \
+            else cfg.first_encoder_sample
         for k in range(n):
             # sim, _before_period(): release (and a held rig's start), scheduled pushes
             if plant.held and plant.t >= cfg.release_time - half_dt:
@@ -356,13 +370,16 @@ class BatchGraph:
             rec['tilt'][k] = s.tilt
             rec['tilt_rate'][k] = s.tilt_rate
             rec['x'][k] = s.x
+            wheels[k] = s.wheel_angle
             answer = None
-            if k >= cfg.first_sample:
+            estimate = None
+            joints = None
+            if k >= first_enc:
                 # encoders (/sim/joint_states -> /joint_states)
                 dt_enc = None if enc_last_ns is None else (t_ns - enc_last_ns) * 1e-9
                 enc_last_ns = t_ns
-                pos, vel = self.encoders.update(s.wheel_angle, dt_enc)
-                estimate = None
+                joints = self.encoders.update(s.wheel_angle, dt_enc)
+            if k >= first_imu:
                 # imu (/sim/imu -> /imu/data_raw) -> estimator (/imu/data, /tilt)
                 if imu_last_ns is None:
                     imu_last_ns = t_ns            # the first sample only starts the clock
@@ -379,27 +396,32 @@ class BatchGraph:
                     rec['bias'][k] = float(self.imu.gyro_bias[1])
                     raw_g[k] = gyro
                     raw_a[k] = accel
-                    if self.runner.process(t_ns, gyro, accel):
+                    if k >= first_est and self.runner.process(t_ns, gyro, accel):
                         theta = self.filter.angle
                         if math.isnan(init_bias) and self.filter.stats is not None:
                             init_bias = self.filter.stats.bias
                         rec['estimate'][k] = theta
                         estimate = (theta, self.runner.rate_y)
-                # balance_controller: /joint_states and /imu/data of this sample, in the
-                # configured order (the graph's order is a race; see module docstring)
-                if estimate is not None and self.shell.newest_est_ns is None \
-                        and lost < cfg.lost_first_estimates:
-                    lost += 1         # this estimate comes after its sample's joint states
-                    answer = self.shell.on_joint_states(t_ns, pos, vel)
-                    a = self.shell.on_estimate(t_ns, *estimate)
-                elif estimate is not None and self.shell.newest_est_ns is None:
-                    answer = self.shell.on_estimate(t_ns, *estimate)
-                    a = self.shell.on_joint_states(t_ns, pos, vel)
-                else:
-                    answer = self.shell.on_joint_states(t_ns, pos, vel)
-                    a = None if estimate is None else self.shell.on_estimate(t_ns, *estimate)
-                if answer is None:
-                    answer = a
+            # balance_controller: /joint_states and /imu/data of this sample, joint states
+            # first except for the race at the start (see BatchConfig.lost_first_estimates)
+            sh = self.shell
+            if joints is None:
+                if estimate is not None:
+                    answer = sh.on_estimate(t_ns, *estimate)
+            elif estimate is not None and sh.newest_est_ns is None \
+                    and lost < cfg.lost_first_estimates:
+                lost += 1         # this estimate comes after its sample's joint states
+                answer = sh.on_joint_states(t_ns, *joints)
+                a = sh.on_estimate(t_ns, *estimate)
+                answer = a if answer is None else answer
+            elif estimate is not None and sh.newest_est_ns is None:
+                answer = sh.on_estimate(t_ns, *estimate)
+                a = sh.on_joint_states(t_ns, *joints)
+                answer = a if answer is None else answer
+            else:
+                answer = sh.on_joint_states(t_ns, *joints)
+                a = None if estimate is None else sh.on_estimate(t_ns, *estimate)
+                answer = a if answer is None else answer
             # sim: the first /wheel_pwm after the sample (or a lockstep timeout), then
             # _command(): the last valid command, zero once older than command_timeout
             if answer is None:
@@ -428,7 +450,8 @@ class BatchGraph:
             t=rec['t'][:m], tilt=rec['tilt'][:m], tilt_rate=rec['tilt_rate'][:m],
             x=rec['x'][:m], estimate=rec['estimate'][:m], accel_angle=rec['accel_angle'][:m],
             gyro_y=rec['gyro_y'][:m], duty=rec['duty'][:m], answered=answered[:m],
-            cut=cut[:m], gyro_bias_true=rec['bias'][:m], raw_gyro=raw_g[:m],
+            cut=cut[:m], gyro_bias_true=rec['bias'][:m], wheel_angle=wheels[:m],
+            raw_gyro=raw_g[:m],
             raw_accel=raw_a[:m], stamp_ns=stamps[:m], init_bias=init_bias, fell=fell,
             fall_time=fall_time, unanswered=unanswered, final_state=final)
 
