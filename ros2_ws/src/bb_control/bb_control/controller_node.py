@@ -20,9 +20,9 @@ Answering rules (each sample stamp is answered at most once, so lockstep is dete
 - a pending estimate older than ``pending_timeout`` (wall clock) is computed with the newest
   joint state;
 - a sim-time watchdog publishes [0, 0] when the newest estimate is older than
-  ``input_timeout`` and no command was published for ``input_timeout`` (sim time): while joint
-  states flow, their zero answers are the cut, and no extra message can be mistaken by a
-  lockstep sim for the answer to a later sample.
+  ``input_timeout`` and neither a joint state arrived nor a command was published for
+  ``input_timeout`` (sim time): while joint states flow, their zero answers are the cut, and no
+  extra message can be mistaken by a lockstep sim for the answer to a later sample.
 
 A sample stamp earlier than the newest one by more than one second is a sim reset: the
 controller restarts (not armed until upright).
@@ -389,11 +389,13 @@ class BalanceControllerNode(Node):
         if now_ns - self._newest_est_ns <= self.ctrl.limits.input_timeout * 1e9 + 1:
             return
         reason = 'stale estimate'
-        # Publish only when nothing else did for input_timeout of sim time: while joint states
-        # flow their zero answers cover the cut, and an extra zero could be taken by a lockstep
-        # sim as the answer to a later sample.
-        if self._last_pub_sim_ns is not None and \
-                now_ns - self._last_pub_sim_ns <= self.ctrl.limits.input_timeout * 1e9 + 1:
+        # Publish only when joint states stopped too and nothing else was published for
+        # input_timeout of sim time: while joint states flow their zero answers are the cut, and
+        # an extra zero could be taken by a lockstep sim as the answer to a later sample.
+        timeout_ns = self.ctrl.limits.input_timeout * 1e9 + 1
+        if self._newest_js_ns is not None and now_ns - self._newest_js_ns <= timeout_ns:
+            return
+        if self._last_pub_sim_ns is not None and now_ns - self._last_pub_sim_ns <= timeout_ns:
             return
         if not self._watchdog_cut:
             self._warn('stale', f'motors cut: {reason} (newest estimate '
