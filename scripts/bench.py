@@ -127,6 +127,13 @@ def report_latency(res: dict) -> str:
 
 
 # ----------------------------------------------------------------------------------- simspeed
+#: The estimator of the simulation-speed run: with the seed-tuned Kalman filter the robot
+#: falls, its IMU saturates on the impact, the estimator drops those samples, the controller
+#: does not answer them, and the lockstep sim waits lockstep_timeout for each (a stall, not
+#: speed). With this one the robot balances for the whole run.
+SIMSPEED_ESTIMATOR = ('complementary', {'time_constant': 0.5})
+
+
 def run_simspeed(domain: int | None = None, seconds: float = SIMSPEED_SECONDS,
                  rate: float = 200.0, executor: str = EXECUTOR, progress=print) -> dict:
     """Lockstep graph RTF beside bare PyBullet, the bb_sim plant alone and the batch path."""
@@ -149,8 +156,10 @@ def run_simspeed(domain: int | None = None, seconds: float = SIMSPEED_SECONDS,
         wall = time.perf_counter() - t0
     out['plant'] = {'realtime_factor': seconds / wall, 'wall_s': wall}
     progress('simspeed: batch path (all cores, one process) ...')
+    kind, params = SIMSPEED_ESTIMATOR
     with batch.BatchGraph(batch.BatchConfig(duration=seconds, sensor_rate=rate,
-                                            initial_tilt=0.05)) as bg:
+                                            initial_tilt=0.05, estimator=kind,
+                                            estimator_params=dict(params))) as bg:
         t0 = time.perf_counter()      # the run only (not PyBullet's start-up)
         bg.run()
         wall = time.perf_counter() - t0
@@ -158,7 +167,8 @@ def run_simspeed(domain: int | None = None, seconds: float = SIMSPEED_SECONDS,
     progress(f'simspeed: node graph in lockstep, {seconds:g} sim s ...')
     with common.Domain(domain) as dom:
         g = graph.run_lockstep(dom.domain_id, seconds + 0.5, sensor_rate=rate,
-                               executor=executor, full=False)
+                               executor=executor, full=False, initial_tilt=0.05,
+                               estimator=kind, estimator_params=dict(params))
     c = g['clock']
     # from 0.5 s of sim time on (the start waits for DDS matching) to the end
     i0 = next((i for i, (_, ns) in enumerate(c) if ns >= 500_000_000), None)
@@ -182,6 +192,8 @@ def report_simspeed(res: dict) -> str:
             ['bare PyBullet, same robot and per-step I/O', f"{b['realtime_factor']:.1f}",
              f"{b['physics_steps_per_s']:.0f} physics steps/s"]]
     s = table(rows, ['at %g Hz samples, 1 kHz physics' % res['rate'], 'sim s / wall s', ''])
+    s += (f'\n(LQR, {SIMSPEED_ESTIMATOR[0]} filter {SIMSPEED_ESTIMATOR[1]}, robot balancing '
+          f'from 0.05 rad)')
     s += f"\ngraph / bare PyBullet: {g['realtime_factor'] / b['realtime_factor']:.3f}"
     s += '\n' + _verdict(g['realtime_factor'] >= TARGET_LOCKSTEP_RTF,
                          f"lockstep {g['realtime_factor']:.2f}x real time >= "

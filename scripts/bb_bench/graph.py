@@ -99,6 +99,7 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
                  sensor_rate: float = 200.0, physics_rate: float = 1000.0,
                  executor: str = 'events', full: bool = False, sim_params: dict | None = None,
                  sim_first: bool = False, lockstep_timeout: float = LOCKSTEP_TIMEOUT,
+                 estimator_params: dict | None = None,
                  timeout: float = 120.0, progress=print) -> dict:
     """Run the graph in lockstep for ``duration`` sim seconds; returns what was recorded.
 
@@ -120,7 +121,9 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
         'imu': bbt.node_command('bb_imu', 'imu_node', params={'use_sim_time': True, 'seed': seed},
                                 params_files=[robot]),
         'encoders': bbt.node_command(_find_encoder_package(), 'encoder_node', **common),
-        'estimator': bbt.node_command('bb_kalman', ESTIMATORS[estimator], **common),
+        'estimator': bbt.node_command('bb_kalman', ESTIMATORS[estimator],
+                                      params={'use_sim_time': True, **(estimator_params or {})},
+                                      params_files=[robot]),
         'controller': bbt.node_command('bb_control', CONTROLLERS[controller], **common),
     }
     sp = {'use_sim_time': False, 'lockstep': True, 'seed': seed, 'duration': float(duration),
