@@ -281,3 +281,20 @@ def test_lagging_estimator_falls_back_in_step(rig):
     rig.send_imu(t, 0.1, 0.0)
     rig.wait(lambda: len(rig.pwm) > n, 5.0, 'estimate not answered')
     assert rig.pwm[-1][0] > 0.0, rig.pwm[-1]
+
+
+def test_pending_estimate_uses_the_newest_joint_state_after_its_timeout(rig):
+    robot = load_robot_params()
+    ref = BalanceController(robot, mode='lqr')
+    t = rig.warm_up(T0_NS)
+    got = rig.sample(t, 0.1, 0.2, 0.3, 1.0)
+    assert got == pytest.approx(ref.step(0.1, 0.2, 0.3, 1.0, t * 1e-9).duty, abs=1e-9)
+    t += PERIOD_NS
+    n = len(rig.pwm)
+    rig.send_clock(t)
+    rig.send_imu(t, 0.09, 0.1)          # its joint state never comes
+    rig.wait(lambda: len(rig.pwm) > n, 5.0, 'pending estimate never answered')
+    want = ref.step(0.09, 0.1, 0.3, 1.0, t * 1e-9).duty     # with the newest joint state
+    assert rig.pwm[-1][0] == pytest.approx(want, abs=1e-9), (rig.pwm[-1], want)
+    rig.wait(lambda: rig.status and rig.status[-1]['counters'].get('pending_timeouts') == 1,
+             5.0, 'pending timeout counted')
