@@ -69,7 +69,8 @@ def run_latency(domain: int | None = None, rates=RATES, seconds: float = LATENCY
     with common.Domain(domain) as dom:
         for rate in rates:
             for kind in ('relay', 'graph'):
-                progress(f'latency: {kind} at {rate:g} Hz, {seconds:g} s ({executor} executor) ...')
+                progress(f'latency: {kind} at {rate:g} Hz, {seconds:g} s '
+                         f'({executor} executor) ...')
                 r = latency.measure(kind, rate, seconds, dom.domain_id, executor=executor,
                                     estimator=estimator, controller=controller, warmup=warmup)
                 out['runs'].append(r)

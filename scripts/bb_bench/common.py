@@ -89,7 +89,9 @@ def table(rows: Iterable[Sequence], header: Sequence[str]) -> str:
     rows = [[str(c) for c in r] for r in rows]
     widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h)
               for i, h in enumerate(header)]
-    line = lambda cells: '| ' + ' | '.join(c.ljust(w) for c, w in zip(cells, widths)) + ' |'  # noqa: E731
+
+    def line(cells):
+        return '| ' + ' | '.join(c.ljust(w) for c, w in zip(cells, widths)) + ' |'
     out = [line(header), '|' + '|'.join('-' * (w + 2) for w in widths) + '|']
     out += [line(r) for r in rows]
     return '\n'.join(out)

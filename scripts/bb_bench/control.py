@@ -168,7 +168,8 @@ def report(res: dict) -> str:
                      fmt(math.degrees(r['steady_rms_tilt']), 3)
                      + (' (fell)' if r['steady_fell'] else ''),
                      fmt(r['steady_rms_duty'], 3)])
-    s = table(rows, ['controller', 'drive', 'estimator', 'settle s (0.15 rad)', 'max tilt rad (default)',
+    s = table(rows, ['controller', 'drive', 'estimator', 'settle s (0.15 rad)',
+                     'max tilt rad (default)',
                      'max tilt rad (rearm wide)', 'of bound', 'max push N s',
                      'steady RMS tilt deg', 'steady RMS duty'])
     s += (f'\nbound: full {12:.0f} V bang-bang on the nonlinear model recovers up to '

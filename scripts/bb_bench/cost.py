@@ -9,7 +9,6 @@ floor of any per-call figure here).
 
 from __future__ import annotations
 
-import math
 import statistics
 import time
 

@@ -10,9 +10,9 @@ models, estimator and controller cores as the graph, in lockstep):
   ``DRIFT_WALK``, ten times the IMU default, plus the default constant bias); the loop's
   estimator is ``LOOP_ESTIMATOR``.
 
-The rig runs with the Kalman filter in the loop; every estimator is then run over the *same* raw IMU
-samples (``/imu/data_raw`` as recorded) through its own ``EstimatorRunner``, so all see the
-same data (in the rig there is no feedback, so this equals running each in the loop).
+The rig runs with the Kalman filter in the loop; every estimator is then run over the *same*
+raw IMU samples (``/imu/data_raw`` as recorded) through its own ``EstimatorRunner``, so all
+see the same data (in the rig there is no feedback, so this equals running each in the loop).
 Beside them: the accelerometer-only angle ``atan2(-ax, az)`` of each sample and the
 gyro-integrated angle (started, like the filters, from the mean of the start-up samples: angle
 from their mean specific force, bias = their mean rate, then ``theta += (rate - bias) dt``).

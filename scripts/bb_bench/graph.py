@@ -14,7 +14,6 @@ the matching, and the sample the nodes first received is found afterwards from t
 from __future__ import annotations
 
 import contextlib
-import os
 import time
 
 LOCKSTEP_TIMEOUT = 3.0   # s wall: the sim's wait for the first answer (covers DDS matching)

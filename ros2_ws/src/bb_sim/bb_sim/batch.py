@@ -81,8 +81,9 @@ class BatchConfig:
     is answered [0, 0] by the joint-state rule and then dropped as already answered (the node
     only notes an estimate it has not answered); in the graph this is a race between the two
     paths. 0: the first estimate is taken (once one is, the order no longer matters).
-    ``stop_when_fallen`` ends the run at the first sample beyond the controller's fall angle. ``imu`` / ``encoder`` / ``estimator_params`` /
-    ``controller_params`` are keyword overrides of the cores' configurations.
+    ``stop_when_fallen`` ends the run at the first sample beyond the controller's fall angle.
+    ``imu`` / ``encoder`` / ``estimator_params`` / ``controller_params`` are keyword overrides
+    of the cores' configurations.
     """
 
     duration: float = 5.0
