@@ -169,10 +169,12 @@ def run_simspeed(domain: int | None = None, seconds: float = SIMSPEED_SECONDS,
     with common.Domain(domain) as dom:
         g = graph.run_lockstep(dom.domain_id, seconds + 0.5, sensor_rate=rate,
                                executor=executor, full=False, initial_tilt=0.05,
+                               heard_span=True,
                                estimator=kind, estimator_params=dict(params))
     c = g['clock']
-    # from 0.5 s of sim time on (the start waits for DDS matching) to the end
-    i0 = next((i for i, (_, ns) in enumerate(c) if ns >= 500_000_000), None)
+    # from 0.5 s of sim time after the first /clock heard (the start waits for DDS matching)
+    i0 = next((i for i, (_, ns) in enumerate(c) if ns >= c[0][1] + 500_000_000), None) \
+        if c else None
     if i0 is None or len(c) - i0 < 2:
         raise RuntimeError(f'lockstep graph: only {len(c)} /clock messages heard')
     wall = c[-1][0] - c[i0][0]

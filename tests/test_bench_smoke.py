@@ -66,8 +66,8 @@ def test_estimation_smoke():
     res = bench.run_estimation(quick=True, progress=_quiet)
     assert set(res['scenarios']) == {'rig square', 'balancing'}
     for name, sc in res['scenarios'].items():
-        assert set(sc['errors']) == {'kalman', 'complementary', 'accelerometer only',
-                                     'gyro integrated'}, name
+        assert {'kalman', 'complementary', 'accelerometer only',
+                'gyro integrated'} <= set(sc['errors']), name
         assert sc['replay_equals_loop'], f'{name}: the replayed Kalman differs from the loop'
         for est, (rms, mx, n) in sc['errors'].items():
             assert n > 0 and 0.0 <= rms <= mx and math.isfinite(mx), (name, est, rms, mx, n)

@@ -98,7 +98,7 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
                  sensor_rate: float = 200.0, physics_rate: float = 1000.0,
                  executor: str = 'events', full: bool = False, sim_params: dict | None = None,
                  sim_first: bool = False, lockstep_timeout: float = LOCKSTEP_TIMEOUT,
-                 estimator_params: dict | None = None,
+                 estimator_params: dict | None = None, heard_span: bool = False,
                  timeout: float = 120.0, progress=print) -> dict:
     """Run the graph in lockstep for ``duration`` sim seconds; returns what was recorded.
 
@@ -125,7 +125,10 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
                                       params_files=[robot]),
         'controller': bbt.node_command('bb_control', CONTROLLERS[controller], **common),
     }
-    sp = {'use_sim_time': False, 'lockstep': True, 'seed': seed, 'duration': float(duration),
+    # heard_span: the sim runs until stopped, and the run ends once the recorder has heard
+    # ``duration`` of sim time (so a recorder that matched late still hears all of it)
+    sp = {'use_sim_time': False, 'lockstep': True, 'seed': seed,
+          'duration': 0.0 if heard_span else float(duration),
           'initial_tilt': float(initial_tilt), 'sensor_rate': float(sensor_rate),
           'physics_rate': float(physics_rate), 'lockstep_timeout': float(lockstep_timeout)}
     sp.update(sim_params or {})
@@ -152,7 +155,8 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
         if not sim_first:
             procs['sim'] = bbt.NodeProcess(sim_cmd, env, name='graph-sim')
         end_ns = int(round(duration * 1e9))
-        while not rec.clock or rec.clock[-1][1] < end_ns:
+        while not rec.clock or (rec.clock[-1][1] - (rec.clock[0][1] if heard_span else 0)
+                                < end_ns):
             if procs['sim'].poll() is not None:
                 break
             _check(procs, deadline, f'sim time did not reach {duration} s')
