@@ -61,11 +61,11 @@ FALL_GRACE = 0.5             # s of sim time recorded after a fall before the ru
 STALL_TIMEOUT = 30.0         # s wall time without sim time advancing -> the graph stalled
 STARTUP_TIMEOUT = 60.0       # s wall time for the nodes to appear in the graph
 LATE_SAMPLE = 0.05           # s: the first /sim sample heard later than this is reported
-START_GATE_TIMEOUT = 60.0    # s wall: the sim's lockstep_timeout until the launcher starts it
+START_GATE_TIMEOUT = 20.0    # s wall: the sim's lockstep_timeout until the launcher starts it
 GATE_SETTLE = 1.0            # s wall for the other nodes to match the sim, after the launcher
 LOCKSTEP_TIMEOUT = 1.0       # s wall: the sim's lockstep_timeout once running (its default)
 MATCH_TIMEOUT = 20.0         # s wall time for DDS to match the launcher with the nodes
-PUSH_HEIGHT = 0.1            # m above the axle, where a push hits the body
+PUSH_HEIGHT = 0.15          # m above the axle, where a push hits the body (the sim's default)
 SIM_DURATION_MARGIN = 0.05   # s: the sim's own `duration` is the run's plus this
 DISCOVERY_PERIOD = 0.5       # s wall time between looks for new topics (status topics)
 
@@ -474,9 +474,13 @@ def _run(opts: Options, domain_id: int) -> RunResult:
             the launcher and the sim are matched (and GATE_SETTLE s more for the other nodes),
             the timeout goes back to LOCKSTEP_TIMEOUT and the launcher answers that sample
             with [0, 0]: every node then hears the run from the second sample on."""
-            deadline = time.monotonic() + STARTUP_TIMEOUT
+            deadline = time.monotonic() + START_GATE_TIMEOUT - 5.0
+            sim = graph.get('sim')
             while not monitor.sim_connected():
                 spin(0.05)
+                if sim.poll() == 0:
+                    sim.expected_exit = True
+                    return 'sim_unheard'   # it ran its whole duration without the launcher
                 if check_dead():
                     return 'node_failed'
                 if flag.signum is not None:
@@ -485,8 +489,12 @@ def _run(opts: Options, domain_id: int) -> RunResult:
                     warnings.append('lockstep start: the launcher never connected to the sim')
                     return 'running'
             spin(GATE_SETTLE)
-            if not monitor.set_sim_parameter('lockstep_timeout', LOCKSTEP_TIMEOUT, spin=spin):
-                warnings.append('lockstep start: could not set the sim\'s lockstep_timeout')
+            for _ in range(3):
+                if monitor.set_sim_parameter('lockstep_timeout', LOCKSTEP_TIMEOUT, spin=spin):
+                    break
+            else:
+                warnings.append('lockstep start: could not set the sim\'s lockstep_timeout '
+                                f'back to {LOCKSTEP_TIMEOUT:g} s')
             if monitor.sim_time == 0.0 and monitor.counts.get('/wheel_pwm', 0) == 0:
                 monitor.publish_zero()
             else:
@@ -560,7 +568,7 @@ def _run(opts: Options, domain_id: int) -> RunResult:
                 # The sim stops itself at its `duration` (a sample after ours): a normal end.
                 sim.expected_exit = True
                 spin(0.2)
-                ended_by = 'duration'
+                ended_by = 'duration' if monitor.series.true_tilt else 'sim_unheard'
                 break
             if check_dead():
                 ended_by = 'node_failed'
@@ -568,6 +576,9 @@ def _run(opts: Options, domain_id: int) -> RunResult:
             if now - last_discovery > DISCOVERY_PERIOD:
                 monitor.discover()
                 last_discovery = now
+                for topic in (monitor.revive() if len(kills) == len(opts.kills) else []):
+                    warnings.append(f'heard nothing on {topic} at t = {monitor.sim_time:.2f} s '
+                                    f'although connected: subscribed again')
             true_tilt = monitor.series.true_tilt
             while scanned < len(true_tilt) and fell_at is None:
                 ts, th = true_tilt[scanned]
@@ -623,6 +634,9 @@ def _run(opts: Options, domain_id: int) -> RunResult:
                                   release_time=opts.release_time, fall_angle=opts.fall_angle,
                                   sim_time=monitor.sim_time)
     figures.update(_status_figures(monitor))
+    if ended_by == 'sim_unheard':
+        warnings.append('the sim ran its whole duration but the launcher heard none of its '
+                        'samples (DDS matching failed): no figures')
     heard = monitor.series.true_tilt[0][0] if monitor.series.true_tilt else None
     if heard is not None and heard > LATE_SAMPLE:
         warnings.append(f'the launcher heard the sim only from t = {heard:.3f} s on (DDS '
@@ -631,7 +645,7 @@ def _run(opts: Options, domain_id: int) -> RunResult:
         exit_code = EXIT_SIGTERM if flag.signum == signal.SIGTERM else EXIT_SIGINT
     elif ended_by == 'node_failed' or failures:
         exit_code = EXIT_NODE_FAILED
-    elif ended_by == 'stalled':
+    elif ended_by in ('stalled', 'sim_unheard'):
         exit_code = EXIT_STALLED
     elif not figures['stayed_up']:
         exit_code = EXIT_FELL

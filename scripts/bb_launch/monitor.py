@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import struct
+from time import monotonic as _monotonic
 from dataclasses import dataclass, field
 
 from rclpy.node import Node
@@ -40,6 +41,9 @@ CONTRACT_TOPICS = {
 FIGURE_TOPICS = frozenset({'/sim/imu', '/imu/data', '/tilt', '/wheel_pwm', '/clock'})
 # Topics never recorded (ROS infrastructure).
 IGNORED_TOPICS = frozenset({'/rosout', '/parameter_events'})
+ESTIMATOR_TOPICS = frozenset({'/tilt', '/imu/data'})
+ESTIMATES_BY = 1.0    # s of sim time by which an estimator publishes (it initialises in ~0.25 s)
+REVIVE_AFTER = 2.0    # s wall of silence on a matched contract topic before re-subscribing
 HISTORY_DEPTH = 500   # deep queues: the monitor never drops what it could not read yet
 
 QOS_YAML = ('- history: 3\n  depth: 0\n  reliability: {rel}\n  durability: 2\n'
@@ -153,7 +157,11 @@ class Monitor:
         self.switch_results: list[dict] = []
         self.push_results: list[dict] = []
         self._subs = {}
+        self._specs = {}
         self._stamp = {}
+        self._last_rx: dict[str, float] = {}
+        self._created: dict[str, float] = {}
+        self._revived: dict[str, float] = {}
         self._zero_pub = self.node.create_publisher(
             import_message('std_msgs/msg/Float64MultiArray'), '/wheel_pwm',
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
@@ -178,11 +186,42 @@ class Monitor:
                          else ReliabilityPolicy.BEST_EFFORT)
         self._stamp[topic] = stamp_reader(cls)
         self.counts[topic] = 0
+        self._created[topic] = _monotonic()
         if self.recorder is not None:
             self.recorder.add_topic(topic, type_name,
                                     QOS_YAML.format(rel=1 if reliable else 2))
         handler = self._handler(topic, cls)
+        self._specs[topic] = (cls, handler, qos)
         self._subs[topic] = self.node.create_subscription(cls, topic, handler, qos, raw=True)
+
+    def revive(self, silent_for: float = REVIVE_AFTER) -> list[str]:
+        """Re-create the subscriptions of contract topics that hear nothing although matched.
+
+        Seen here under load: a subscription matched with its publisher (DDS says so) that
+        receives nothing, for seconds or for the whole run, while the graph runs. A new reader
+        gets matched afresh. Only while other topics flow (the graph is running). Returns the
+        topics re-created.
+        """
+        import time as _time
+        now = _time.monotonic()
+        if not self._last_rx or now - max(self._last_rx.values()) > 0.5:
+            return []
+        revived = []
+        for topic in CONTRACT_TOPICS:
+            sub = self._subs.get(topic)
+            if sub is None or sub.get_publisher_count() < 1:
+                continue
+            if topic in ESTIMATOR_TOPICS and self.sim_time < ESTIMATES_BY:
+                continue   # the estimator is silent while it initialises
+            since = self._last_rx.get(topic, self._created.get(topic, now))
+            if now - since > silent_for and now - self._revived.get(topic, 0.0) > silent_for:
+                cls, handler, qos = self._specs[topic]
+                self.node.destroy_subscription(sub)
+                self._subs[topic] = self.node.create_subscription(cls, topic, handler, qos,
+                                                                  raw=True)
+                self._revived[topic] = now
+                revived.append(topic)
+        return revived
 
     def unmatched(self, wanted: dict) -> list[str]:
         """Topics of ``wanted`` (topic -> publishers) whose subscription has fewer matches."""
@@ -265,6 +304,7 @@ class Monitor:
 
     def _record(self, topic: str, raw: bytes, stamp_ns) -> None:
         self.counts[topic] += 1
+        self._last_rx[topic] = _monotonic()
         if self.recorder is not None:
             log_ns = int(round(self.sim_time * 1e9))
             self.recorder.write(topic, raw, log_ns, stamp_ns if stamp_ns is not None else log_ns)
