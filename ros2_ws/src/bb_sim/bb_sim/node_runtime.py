@@ -6,6 +6,10 @@ with rclpy's EventsExecutor (about half the CPU and latency of the single-thread
 here), polled with a timeout because its untimed ``spin()`` busy-loops in the Jazzy wheels.
 ``BB_EXECUTOR=single`` selects the single-threaded executor instead.
 
+SIGINT and SIGTERM end the spin loop quietly: the handlers only set a flag (the loop polls it
+at least every ``POLL`` seconds), so no KeyboardInterrupt is ever raised inside a callback (the
+EventsExecutor would log it as a FATAL exception in that callback).
+
 A node whose constructor raises ``ValueError`` (a bad parameter) exits with status 2 after
 logging the reason, so a launcher can tell a refused configuration from a crash.
 """
@@ -13,13 +17,23 @@ logging the reason, so a launcher can tell a refused configuration from a crash.
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 EXIT_BAD_PARAMETER = 2
+POLL = 0.1  # s: longest a stop request waits for the spin loop
+
+_stop = threading.Event()
+
+
+def _request_stop(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
+    _stop.set()
 
 
 def make_executor(context=None):
@@ -30,12 +44,15 @@ def make_executor(context=None):
     return EventsExecutor(context=context)
 
 
-def spin(node, executor=None, poll: float = 0.5) -> None:
-    """Spin ``node`` until the context shuts down (timeouts keep EventsExecutor from busy-looping)."""
+def spin(node, executor=None, poll: float = POLL) -> None:
+    """Spin ``node`` until its context shuts down or a stop is requested (SIGINT, SIGTERM).
+
+    The timeout keeps the EventsExecutor from busy-looping and bounds the reaction to a stop.
+    """
     executor = executor or make_executor(node.context)
     executor.add_node(node)
     try:
-        while node.context.ok():
+        while node.context.ok() and not _stop.is_set():
             executor.spin_once(timeout_sec=poll)
     finally:
         executor.remove_node(node)
@@ -44,7 +61,10 @@ def spin(node, executor=None, poll: float = 0.5) -> None:
 
 def run_node(factory: Callable[..., object], args=None, **kwargs) -> int:
     """Init rclpy, build ``factory(**kwargs)``, spin it, and always shut down cleanly."""
-    rclpy.init(args=args)
+    _stop.clear()
+    signal.signal(signal.SIGINT, _request_stop)
+    signal.signal(signal.SIGTERM, _request_stop)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     status = 0
     try:
