@@ -7,8 +7,8 @@ the true tilt /sim/tilt of every sample, and the final wheel state.
 
 The graph's start-up is a race, not data flow: the sim publishes its first samples before
 DDS has matched every subscription (each node starts with the first sample it hears), and
-until the controller has taken an estimate, an estimate that reaches it after its sample's
-joint states is answered [0, 0] and dropped, while the sim, answered, goes on. Which sample
+the controller's very first estimate may reach it after its sample's joint states, which it
+has then answered [0, 0] ("no estimate"). Which sample
 each node started with and the first sample the controller computed a command for are read
 off the graph run (:func:`start_up_of`) and given to the batch run. Everything after that is
 data flow, and the comparison is exact (to the last bit): any difference is a difference of

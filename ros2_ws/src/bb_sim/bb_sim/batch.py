@@ -76,11 +76,11 @@ class BatchConfig:
     (first ``/imu/data_raw`` the estimator takes: not before ``first_imu_sample + 1``),
     ``first_encoder_sample`` (first ``/sim/joint_states`` of the encoders and so of the
     controller); None = from ``first_sample``.
-    ``lost_first_estimates``: how many of the first estimates reach the controller after the
-    joint states of their sample. Until the controller has taken an estimate, such an estimate
-    is answered [0, 0] by the joint-state rule and then dropped as already answered (the node
-    only notes an estimate it has not answered); in the graph this is a race between the two
-    paths. 0: the first estimate is taken (once one is, the order no longer matters).
+    ``lost_first_estimates``: 1 if the very first estimate reaches the controller after the
+    joint states of its sample (which the joint-state rule has then answered [0, 0], "no
+    estimate"; the estimate is noted but not used), 0 if it is taken; in the graph this is a
+    race between the two paths. Once an estimate is noted the order no longer matters, so
+    values above 1 act as 1.
     ``stop_when_fallen`` ends the run at the first sample beyond the controller's fall angle.
     ``imu`` / ``encoder`` / ``estimator_params`` / ``controller_params`` are keyword overrides
     of the cores' configurations.
@@ -253,12 +253,13 @@ class ControllerShell:
         return 0.0, True
 
     def on_estimate(self, t_ns: int, theta_sent: float, theta_dot: float):
+        # the node notes the estimate's stamp even when that stamp was already answered
+        if self.newest_est_ns is None or t_ns > self.newest_est_ns:
+            self.newest_est_ns = t_ns
         if t_ns in self.answered:
             self.counters['duplicates'] += 1
             return None
         theta = estimate_pitch(theta_sent)
-        if self.newest_est_ns is None or t_ns > self.newest_est_ns:
-            self.newest_est_ns = t_ns
         out = None
         if self.pending is not None:
             out = self._answer_pending(use_newest=True)

@@ -127,7 +127,8 @@ def test_controller_shell_answer_rule(robot):
     # no estimate yet: joint states are answered [0, 0] once
     assert sh.on_joint_states(0, (0.0, 0.0), (0.0, 0.0)) == (0.0, True)
     assert core.cuts == ['no estimate']
-    assert sh.on_estimate(0, 0.01, 0.0) is None            # stamp already answered
+    assert sh.on_estimate(0, 0.01, 0.0) is None            # stamp already answered ...
+    assert sh.newest_est_ns == 0                           # ... but the estimate is noted
     # the estimate of 1 before its joint states: pending, answered when they come
     assert sh.on_estimate(ms, 0.02, 0.1) is None
     assert sh.on_joint_states(ms, (1.0, 3.0), (2.0, 4.0)) == (0.5, False)
@@ -149,7 +150,8 @@ def test_lost_first_estimates_delay_the_first_control(robot):
                                            lost_first_estimates=n)) for n in (0, 3)}
     first_est = int(np.nonzero(~np.isnan(runs[0].estimate))[0][0])
     first_ctl = {n: int(np.nonzero(~r.cut)[0][0]) for n, r in runs.items()}
-    assert first_ctl[0] == first_est and first_ctl[3] == first_est + 3, first_ctl
+    # only the very first estimate can lose the race: once one is noted, joint states wait
+    assert first_ctl[0] == first_est and first_ctl[3] == first_est + 1, first_ctl
 
 
 def test_config_is_checked():
