@@ -51,7 +51,7 @@ DEFAULT_LQR_R = lqr_mod.DEFAULT_R
 DEFAULT_LQR_DISCRETE = True
 # The travel speed the controllers use: 'observer' (model + applied voltage + encoder angle,
 # bb_control/observer.py) or 'encoder' (r (phi_dot + theta_dot) from the encoders' speed).
-DEFAULT_SPEED_SOURCE = 'encoder'
+DEFAULT_SPEED_SOURCE = 'observer'
 # PID tuned on the nonlinear model at 200 Hz (docs/control.md, "Tuning the PID").
 DEFAULT_PID = dict(kp=55.0, ki=10.0, kd=5.0, i_limit=0.2, k_x=0.05, k_v=0.6, max_tilt_ref=0.1)
 
@@ -136,9 +136,11 @@ class BalanceController:
         self.lqr_discrete = bool(lqr_discrete)
         self.blend_time = float(blend_time)
         self.speed_source = speed_source
-        self.observer = StateObserver(linearized_model(robot), self.control_period)
+        self.observer = StateObserver(linearized_model(robot), self.control_period,
+                                       robot.wheel_radius)
         self.speed_estimate = 0.0      # the travel speed the controllers used last, m/s
         self._lqr = None
+        self.lqr_gain_given = False    # True: the LQR runs a gain given by set_lqr_gain()
         self.set_lqr_weights(lqr_q_diag, lqr_r)
         self._pid = None
         self.set_pid_gains(pid_gains)
@@ -159,12 +161,51 @@ class BalanceController:
 
     # ---------------------------------------------------------------- configuration
     def set_lqr_weights(self, q_diag, r) -> None:
-        """Recompute the LQR gain for new weights (ValueError if they are not valid)."""
+        """Recompute the LQR gain for new weights (ValueError if they are not valid).
+
+        While a gain given by :meth:`set_lqr_gain` is in use, the weights are checked and
+        stored, and the designed gain takes over at ``set_lqr_gain(None)``.
+        """
         period = self.control_period if self.lqr_discrete else None
         K = lqr_gain(self.robot, q_diag, r, period)
-        self._lqr = lqr_mod.LqrController(K, self.robot.supply_voltage)
+        self._designed_K = K
+        if not self.lqr_gain_given:
+            self._lqr = lqr_mod.LqrController(K, self.robot.supply_voltage)
         self.lqr_q_diag = tuple(float(q) for q in q_diag)
         self.lqr_r = float(r)
+
+    def set_lqr_gain(self, K=None) -> None:
+        """Run the LQR with the gain ``K`` (4 finite numbers, V per m, m/s, rad, rad/s,
+        ``u = -K x``), e.g. the seed's ``[1.0, 0.1129, -37.7177, -1.4959]``; ``None`` or an
+        empty sequence: back to the gain designed from the weights.
+
+        ValueError (the running gain kept) unless ``K`` is 4 finite real numbers. A gain that
+        does not stabilise the model is accepted (that is what one may want to try); see
+        :meth:`lqr_gain_stable`.
+        """
+        if K is None or (not isinstance(K, (str, bytes)) and hasattr(K, '__len__')
+                         and len(K) == 0):
+            self.lqr_gain_given = False
+            self._lqr = lqr_mod.LqrController(self._designed_K, self.robot.supply_voltage)
+            return
+        try:
+            values = [v for v in K]
+        except TypeError:
+            raise ValueError(f'lqr gain must be a sequence of 4 numbers, got {K!r}') from None
+        if len(values) != 4 or not all(
+                not isinstance(v, bool) and isinstance(v, (int, float, np.integer, np.floating))
+                and math.isfinite(float(v)) for v in values):
+            raise ValueError(f'lqr gain must be 4 finite numbers (V per m, m/s, rad, rad/s), '
+                             f'got {list(values)!r}')
+        self._lqr = lqr_mod.LqrController([float(v) for v in values], self.robot.supply_voltage)
+        self.lqr_gain_given = True
+
+    def lqr_gain_stable(self) -> bool:
+        """Whether the gain in use stabilises the linear model (discrete at the control
+        period: all closed-loop eigenvalues inside the unit circle)."""
+        ad, bd = linearized_model(self.robot).discretize(self.control_period)
+        poles = np.linalg.eigvals(ad - bd @ self._lqr.K.reshape(1, 4))
+        return bool(np.all(np.abs(poles) < 1.0))
 
     @property
     def K(self) -> np.ndarray:
@@ -311,8 +352,13 @@ class BalanceController:
         if self.speed_source == 'observer':
             # the voltage applied since the last sample is the last one sent (0 after a cut)
             steps = max(1, int(round(dt / self.control_period))) if dt > 0 else 1
-            x_dot = float(self.observer.update(self.last_voltage, [x, theta, theta_dot],
-                                               steps=steps, x_dot_init=x_dot)[1])
+            xhat = self.observer.update(self.last_voltage, [x, theta, theta_dot],
+                                        steps=steps, x_dot_init=x_dot)
+            # the observer's travel, speed and tilt replace the differenced encoder speed and
+            # the estimator's tilt; the rate stays the estimator's (measured on the batch
+            # path: the observer's rate, or the rate minus the observed offset, give a larger
+            # steady tilt RMS, 0.31-0.37 deg instead of 0.22 deg for lqr+kalman)
+            x, x_dot, theta = float(xhat[0]), float(xhat[1]), float(xhat[2])
         self.speed_estimate = x_dot
         self._last_state = [x, x_dot, theta, theta_dot]
         if self.mode == 'lqr':
@@ -341,4 +387,5 @@ class BalanceController:
                     cut_reason=self.cut_reason, last_cut_reason=self.last_cut_reason,
                     duty=self.last_duty, speed_source=self.speed_source,
                     speed_estimate=self.speed_estimate, lqr_gain=[float(k) for k in self._lqr.K],
+                    lqr_gain_given=self.lqr_gain_given,
                     pid_integral=self._pid.integral, counters=dict(self.counters))

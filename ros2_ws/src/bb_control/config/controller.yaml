@@ -12,7 +12,7 @@ balance_controller:
     pending_timeout: 0.02    # s (wall): an estimate waiting longer for its joint state uses the newest
     watchdog_period: 0.01    # s (sim time)
     status_period: 0.2       # s (wall) between /balance_controller/status messages
-    speed_source: encoder    # travel speed: encoder (differenced ticks) | observer (model + voltage + encoder angle)
+    speed_source: observer   # state source: observer (model + voltage + encoder angle + estimate, offsets removed) | encoder (estimate + differenced ticks)
     lqr:
       q_diag: [1.0, 1.0, 1.0, 1.0]   # diag(Q) for [x, x_dot, theta, theta_dot] (seed: Q = I)
       r: 1.0                         # R, input in volts (seed: 1)

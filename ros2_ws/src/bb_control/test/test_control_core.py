@@ -211,7 +211,7 @@ def test_observer_speed_stops_the_chatter_that_encoder_speed_causes(robot):
 def test_observer_tracks_the_true_speed(robot):
     from bb_control.observer import StateObserver
     lin = model.linearized_model(robot)
-    obs = StateObserver(lin, PERIOD)
+    obs = StateObserver(lin, PERIOD, robot.wheel_radius)
     s = np.array([0.0, 0.0, 0.0, 0.0])
     tick = 2 * math.pi / 562
     errors, speeds = [], []
@@ -232,4 +232,64 @@ def test_observer_tracks_the_true_speed(robot):
     assert np.std(speeds) > 10 * rms, (rms, np.std(speeds))
     assert peak > 0.01, s   # the robot really moved
     with pytest.raises(ValueError, match='period'):
-        StateObserver(lin, 0.0)
+        StateObserver(lin, 0.0, robot.wheel_radius)
+    with pytest.raises(ValueError, match='wheel_radius'):
+        StateObserver(lin, PERIOD, -1.0)
+
+
+def test_observer_removes_offsets_of_the_estimate(robot):
+    """The tilt estimator's tilt and rate carry offsets after the release (docs/control.md);
+    the observer recovers the true tilt from the model and the encoder angle."""
+    from bb_control.observer import StateObserver
+    lin = model.linearized_model(robot)
+    obs = StateObserver(lin, PERIOD, robot.wheel_radius)
+    K = lqr_gain(robot)
+    s = np.array([0.0, 0.0, 0.05, 0.0])
+    e_th, e_r = math.radians(3.0), 0.0
+    tilt_err = []
+    u = 0.0
+    for k in range(600):
+        if k == 100:
+            e_r = 0.1                       # the estimator's rate offset appears ...
+        e_th += e_r * PERIOD                # ... and its tilt integrates it
+        if k == 200:
+            e_r = 0.0
+        est = obs.update(u, [s[0], s[2] + e_th, s[3] + e_r])
+        tilt_err.append(est[2] - s[2])
+        u = float(np.clip(-K @ est, -12.0, 12.0))
+        for _ in range(5):
+            s = model.rk4_step(s, u, PERIOD / 5, robot)
+    err = np.degrees(np.abs(tilt_err))
+    offset = math.degrees(e_th)
+    assert offset > 3.5, offset
+    assert np.max(err[-100:]) < 0.2 * offset, (
+        f'observer tilt error {np.max(err[-100:]):.2f} deg with an estimator offset of '
+        f'{offset:.2f} deg')
+
+
+def test_set_lqr_gain(robot):
+    ctrl = BalanceController(robot)
+    designed = ctrl.K
+    seed = [1.0, 0.1129, -37.7177, -1.4959]
+    ctrl.set_lqr_gain(seed)
+    assert ctrl.K.tolist() == seed and ctrl.status()['lqr_gain_given']
+    assert ctrl.lqr_gain_stable() == bool(np.all(np.abs(np.linalg.eigvals(
+        model.linearized_model(robot).discretize(PERIOD)[0]
+        - model.linearized_model(robot).discretize(PERIOD)[1] @ np.array([seed]))) < 1))
+    ctrl.step(0.01, 0.0, 0.0, 0.0, 0.0)          # arms; speed_source observer
+    r = ctrl.step(0.01, 0.0, 0.0, 0.0, PERIOD)
+    x, x_dot, th, thd = ctrl._last_state
+    assert r.voltage == pytest.approx(-float(np.dot(seed, [x - ctrl.x_ref, x_dot, th, thd])),
+                                      rel=1e-9)
+    for bad in ([1.0, 2.0, 3.0], [1.0, math.nan, 0.0, 0.0], 'abcd', 3.0, [True, 0, 0, 0]):
+        with pytest.raises(ValueError, match='lqr gain'):
+            ctrl.set_lqr_gain(bad)
+        assert ctrl.K.tolist() == seed              # the running gain kept
+    ctrl.set_lqr_weights([1.0, 1.0, 10.0, 1.0], 1.0)   # stored, the given gain still runs
+    assert ctrl.K.tolist() == seed
+    ctrl.set_lqr_gain([])
+    assert not ctrl.lqr_gain_given
+    assert not np.allclose(ctrl.K, designed)        # the new weights' design
+    ctrl.set_lqr_weights([1.0, 1.0, 1.0, 1.0], 1.0)
+    np.testing.assert_allclose(ctrl.K, designed)
+    assert ctrl.lqr_gain_stable()
