@@ -478,6 +478,11 @@ def _run(opts: Options, domain_id: int) -> RunResult:
             sim = graph.get('sim')
             while not monitor.sim_connected():
                 spin(0.05)
+                if monitor.sim_time > 0.0:
+                    # Other nodes' samples flow: the sim runs without the launcher hearing it.
+                    warnings.append('lockstep start: the graph started before the launcher '
+                                    'heard the sim')
+                    return 'running'
                 if sim.poll() == 0:
                     sim.expected_exit = True
                     return 'sim_unheard'   # it ran its whole duration without the launcher
@@ -617,10 +622,12 @@ def _run(opts: Options, domain_id: int) -> RunResult:
             progress.update(monitor.sim_time, monitor.series.true_tilt[-1][1]
                             if monitor.series.true_tilt else None, mode, force=True)
 
-        # Teardown: motors at zero, the sim first, then everybody else.
+        # Teardown: motors at zero, the sim first, then everybody else. The zero goes out
+        # again once the sim has stopped, so it is the last command (a controller may still
+        # have answered a sample in between).
         monitor.publish_zero()
         spin(0.05)
-        graph.stop_all(first=('sim',))
+        graph.stop_all(first=('sim',), between=lambda: (monitor.publish_zero(), spin(0.1)))
         spin(0.05)   # what was still in flight goes into the recording
         for s in monitor.switch_results:
             if s['ok'] is None:

@@ -113,14 +113,17 @@ class NodeGraph:
         if proc.poll() is None:
             proc.signal(sig)
 
-    def stop_all(self, first: Sequence[str] = ()) -> None:
-        """SIGINT the processes named in ``first`` (in order, each waited for), then the rest
-        together; SIGKILL any process group still alive after ``stop_timeout``."""
+    def stop_all(self, first: Sequence[str] = (), between=None) -> None:
+        """SIGINT the processes named in ``first`` (in order, each waited for), call
+        ``between()``, then SIGINT the rest together; SIGKILL any process group still alive
+        after ``stop_timeout``."""
         ordered = [self.get(n) for n in first if any(p.name == n for p in self.processes)]
         rest = [p for p in self.processes if p not in ordered]
         for p in ordered:
             self.stop(p)
             self._wait([p])
+        if between is not None:
+            between()
         for p in rest:
             self.stop(p)
         self._wait(rest)
