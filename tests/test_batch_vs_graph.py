@@ -68,11 +68,13 @@ def test_batch_path_reproduces_the_lockstep_graph(ros_domain):
                                seed=SEED, initial_tilt=INITIAL_TILT, sensor_rate=RATE,
                                full=True, sim_first=True, lockstep_timeout=12.0)
         logs = '\n'.join(f'--- {k}:\n{v[-800:]}' for k, v in g['logs'].items())
-        assert g['est_stamps'] and g['raw'], f'the graph published no estimate\n{logs}'
-        assert len(g['tilt']) == len(g['est_stamps']), (
-            f'/tilt ({len(g["tilt"])}) and /imu/data ({len(g["est_stamps"])}) counts differ: '
-            f'the recorder lost messages')
-        why = unclean_start(g, period_ns)
+        if not (g['est_stamps'] and g['raw']):
+            why = f'no estimate or raw sample heard:\n{logs}'
+        elif len(g['tilt']) != len(g['est_stamps']):
+            why = (f'/tilt ({len(g["tilt"])}) and /imu/data ({len(g["est_stamps"])}) counts '
+                   f'differ: the recorder lost messages')
+        else:
+            why = unclean_start(g, period_ns)
         if why is None:
             break
         attempts.append(why)

@@ -5,10 +5,12 @@ Used by the simulation-speed benchmark (sim seconds per wall second of the whole
 ``/tilt`` sequence and final state).
 
 Start order: imu, encoders, estimator, controller first; once they are all in the graph, the
-sim (``lockstep: true``, ``duration``). The sim publishes its first sample right after it
-starts, before DDS has matched it with the subscribers, so the first sample(s) are lost to
-the nodes; ``lockstep_timeout`` is set long (``LOCKSTEP_TIMEOUT``) so that the sim waits for
-the matching, and the sample the nodes first received is found afterwards from the stamps.
+sim (``lockstep: true``, ``duration``); or, with ``sim_first``, the sim first and the nodes
+while it waits. Either way the first sample(s) may be published before DDS has matched every
+subscription and be lost to some nodes; ``lockstep_timeout`` is set long so that the sim waits
+for the matching, and which sample each node first received is found afterwards from what the
+nodes published (``tests/test_batch_vs_graph.py``). ``heard_span`` runs the sim until stopped
+and ends once the recorder has heard ``duration`` of sim time (the speed benchmark).
 """
 
 from __future__ import annotations
