@@ -52,8 +52,9 @@ DEFAULT_LQR_DISCRETE = True
 # The travel speed the controllers use: 'observer' (model + applied voltage + encoder angle,
 # bb_control/observer.py) or 'encoder' (r (phi_dot + theta_dot) from the encoders' speed).
 DEFAULT_SPEED_SOURCE = 'observer'
-# PID tuned on the nonlinear model at 200 Hz (docs/control.md, "Tuning the PID").
-DEFAULT_PID = dict(kp=55.0, ki=10.0, kd=5.0, i_limit=0.2, k_x=0.05, k_v=0.6, max_tilt_ref=0.1)
+# PID retuned on the batch path with the observer's state (docs/control.md, "Tuning the PID"):
+# the centre of a region of (kp, kd) where none of the start-up variants falls.
+DEFAULT_PID = dict(kp=70.0, ki=10.0, kd=3.0, i_limit=0.2, k_x=0.15, k_v=0.6, max_tilt_ref=0.1)
 
 
 @dataclasses.dataclass

@@ -120,6 +120,12 @@ class BalanceControllerNode(Node):
             lqr_r=values['lqr.r'], control_period=values['control_period'],
             lqr_discrete=values['lqr.discrete'], blend_time=values['blend_time'],
             speed_source=values['speed_source'])
+        gain = self.get_parameter('lqr_gain').value
+        problem = self._gain_problem(gain)
+        if problem:
+            raise ValueError(f'balance_controller: {problem}')
+        self.ctrl.set_lqr_gain(self._gain_list(gain))
+        self._lqr_gain = self._gain_list(gain)
         self.values = values
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -194,9 +200,16 @@ class BalanceControllerNode(Node):
             description='LQR input weight R, 1/V^2, > 0 (seed: 1)',
             floating_point_range=_range(1e-6, 1e6)))
         self.declare_parameter('speed_source', d['speed_source'], ParameterDescriptor(
-            description='travel speed used by the controllers: "observer" (model + applied '
-                        'voltage + encoder angle) or "encoder" (the encoders\' speed)',
+            description='state used by the controllers: "observer" (travel, speed and tilt '
+                        'from the model, applied voltage, encoder angle and the estimate with '
+                        'its offsets removed) or "encoder" (estimated tilt, encoder speed)',
             additional_constraints='one of: observer, encoder'))
+        self.declare_parameter('lqr_gain', [], ParameterDescriptor(
+            dynamic_typing=True,
+            description='LQR gain K to run instead of the designed one, u = -K x, V per '
+                        '[m, m/s, rad, rad/s], 4 numbers (e.g. the seed\'s [1.0, 0.1129, '
+                        '-37.7177, -1.4959]); empty (default) = designed from lqr.q_diag/lqr.r',
+            additional_constraints='empty, or 4 finite numbers'))
         self.declare_parameter('lqr.discrete', d['lqr.discrete'], ParameterDescriptor(
             description='true: discrete LQR at control_period (ZOH); false: continuous LQR',
             read_only=True))
@@ -252,8 +265,32 @@ class BalanceControllerNode(Node):
             return str(exc)
         return None
 
+    @staticmethod
+    def _gain_list(value) -> list:
+        return [] if value is None else [float(v) for v in value]
+
+    @staticmethod
+    def _gain_problem(value) -> str | None:
+        """Why ``value`` is not an acceptable ``lqr_gain`` (None if it is)."""
+        if value is None or (isinstance(value, (list, tuple)) and len(value) == 0):
+            return None
+        if isinstance(value, (str, bytes, bool, int, float)) or not hasattr(value, '__len__'):
+            return f'lqr_gain must be empty or 4 numbers, got {value!r}'
+        vals = list(value)
+        if len(vals) != 4 or not all(not isinstance(v, bool) and isinstance(v, (int, float))
+                                     and math.isfinite(v) for v in vals):
+            return f'lqr_gain must be empty or 4 finite numbers, got {vals!r}'
+        return None
+
     def _on_set_parameters(self, params) -> SetParametersResult:
         new = dict(self.values)
+        gain = None
+        for p in params:
+            if p.name == 'lqr_gain':
+                problem = self._gain_problem(p.value)
+                if problem:
+                    return SetParametersResult(successful=False, reason=problem)
+                gain = self._gain_list(p.value)
         for p in params:
             if p.name in new:
                 value = p.value
@@ -269,6 +306,14 @@ class BalanceControllerNode(Node):
                 self.ctrl.set_lqr_weights(new['lqr.q_diag'], new['lqr.r'])
         except ValueError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
+        if gain is not None and gain != self._lqr_gain:
+            self.ctrl.set_lqr_gain(gain)
+            self._lqr_gain = gain
+            self.get_logger().info(
+                f'lqr gain -> {self.ctrl.K.tolist()} ('
+                f'{"given" if gain else "designed"}, '
+                f'{"stabilises" if self.ctrl.lqr_gain_stable() else "does NOT stabilise"} '
+                f'the model)')
         self.ctrl.set_limits(self._limits(new))
         if any(new[k] != self.values[k] for k in _PID_KEYS):
             self.ctrl.set_pid_gains(self._pid_values(new))

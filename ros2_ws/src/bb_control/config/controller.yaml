@@ -18,10 +18,10 @@ balance_controller:
       r: 1.0                         # R, input in volts (seed: 1)
       discrete: true                 # discrete LQR at control_period (false: continuous)
     pid:
-      kp: 55.0           # V/rad
+      kp: 70.0           # V/rad
       ki: 10.0           # V/(rad s)
-      kd: 5.0            # V/(rad/s), on the bias-corrected gyro rate
+      kd: 3.0            # V/(rad/s), on the bias-corrected gyro rate
       i_limit: 0.2       # rad s: integral clamped to [-i_limit, i_limit]
-      k_x: 0.05          # rad/m: outer loop, tilt set-point per metre of travel
+      k_x: 0.15          # rad/m: outer loop, tilt set-point per metre of travel
       k_v: 0.6           # rad/(m/s): outer loop, tilt set-point per m/s
       max_tilt_ref: 0.1  # rad: outer loop set-point limit

@@ -298,3 +298,42 @@ def test_pending_estimate_uses_the_newest_joint_state_after_its_timeout(rig):
     assert rig.pwm[-1][0] == pytest.approx(want, abs=1e-9), (rig.pwm[-1], want)
     rig.wait(lambda: rig.status and rig.status[-1]['counters'].get('pending_timeouts') == 1,
              5.0, 'pending timeout counted')
+
+
+def test_lqr_gain_parameter_runs_a_given_gain(rig):
+    """`ros2 param set /balance_controller lqr_gain "[...]"` runs that gain (the seed's here);
+    an empty array goes back to the designed gain; a wrong one is refused, the gain kept."""
+    robot = load_robot_params()
+    ref = BalanceController(robot, mode='lqr')
+    designed = ref.K.tolist()
+    seed = [1.0, 0.1129, -37.7177, -1.4959]
+    t = rig.warm_up(T0_NS)
+
+    def run(n):
+        nonlocal t
+        for k in range(n):
+            theta, phi = 0.05 * math.cos(k / 4), 0.01 * k
+            got = rig.sample(t, theta, -0.1, phi, 2.0)
+            want = ref.step(theta, -0.1, phi, 2.0, t * 1e-9).duty
+            assert got == pytest.approx(want, abs=1e-9), f'node {got}, core {want}'
+            t += PERIOD_NS
+
+    run(5)
+    res = rig.set_params(lqr_gain=seed)
+    assert res[0].successful, res[0].reason
+    ref.set_lqr_gain(seed)
+    run(5)
+    rig.wait(lambda: rig.status and rig.status[-1]['lqr_gain'] == seed
+             and rig.status[-1]['lqr_gain_given'], 5.0, 'status with the given gain')
+    for bad, reason in [([1.0, 2.0, 3.0], '4 finite'), ([1.0, math.nan, 0.0, 0.0], '4 finite'),
+                        ('seed', 'empty or 4')]:
+        res = rig.set_params(lqr_gain=bad)
+        assert not res[0].successful, f'lqr_gain={bad!r} accepted'
+        assert reason in res[0].reason, res[0].reason
+    run(2)                                       # still the seed's gain
+    res = rig.set_params(lqr_gain=[])
+    assert res[0].successful, res[0].reason
+    ref.set_lqr_gain([])
+    run(3)
+    rig.wait(lambda: rig.status and rig.status[-1]['lqr_gain'] == pytest.approx(designed)
+             and not rig.status[-1]['lqr_gain_given'], 5.0, 'status back to the designed gain')
