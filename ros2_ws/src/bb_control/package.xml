@@ -17,6 +17,8 @@
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>bb_imu</test_depend>
+  <test_depend>bb_kalman</test_depend>
   <test_depend>builtin_interfaces</test_depend>
   <test_depend>geometry_msgs</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
