@@ -262,7 +262,7 @@ def test_observer_removes_offsets_of_the_estimate(robot):
     err = np.degrees(np.abs(tilt_err))
     offset = math.degrees(e_th)
     assert offset > 3.5, offset
-    assert np.max(err[-100:]) < 0.2 * offset, (
+    assert np.max(err[-100:]) < 0.05, (
         f'observer tilt error {np.max(err[-100:]):.2f} deg with an estimator offset of '
         f'{offset:.2f} deg')
 
