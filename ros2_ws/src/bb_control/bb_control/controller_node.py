@@ -272,10 +272,11 @@ class BalanceControllerNode(Node):
     @staticmethod
     def _gain_problem(value) -> str | None:
         """Why ``value`` is not an acceptable ``lqr_gain`` (None if it is)."""
-        if value is None or (isinstance(value, (list, tuple)) and len(value) == 0):
-            return None
-        if isinstance(value, (str, bytes, bool, int, float)) or not hasattr(value, '__len__'):
+        if isinstance(value, (str, bytes, bool, int, float)) or not (
+                value is None or hasattr(value, '__len__')):
             return f'lqr_gain must be empty or 4 numbers, got {value!r}'
+        if value is None or len(value) == 0:      # any empty array (its type is not known)
+            return None
         vals = list(value)
         if len(vals) != 4 or not all(not isinstance(v, bool) and isinstance(v, (int, float))
                                      and math.isfinite(v) for v in vals):
