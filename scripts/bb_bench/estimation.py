@@ -33,9 +33,10 @@ BALANCE_TILT = 0.05      # rad
 BALANCE_DURATION = 30.0  # s
 DRIFT_WALK = 1.0e-3      # rad/s/sqrt(s)
 SEED = 0
-#: The estimator in the loop of the balancing run. With the seed-tuned Kalman filter (or the
-#: default complementary filter) in the loop the LQR lets the robot fall within seconds (see
-#: docs/benchmarks.md); every estimator is replayed on the same raw samples anyway.
+#: The estimator in the loop of the balancing run. With the controller of the morning
+#: (git 2b3a5a0 and before) the seed-tuned Kalman filter in the loop let the LQR drop the robot
+#: within seconds (see docs/benchmarks.md); every estimator is replayed on the same raw
+#: samples anyway, so the loop's filter only decides how the robot moves.
 LOOP_ESTIMATOR = ('complementary', {'time_constant': 0.5})
 
 
