@@ -476,13 +476,15 @@ def _run(opts: Options, domain_id: int) -> RunResult:
             with [0, 0]: every node then hears the run from the second sample on."""
             deadline = time.monotonic() + START_GATE_TIMEOUT - 5.0
             sim = graph.get('sim')
+            bypassed = False
             while not monitor.sim_connected():
                 spin(0.05)
                 if monitor.sim_time > 0.0:
                     # Other nodes' samples flow: the sim runs without the launcher hearing it.
                     warnings.append('lockstep start: the graph started before the launcher '
                                     'heard the sim')
-                    return 'running'
+                    bypassed = True
+                    break
                 if sim.poll() == 0:
                     sim.expected_exit = True
                     return 'sim_unheard'   # it ran its whole duration without the launcher
@@ -492,15 +494,19 @@ def _run(opts: Options, domain_id: int) -> RunResult:
                     return 'interrupted'
                 if time.monotonic() > deadline:
                     warnings.append('lockstep start: the launcher never connected to the sim')
-                    return 'running'
-            spin(GATE_SETTLE)
-            for _ in range(3):
+                    bypassed = True
+                    break
+            if not bypassed:
+                spin(GATE_SETTLE)
+            for _ in range(3):   # in every case: a 20 s timeout must not outlive the start
                 if monitor.set_sim_parameter('lockstep_timeout', LOCKSTEP_TIMEOUT, spin=spin):
                     break
             else:
                 warnings.append('lockstep start: could not set the sim\'s lockstep_timeout '
                                 f'back to {LOCKSTEP_TIMEOUT:g} s')
-            if monitor.sim_time == 0.0 and monitor.counts.get('/wheel_pwm', 0) == 0:
+            if bypassed:
+                pass
+            elif monitor.sim_time == 0.0 and monitor.counts.get('/wheel_pwm', 0) == 0:
                 monitor.publish_zero()
             else:
                 warnings.append('lockstep start: the graph started before the launcher '
@@ -557,6 +563,7 @@ def _run(opts: Options, domain_id: int) -> RunResult:
             pushes_done.append({'time': opts.pushes[0][0], 'impulse': opts.pushes[0][1],
                                 'height': opts.pushes[0][2], 'how': 'sim parameters'})
         last_discovery = 0.0
+        revived: dict[str, int] = {}
         last_progress_time = time.monotonic()
         last_sim_time = -1.0
         scanned = 0
@@ -582,8 +589,11 @@ def _run(opts: Options, domain_id: int) -> RunResult:
                 monitor.discover()
                 last_discovery = now
                 for topic in (monitor.revive() if len(kills) == len(opts.kills) else []):
-                    warnings.append(f'heard nothing on {topic} at t = {monitor.sim_time:.2f} s '
-                                    f'although connected: subscribed again')
+                    revived[topic] = revived.get(topic, 0) + 1
+                    if revived[topic] == 1:
+                        warnings.append(f'heard nothing on {topic} at t = '
+                                        f'{monitor.sim_time:.2f} s although connected: '
+                                        f'subscribed again')
             true_tilt = monitor.series.true_tilt
             while scanned < len(true_tilt) and fell_at is None:
                 ts, th = true_tilt[scanned]

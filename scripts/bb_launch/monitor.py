@@ -162,6 +162,8 @@ class Monitor:
         self._last_rx: dict[str, float] = {}
         self._created: dict[str, float] = {}
         self._revived: dict[str, float] = {}
+        self._sim_seen = 0.0          # sim time at the last advance, and when (wall)
+        self._sim_advanced = -1.0e9
         self._zero_pub = self.node.create_publisher(
             import_message('std_msgs/msg/Float64MultiArray'), '/wheel_pwm',
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
@@ -204,8 +206,8 @@ class Monitor:
         """
         import time as _time
         now = _time.monotonic()
-        if not self._last_rx or now - max(self._last_rx.values()) > 0.5:
-            return []
+        if now - self._sim_advanced > 0.5:
+            return []   # the graph is not stepping (lockstep wait, start, end): silence is normal
         revived = []
         for topic in CONTRACT_TOPICS:
             sub = self._subs.get(topic)
@@ -213,8 +215,9 @@ class Monitor:
                 continue
             if topic in ESTIMATOR_TOPICS and self.sim_time < ESTIMATES_BY:
                 continue   # the estimator is silent while it initialises
-            since = self._last_rx.get(topic, self._created.get(topic, now))
-            if now - since > silent_for and now - self._revived.get(topic, 0.0) > silent_for:
+            since = max(self._last_rx.get(topic, self._created.get(topic, now)),
+                        self._revived.get(topic, -1.0e9))
+            if now - since > silent_for:
                 cls, handler, qos = self._specs[topic]
                 self.node.destroy_subscription(sub)
                 self._subs[topic] = self.node.create_subscription(cls, topic, handler, qos,
@@ -304,7 +307,11 @@ class Monitor:
 
     def _record(self, topic: str, raw: bytes, stamp_ns) -> None:
         self.counts[topic] += 1
-        self._last_rx[topic] = _monotonic()
+        now = _monotonic()
+        self._last_rx[topic] = now
+        if self.sim_time != self._sim_seen:
+            self._sim_seen = self.sim_time
+            self._sim_advanced = now
         if self.recorder is not None:
             log_ns = int(round(self.sim_time * 1e9))
             self.recorder.write(topic, raw, log_ns, stamp_ns if stamp_ns is not None else log_ns)
