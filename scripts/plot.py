@@ -102,14 +102,16 @@ def run(recording: str, output_png: str, title: str | None = None,
                      'k-', lw=1.5, label='true (/sim/tilt)')
     raw = data.get('/imu/data_raw', [])
     if raw:
+        acc = [r.msg.linear_acceleration for r in raw]
         ax_tilt.plot([rec.stamp(r.msg) for r in raw],
-                     [deg(math.atan2(-r.msg.linear_acceleration.x, r.msg.linear_acceleration.z))
-                      for r in raw], '.', ms=1.5, color='0.6', label='accelerometer atan2(-ax, az)')
+                     [deg(math.atan2(-a.x, a.z)) for a in acc],   # accelerometer pitch
+                     '.', ms=1.5, color='0.6', label='accelerometer atan2(-ax, az)')
     for topic in sorted(data):
         if topic != '/sim/tilt' and topic.endswith('tilt') and \
                 types.get(topic) == 'std_msgs/msg/Float64':
             ax_tilt.plot([r.log_time for r in data[topic]],
-                         [deg(r.msg.data) for r in data[topic]], lw=1.0, label=f'estimate ({topic})')
+                         [deg(r.msg.data) for r in data[topic]], lw=1.0,
+                         label=f'estimate ({topic})')
     ax_tilt.set_ylabel('tilt [deg]')
     ax_tilt.legend(loc='upper right', fontsize=8)
 

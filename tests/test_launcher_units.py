@@ -33,7 +33,8 @@ def test_full_definition_lists_each_dependency_once_in_rosbag2_format():
     names = [s.splitlines()[0] for s in sections[1:]]
     assert names == ['MSG: std_msgs/Header', 'MSG: geometry_msgs/Quaternion',
                      'MSG: geometry_msgs/Vector3', 'MSG: builtin_interfaces/Time'], names
-    assert sections[0].rstrip().endswith('float64[9] linear_acceleration_covariance # Row major x, y z')
+    assert sections[0].rstrip().endswith(
+        'float64[9] linear_acceleration_covariance # Row major x, y z')
 
 
 def test_full_definition_of_a_type_without_dependencies_is_its_file():

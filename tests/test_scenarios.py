@@ -93,8 +93,6 @@ def test_balances_from_0_15_rad(ros_domain, controller, estimator, band_deg, aft
 
 def test_recording_is_complete_and_readable_by_rosbags(ros_domain, tmp_path):
     """Every contract topic in the file, as many messages as the launcher heard, real values."""
-    from pathlib import Path
-
     from rosbags.highlevel import AnyReader
     path = tmp_path / 'run.mcap'
     r = run(ros_domain, duration=2.0, record=str(path), plot=str(tmp_path / 'run.png'))

@@ -3,8 +3,9 @@
 It subscribes to every topic of the contract (and, as they appear, to every other topic of the
 graph such as the nodes' status topics), takes the raw CDR bytes of each message (``raw=True``)
 for the recording, and decodes the few it needs for the run's figures. Sim time is the newest
-``/clock`` or header stamp it heard (the executor serves messages in arrival order, so each
-unstamped sample such as ``/sim/tilt`` is tagged with the time of its sample). It also performs the run's scheduled controller switches (``mode`` through
+``/clock`` or header stamp it heard; the figures use the stamped samples (``/sim/imu``,
+``/imu/data``), so they never depend on the order messages arrive in. It also performs the
+run's scheduled controller switches (``mode`` through
 ``/balance_controller/set_parameters``, as ``ros2 param set`` does) and can publish ``[0, 0]``
 on ``/wheel_pwm`` when the launcher stops a failed graph.
 
