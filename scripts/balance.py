@@ -66,7 +66,7 @@ GATE_SETTLE = 1.0            # s wall for the other nodes to match the sim, afte
 LOCKSTEP_TIMEOUT = 1.0       # s wall: the sim's lockstep_timeout once running (its default)
 MATCH_TIMEOUT = 20.0         # s wall time for DDS to match the launcher with the nodes
 PUSH_HEIGHT = 0.15          # m above the axle, where a push hits the body (the sim's default)
-SIM_DURATION_MARGIN = 0.05   # s: the sim's own `duration` is the run's plus this
+SIM_DURATION_MARGIN = 0.0    # s: the sim's own `duration` is the run's plus this
 DISCOVERY_PERIOD = 0.5       # s wall time between looks for new topics (status topics)
 
 EXIT_OK, EXIT_FELL, EXIT_USAGE, EXIT_NODE_FAILED, EXIT_STALLED, EXIT_NOT_DONE = 0, 1, 2, 3, 4, 5
@@ -237,7 +237,8 @@ def run_parameters(opts: Options) -> dict:
         'gear_backlash': float(opts.backlash),
         'rate_factor': float(opts.rate_factor),
         'release_time': float(opts.release_time),
-        # A backstop: the sim stops itself one sample after the launcher's end of the run.
+        # A backstop: the sim stops itself at the end of the run (after its last sample), so
+        # nothing runs on while the launcher tears the graph down.
         'duration': float(opts.duration) + SIM_DURATION_MARGIN,
         'status_period': SIM_STATUS_PERIOD,
     }

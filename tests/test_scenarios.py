@@ -287,15 +287,19 @@ def test_ctrl_c_leaves_no_process_and_a_readable_recording(ros_domain, ros_env, 
 def test_lockstep_runs_with_the_same_seed_are_identical(ros_domain):
     """Same seed, lockstep: the same estimate for every sample (compared stamp by stamp, so a
     sample the launcher itself missed cannot hide or fake a difference)."""
-    a = run(ros_domain, duration=3.0, seed=7)
-    b = run(ros_domain, duration=3.0, seed=7)
-    ea, eb = dict(a.series.est_tilt), dict(b.series.est_tilt)
+    duration = 3.0
+    a = run(ros_domain, duration=duration, seed=7)
+    b = run(ros_domain, duration=duration, seed=7)
+    # Samples up to the end of the run (the teardown's zero command may still be applied).
+    ea = {t: v for t, v in a.series.est_tilt if t <= duration + 1e-9}
+    eb = {t: v for t, v in b.series.est_tilt if t <= duration + 1e-9}
     common = sorted(set(ea) & set(eb))
     diff = [(t, ea[t], eb[t]) for t in common if ea[t] != eb[t]]
     assert len(common) > 400 and not diff, (
         f'{len(ea)} and {len(eb)} estimates, {len(common)} at common stamps, '
         f'{len(diff)} differ; first: {diff[:3]}' + describe(a) + describe(b))
     # And the raw /tilt sequences (in order) agree where both runs heard the same samples.
-    ta, tb = a.series.tilt_values, b.series.tilt_values
-    if len(ta) == len(ea) and len(tb) == len(eb) and len(ta) == len(tb):
+    ta, tb = a.series.tilt_values[:len(ea)], b.series.tilt_values[:len(eb)]
+    if len(a.series.tilt_values) == len(a.series.est_tilt) and \
+            len(b.series.tilt_values) == len(b.series.est_tilt) and len(ea) == len(eb):
         assert ta == tb, 'the /tilt sequences differ' + describe(a) + describe(b)
