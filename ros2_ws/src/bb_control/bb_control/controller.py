@@ -7,7 +7,10 @@ Per sample the core gets the estimated tilt ``theta`` [rad] and its rate ``theta
 (bias-corrected gyro), the mean wheel angle ``phi`` [rad] and speed ``phi_dot`` [rad/s] of both
 wheels RELATIVE TO THE BODY (encoders), and the sample time ``t`` [s]. It forms
 ``x = r (phi + theta)`` and ``x_dot = r (phi_dot + theta_dot)`` and returns the duty in [-1, 1]
-(the same for both wheels).
+(the same for both wheels). With ``speed_source='observer'`` (the default) ``x``, ``x_dot`` and
+``theta`` are replaced by those of :class:`bb_control.observer.StateObserver` (encoder angle,
+applied voltage and model; the estimator's tilt and rate with their offsets removed); the
+safety checks use the estimator's tilt.
 
 Safety, in this order, each cut sets the duty to 0, resets the controllers and records a reason:
 
@@ -49,8 +52,9 @@ DEFAULT_BLEND_TIME = 0.2
 DEFAULT_LQR_Q_DIAG = lqr_mod.DEFAULT_Q_DIAG
 DEFAULT_LQR_R = lqr_mod.DEFAULT_R
 DEFAULT_LQR_DISCRETE = True
-# The travel speed the controllers use: 'observer' (model + applied voltage + encoder angle,
-# bb_control/observer.py) or 'encoder' (r (phi_dot + theta_dot) from the encoders' speed).
+# The state the controllers use: 'observer' (travel, speed and tilt from the model, the applied
+# voltage, the encoder angle and the estimate with its offsets removed, bb_control/observer.py)
+# or 'encoder' (the estimated tilt, r (phi_dot + theta_dot) from the encoders' speed).
 DEFAULT_SPEED_SOURCE = 'observer'
 # PID retuned on the batch path with the observer's state (docs/control.md, "Tuning the PID"):
 # the centre of a region of (kp, kd) where none of the start-up variants falls.
@@ -389,4 +393,5 @@ class BalanceController:
                     duty=self.last_duty, speed_source=self.speed_source,
                     speed_estimate=self.speed_estimate, lqr_gain=[float(k) for k in self._lqr.K],
                     lqr_gain_given=self.lqr_gain_given,
+                    estimate_offsets=list(self.observer.offsets),
                     pid_integral=self._pid.integral, counters=dict(self.counters))
