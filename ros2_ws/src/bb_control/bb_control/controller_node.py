@@ -15,8 +15,16 @@ Answering rules (each sample stamp is answered at most once, so lockstep is dete
 - ``/imu/data`` stamp t: ignored if t was answered. If a ``/joint_states`` with stamp >= t is
   there, compute with the joint state of stamp t (or the newest) and publish; else t is pending;
 - ``/joint_states`` stamp t: a pending estimate with stamp <= t is computed and published now.
-  Else, with no estimate ever or the newest older than ``input_timeout`` and t not yet
-  answered: publish [0, 0] (``no estimate`` / ``stale estimate``) and mark t answered;
+  Else, if t is not answered yet: with the newest estimate older than ``input_timeout``
+  publish [0, 0] (``stale estimate``); with no estimate ever, publish [0, 0] (``no estimate``)
+  once the estimator said it skipped t, or at once when no estimator that reports skipped
+  samples is connected (or it has not reported one yet); if
+  the estimator skipped t after its start-up (a dropped sample), answer with the newest
+  estimate held;
+- ``/tilt_estimator/skipped`` stamp t (the estimator will publish no estimate of t): if the
+  joint state of t is there and t not answered, answer it as above. This keeps the start-up
+  in step too: during the estimator's calibration every sample is answered only after the
+  estimator has taken it, so no sample overtakes the slower IMU -> estimator chain;
 - a pending estimate older than ``pending_timeout`` (wall clock) is computed with the newest
   joint state;
 - a sim-time watchdog publishes [0, 0] when the newest estimate is older than
@@ -41,7 +49,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray, Header, String
 
 from bb_control import controller as core
 from bb_control.controller import MODES, BalanceController, SafetyLimits
@@ -136,6 +144,8 @@ class BalanceControllerNode(Node):
         self._newest_js_ns: int | None = None
         self._newest_est_ns: int | None = None
         self._pending = None                              # (stamp ns, theta, theta_dot, wall)
+        self._newest_est = None                           # (theta, theta_dot) of the newest
+        self._skipped = collections.OrderedDict()         # stamp ns -> why (from the estimator)
         self._last_pub_sim_ns: int | None = None     # node clock (sim time) of the last command
         self._watchdog_cut = False
         self._warned = {}
@@ -148,6 +158,8 @@ class BalanceControllerNode(Node):
         self.create_subscription(Imu, '/imu/data', self._on_imu, qos_profile_sensor_data)
         self.create_subscription(JointState, '/joint_states', self._on_joints,
                                  qos_profile_sensor_data)
+        self._skipped_sub = self.create_subscription(
+            Header, '/tilt_estimator/skipped', self._on_skipped, qos_profile_sensor_data)
         self.watchdog = self.create_timer(values['watchdog_period'], self._on_watchdog)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.pending_timer = self.create_timer(
@@ -353,6 +365,8 @@ class BalanceControllerNode(Node):
             self._joints.clear()
             self._newest_js_ns = None
             self._newest_est_ns = None
+            self._newest_est = None
+            self._skipped.clear()
             self._pending = None
             self.ctrl.restart()
 
@@ -371,13 +385,14 @@ class BalanceControllerNode(Node):
         # The estimate exists even when its stamp was already answered (by a zero while the
         # estimator lagged): count it for the staleness test, so that the next joint state
         # waits for its estimate again and the lockstep graph falls back in step.
+        theta = pitch_of(msg.orientation)
+        theta_dot = float(msg.angular_velocity.y)
         if self._newest_est_ns is None or t_ns > self._newest_est_ns:
             self._newest_est_ns = t_ns
+            self._newest_est = (theta, theta_dot)
         if t_ns in self._answered_set:
             self.counters['duplicates'] += 1
             return
-        theta = pitch_of(msg.orientation)
-        theta_dot = float(msg.angular_velocity.y)
         if self._pending is not None:        # an older one still waits: answer it now
             self._answer_pending(use_newest=True)
         if self._newest_js_ns is not None and self._newest_js_ns >= t_ns:
@@ -411,12 +426,42 @@ class BalanceControllerNode(Node):
             return
         if t_ns in self._answered_set:
             return
-        if self._newest_est_ns is None:
-            reason = 'no estimate'
-        elif t_ns - self._newest_est_ns > self.ctrl.limits.input_timeout * 1e9 + 1:
-            reason = 'stale estimate'
-        else:
-            return       # the estimate of this stamp is on its way
+        stale = (self._newest_est_ns is not None
+                 and t_ns - self._newest_est_ns > self.ctrl.limits.input_timeout * 1e9 + 1)
+        if stale or t_ns in self._skipped:
+            self._answer_without_estimate(t_ns)
+        elif self._newest_est_ns is None and not self._estimator_reports_skips():
+            self._answer_without_estimate(t_ns)
+        # else: the estimate of this stamp, or the estimator's word that it skipped it, is on
+        # its way (and answers it when it comes)
+
+    def _estimator_reports_skips(self) -> bool:
+        """Whether the estimator says which samples it skips: it is connected and has said so
+        at least once (ours does; one that does not is answered as before, [0, 0] at once while
+        there is no estimate). The first samples, before the estimator's first word, are
+        answered at once: [0, 0] is the answer during the start-up whatever the order."""
+        return bool(self._skipped) and self._skipped_sub.get_publisher_count() > 0
+
+    def _on_skipped(self, msg: Header) -> None:
+        t_ns = stamp_ns(msg.stamp)
+        self._check_reset(t_ns)
+        self.counters['skipped'] += 1
+        self._skipped[t_ns] = msg.frame_id
+        while len(self._skipped) > 64:
+            self._skipped.popitem(last=False)
+        if t_ns in self._joints and t_ns not in self._answered_set:
+            self._answer_without_estimate(t_ns)
+
+    def _answer_without_estimate(self, t_ns: int) -> None:
+        """Answer stamp t, for which no estimate will come: hold the newest estimate while
+        it is fresh (a dropped sample), else cut the motors."""
+        timeout_ns = self.ctrl.limits.input_timeout * 1e9 + 1
+        if self._newest_est is not None and t_ns - self._newest_est_ns <= timeout_ns:
+            phi, phi_dot = self._joints[t_ns]
+            self.counters['held_estimate'] += 1
+            self._compute(t_ns, *self._newest_est, phi, phi_dot)
+            return
+        reason = 'no estimate' if self._newest_est_ns is None else 'stale estimate'
         self.ctrl.cut(reason)
         self._mark_answered(t_ns)
         self._publish(0.0)

@@ -8,6 +8,10 @@ driven through :class:`bb_kalman.estimator.EstimatorRunner`:
   ``tilt`` (std_msgs/Float64, rad), ``imu/data`` (sensor_msgs/Imu: pitch quaternion about +y,
   bias-corrected rates, covariances from the filter, acceleration passed through) and
   ``~/gyro_bias`` (std_msgs/Float64, rad/s, the filter's estimate of the y gyro bias);
+- publishes ``~/skipped`` (std_msgs/Header: the raw sample's stamp, ``frame_id`` = why) for each
+  sample that gives no estimate (start-up, dropped sample, re-initialisation), so that a
+  lockstep controller knows no estimate of that stamp will come and answers it at once, in
+  step (without it the controller cannot tell a slow estimator from one that skipped);
 - publishes a ``diagnostic_msgs/DiagnosticArray`` on ``/diagnostics`` once a second (status name
   = the node's full name): counters of received, dropped and re-initialised samples, bias, state.
 
@@ -27,7 +31,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Header
 
 from bb_kalman.complementary import ComplementaryTilt
 from bb_kalman.estimator import (
@@ -95,6 +99,7 @@ class EstimatorNode(Node):
         self._tilt_pub = self.create_publisher(Float64, 'tilt', qos_profile_sensor_data)
         self._imu_pub = self.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
         self._bias_pub = self.create_publisher(Float64, '~/gyro_bias', qos_profile_sensor_data)
+        self._skipped_pub = self.create_publisher(Header, '~/skipped', qos_profile_sensor_data)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._sub = self.create_subscription(Imu, 'imu/data_raw', self._on_imu,
                                              qos_profile_sensor_data)
@@ -142,6 +147,7 @@ class EstimatorNode(Node):
         if not runner.process(stamp.sec * 1_000_000_000 + stamp.nanosec,
                               (g.x, g.y, g.z), (a.x, a.y, a.z)):
             self._report(runner.last_event, stamp)
+            self._skipped_pub.publish(Header(stamp=stamp, frame_id=runner.last_event))
             return
         f = self._filter
         theta = f.angle
@@ -151,6 +157,7 @@ class EstimatorNode(Node):
             self.get_logger().error(f'filter state not finite (theta={theta}, bias={f.bias}); '
                                     're-initialising')
             runner.reset()
+            self._skipped_pub.publish(Header(stamp=stamp, frame_id='filter not finite'))
             return
         if runner.last_event != EV_OUTPUT:
             self._report(runner.last_event, stamp)

@@ -209,8 +209,9 @@ class ControllerShell:
         self.newest_js_ns: int | None = None
         self.newest_est_ns: int | None = None
         self.pending: tuple | None = None
+        self.newest_est: tuple | None = None
         self.counters = dict(answered=0, zero_no_estimate=0, zero_stale_estimate=0,
-                             duplicates=0)
+                             duplicates=0, held_estimate=0)
 
     def _compute(self, t_ns, theta, theta_dot, phi, phi_dot):
         res = self.core.step(theta, theta_dot, phi, phi_dot, t_ns * 1e-9)
@@ -241,12 +242,25 @@ class ControllerShell:
             return self._answer_pending(use_newest=False)
         if t_ns in self.answered:
             return None
-        if self.newest_est_ns is None:
-            reason = 'no estimate'
-        elif t_ns - self.newest_est_ns > self.core.limits.input_timeout * 1e9 + 1:
-            reason = 'stale estimate'
-        else:
-            return None
+        if self.newest_est_ns is None or \
+                t_ns - self.newest_est_ns > self.core.limits.input_timeout * 1e9 + 1:
+            return self._answer_without_estimate(t_ns)
+        return None
+
+    def on_skipped(self, t_ns: int):
+        """``/tilt_estimator/skipped``: no estimate of ``t_ns`` will come (after the joint state:
+        in lockstep the estimator's word comes last, one hop later than the joint states)."""
+        if t_ns in self.joints and t_ns not in self.answered:
+            return self._answer_without_estimate(t_ns)
+        return None
+
+    def _answer_without_estimate(self, t_ns: int):
+        if self.newest_est is not None and \
+                t_ns - self.newest_est_ns <= self.core.limits.input_timeout * 1e9 + 1:
+            phi, phi_dot = self.joints[t_ns]
+            self.counters['held_estimate'] += 1
+            return self._compute(t_ns, *self.newest_est, phi, phi_dot)
+        reason = 'no estimate' if self.newest_est_ns is None else 'stale estimate'
         self.core.cut(reason)
         self.answered.add(t_ns)
         self.counters['zero_' + reason.replace(' ', '_')] += 1
@@ -254,12 +268,13 @@ class ControllerShell:
 
     def on_estimate(self, t_ns: int, theta_sent: float, theta_dot: float):
         # the node notes the estimate's stamp even when that stamp was already answered
+        theta = estimate_pitch(theta_sent)
         if self.newest_est_ns is None or t_ns > self.newest_est_ns:
             self.newest_est_ns = t_ns
+            self.newest_est = (theta, float(theta_dot))
         if t_ns in self.answered:
             self.counters['duplicates'] += 1
             return None
-        theta = estimate_pitch(theta_sent)
         out = None
         if self.pending is not None:
             out = self._answer_pending(use_newest=True)
@@ -375,6 +390,7 @@ class BatchGraph:
             wheels[k] = s.wheel_angle
             answer = None
             estimate = None
+            skipped = False      # the estimator took the sample and gave no estimate
             joints = None
             if k >= first_enc:
                 # encoders (/sim/joint_states -> /joint_states)
@@ -398,12 +414,15 @@ class BatchGraph:
                     rec['bias'][k] = float(self.imu.gyro_bias[1])
                     raw_g[k] = gyro
                     raw_a[k] = accel
-                    if k >= first_est and self.runner.process(t_ns, gyro, accel):
-                        theta = self.filter.angle
-                        if math.isnan(init_bias) and self.filter.stats is not None:
-                            init_bias = self.filter.stats.bias
-                        rec['estimate'][k] = theta
-                        estimate = (theta, self.runner.rate_y)
+                    if k >= first_est:
+                        if self.runner.process(t_ns, gyro, accel):
+                            theta = self.filter.angle
+                            if math.isnan(init_bias) and self.filter.stats is not None:
+                                init_bias = self.filter.stats.bias
+                            rec['estimate'][k] = theta
+                            estimate = (theta, self.runner.rate_y)
+                        else:
+                            skipped = True
             # balance_controller: /joint_states and /imu/data of this sample, joint states
             # first except for the race at the start (see BatchConfig.lost_first_estimates)
             sh = self.shell
@@ -424,6 +443,8 @@ class BatchGraph:
                 answer = sh.on_joint_states(t_ns, *joints)
                 a = None if estimate is None else sh.on_estimate(t_ns, *estimate)
                 answer = a if answer is None else answer
+            if skipped and answer is None:
+                answer = sh.on_skipped(t_ns)
             # sim: the first /wheel_pwm after the sample (or a lockstep timeout), then
             # _command(): the last valid command, zero once older than command_timeout
             if answer is None:

@@ -16,8 +16,9 @@ Timing
 ------
 - lockstep: for each sensor period k: publish /clock = t_k, then the samples stamped t_k, wait
   for the first /wheel_pwm received after that (or ``lockstep_timeout`` wall seconds, counted),
-  apply it and simulate [t_k, t_k+1]. Before the first sample it waits (up to 5 wall s) for a
-  subscriber of /sim/imu or /sim/joint_states and a publisher of /wheel_pwm. Timeouts before
+  apply it and simulate [t_k, t_k+1]. Before the first sample it waits (up to 5 wall s) until
+  /sim/imu and /sim/joint_states have matched subscribers and /wheel_pwm a matched publisher,
+  then 0.5 s more for the other nodes' links. Timeouts before
   the first /wheel_pwm ever received (the graph still starting, subscriptions not yet matched)
   are counted apart, as ``lockstep_startup_timeouts``;
 - real time: the physics steps are paced to the wall clock times ``rate_factor`` (0: as fast as
@@ -99,6 +100,7 @@ PARAMETERS = {
 
 MOTOR_PARAMETERS = ('motor_dead_zone', 'gear_backlash', 'motor_inertia', 'pwm_bits')
 STARTUP_WAIT = 5.0   # lockstep: wall s to wait for a listener and a commander before stepping
+STARTUP_SETTLE = 0.5   # lockstep: wall s more, once connected, for the other nodes' links
 
 
 def _descriptor(name: str) -> ParameterDescriptor:
@@ -187,7 +189,7 @@ class SimNode(Node):
                                                 qos_profile_sensor_data)
         self._tilt_pub = self.create_publisher(Float64, '/sim/tilt', qos_profile_sensor_data)
         self._status_pub = self.create_publisher(String, '/sim/status', 10)
-        self.create_subscription(Float64MultiArray, '/wheel_pwm', self._on_wheel_pwm,
+        self._cmd_sub = self.create_subscription(Float64MultiArray, '/wheel_pwm', self._on_wheel_pwm,
                                  command_qos)
         self.create_service(Trigger, '/sim/reset', self._on_reset)
         self.create_service(Trigger, '/sim/push', self._on_push)
@@ -403,22 +405,27 @@ class SimNode(Node):
             self._wake.clear()
 
     def _wait_for_graph(self, timeout: float = STARTUP_WAIT) -> None:
-        """Lockstep: before the first sample, wait until someone listens and commands.
+        """Lockstep: before the first sample, wait until the graph is connected.
 
-        Up to ``timeout`` wall seconds for a subscriber of /sim/imu or /sim/joint_states and a
-        publisher of /wheel_pwm, so that the first samples are not published into the void.
+        Up to ``timeout`` wall seconds until /sim/imu and /sim/joint_states each have a matched
+        subscriber and /wheel_pwm a matched publisher, then STARTUP_SETTLE s more for the links
+        between the other nodes: every node then hears the run from its first sample, which
+        is what makes two lockstep runs identical.
         """
         deadline = time.monotonic() + timeout
         while not self._stop and time.monotonic() < deadline:
-            listening = (self._imu_pub.get_subscription_count() > 0
-                         or self._joint_pub.get_subscription_count() > 0)
-            if listening and self.count_publishers('/wheel_pwm') > 0:
+            if (self._imu_pub.get_subscription_count() > 0
+                    and self._joint_pub.get_subscription_count() > 0
+                    and self._cmd_sub.get_publisher_count() > 0):
+                end = time.monotonic() + STARTUP_SETTLE
+                while not self._stop and time.monotonic() < end:
+                    time.sleep(0.01)
                 return
             time.sleep(0.01)
         if not self._stop:
             self.get_logger().warn(
-                f'lockstep: no /sim/* subscriber and /wheel_pwm publisher after {timeout:g} s; '
-                f'stepping anyway')
+                f'lockstep: /sim/imu, /sim/joint_states and /wheel_pwm not all connected after '
+                f'{timeout:g} s; stepping anyway')
 
     def _run(self) -> None:
         plant = self.plant

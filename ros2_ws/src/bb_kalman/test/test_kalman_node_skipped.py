@@ -1,0 +1,45 @@
+"""The estimator says which samples it gives no estimate for (``~/skipped``).
+
+A lockstep controller waits for either the estimate of a sample or this word, so that during
+the start-up, and for a dropped sample, the graph stays in step with the estimator.
+"""
+
+import math
+
+import bb_graph_testing as bbt
+from rclpy.qos import qos_profile_sensor_data
+from std_msgs.msg import Header
+
+from bb_kalman_testing import ImuProbe, stamp_ns  # test/ helper (test/conftest.py puts it on the path)
+
+N_INIT = 5
+BIAS = (0.01, 0.02, -0.03)
+
+
+def test_start_up_and_dropped_samples_are_reported_skipped(ros_env, test_node):
+    node, executor = test_node
+    skipped = {}
+    sub = node.create_subscription(Header, '/tilt_estimator/skipped',
+                             lambda m: skipped.__setitem__(stamp_ns(m.stamp), m.frame_id),
+                             qos_profile_sensor_data)
+    with bbt.start_node('bb_kalman', 'kalman_node', ros_env,
+                        params={'init_samples': N_INIT}) as proc:
+        probe = ImuProbe(node, executor, proc)
+        probe.wait_connected()
+        bbt.wait_for(lambda: sub.get_publisher_count() >= 1, 10.0, executor, processes=[proc],
+                     describe=lambda: '/tilt_estimator/skipped not matched')
+        first, t_first = probe.start_up(t0=2.0, n_init=N_INIT, tilt=0.05, bias=BIAS)
+        start = int(round(2.0e9))
+        before = [s for s in range(start, t_first, 5_000_000)]
+        bbt.wait_for(lambda: all(s in skipped for s in before), 5.0, executor,
+                     describe=lambda: f'skipped {sorted(skipped)} of {before}')
+        assert {skipped[s] for s in before} == {'initialising'}, skipped
+        assert t_first not in skipped, 'a sample with an estimate reported skipped'
+
+        # A NaN sample after the start-up: dropped, and reported so.
+        t = probe.next_stamp()
+        probe.send(t, gyro=(math.nan, BIAS[1], BIAS[2]), tilt=0.05)
+        bbt.wait_for(lambda: t in skipped, 5.0, executor, processes=[proc],
+                     describe=lambda: f'skipped so far {sorted(skipped)[-3:]}')
+        assert skipped[t] == 'nonfinite', skipped[t]
+        assert t not in probe.imu
