@@ -582,9 +582,7 @@ def _batch_balance(cfg, lqr_gain=None):
     from bb_sim.batch import BatchGraph
     with BatchGraph(cfg) as graph:
         if lqr_gain is not None:
-            from bb_control.lqr import LqrController
-            # no public setter for a pasted-in gain (the core computes K from the model)
-            graph.controller._lqr = LqrController(lqr_gain, graph.robot.supply_voltage)
+            graph.controller.set_lqr_gain(lqr_gain)
         return graph.run(), graph.controller.K.copy()
 
 
