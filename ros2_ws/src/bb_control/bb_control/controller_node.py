@@ -18,7 +18,8 @@ Answering rules (each sample stamp is answered at most once, so lockstep is dete
   Else, if t is not answered yet: with the newest estimate older than ``input_timeout``
   publish [0, 0] (``stale estimate``); with no estimate ever, publish [0, 0] (``no estimate``)
   once the estimator said it skipped t, or at once when no estimator that reports skipped
-  samples is connected (or it has not reported one yet); if
+  samples is connected (one that never comes within ``skip_timeout`` wall seconds, e.g. for
+  the IMU's first sample, which the IMU node does not publish, is answered anyway); if
   the estimator skipped t after its start-up (a dropped sample), answer with the newest
   estimate held;
 - ``/tilt_estimator/skipped`` stamp t (the estimator will publish no estimate of t): if the
@@ -69,6 +70,7 @@ DEFAULTS = {
     'control_period': core.DEFAULT_CONTROL_PERIOD,
     'blend_time': core.DEFAULT_BLEND_TIME,
     'pending_timeout': 0.02,
+    'skip_timeout': 0.5,
     'watchdog_period': 0.01,
     'status_period': 0.2,
     'lqr.q_diag': [float(q) for q in core.DEFAULT_LQR_Q_DIAG],
@@ -146,6 +148,7 @@ class BalanceControllerNode(Node):
         self._pending = None                              # (stamp ns, theta, theta_dot, wall)
         self._newest_est = None                           # (theta, theta_dot) of the newest
         self._skipped = collections.OrderedDict()         # stamp ns -> why (from the estimator)
+        self._blind = None          # (stamp ns, wall) of a joint state waiting for the estimator
         self._last_pub_sim_ns: int | None = None     # node clock (sim time) of the last command
         self._watchdog_cut = False
         self._warned = {}
@@ -198,6 +201,11 @@ class BalanceControllerNode(Node):
             description='an estimate waiting for its joint state longer than this (wall '
                         'clock, s) is computed with the newest joint state',
             floating_point_range=_range(0.001, 1.0), read_only=True))
+        self.declare_parameter('skip_timeout', d['skip_timeout'], ParameterDescriptor(
+            description='before the first estimate, a joint state waits this long (wall clock, '
+                        's) for the estimator\'s word that it skipped the sample, then is '
+                        'answered [0, 0] anyway',
+            floating_point_range=_range(0.001, 10.0), read_only=True))
         self.declare_parameter('watchdog_period', d['watchdog_period'], ParameterDescriptor(
             description='period of the sim-time watchdog, s',
             floating_point_range=_range(0.001, 1.0), read_only=True))
@@ -430,17 +438,18 @@ class BalanceControllerNode(Node):
                  and t_ns - self._newest_est_ns > self.ctrl.limits.input_timeout * 1e9 + 1)
         if stale or t_ns in self._skipped:
             self._answer_without_estimate(t_ns)
-        elif self._newest_est_ns is None and not self._estimator_reports_skips():
-            self._answer_without_estimate(t_ns)
+        elif self._newest_est_ns is None:
+            if self._estimator_reports_skips():
+                self._blind = (t_ns, time.monotonic())    # wait for its word (or skip_timeout)
+            else:
+                self._answer_without_estimate(t_ns)
         # else: the estimate of this stamp, or the estimator's word that it skipped it, is on
         # its way (and answers it when it comes)
 
     def _estimator_reports_skips(self) -> bool:
-        """Whether the estimator says which samples it skips: it is connected and has said so
-        at least once (ours does; one that does not is answered as before, [0, 0] at once while
-        there is no estimate). The first samples, before the estimator's first word, are
-        answered at once: [0, 0] is the answer during the start-up whatever the order."""
-        return bool(self._skipped) and self._skipped_sub.get_publisher_count() > 0
+        """Whether an estimator that says which samples it skips is connected (ours does; one
+        that does not is answered as before: [0, 0] at once while there is no estimate)."""
+        return self._skipped_sub.get_publisher_count() > 0
 
     def _on_skipped(self, msg: Header) -> None:
         t_ns = stamp_ns(msg.stamp)
@@ -468,6 +477,15 @@ class BalanceControllerNode(Node):
         self.counters['zero_' + reason.replace(' ', '_')] += 1
 
     def _on_pending_timer(self) -> None:
+        if self._blind is not None and \
+                time.monotonic() - self._blind[1] > self.values['skip_timeout']:
+            t_ns = self._blind[0]
+            self._blind = None
+            if t_ns not in self._answered_set and self._newest_est_ns is None:
+                # the estimator never heard this sample (the IMU's first one, or a link still
+                # connecting): answer it, counted
+                self.counters['skip_timeouts'] += 1
+                self._answer_without_estimate(t_ns)
         if self._pending is not None and \
                 time.monotonic() - self._pending[3] > self.values['pending_timeout']:
             self.counters['pending_timeouts'] += 1

@@ -404,19 +404,28 @@ class SimNode(Node):
             self._wake.wait(remaining)
             self._wake.clear()
 
+    def _graph_matched(self) -> bool:
+        """/sim/imu, /sim/joint_states and /wheel_pwm each matched with at least one peer and
+        with every peer discovered so far (a subscriber that is known but not matched yet
+        would miss the first samples)."""
+        return (self._imu_pub.get_subscription_count()
+                >= max(1, self.count_subscribers('/sim/imu'))
+                and self._joint_pub.get_subscription_count()
+                >= max(1, self.count_subscribers('/sim/joint_states'))
+                and self._cmd_sub.get_publisher_count()
+                >= max(1, self.count_publishers('/wheel_pwm')))
+
     def _wait_for_graph(self, timeout: float = STARTUP_WAIT) -> None:
         """Lockstep: before the first sample, wait until the graph is connected.
 
-        Up to ``timeout`` wall seconds until /sim/imu and /sim/joint_states each have a matched
-        subscriber and /wheel_pwm a matched publisher, then STARTUP_SETTLE s more for the links
+        Up to ``timeout`` wall seconds until /sim/imu and /sim/joint_states are matched with all
+        their known subscribers and /wheel_pwm with all its known publishers, then STARTUP_SETTLE s more for the links
         between the other nodes: every node then hears the run from its first sample, which
         is what makes two lockstep runs identical.
         """
         deadline = time.monotonic() + timeout
         while not self._stop and time.monotonic() < deadline:
-            if (self._imu_pub.get_subscription_count() > 0
-                    and self._joint_pub.get_subscription_count() > 0
-                    and self._cmd_sub.get_publisher_count() > 0):
+            if self._graph_matched():
                 end = time.monotonic() + STARTUP_SETTLE
                 while not self._stop and time.monotonic() < end:
                     time.sleep(0.01)
