@@ -470,11 +470,10 @@ def _run(opts: Options, domain_id: int) -> RunResult:
 
         # Start everything but the sim, wait until the nodes are in the graph, then the sim.
         def start_gate() -> str:
-            """Lockstep start: the sim waits (lockstep_timeout = START_GATE_TIMEOUT) for an
-            answer to its first sample, which nobody hears while DDS is still matching. Once
-            the launcher and the sim are matched (and GATE_SETTLE s more for the other nodes),
-            the timeout goes back to LOCKSTEP_TIMEOUT and the launcher answers that sample
-            with [0, 0]: every node then hears the run from the second sample on."""
+            """Lockstep start: the sim publishes its first sample once its topics are matched
+            with every known peer, and waits (lockstep_timeout = START_GATE_TIMEOUT) for the
+            controller's answer. Once the launcher and the sim are matched (and GATE_SETTLE s
+            more), the timeout goes back to LOCKSTEP_TIMEOUT."""
             deadline = time.monotonic() + START_GATE_TIMEOUT - 5.0
             sim = graph.get('sim')
             bypassed = False
@@ -505,13 +504,9 @@ def _run(opts: Options, domain_id: int) -> RunResult:
             else:
                 warnings.append('lockstep start: could not set the sim\'s lockstep_timeout '
                                 f'back to {LOCKSTEP_TIMEOUT:g} s')
-            if bypassed:
-                pass
-            elif monitor.sim_time == 0.0 and monitor.counts.get('/wheel_pwm', 0) == 0:
-                monitor.publish_zero()
-            else:
-                warnings.append('lockstep start: the graph started before the launcher '
-                                'released it (a node heard the first sample)')
+            # The first sample is the controller's to answer (it waits for the estimator's
+            # word on it, or skip_timeout): a zero from here could arrive after that sample
+            # was answered and be taken by the sim as the answer to the next one.
             return 'running'
 
         def start(spec) -> bool:
