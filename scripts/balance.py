@@ -628,12 +628,13 @@ def _run(opts: Options, domain_id: int) -> RunResult:
             progress.update(monitor.sim_time, monitor.series.true_tilt[-1][1]
                             if monitor.series.true_tilt else None, mode, force=True)
 
-        # Teardown: motors at zero, the sim first, then everybody else. The zero goes out
-        # again once the sim has stopped, so it is the last command (a controller may still
-        # have answered a sample in between).
+        # Teardown: motors at zero, the sim first, then the controller, then everybody else.
+        # The zero goes out again once both have stopped, so it is the last command (the
+        # controller may still have answered a sample in between).
         monitor.publish_zero()
         spin(0.05)
-        graph.stop_all(first=('sim',), between=lambda: (monitor.publish_zero(), spin(0.1)))
+        graph.stop_all(first=('sim', 'balance_controller'),
+                       between=lambda: (monitor.publish_zero(), spin(0.1)))
         spin(0.05)   # what was still in flight goes into the recording
         for s in monitor.switch_results:
             if s['ok'] is None:
