@@ -23,6 +23,7 @@ SCRIPTS = os.path.join(os.path.dirname(HERE), 'scripts')
 sys.path.insert(0, SCRIPTS)
 
 import balance  # noqa: E402
+import bb_graph_testing as bbt  # noqa: E402
 from bb_launch import recording  # noqa: E402
 
 RELEASE = balance.RELEASE_TIME
@@ -245,7 +246,7 @@ def test_killed_estimator_stops_the_graph_and_is_reported(ros_domain, ros_env, t
     try:
         sim = _wait_for_child(proc, 'sim_node', 60)
         children = children_of(proc.pid)
-        time.sleep(3.0)   # let it balance a while (wall time; the run is 30 s of sim time)
+        _wait_for_sim_time(ros_domain, 2.0, 60.0)   # let it balance a while
         estimator = _wait_for_child(proc, 'kalman_node', 5)
         estimator.kill()
         out, _ = proc.communicate(timeout=60)
@@ -258,6 +259,32 @@ def test_killed_estimator_stops_the_graph_and_is_reported(ros_domain, ros_env, t
     assert not alive(children + [sim]), alive(children)
 
 
+def _wait_for_sim_time(domain_id: int, t: float, timeout: float) -> None:
+    """Wait (wall ``timeout``) until /clock reaches ``t`` s, listening in ``domain_id``."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    try:
+        node = Node('bb_test_clock_probe', context=ctx)
+        now = [0.0]
+        node.create_subscription(
+            Clock, '/clock', lambda m: now.__setitem__(0, m.clock.sec + m.clock.nanosec * 1e-9),
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        bbt.wait_for(lambda: now[0] >= t, timeout, executor,
+                     describe=lambda: f'sim time {now[0]:.2f} s')
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        ctx.try_shutdown()
+
+
 def test_ctrl_c_leaves_no_process_and_a_readable_recording(ros_domain, ros_env, tmp_path):
     path = str(tmp_path / 'run.mcap')
     proc = subprocess.Popen(_launcher_cmd(ros_domain, '--duration', '60', '--record', path),
@@ -266,7 +293,7 @@ def test_ctrl_c_leaves_no_process_and_a_readable_recording(ros_domain, ros_env, 
     try:
         _wait_for_child(proc, 'sim_node', 60)
         children = children_of(proc.pid)
-        time.sleep(6.0)   # start gate, then some seconds of running graph
+        _wait_for_sim_time(ros_domain, 3.0, 60.0)   # some seconds of running graph
         os.kill(proc.pid, signal.SIGINT)
         out, _ = proc.communicate(timeout=60)
     finally:

@@ -28,11 +28,15 @@ def test_start_up_and_dropped_samples_are_reported_skipped(ros_env, test_node):
         probe.wait_connected()
         bbt.wait_for(lambda: sub.get_publisher_count() >= 1, 10.0, executor, processes=[proc],
                      describe=lambda: '/tilt_estimator/skipped not matched')
-        first, t_first = probe.start_up(t0=2.0, n_init=N_INIT, tilt=0.05, bias=BIAS)
-        start = int(round(2.0e9))
-        before = [s for s in range(start, t_first, 5_000_000)]
-        bbt.wait_for(lambda: all(s in skipped for s in before), 5.0, executor,
-                     describe=lambda: f'skipped {sorted(skipped)} of {before}')
+        first, t_first = probe.start_up(t0=2.0, n_init=N_INIT, tilt=0.05, bias=BIAS, extra=400)
+        # Every start-up sample the estimator took before its first estimate is reported,
+        # in order (the first few the probe sent may not have reached it yet: DDS matching).
+        last = t_first - 5_000_000
+        bbt.wait_for(lambda: last in skipped, 5.0, executor,
+                     describe=lambda: f'skipped {sorted(skipped)}, first estimate {t_first}')
+        before = sorted(s for s in skipped if s < t_first)
+        assert len(before) >= N_INIT - 1, (before, t_first)
+        assert before == list(range(before[0], t_first, 5_000_000)), (before, t_first)
         assert {skipped[s] for s in before} == {'initialising'}, skipped
         assert t_first not in skipped, 'a sample with an estimate reported skipped'
 

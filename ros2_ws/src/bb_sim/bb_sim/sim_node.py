@@ -405,13 +405,13 @@ class SimNode(Node):
             self._wake.clear()
 
     def _graph_matched(self) -> bool:
-        """/sim/imu, /sim/joint_states and /wheel_pwm each matched with at least one peer and
-        with every peer discovered so far (a subscriber that is known but not matched yet
-        would miss the first samples)."""
-        return (self._imu_pub.get_subscription_count()
-                >= max(1, self.count_subscribers('/sim/imu'))
-                and self._joint_pub.get_subscription_count()
-                >= max(1, self.count_subscribers('/sim/joint_states'))
+        """/sim/imu, /sim/joint_states and /wheel_pwm each matched with at least one peer, and
+        every topic of the sim with every peer discovered so far (a subscriber that is known
+        but not matched yet would miss the first samples)."""
+        pubs = ((self._imu_pub, 1), (self._joint_pub, 1), (self._tilt_pub, 0),
+                (self._clock_pub, 0))
+        return (all(pub.get_subscription_count() >= max(least, self.count_subscribers(pub.topic_name))
+                    for pub, least in pubs)
                 and self._cmd_sub.get_publisher_count()
                 >= max(1, self.count_publishers('/wheel_pwm')))
 
