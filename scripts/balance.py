@@ -62,6 +62,9 @@ STALL_TIMEOUT = 30.0         # s wall time without sim time advancing -> the gra
 STARTUP_TIMEOUT = 60.0       # s wall time for the nodes to appear in the graph
 LATE_SAMPLE = 0.05           # s: the first /sim sample heard later than this is reported
 START_GATE_TIMEOUT = 20.0    # s wall: the sim's lockstep_timeout until the launcher starts it
+# lockstep: the sim publishes its first sample only once these nodes are in the graph (the
+# launcher's monitor included, so that the recording and the figures start at the first sample)
+STARTUP_NODES = ('imu', 'encoders', 'tilt_estimator', 'balance_controller', 'balance_launcher')
 GATE_SETTLE = 1.0            # s wall for the other nodes to match the sim, after the launcher
 LOCKSTEP_TIMEOUT = 1.0       # s wall: the sim's lockstep_timeout once running (its default)
 MATCH_TIMEOUT = 20.0         # s wall time for DDS to match the launcher with the nodes
@@ -244,6 +247,7 @@ def run_parameters(opts: Options) -> dict:
     }
     if opts.lockstep:   # the start gate (see run()): the first sample waits for the launcher
         sim['lockstep_timeout'] = START_GATE_TIMEOUT
+        sim['startup_nodes'] = ','.join(STARTUP_NODES)
     if opts.pushes:   # the first push by parameters (exact in sim time), later ones by service
         t, impulse, height = opts.pushes[0]
         sim.update(push_time=float(t), push_impulse=float(impulse), push_height=float(height))

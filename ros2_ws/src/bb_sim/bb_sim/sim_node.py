@@ -16,7 +16,8 @@ Timing
 ------
 - lockstep: for each sensor period k: publish /clock = t_k, then the samples stamped t_k, wait
   for the first /wheel_pwm received after that (or ``lockstep_timeout`` wall seconds, counted),
-  apply it and simulate [t_k, t_k+1]. Before the first sample it waits (up to 5 wall s) until
+  apply it and simulate [t_k, t_k+1]. Before the first sample it waits (up to 20 wall s) until the nodes named in
+  ``startup_nodes`` are in the graph and
   /sim/imu and /sim/joint_states have matched subscribers and /wheel_pwm a matched publisher,
   then 0.5 s more for the other nodes' links. Timeouts before
   the first /wheel_pwm ever received (the graph still starting, subscriptions not yet matched)
@@ -99,7 +100,7 @@ PARAMETERS = {
 }
 
 MOTOR_PARAMETERS = ('motor_dead_zone', 'gear_backlash', 'motor_inertia', 'pwm_bits')
-STARTUP_WAIT = 5.0   # lockstep: wall s to wait for a listener and a commander before stepping
+STARTUP_WAIT = 20.0   # lockstep: wall s to wait for a connected graph before stepping anyway
 STARTUP_SETTLE = 0.5   # lockstep: wall s more, once connected, for the other nodes' links
 
 
@@ -160,6 +161,11 @@ class SimNode(Node):
             if reason:
                 raise ValueError(reason)
             self.cfg[name] = value
+        self._startup_nodes = [n for n in self.declare_parameter(
+            'startup_nodes', '', ParameterDescriptor(
+                description='lockstep: comma-separated names of nodes that must be in the graph '
+                            '(and matched) before the first sample, e.g. the launcher\'s',
+                read_only=True)).value.split(',') if n.strip()]
         self.robot = declare_robot_params(self)
         check_rates(self.cfg['physics_rate'], self.cfg['sensor_rate'])  # ValueError if not
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -425,7 +431,7 @@ class SimNode(Node):
         """
         deadline = time.monotonic() + timeout
         while not self._stop and time.monotonic() < deadline:
-            if self._graph_matched():
+            if set(self._startup_nodes) <= set(self.get_node_names()) and self._graph_matched():
                 end = time.monotonic() + STARTUP_SETTLE
                 while not self._stop and time.monotonic() < end:
                     time.sleep(0.01)
