@@ -87,7 +87,7 @@ class ImuProbe:
                      describe=lambda: f'no /imu/data for stamp {t_ns * 1e-9:.3f} s; '
                                       f'output:\n{self.proc.output()[-1500:]}')
 
-    def start_up(self, t0, n_init, tilt, bias, extra=20):
+    def start_up(self, t0, n_init, tilt, bias, extra=400):
         """Send stationary samples from ``t0`` [s] until the first estimate comes back.
 
         Returns ``(k, stamp)``: index of the first sample (of this batch) that got an estimate.

@@ -28,7 +28,7 @@ def test_start_up_and_dropped_samples_are_reported_skipped(ros_env, test_node):
         probe.wait_connected()
         bbt.wait_for(lambda: sub.get_publisher_count() >= 1, 10.0, executor, processes=[proc],
                      describe=lambda: '/tilt_estimator/skipped not matched')
-        first, t_first = probe.start_up(t0=2.0, n_init=N_INIT, tilt=0.05, bias=BIAS, extra=400)
+        first, t_first = probe.start_up(t0=2.0, n_init=N_INIT, tilt=0.05, bias=BIAS)
         # Every start-up sample the estimator took before its first estimate is reported,
         # in order (the first few the probe sent may not have reached it yet: DDS matching).
         last = t_first - 5_000_000
