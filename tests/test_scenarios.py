@@ -239,14 +239,14 @@ def _wait_for_child(proc, needle: str, timeout: float) -> psutil.Process:
     raise AssertionError(f'no child process {needle} within {timeout} s; launcher: {out}')
 
 
-def test_killed_estimator_stops_the_graph_and_is_reported(ros_domain, ros_env, tmp_path):
+def test_killed_estimator_stops_the_graph_and_is_reported(ros_domain, ros_env, test_node):
     proc = subprocess.Popen(_launcher_cmd(ros_domain, '--duration', '30'),
                             env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, start_new_session=True)
     try:
         sim = _wait_for_child(proc, 'sim_node', 60)
         children = children_of(proc.pid)
-        _wait_for_sim_time(ros_domain, 2.0, 60.0)   # let it balance a while
+        _wait_for_sim_time(test_node, 2.0, 60.0)   # let it balance a while
         estimator = _wait_for_child(proc, 'kalman_node', 5)
         estimator.kill()
         out, _ = proc.communicate(timeout=60)
@@ -259,33 +259,24 @@ def test_killed_estimator_stops_the_graph_and_is_reported(ros_domain, ros_env, t
     assert not alive(children + [sim]), alive(children)
 
 
-def _wait_for_sim_time(domain_id: int, t: float, timeout: float) -> None:
-    """Wait (wall ``timeout``) until /clock reaches ``t`` s, listening in ``domain_id``."""
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
+def _wait_for_sim_time(test_node, t: float, timeout: float) -> None:
+    """Wait (wall ``timeout``) until /clock reaches ``t`` s, listening with the test's node."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=domain_id)
+    node, executor = test_node
+    now = [0.0]
+    sub = node.create_subscription(
+        Clock, '/clock', lambda m: now.__setitem__(0, m.clock.sec + m.clock.nanosec * 1e-9),
+        QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
     try:
-        node = Node('bb_test_clock_probe', context=ctx)
-        now = [0.0]
-        node.create_subscription(
-            Clock, '/clock', lambda m: now.__setitem__(0, m.clock.sec + m.clock.nanosec * 1e-9),
-            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-        executor = SingleThreadedExecutor(context=ctx)
-        executor.add_node(node)
         bbt.wait_for(lambda: now[0] >= t, timeout, executor,
                      describe=lambda: f'sim time {now[0]:.2f} s')
-        executor.shutdown()
-        node.destroy_node()
     finally:
-        ctx.try_shutdown()
+        node.destroy_subscription(sub)
 
 
-def test_ctrl_c_leaves_no_process_and_a_readable_recording(ros_domain, ros_env, tmp_path):
+def test_ctrl_c_leaves_no_process_and_a_readable_recording(ros_domain, ros_env, test_node,
+                                                           tmp_path):
     path = str(tmp_path / 'run.mcap')
     proc = subprocess.Popen(_launcher_cmd(ros_domain, '--duration', '60', '--record', path),
                             env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -293,7 +284,7 @@ def test_ctrl_c_leaves_no_process_and_a_readable_recording(ros_domain, ros_env, 
     try:
         _wait_for_child(proc, 'sim_node', 60)
         children = children_of(proc.pid)
-        _wait_for_sim_time(ros_domain, 3.0, 60.0)   # some seconds of running graph
+        _wait_for_sim_time(test_node, 3.0, 60.0)   # some seconds of running graph
         os.kill(proc.pid, signal.SIGINT)
         out, _ = proc.communicate(timeout=60)
     finally:
