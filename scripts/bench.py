@@ -215,7 +215,9 @@ def run_cost(quick: bool = False, progress=print) -> dict:
 def run_estimation(quick: bool = False, progress=print) -> dict:
     from bb_bench import estimation
     if quick:
-        return estimation.run(rig_duration=2.0, balance_duration=1.5, progress=progress)
+        return estimation.run(rig_duration=2.0, balance_duration=1.5, seeds=(0,),
+                              sweep_walks=(estimation.SEED_DRIFT_WALK,), sweep_seeds=(0,),
+                              progress=progress)
     return estimation.run(progress=progress)
 
 

@@ -65,13 +65,20 @@ def test_estimation_smoke():
     from bb_bench import estimation
     res = bench.run_estimation(quick=True, progress=_quiet)
     assert set(res['scenarios']) == {'rig square', 'balancing'}
-    for name, sc in res['scenarios'].items():
-        assert {'kalman', 'complementary', 'accelerometer only',
-                'gyro integrated'} <= set(sc['errors']), name
-        assert sc['replay_equals_loop'], f'{name}: the replayed Kalman differs from the loop'
-        for est, (rms, mx, n) in sc['errors'].items():
-            assert n > 0 and 0.0 <= rms <= mx and math.isfinite(mx), (name, est, rms, mx, n)
-    assert 'gyro integrated' in estimation.report(res)
+    runs = [res['scenarios']['rig square']] + res['scenarios']['balancing']
+    runs += [r for s in res['sweep'] for r in s['runs']]
+    for r in runs:
+        assert r['replay_equals_loop'], f'seed {r["seed"]}: the replayed Kalman differs from the loop'
+        for window in ('after release', 'steady'):
+            if window not in r:
+                continue
+            assert set(estimation.ESTIMATORS) <= set(r[window]), window
+            for est, (rms, mx, n) in r[window].items():
+                assert n > 0 and 0.0 <= rms <= mx and math.isfinite(mx), (window, est, rms, mx, n)
+    for r in res['scenarios']['balancing']:
+        assert r['bias']['rms_kalman'] >= 0.0 and math.isfinite(r['bias']['drift']), r['bias']
+    text = estimation.report(res)
+    assert 'gyro integrated' in text and 'drift sweep' in text and 'Kalman bias' in text, text
 
 
 def test_control_smoke():
