@@ -68,7 +68,7 @@ def test_estimation_smoke():
     runs = [res['scenarios']['rig square']] + res['scenarios']['balancing']
     runs += [r for s in res['sweep'] for r in s['runs']]
     for r in runs:
-        assert r['replay_equals_loop'], f'seed {r["seed"]}: the replayed Kalman differs from the loop'
+        assert r['replay_equals_loop'], f'seed {r["seed"]}: the replay differs from the loop'
         for window in ('after release', 'steady'):
             if window not in r:
                 continue

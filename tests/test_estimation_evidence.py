@@ -86,7 +86,8 @@ def test_balancing_bias_estimate_follows_the_simulated_bias(balancing):
 def test_large_drift_kalman_beats_complementary(large_drift):
     """The crossover the drift sweep shows: with a bias walk of 1e-2 rad/s/sqrt(s) (a drift of
     about 0.05 rad/s = 3 deg/s per minute, measured) the complementary filter's fixed bias leaves
-    an offset of tau * (its bias error), and the Kalman filter's bias tracking wins on every seed."""
+    an offset of tau * (its bias error), and the Kalman filter's bias tracking wins on every
+    seed."""
     for r in large_drift:
         e = r['steady']
         assert not r['fell'], r
