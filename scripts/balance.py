@@ -174,6 +174,7 @@ class Options:
     domain_id: int | None = None
     release_time: float = RELEASE_TIME
     fall_angle: float = FALL_ANGLE
+    arm_time: float = 0.0                           # s: the controller does not arm before
     stop_on_fall: bool = True
     progress: bool | None = None                    # None: only when stdout is a terminal
     log_dir: str | None = None                      # None: a temporary folder, kept on failure
@@ -196,6 +197,7 @@ class Options:
         self.rate_factor = _check_finite('rate_factor', self.rate_factor, 1e-3, 1e3)
         self.release_time = _check_finite('release_time', self.release_time, 0.0)
         self.fall_angle = _check_finite('fall_angle', self.fall_angle, 0.01, math.pi)
+        self.arm_time = _check_finite('arm_time', self.arm_time, 0.0, 1.0e6)
         if not isinstance(self.seed, int) or self.seed < 0:
             raise UsageError(f'seed must be a non-negative integer, got {self.seed!r}')
         if self.domain_id is not None and not 0 <= int(self.domain_id) <= 232:
@@ -254,7 +256,8 @@ def run_parameters(opts: Options) -> dict:
     params = {
         'sim': sim,
         'imu': {'seed': int(opts.seed)},
-        'balance_controller': {'fall_angle': float(opts.fall_angle)},
+        'balance_controller': {'fall_angle': float(opts.fall_angle),
+                               'arm_time': float(opts.arm_time)},
     }
     for node, values in (opts.params or {}).items():
         params.setdefault(node, {}).update(values)
@@ -765,6 +768,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help='switch the controller mode (lqr|pid) at sim TIME s; repeatable')
     p.add_argument('--kill', action='append', default=[], metavar='TIME:NODE',
                    help='fault injection: stop NODE (e.g. imu) at sim TIME s and keep running')
+    p.add_argument('--arm-time', type=float, default=0.0, metavar='SIM_SECONDS',
+                   help='the controller does not arm before this sim time (default 0: as soon '
+                        f'as upright; {RELEASE_TIME:g}, the release, keeps it from driving '
+                        'against the hold)')
     p.add_argument('--rate-factor', type=float, default=RATE_FACTOR,
                    help=f'real-time mode: sim seconds per wall second (default {RATE_FACTOR})')
     p.add_argument('--domain-id', type=int, default=None,

@@ -95,6 +95,8 @@ def test_option_parsing_and_refusals():
         balance.Options(initial_tilt=float('nan')).validate()
     with pytest.raises(balance.UsageError):
         balance.Options(controller='mpc').validate()
+    with pytest.raises(balance.UsageError, match='arm_time'):
+        balance.Options(arm_time=-0.1).validate()
     opts = balance.Options(switches=['5:lqr', '2:pid'], pushes=['1:0.2']).validate()
     assert opts.switches == [(2.0, 'pid'), (5.0, 'lqr')]
 
@@ -107,7 +109,7 @@ def test_main_refuses_bad_options_with_status_2(capsys):
 def test_parameter_file_has_one_section_per_node_with_typed_values(tmp_path):
     import yaml
     opts = balance.Options(initial_tilt=0.1, lockstep=True, seed=3, dead_zone=0.05,
-                           backlash=0.02, pushes=['2:0.25:0.15']).validate()
+                           backlash=0.02, pushes=['2:0.25:0.15'], arm_time=0.3).validate()
     path = balance.write_params_file(balance.run_parameters(opts), str(tmp_path))
     with open(path) as f:
         doc = yaml.safe_load(f)
@@ -117,6 +119,7 @@ def test_parameter_file_has_one_section_per_node_with_typed_values(tmp_path):
     assert (sim['push_time'], sim['push_impulse'], sim['push_height']) == (2.0, 0.25, 0.15)
     assert isinstance(sim['rate_factor'], float)   # a double parameter must not be an int
     assert doc['imu']['ros__parameters']['seed'] == 3
+    assert doc['balance_controller']['ros__parameters']['arm_time'] == 0.3
 
 
 def _series(fn, t_end=5.0, dt=0.005):

@@ -18,7 +18,10 @@ Safety, in this order, each cut sets the duty to 0, resets the controllers and r
 2. ``|theta| > fall_angle`` -> fallen (disarmed) ``'fallen'``; the motors stay off until
    ``|theta| <= rearm_angle`` (hysteresis), when the controller re-arms from a reset state and
    holds the position where it re-armed;
-3. not armed yet (never within ``rearm_angle``) -> ``'not armed'``;
+3. not armed yet (never within ``rearm_angle``) -> ``'not armed'``; before the sample time
+   ``arm_time`` [s] (default 0: no wait) it does not arm at all -> ``'waiting for arm_time'``
+   (e.g. the sim's ``release_time``: a controller that runs while a hand holds the body winds
+   its observer up against the held robot and kicks it at the release, docs/control.md);
 4. the newest estimate older than ``input_timeout`` (:meth:`check_timeout`, called by the node's
    watchdog and by its joint-state handler) -> ``'stale estimate'`` (or ``'no estimate'``).
 
@@ -47,6 +50,7 @@ SPEED_SOURCES = ('observer', 'encoder')
 DEFAULT_FALL_ANGLE = 0.785
 DEFAULT_REARM_ANGLE = 0.175
 DEFAULT_INPUT_TIMEOUT = 0.05
+DEFAULT_ARM_TIME = 0.0
 DEFAULT_CONTROL_PERIOD = 0.005
 DEFAULT_BLEND_TIME = 0.2
 DEFAULT_LQR_Q_DIAG = lqr_mod.DEFAULT_Q_DIAG
@@ -63,18 +67,21 @@ DEFAULT_PID = dict(kp=70.0, ki=10.0, kd=3.0, i_limit=0.2, k_x=0.15, k_v=0.6, max
 
 @dataclasses.dataclass
 class SafetyLimits:
-    """Safety limits (rad, rad, s). ``rearm_angle < fall_angle``, all > 0 and finite."""
+    """Safety limits (rad, rad, s, s). ``rearm_angle < fall_angle``; all finite, > 0 but
+    ``arm_time`` (sample time before which the controller does not arm), >= 0."""
 
     fall_angle: float = DEFAULT_FALL_ANGLE
     rearm_angle: float = DEFAULT_REARM_ANGLE
     input_timeout: float = DEFAULT_INPUT_TIMEOUT
+    arm_time: float = DEFAULT_ARM_TIME
 
     def __post_init__(self) -> None:
-        for name in ('fall_angle', 'rearm_angle', 'input_timeout'):
+        for name in ('fall_angle', 'rearm_angle', 'input_timeout', 'arm_time'):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-                    or v <= 0:
-                raise ValueError(f'{name} must be a finite number > 0, got {v!r}')
+                    or v < 0 or (v == 0 and name != 'arm_time'):
+                bound = '>= 0' if name == 'arm_time' else '> 0'
+                raise ValueError(f'{name} must be a finite number {bound}, got {v!r}')
             setattr(self, name, float(v))
         if self.rearm_angle >= self.fall_angle:
             raise ValueError(f'rearm_angle ({self.rearm_angle}) must be smaller than '
@@ -344,6 +351,8 @@ class BalanceController:
             self.armed = False
             return self._cut('fallen')
         if not self.armed:
+            if t < lim.arm_time - 1e-9:           # 1 ns: float stamps
+                return self._cut('waiting for arm_time')
             if abs(theta) <= lim.rearm_angle:
                 self.armed = True
                 if self.fallen:

@@ -67,6 +67,7 @@ DEFAULTS = {
     'fall_angle': core.DEFAULT_FALL_ANGLE,
     'rearm_angle': core.DEFAULT_REARM_ANGLE,
     'input_timeout': core.DEFAULT_INPUT_TIMEOUT,
+    'arm_time': core.DEFAULT_ARM_TIME,
     'control_period': core.DEFAULT_CONTROL_PERIOD,
     'blend_time': core.DEFAULT_BLEND_TIME,
     'pending_timeout': 0.02,
@@ -191,6 +192,11 @@ class BalanceControllerNode(Node):
         self.declare_parameter('input_timeout', d['input_timeout'], ParameterDescriptor(
             description='motors off when the newest estimate is older than this, s (sim time)',
             floating_point_range=_range(0.001, 10.0)))
+        self.declare_parameter('arm_time', d['arm_time'], ParameterDescriptor(
+            description='sim time before which the controller does not arm (motors off), s; '
+                        'e.g. the sim\'s release_time, so that it does not drive against the '
+                        'hand holding the body; 0 = arm as soon as upright',
+            floating_point_range=_range(0.0, 1.0e6)))
         self.declare_parameter('control_period', d['control_period'], ParameterDescriptor(
             description='sample period the discrete LQR is designed for, s (the sensor period)',
             floating_point_range=_range(1e-4, 0.1), read_only=True))
@@ -248,7 +254,8 @@ class BalanceControllerNode(Node):
 
     @staticmethod
     def _limits(values) -> SafetyLimits:
-        return SafetyLimits(values['fall_angle'], values['rearm_angle'], values['input_timeout'])
+        return SafetyLimits(values['fall_angle'], values['rearm_angle'], values['input_timeout'],
+                            values['arm_time'])
 
     @staticmethod
     def _pid_values(values) -> dict:

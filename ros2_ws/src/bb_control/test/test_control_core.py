@@ -124,6 +124,24 @@ def test_not_armed_until_upright_at_start(robot):
     assert ctrl.step(0.1, 0.0, 0.0, 0.0, 0.005).duty != 0.0
 
 
+def test_arm_time_keeps_the_motors_off_until_then(robot):
+    ctrl = BalanceController(robot, limits=SafetyLimits(arm_time=0.3))
+    for k in range(60):                          # 0 .. 0.295 s, upright and leaning
+        r = ctrl.step(0.05, 0.1, 0.0, 0.0, 0.005 * k)
+        assert r.duty == 0.0 and r.cut_reason == 'waiting for arm_time' and not ctrl.armed, k
+    assert ctrl.observer.offsets == BalanceController(robot).observer.offsets, 'observer ran'
+    r = ctrl.step(0.05, 0.1, 0.0, 0.0, 0.3)
+    assert ctrl.armed and r.cut_reason is None and r.duty > 0.0
+    # the same first answer as a controller that arms at its first sample
+    fresh = BalanceController(robot)
+    assert fresh.step(0.05, 0.1, 0.0, 0.0, 0.3).duty == r.duty
+    ctrl.restart()                               # a sim reset: sim time starts again at 0
+    assert ctrl.step(0.05, 0.1, 0.0, 0.0, 0.0).cut_reason == 'waiting for arm_time'
+    # a fall before arm_time is still a fall
+    ctrl = BalanceController(robot, limits=SafetyLimits(arm_time=0.3))
+    assert ctrl.step(1.0, 0.0, 0.0, 0.0, 0.1).cut_reason == 'fallen'
+
+
 @pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
 def test_non_finite_input_cuts(robot, bad):
     ctrl = BalanceController(robot)
@@ -157,6 +175,8 @@ def test_duty_clamped_and_saturation_flag(robot):
     (dict(fall_angle=0.1, rearm_angle=0.2), 'smaller'),
     (dict(input_timeout=-1.0), 'input_timeout'),
     (dict(fall_angle=math.nan), 'fall_angle'),
+    (dict(arm_time=-0.1), 'arm_time must be a finite number >= 0'),
+    (dict(arm_time=math.inf), 'arm_time'),
 ])
 def test_bad_limits(kw, match):
     with pytest.raises(ValueError, match=match):

@@ -223,6 +223,7 @@ def test_mode_switch_and_refused_values(rig):
     rig.wait(lambda: rig.status and rig.status[-1]['mode'] == 'pid', 5.0, 'status mode pid')
     for name, value, reason in [('mode', 'foo', 'mode'), ('pid__kp', -1.0, ''),
                                 ('fall_angle', math.nan, 'fall_angle'),
+                                ('arm_time', -1.0, 'arm_time'),
                                 ('rearm_angle', 1.0, 'smaller'),
                                 ('lqr__q_diag', [1.0, 1.0, 1.0], '4 finite'),
                                 ('lqr__q_diag', [1.0, -1.0, 1.0, 1.0], '4 finite'),

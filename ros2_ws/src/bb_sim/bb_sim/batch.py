@@ -311,7 +311,8 @@ class BatchGraph:
         self.filter, self.runner = _make_estimator(cfg)
         cp = dict(cfg.controller_params)
         limits = SafetyLimits(**{k: cp.pop(k) for k in ('fall_angle', 'rearm_angle',
-                                                         'input_timeout') if k in cp})
+                                                         'input_timeout', 'arm_time')
+                                 if k in cp})
         self.controller = BalanceController(robot, mode=cfg.controller, limits=limits, **cp)
         self.shell = ControllerShell(self.controller, robot)
 
