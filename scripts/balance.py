@@ -140,6 +140,77 @@ def parse_kill(text: str) -> tuple[float, str]:
     return t, name
 
 
+def parse_param(text: str) -> tuple[str, str, object]:
+    """``NODE:NAME:=VALUE`` -> (node, parameter name, value).
+
+    The value is read as YAML, like ``ros2 run ... -p NAME:=VALUE`` does: ``0.01`` is a
+    double, ``1`` an integer (so write ``1.0`` for a double parameter), ``[1.0, 2.0]`` an array,
+    ``true`` a bool, anything else a string.
+    """
+    import yaml
+    head, sep, value_text = text.partition(':=')
+    node, _, name = head.partition(':')
+    if not sep or not name or not value_text:
+        raise UsageError(f'--param {text!r}: expected NODE:NAME:=VALUE')
+    if node not in NODE_NAMES:
+        raise UsageError(f'--param {text!r}: NODE must be one of {list(NODE_NAMES)}')
+    try:
+        value = yaml.safe_load(value_text)
+    except yaml.YAMLError:
+        value = value_text
+    if value is None or isinstance(value, dict):
+        raise UsageError(f'--param {text!r}: VALUE must be a number, bool, string or list')
+    return node, name, value
+
+
+#: Parameters the launcher sets from its own options (and uses for its figures): --param and
+#: --params-file may not set them, the option must be used.
+LAUNCHER_OWNED = {
+    'sim': {'initial_tilt': '--initial-tilt', 'lockstep': '--lockstep', 'seed': '--seed',
+            'gui': '--gui', 'motor_dead_zone': '--dead-zone', 'gear_backlash': '--backlash',
+            'rate_factor': '--rate-factor', 'release_time': 'Options.release_time',
+            'duration': '--duration', 'push_time': '--push', 'push_impulse': '--push',
+            'push_height': '--push'},
+    'imu': {'seed': '--seed'},
+    'balance_controller': {'fall_angle': 'Options.fall_angle', 'arm_time': '--arm-time'},
+}
+
+
+def _owned(node: str, name: str, where: str) -> None:
+    option = LAUNCHER_OWNED.get(node, {}).get(name)
+    if option:
+        raise UsageError(f'{where}: {node} parameter {name} is set by the launcher; '
+                         f'use {option}')
+
+
+def _flatten(values: dict, prefix: str = '') -> list[str]:
+    out = []
+    for k, v in values.items():
+        out.extend(_flatten(v, f'{prefix}{k}.') if isinstance(v, dict) else [prefix + str(k)])
+    return out
+
+
+def check_params_file(path: str) -> None:
+    """Refuse a parameter file that is not one, or that sets what the launcher owns."""
+    import yaml
+    try:
+        with open(path, encoding='utf-8') as f:
+            doc = yaml.safe_load(f)
+    except (OSError, yaml.YAMLError) as exc:
+        raise UsageError(f'--params-file {path}: {exc}') from None
+    if not isinstance(doc, dict) or not all(
+            isinstance(sec, dict) and isinstance(sec.get('ros__parameters'), dict)
+            for sec in doc.values()):
+        raise UsageError(f'--params-file {path}: expected "NODE: {{ros__parameters: ...}}" '
+                         f'sections')
+    for key, sec in doc.items():
+        node = str(key).lstrip('/')
+        nodes = list(LAUNCHER_OWNED) if node in ('**', '*') else [node]
+        for name in _flatten(sec['ros__parameters']):
+            for n in nodes:
+                _owned(n, name, f'--params-file {path}')
+
+
 def _check_finite(name, value, low=None, high=None):
     try:
         value = float(value)
@@ -179,6 +250,8 @@ class Options:
     progress: bool | None = None                    # None: only when stdout is a terminal
     log_dir: str | None = None                      # None: a temporary folder, kept on failure
     params: dict = field(default_factory=dict)      # extra {node: {param: value}}
+    param_overrides: list = field(default_factory=list)   # ['NODE:NAME:=VALUE'] (--param)
+    params_files: list = field(default_factory=list)      # user parameter files, last wins
     stall_timeout: float = STALL_TIMEOUT
     quiet: bool = False                             # no summary printed
     commands: dict | None = None                    # {node: argv} instead of the real nodes
@@ -217,6 +290,15 @@ class Options:
         for p in self.pushes:
             if len(p) != 3 or not all(math.isfinite(v) for v in p):
                 raise UsageError(f'push {p}: expected (time, impulse, height)')
+        self.params = {node: dict(values) for node, values in (self.params or {}).items()}
+        for text in self.param_overrides:
+            node, name, value = parse_param(text)
+            _owned(node, name, f'--param {text!r}')
+            self.params.setdefault(node, {})[name] = value
+        self.param_overrides = []
+        self.params_files = [os.path.abspath(f) for f in self.params_files]
+        for path in self.params_files:
+            check_params_file(path)
         return self
 
 
@@ -277,6 +359,7 @@ def write_params_file(params: dict, directory: str) -> str:
 def node_specs(opts: Options, params_file: str) -> list[NodeSpec]:
     """The five nodes, sim last (it starts stepping only when the others are there)."""
     base = ['--params-file', robot_yaml(), '--params-file', params_file,
+            *[a for f in opts.params_files for a in ('--params-file', f)],
             '-p', 'use_sim_time:=true']
     table = [
         ('imu', ('bb_imu', 'imu_node')),
@@ -772,6 +855,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help='the controller does not arm before this sim time (default 0: as soon '
                         f'as upright; {RELEASE_TIME:g}, the release, keeps it from driving '
                         'against the hold)')
+    p.add_argument('--param', dest='param_overrides', action='append', default=[],
+                   metavar='NODE:NAME:=VALUE',
+                   help='set a parameter of one node (NODE: sim, imu, encoders, tilt_estimator, '
+                        'balance_controller), e.g. imu:gyro_bias_random_walk:=0.01; VALUE is '
+                        'YAML as for ros2 -p (write 1.0 for a double); repeatable')
+    p.add_argument('--params-file', dest='params_files', action='append', default=[],
+                   metavar='FILE.yaml',
+                   help='a ROS 2 parameter file given to every node after the run\'s own '
+                        '(so it overrides it; "/**:" sections reach all nodes, e.g. '
+                        'robot.imu_height); repeatable')
     p.add_argument('--rate-factor', type=float, default=RATE_FACTOR,
                    help=f'real-time mode: sim seconds per wall second (default {RATE_FACTOR})')
     p.add_argument('--domain-id', type=int, default=None,

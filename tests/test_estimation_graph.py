@@ -44,7 +44,7 @@ def test_kalman_bias_converges_to_the_simulated_bias(ros_domain, tmp_path):
     path = str(tmp_path / 'run.mcap')
     r = balance.run(domain_id=ros_domain, lockstep=True, quiet=True, estimator='kalman',
                     initial_tilt=0.0, duration=DURATION, seed=SEED, record=path,
-                    params={'imu': {'gyro_bias_random_walk': WALK}})
+                    param_overrides=[f'imu:gyro_bias_random_walk:={WALK!r}'])
     assert r.exit_code == 0 and r.figures['stayed_up'], r.summary
     rec = recording.load(path, topics=['/imu/data_raw', '/imu/data', '/sim/imu',
                                        '/tilt_estimator/gyro_bias'])

@@ -101,6 +101,51 @@ def test_option_parsing_and_refusals():
     assert opts.switches == [(2.0, 'pid'), (5.0, 'lqr')]
 
 
+def test_param_and_params_file_options(tmp_path):
+    assert balance.parse_param('imu:gyro_bias_random_walk:=0.01') == \
+        ('imu', 'gyro_bias_random_walk', 0.01)
+    assert balance.parse_param('balance_controller:lqr.q_diag:=[1.0, 2.0, 1.0, 1.0]') == \
+        ('balance_controller', 'lqr.q_diag', [1.0, 2.0, 1.0, 1.0])
+    assert balance.parse_param('balance_controller:mode:=pid') == \
+        ('balance_controller', 'mode', 'pid')
+    assert balance.parse_param('sim:robot.imu_height:=1') == ('sim', 'robot.imu_height', 1)
+    for bad, match in [('imu:seed=3', 'NODE:NAME:=VALUE'), ('imu:=3', 'NODE:NAME:=VALUE'),
+                       ('camera:x:=1.0', 'NODE must be one of'),
+                       ('imu:x:={a: 1}', 'VALUE must be')]:
+        with pytest.raises(balance.UsageError, match=match):
+            balance.parse_param(bad)
+    with pytest.raises(balance.UsageError, match='use --initial-tilt'):
+        balance.Options(param_overrides=['sim:initial_tilt:=0.1']).validate()
+    opts = balance.Options(param_overrides=['imu:gyro_bias_random_walk:=0.01'],
+                           params={'imu': {'accel_noise_density': 1e-3}}).validate()
+    run = balance.run_parameters(opts)
+    assert run['imu'] == {'seed': 0, 'accel_noise_density': 1e-3, 'gyro_bias_random_walk': 0.01}
+
+    good = tmp_path / 'mine.yaml'
+    good.write_text('/**:\n  ros__parameters:\n    robot:\n      imu_height: 0.15\n')
+    opts = balance.Options(params_files=[str(good)]).validate()
+    specs = balance.node_specs(opts, str(tmp_path / 'run_params.yaml'))
+    assert len(specs) == 5
+    for spec in specs:
+        given = [spec.cmd[i + 1] for i, a in enumerate(spec.cmd) if a == '--params-file']
+        assert given[1:] == [str(tmp_path / 'run_params.yaml'), str(good)], spec.cmd
+    owned = tmp_path / 'owned.yaml'
+    owned.write_text('sim:\n  ros__parameters:\n    lockstep: true\n')
+    with pytest.raises(balance.UsageError, match='use --lockstep'):
+        balance.Options(params_files=[str(owned)]).validate()
+    everyone = tmp_path / 'seed.yaml'
+    everyone.write_text('/**:\n  ros__parameters:\n    seed: 4\n')
+    with pytest.raises(balance.UsageError, match='use --seed'):
+        balance.Options(params_files=[str(everyone)]).validate()
+    for text in ('just text', 'sim: 3'):
+        bad = tmp_path / 'bad.yaml'
+        bad.write_text(text)
+        with pytest.raises(balance.UsageError, match='sections'):
+            balance.Options(params_files=[str(bad)]).validate()
+    with pytest.raises(balance.UsageError, match='no-such'):
+        balance.Options(params_files=[str(tmp_path / 'no-such.yaml')]).validate()
+
+
 def test_main_refuses_bad_options_with_status_2(capsys):
     assert balance.main(['--push', 'nonsense', '--duration', '1']) == balance.EXIT_USAGE
     assert 'TIME:IMPULSE' in capsys.readouterr().err
