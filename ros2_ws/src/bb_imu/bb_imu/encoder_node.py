@@ -16,15 +16,14 @@ from __future__ import annotations
 import math
 import sys
 
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
 from bb_imu.encoder import EncoderConfig, EncoderModel
-from bb_sim.node_runtime import run_node
+from bb_sim.node_runtime import model_parameters_callback, run_node
 
 WARN_PERIOD = 5.0  # s (wall clock) between repeated warnings of one kind
 _DEFAULTS = EncoderConfig()
@@ -46,7 +45,8 @@ class EncoderNode(Node):
         except ParameterException as exc:  # out of a declared range, wrong type
             raise ValueError(f'encoders: {exc}') from exc
         self.config = self._config({n: self.get_parameter(n).value for n in _MODEL_PARAMS})
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_on_set_parameters_callback(model_parameters_callback(
+            self, _MODEL_PARAMS, self._config, self._use_config))
 
         self.model: EncoderModel | None = None
         self.names: list[str] | None = None
@@ -87,21 +87,9 @@ class EncoderNode(Node):
         except (TypeError, ValueError) as exc:
             raise ValueError(f'encoders: {exc}') from exc
 
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        values = {n: self.get_parameter(n).value for n in _MODEL_PARAMS}
-        changed = False
-        for p in params:
-            if p.name in _MODEL_PARAMS:
-                values[p.name] = p.value
-                changed = True
-        if not changed:
-            return SetParametersResult(successful=True)
-        try:
-            self.config = self._config(values)
-        except ValueError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
+    def _use_config(self, config: EncoderConfig) -> None:
+        self.config = config
         self.model = None  # counters start again at the next sample
-        return SetParametersResult(successful=True)
 
     def _on_joints(self, msg: JointState) -> None:
         names = list(msg.name)

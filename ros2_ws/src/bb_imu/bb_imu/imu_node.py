@@ -19,15 +19,14 @@ import math
 import sys
 
 import numpy as np
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 
 from bb_imu.mpu6050 import ACCEL_SENSITIVITY, GYRO_SENSITIVITY, Mpu6050, Mpu6050Config
-from bb_sim.node_runtime import run_node
+from bb_sim.node_runtime import model_parameters_callback, run_node
 
 FRAME_ID = 'imu_link'
 WARN_PERIOD = 5.0  # s (wall clock) between repeated warnings of one kind
@@ -60,7 +59,8 @@ class ImuNode(Node):
         values = {name: self.get_parameter(name).value for name in _MODEL_PARAMS}
         self.model = Mpu6050(self._config(values))  # ValueError -> exit status 2
         self.frame_id = self.get_parameter('frame_id').value
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_on_set_parameters_callback(model_parameters_callback(
+            self, _MODEL_PARAMS, self._config, self._use_config))
 
         self.dropped_nonfinite = 0
         self.dropped_stale = 0
@@ -121,22 +121,9 @@ class ImuNode(Node):
         except (TypeError, ValueError) as exc:
             raise ValueError(f'imu: {exc}') from exc
 
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        values = {name: self.get_parameter(name).value for name in _MODEL_PARAMS}
-        changed = False
-        for p in params:
-            if p.name in _MODEL_PARAMS:
-                values[p.name] = p.value
-                changed = True
-        if not changed:
-            return SetParametersResult(successful=True)
-        try:
-            config = self._config(values)
-        except ValueError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
+    def _use_config(self, config: Mpu6050Config) -> None:
         self.model = Mpu6050(config)
         self._last_ns = None  # the next sample starts the clock again
-        return SetParametersResult(successful=True)
 
     def _on_sim_imu(self, msg: Imu) -> None:
         f = (msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z)

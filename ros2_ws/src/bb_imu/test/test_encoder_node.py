@@ -136,3 +136,49 @@ def test_encoder_node_full_quadrature_parameters(ros_env, test_node):
         assert received, 'no answer'
         ticks = np.array(received[-1].position) / tick
         assert np.allclose(ticks, [-8.0, 3.0]), ticks
+
+
+def test_encoder_node_parameters_at_run_time(encoder_graph):
+    """``ros2 param set`` on a running node: an out-of-range value is refused with the reason and
+    changes nothing; a valid change restarts the counters with the new configuration."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    node, executor, pub, received, proc = encoder_graph
+    client = node.create_client(SetParameters, '/encoders/set_parameters')
+    wait_for(client.service_is_ready, 10.0, executor, processes=[proc])
+
+    def set_param(name, value):
+        p = Parameter(name=name)
+        if isinstance(value, int):
+            p.value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
+        else:
+            p.value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+        future = client.call_async(SetParameters.Request(parameters=[p]))
+        wait_for(future.done, 10.0, executor, processes=[proc])
+        return future.result().results[0]
+
+    def answer(msg, timeout=5.0):
+        before = len(received)
+        pub.publish(msg)
+        wait_for(lambda: len(received) > before, timeout, executor, processes=[proc])
+        return received[-1]
+
+    for k in range(100):                      # until the node answers (discovery)
+        try:
+            answer(sim_joints(1_000_000_000 + k * STEP_NS, [0.0, 0.0]), 0.3)
+            break
+        except AssertionError:
+            continue
+    assert received, 'the encoder node never answered'
+    bad = set_param('speed_window', 0)
+    assert not bad.successful and 'speed_window' in bad.reason, bad
+    assert set_param('counts_per_rev', 2248).successful
+    assert set_param('speed_window', 4).successful
+    cfg = EncoderConfig(counts_per_rev=2248, speed_window=4)
+    model = EncoderModel(cfg, n=2)
+    t0 = 5_000_000_000
+    for k in range(12):
+        out = answer(sim_joints(t0 + k * STEP_NS, truth(k), SPEED))
+        pos, vel = model.update(truth(k), None if k == 0 else STEP_NS * 1e-9)
+        assert list(out.position) == pos.tolist(), (k, list(out.position), pos)
+        assert list(out.velocity) == vel.tolist(), (k, list(out.velocity), vel)
