@@ -190,3 +190,24 @@ def wait_for(predicate: Callable[[], bool], timeout: float, executor=None,
 def python_command(*args: str) -> list[str]:
     """``python`` of this test run with ``args`` (for scripts and ``-m`` modules)."""
     return [sys.executable, *args]
+
+
+def set_parameter(node, executor, target: str, name: str, value,
+                  processes: Sequence[NodeProcess] = ()):
+    """``ros2 param set target name value`` from the test node: the SetParameters result.
+
+    The type follows the Python value (rclpy's ``Parameter``: int -> INTEGER, float -> DOUBLE,
+    a list of floats -> DOUBLE_ARRAY, ...).
+    """
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    client = node.create_client(SetParameters, f'{target}/set_parameters')
+    try:
+        wait_for(client.service_is_ready, 10.0, executor, processes=processes)
+        request = SetParameters.Request(parameters=[Parameter(name, value=value)
+                                                    .to_parameter_msg()])
+        future = client.call_async(request)
+        wait_for(future.done, 10.0, executor, processes=processes)
+        return future.result().results[0]
+    finally:
+        node.destroy_client(client)

@@ -10,7 +10,7 @@ import pytest
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
-from bb_graph_testing import start_node, wait_for
+from bb_graph_testing import set_parameter, start_node, wait_for
 from bb_imu.encoder import EncoderConfig, EncoderModel
 
 NAMES = ['left_wheel_joint', 'right_wheel_joint']
@@ -141,21 +141,10 @@ def test_encoder_node_full_quadrature_parameters(ros_env, test_node):
 def test_encoder_node_parameters_at_run_time(encoder_graph):
     """``ros2 param set`` on a running node: an out-of-range value is refused with the reason and
     changes nothing; a valid change restarts the counters with the new configuration."""
-    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-    from rcl_interfaces.srv import SetParameters
     node, executor, pub, received, proc = encoder_graph
-    client = node.create_client(SetParameters, '/encoders/set_parameters')
-    wait_for(client.service_is_ready, 10.0, executor, processes=[proc])
 
     def set_param(name, value):
-        p = Parameter(name=name)
-        if isinstance(value, int):
-            p.value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
-        else:
-            p.value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
-        future = client.call_async(SetParameters.Request(parameters=[p]))
-        wait_for(future.done, 10.0, executor, processes=[proc])
-        return future.result().results[0]
+        return set_parameter(node, executor, '/encoders', name, value, processes=[proc])
 
     def answer(msg, timeout=5.0):
         before = len(received)

@@ -11,7 +11,7 @@ import pytest
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 
-from bb_graph_testing import start_node, wait_for
+from bb_graph_testing import set_parameter, start_node, wait_for
 from bb_imu.mpu6050 import Mpu6050, Mpu6050Config
 
 G = 9.81
@@ -151,23 +151,8 @@ def test_imu_node_refuses_a_bad_range_with_exit_status_2(ros_env):
 
 def test_imu_node_rejects_nonsense_at_run_time(imu_graph):
     node, executor, pub, received, proc = imu_graph
-    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-    from rcl_interfaces.srv import SetParameters
-    client = node.create_client(SetParameters, '/imu/set_parameters')
-    wait_for(client.service_is_ready, 10.0, executor, processes=[proc])
-
     def set_param(name, value):
-        p = Parameter(name=name)
-        if isinstance(value, int):
-            p.value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
-        elif isinstance(value, float):
-            p.value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
-        else:
-            p.value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
-                                     double_array_value=value)
-        future = client.call_async(SetParameters.Request(parameters=[p]))
-        wait_for(future.done, 10.0, executor, processes=[proc])
-        return future.result().results[0]
+        return set_parameter(node, executor, '/imu', name, value, processes=[proc])
 
     bad = set_param('accel_range_g', 5)
     assert not bad.successful and 'accel_range_g' in bad.reason, bad
