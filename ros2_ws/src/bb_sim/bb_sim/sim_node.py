@@ -48,6 +48,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
+from bb_sim.loop_timing import LoopTiming
 from bb_sim.motor import DEFAULT_MOTOR_INERTIA
 from bb_sim.node_runtime import run_node
 from bb_sim.plant import RIG_PROFILES, Plant, check_rates
@@ -166,6 +167,11 @@ class SimNode(Node):
                 description='lockstep: comma-separated names of nodes that must be in the graph '
                             '(and matched) before the first sample, e.g. the launcher\'s',
                 read_only=True)).value.split(',') if n.strip()]
+        timing_log = self.declare_parameter('timing_log', '', ParameterDescriptor(
+            description='path of a CSV file with, per sample, the monotonic time it was '
+                        'published and the time of the first /wheel_pwm after it (empty: no '
+                        'file; the same figures are summarised in /sim/status "loop")',
+            read_only=True)).value
         self.robot = declare_robot_params(self)
         check_rates(self.cfg['physics_rate'], self.cfg['sensor_rate'])  # ValueError if not
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -221,6 +227,10 @@ class SimNode(Node):
         self._pushed = False
         self._timed_out = True
         self._rig_pending = False
+        try:
+            self.timing = LoopTiming(timing_log)
+        except OSError as exc:
+            raise ValueError(f'timing_log {timing_log!r}: {exc}') from exc
         self._thread = threading.Thread(target=self._run, name='sim', daemon=True)
         self._thread.start()
         cfg = self.cfg
@@ -247,6 +257,7 @@ class SimNode(Node):
 
     # -- callbacks (executor thread) -------------------------------------------------------------
     def _on_wheel_pwm(self, msg: Float64MultiArray) -> None:
+        self.timing.answered(time.monotonic_ns())
         data = msg.data
         if len(data) != 2 or not (math.isfinite(data[0]) and math.isfinite(data[1])):
             self.counters['refused_commands'] += 1
@@ -384,7 +395,8 @@ class SimNode(Node):
         status.update(sim_time=round(self._now_ns * 1e-9, 6),
                       episode_time=round(self.plant.t, 6),
                       real_time_factor=round(rtf, 3), held=self.plant.held,
-                      mode=self.cfg['mode'], lockstep=self.cfg['lockstep'])
+                      mode=self.cfg['mode'], lockstep=self.cfg['lockstep'],
+                      loop=self.timing.window())
         self._status_pub.publish(String(data=json.dumps(status, sort_keys=True)))
 
     def _wait_for_answer(self, seq0: int) -> None:
@@ -460,6 +472,7 @@ class SimNode(Node):
                 lockstep = self.cfg['lockstep']
                 seq0 = self._command_seq
                 self._wake.clear()
+                self.timing.published(time.monotonic_ns(), self._now_ns)
                 self._publish_sample()
                 if self._now_ns >= next_status_ns:
                     wall = time.monotonic()
@@ -520,6 +533,8 @@ class SimNode(Node):
                 SimNode.failure = repr(exc)
                 self.get_logger().error(f'sim thread failed: {exc!r}')
                 self.context.try_shutdown()
+        finally:
+            self.timing.close()
 
     def destroy_node(self):
         self._stop = True

@@ -117,6 +117,37 @@ def test_real_time_publishes_every_topic_at_the_sensor_rate(ros_env, test_node):
     assert status['refused_commands'] == 0 and status['sim_time'] > 1.0, status
 
 
+def test_real_time_loop_timing_in_status_and_log(ros_env, test_node, tmp_path):
+    """The sim measures each sample's wait for its /wheel_pwm (docs/simulator.md): answered
+    samples in /sim/status "loop" and in the timing_log CSV; unanswered ones counted missed."""
+    from bb_sim.loop_timing import latencies_ms, read_log
+    node, executor = test_node
+    probe = Probe(node)
+    answering = [True]
+    node.create_subscription(JointState, '/sim/joint_states',
+                             lambda msg: answering[0] and probe.send(0.0, 0.0),
+                             qos_profile_sensor_data)
+    log = tmp_path / 'timing.csv'
+    params = {'status_period': 0.2, 'timing_log': str(log)}
+    with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
+        wait_for(lambda: probe.last_status().get('loop', {}).get('n', 0) >= 20, 30.0,
+                 executor, processes=[proc], describe=lambda: f'{probe.last_status()}')
+        answering[0] = False
+        before = probe.last_status()['loop']['total']['missed']
+        wait_for(lambda: probe.last_status()['loop']['total']['missed'] >= before + 40, 10.0,
+                 executor, processes=[proc], describe=lambda: f'{probe.last_status()}')
+    loop = probe.last_status()['loop']
+    assert loop['n'] == 0 and loop['missed'] > 0, loop       # a silent window
+    rows = read_log(str(log))             # the node was stopped: the file is complete
+    assert len(rows) >= 100 and all(s % 5_000_000 == 0 for s, _, _ in rows), rows[:3]
+    stamps = [s for s, _, _ in rows]
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+    lat = latencies_ms(rows)
+    # before the next sample, which a loaded machine may publish late: a sanity bound only
+    assert len(lat) >= 20 and all(0.0 <= x < 100.0 for x in lat), sorted(lat)[-5:]
+    assert sum(1 for r in rows if r[2] is None) >= 40
+
+
 def test_lockstep_waits_for_each_answer_and_counts_timeouts(ros_env, test_node):
     node, executor = test_node
     probe = Probe(node)
@@ -140,6 +171,8 @@ def test_lockstep_waits_for_each_answer_and_counts_timeouts(ros_env, test_node):
         steps = {b - a for a, b in zip(stamps, stamps[1:])}
         assert steps == {5_000_000}, sorted(steps)[:5]
         assert status.get('lockstep_timeouts') == 0, status
+        # in lockstep every sample waits for its answer: none is missed
+        assert status['loop']['total']['missed'] <= 1, status   # the very first, if any
         # Silence: one sample per lockstep_timeout, each counted.
         answering[0] = False
         t0 = time.monotonic()

@@ -1,0 +1,119 @@
+"""Loop timing seen from the simulator: how long each sample waits for its answer (no rclpy).
+
+The sim publishes sample k (``/clock``, ``/sim/*``) and the graph answers with a ``/wheel_pwm``.
+``/wheel_pwm`` carries no stamp, so, as the benchmarks define it, the answer to sample k is the
+first ``/wheel_pwm`` that arrives after sample k was published and before sample k+1 is; a sample
+with no such message is *missed*. The latency is the wall (monotonic) time from just before the
+sample's publication to that arrival.
+
+:class:`LoopTiming` is told both events (from two threads: the sim thread publishes, the
+executor thread receives) and keeps:
+
+- cumulative counts: ``samples`` (finished), ``answered``, ``missed``;
+- the latencies since the last :meth:`window` call, summarised there (p50, p99, max in ms);
+- optionally, a CSV file with one line per finished sample:
+  ``stamp_ns,published_ns,answered_ns`` (sim stamp; monotonic ns; empty when missed), for a
+  benchmark to compute exact percentiles over any window.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+
+CSV_HEADER = 'stamp_ns,published_ns,answered_ns\n'
+
+
+class LoopTiming:
+    """Per-sample answer latency (see module docstring); ``log_path`` '' or None: no file."""
+
+    def __init__(self, log_path: str | None = None):
+        self._lock = threading.Lock()
+        self._pub_ns: int | None = None
+        self._stamp_ns: int | None = None
+        self._answer_ns: int | None = None
+        self._window: list[float] = []
+        self._window_missed = 0
+        self.samples = 0
+        self.answered_count = 0
+        self.missed = 0
+        self._file = open(log_path, 'w', encoding='ascii') if log_path else None
+        if self._file:
+            self._file.write(CSV_HEADER)
+
+    def _finish(self) -> None:
+        """Close the open sample (lock held)."""
+        if self._pub_ns is None:
+            return
+        self.samples += 1
+        ans = self._answer_ns
+        if ans is not None:
+            self.answered_count += 1
+            self._window.append((ans - self._pub_ns) * 1e-6)
+        else:
+            self.missed += 1
+            self._window_missed += 1
+        if self._file:
+            self._file.write(f'{self._stamp_ns},{self._pub_ns},{"" if ans is None else ans}\n')
+        self._pub_ns = None
+        self._answer_ns = None
+
+    def published(self, now_ns: int, stamp_ns: int) -> None:
+        """Sample ``stamp_ns`` is about to be published at monotonic time ``now_ns``; the
+        previous sample is finished (answered or missed)."""
+        with self._lock:
+            self._finish()
+            self._pub_ns = int(now_ns)
+            self._stamp_ns = int(stamp_ns)
+
+    def answered(self, now_ns: int) -> None:
+        """A ``/wheel_pwm`` arrived at ``now_ns``: the answer of the open sample if it is the
+        first since its publication."""
+        with self._lock:
+            if self._pub_ns is not None and self._answer_ns is None and now_ns >= self._pub_ns:
+                self._answer_ns = int(now_ns)
+
+    def window(self) -> dict:
+        """Figures since the last call (``n`` answered, ``missed``, ``p50_ms``, ``p99_ms``,
+        ``max_ms``; NaN-free: None when nothing was answered) and the cumulative counts."""
+        with self._lock:
+            lat, missed = self._window, self._window_missed
+            self._window, self._window_missed = [], 0
+            counts = dict(samples=self.samples, answered=self.answered_count,
+                          missed=self.missed)
+        out = dict(n=len(lat), missed=missed, p50_ms=None, p99_ms=None, max_ms=None)
+        if lat:
+            a = np.asarray(lat)
+            out.update(p50_ms=round(float(np.percentile(a, 50)), 4),
+                       p99_ms=round(float(np.percentile(a, 99)), 4),
+                       max_ms=round(float(a.max()), 4))
+        out['total'] = counts
+        return out
+
+    def close(self) -> None:
+        """Finish the open sample and close the file (idempotent)."""
+        with self._lock:
+            self._finish()
+            if self._file:
+                self._file.close()
+                self._file = None
+
+
+def read_log(path: str) -> list[tuple[int, int, int | None]]:
+    """The rows of a timing CSV: ``(stamp_ns, published_ns, answered_ns or None)``."""
+    rows = []
+    with open(path, encoding='ascii') as f:
+        header = f.readline()
+        if header != CSV_HEADER:
+            raise ValueError(f'{path}: not a loop timing log (header {header!r})')
+        for line in f:
+            s, p, a = line.rstrip('\n').split(',')
+            rows.append((int(s), int(p), int(a) if a else None))
+    return rows
+
+
+def latencies_ms(rows) -> list[float]:
+    """Latencies [ms] of the answered rows."""
+    return [(a - p) * 1e-6 for _, p, a in rows if a is not None and not math.isnan(a - p)]
