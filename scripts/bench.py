@@ -68,11 +68,17 @@ def run_latency(domain: int | None = None, rates=RATES, seconds: float = LATENCY
     out = {'runs': []}
     with common.Domain(domain) as dom:
         for rate in rates:
-            for kind in ('relay', 'graph'):
+            for kind in ('relay', 'graph', 'sim_node'):
                 progress(f'latency: {kind} at {rate:g} Hz, {seconds:g} s '
                          f'({executor} executor) ...')
-                r = latency.measure(kind, rate, seconds, dom.domain_id, executor=executor,
-                                    estimator=estimator, controller=controller, warmup=warmup)
+                if kind == 'sim_node':
+                    r = latency.measure_sim_node(rate, seconds, dom.domain_id,
+                                                 executor=executor, estimator=estimator,
+                                                 controller=controller, warmup=warmup)
+                else:
+                    r = latency.measure(kind, rate, seconds, dom.domain_id, executor=executor,
+                                        estimator=estimator, controller=controller,
+                                        warmup=warmup)
                 out['runs'].append(r)
     return out
 
@@ -103,16 +109,26 @@ def report_latency(res: dict) -> str:
                          f"{r['answered_exact']}/{r['samples']} answered at all")
     for rate in sorted({r['rate'] for r in res['runs']}):
         g, b = by.get(('graph', rate)), by.get(('relay', rate))
+        sn = by.get(('sim_node', rate))
         if g and b:
             lines.append(f'{rate:g} Hz: graph / relay p50 {g["p50"] / b["p50"]:.2f}, '
                          f'p99 {g["p99"] / b["p99"]:.2f}')
+        if sn and g:
+            lines.append(f'{rate:g} Hz: with the real sim_node / with the stand-in sim: p50 '
+                         f'{sn["p50"] / g["p50"]:.2f}, p99 {sn["p99"] / g["p99"]:.2f}, missed '
+                         f'{sn["missed_pct"]:.2f} % vs {g["missed_pct"]:.2f} %')
+        if sn:   # the targets are judged on the graph as users run it: the real sim node
+            lines.append(f'{rate:g} Hz targets on the graph with the real sim_node:')
+            g = sn
         if g and rate == 200.0:
             lines.append(_verdict(g['p99'] < TARGET_P99_200,
                                   f'200 Hz p99 {g["p99"]:.3f} ms < {TARGET_P99_200} ms'))
             if b:
                 ratio = g['p50'] / b['p50']
+                against = ' (real sim_node against the relays with the stand-in)' if sn else ''
                 lines.append(_verdict(ratio <= TARGET_RATIO_P50_200,
-                                      f'200 Hz p50 ratio {ratio:.2f} <= {TARGET_RATIO_P50_200}'))
+                                      f'200 Hz p50 ratio {ratio:.2f} <= {TARGET_RATIO_P50_200}'
+                                      + against))
             lines.append(_verdict(g['missed'] == 0, f'200 Hz missed {g["missed"]} == 0'))
             lines.append(_verdict(g['cpu_total'] < TARGET_CPU_200,
                                   f'200 Hz whole graph CPU {g["cpu_total"]:.1f} % (sim '

@@ -27,7 +27,7 @@ def test_latency_smoke(ros_domain):
     res = bench.run_latency(ros_domain, rates=(200.0,), seconds=1.0, warmup=0.2,
                             progress=_quiet)
     kinds = {r['kind']: r for r in res['runs']}
-    assert set(kinds) == {'relay', 'graph'}
+    assert set(kinds) == {'relay', 'graph', 'sim_node'}
     for kind, r in kinds.items():
         assert r['samples'] == 200, f'{kind}: {r["samples"]} samples published, expected 200'
         answered = r['samples'] - r['missed']
@@ -38,6 +38,7 @@ def test_latency_smoke(ros_domain):
     assert kinds['relay']['answered_exact'] > 0, 'the relays answers carry no stamp'
     text = bench.report_latency(res)
     assert 'graph / relay p50' in text and '200 Hz p99' in text, text
+    assert 'with the real sim_node / with the stand-in sim' in text, text
 
 
 @pytest.mark.timeout(240)

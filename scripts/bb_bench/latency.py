@@ -392,3 +392,119 @@ def measure(kind: str, rate: float, seconds: float, domain_id: int, executor: st
             os.environ.pop('BB_EXECUTOR', None)
         else:
             os.environ['BB_EXECUTOR'] = old_exec
+
+
+def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str = 'events',
+                     estimator: str = 'kalman', controller: str = 'lqr', warmup: float = 1.0,
+                     lead: float = 2.0, connect_timeout: float = 30.0, progress=print) -> dict:
+    """The real graph *with the real sim node* in real time: figures from its timing log.
+
+    The four graph nodes are started and, once they are in the graph, ``sim_node`` (real time,
+    ``rate_factor`` 1, the robot released upright) with ``timing_log``: per sample the monotonic
+    time of its publication and of the first ``/wheel_pwm`` after it (bb_sim.loop_timing, the
+    stand-in's definition of answer and miss). The window is the samples stamped from
+    ``lead + warmup`` to ``lead + warmup + seconds`` of sim time; CPU per process is taken
+    between the ``/sim/status`` messages that bracket it (every 0.25 s of sim time), so it
+    covers the window to about 0.25 s.
+    """
+    import json
+    import tempfile
+
+    import psutil
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from std_msgs.msg import String
+    import bb_graph_testing as bbt
+    from bb_sim.loop_timing import read_log
+    from bb_sim.robot_params import default_path
+    from bb_sim.node_runtime import make_executor
+
+    env = bbt.graph_env(domain_id, {'BB_EXECUTOR': executor})
+    cmds = node_commands('graph', estimator, controller)
+    physics = 1000.0 if rate <= 1000.0 and 1000.0 % rate == 0 else rate
+    start, end = lead + warmup, lead + warmup + seconds
+    tmp = tempfile.mkdtemp(prefix='bb-bench-timing-')
+    log = os.path.join(tmp, 'timing.csv')
+    cmds['sim'] = bbt.node_command(
+        'bb_sim', 'sim_node', params_files=[default_path()],
+        params={'sensor_rate': float(rate), 'physics_rate': float(physics), 'rate_factor': 1.0,
+                'duration': float(end + 0.5), 'status_period': 0.25, 'timing_log': log})
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    node = Node('bench_watch', context=ctx)
+    ex = make_executor(ctx)
+    ex.add_node(node)
+    procs = {}
+    cpu_marks = {}
+    state = {'sim_time': 0.0}
+
+    def spin(s):
+        t_end = time.monotonic() + s
+        while (rem := t_end - time.monotonic()) > 0:
+            ex.spin_once(timeout_sec=min(rem, 0.05))
+
+    try:
+        for role in ('imu', 'encoders', 'estimator', 'controller'):
+            procs[role] = bbt.NodeProcess(cmds[role], env, name=f'simnode-{role}')
+        deadline = time.monotonic() + connect_timeout
+        while not (node.count_subscribers('/sim/imu') >= 1
+                   and node.count_subscribers('/sim/joint_states') >= 1
+                   and node.count_publishers('/wheel_pwm') >= 1):
+            for role, p in procs.items():
+                if p.poll() is not None:
+                    raise RuntimeError(f'{role} exited with {p.poll()}:\n{p.output()[-2000:]}')
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'sim_node variant: nodes not in the graph within '
+                                   f'{connect_timeout} s')
+            spin(0.05)
+        ps = {}
+
+        def on_status(msg):
+            with contextlib.suppress(ValueError, KeyError, TypeError):
+                t = float(json.loads(msg.data)['sim_time'])
+                state['sim_time'] = t
+                for mark, at in (('start', start), ('end', end)):
+                    if mark not in cpu_marks and t >= at:
+                        cpu_marks[mark] = (time.monotonic(),
+                                           {r: _cpu_seconds(p) for r, p in ps.items()})
+
+        node.create_subscription(String, '/sim/status', on_status, 10)
+        procs['sim'] = bbt.NodeProcess(cmds['sim'], env, name='simnode-sim')
+        ps.update({role: psutil.Process(p.proc.pid) for role, p in procs.items()})
+        deadline = time.monotonic() + connect_timeout + end * 3
+        while procs['sim'].poll() is None:
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'sim_node did not end (sim time {state["sim_time"]:.2f} s)')
+            spin(0.05)
+        if procs['sim'].poll() != 0:
+            raise RuntimeError(f'sim_node exited with {procs["sim"].poll()}:\n'
+                               f'{procs["sim"].output()[-2000:]}')
+        rows = [r for r in read_log(log) if start <= r[0] * 1e-9 < end]
+        lat = [(a - p) / 1e6 for _, p, a in rows if a is not None]
+        n = len(rows)
+        missed = sum(1 for r in rows if r[2] is None)
+        out = summary(lat)
+        out.update(samples=n, missed=missed, missed_pct=100.0 * missed / n if n else math.nan,
+                   extra_answers=0, late_publish=0)
+        if n > 1:
+            out['achieved_rate'] = (n - 1) / ((rows[-1][1] - rows[0][1]) / 1e9)
+        if 'start' in cpu_marks and 'end' in cpu_marks:
+            (w0, c0), (w1, c1) = cpu_marks['start'], cpu_marks['end']
+            cpu = {r: 100.0 * (c1[r] - c0[r]) / (w1 - w0) for r in c1}
+        else:
+            cpu = {r: math.nan for r in procs}
+        out.update(kind='sim_node', rate=rate, executor=executor, seconds=seconds, cpu=cpu,
+                   cpu_nodes=sum(v for k, v in cpu.items() if k != 'sim'),
+                   cpu_total=sum(cpu.values()), plant='sim_node (PyBullet, real time)')
+        return out
+    finally:
+        for p in procs.values():
+            p.stop()
+        with contextlib.suppress(Exception):
+            ex.shutdown()
+        node.destroy_node()
+        ctx.try_shutdown()
+        with contextlib.suppress(OSError):
+            os.remove(log)
+            os.rmdir(tmp)
