@@ -139,7 +139,8 @@ def report_latency(res: dict) -> str:
                                   f'{TARGET_MISSED_1000} % (relay baseline '
                                   f'{b["missed_pct"] if b else math.nan:.2f} %)'))
             lines.append(_verdict(g['p99'] < TARGET_P99_1000,
-                                  f'1000 Hz p99 {g["p99"]:.3f} ms < {TARGET_P99_1000} ms'))
+                                  f'1000 Hz p99 {g["p99"]:.3f} ms < {TARGET_P99_1000} ms (of '
+                                  f'the answered samples only: {g["missed_pct"]:.2f} % missed)'))
     return '\n'.join(lines)
 
 
