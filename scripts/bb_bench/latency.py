@@ -416,7 +416,7 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
     from rclpy.node import Node
     from std_msgs.msg import String
     import bb_graph_testing as bbt
-    from bb_sim.loop_timing import read_log
+    from bb_sim.loop_timing import latencies_ms, read_log
     from bb_sim.robot_params import default_path
     from bb_sim.node_runtime import make_executor
 
@@ -481,7 +481,7 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
             raise RuntimeError(f'sim_node exited with {procs["sim"].poll()}:\n'
                                f'{procs["sim"].output()[-2000:]}')
         rows = [r for r in read_log(log) if start <= r[0] * 1e-9 < end]
-        lat = [(a - p) / 1e6 for _, p, a in rows if a is not None]
+        lat = latencies_ms(rows)
         n = len(rows)
         missed = sum(1 for r in rows if r[2] is None)
         out = summary(lat)

@@ -10,7 +10,8 @@ sample's publication to that arrival.
 executor thread receives) and keeps:
 
 - cumulative counts: ``samples`` (finished), ``answered``, ``missed``;
-- the latencies since the last :meth:`window` call, summarised there (p50, p99, max in ms);
+- the latencies since the last :meth:`window` call (the newest :data:`WINDOW_MAX` of them),
+  summarised there (p50, p99, max in ms);
 - optionally, a CSV file with one line per finished sample:
   ``stamp_ns,published_ns,answered_ns`` (sim stamp; monotonic ns; empty when missed), for a
   benchmark to compute exact percentiles over any window.
@@ -18,12 +19,14 @@ executor thread receives) and keeps:
 
 from __future__ import annotations
 
-import math
+import collections
 import threading
 
 import numpy as np
 
 CSV_HEADER = 'stamp_ns,published_ns,answered_ns\n'
+WINDOW_MAX = 100_000
+"""Latencies kept between two :meth:`LoopTiming.window` calls (8 min at 200 Hz)."""
 
 
 class LoopTiming:
@@ -34,11 +37,10 @@ class LoopTiming:
         self._pub_ns: int | None = None
         self._stamp_ns: int | None = None
         self._answer_ns: int | None = None
-        self._window: list[float] = []
+        self._window: collections.deque = collections.deque(maxlen=WINDOW_MAX)
         self._window_missed = 0
         self.samples = 0
         self.answered_count = 0
-        self.missed = 0
         self._file = open(log_path, 'w', encoding='ascii') if log_path else None
         if self._file:
             self._file.write(CSV_HEADER)
@@ -53,7 +55,6 @@ class LoopTiming:
             self.answered_count += 1
             self._window.append((ans - self._pub_ns) * 1e-6)
         else:
-            self.missed += 1
             self._window_missed += 1
         if self._file:
             self._file.write(f'{self._stamp_ns},{self._pub_ns},{"" if ans is None else ans}\n')
@@ -79,10 +80,11 @@ class LoopTiming:
         """Figures since the last call (``n`` answered, ``missed``, ``p50_ms``, ``p99_ms``,
         ``max_ms``; NaN-free: None when nothing was answered) and the cumulative counts."""
         with self._lock:
-            lat, missed = self._window, self._window_missed
-            self._window, self._window_missed = [], 0
+            lat, missed = list(self._window), self._window_missed
+            self._window.clear()
+            self._window_missed = 0
             counts = dict(samples=self.samples, answered=self.answered_count,
-                          missed=self.missed)
+                          missed=self.samples - self.answered_count)
         out = dict(n=len(lat), missed=missed, p50_ms=None, p99_ms=None, max_ms=None)
         if lat:
             a = np.asarray(lat)
@@ -116,4 +118,4 @@ def read_log(path: str) -> list[tuple[int, int, int | None]]:
 
 def latencies_ms(rows) -> list[float]:
     """Latencies [ms] of the answered rows."""
-    return [(a - p) * 1e-6 for _, p, a in rows if a is not None and not math.isnan(a - p)]
+    return [(a - p) * 1e-6 for _, p, a in rows if a is not None]
