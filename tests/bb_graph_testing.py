@@ -23,6 +23,13 @@ import tempfile
 import time
 from typing import Callable, Iterator, Sequence
 
+# The launcher's helpers (scripts/bb_launch, stdlib only): one ament-index lookup for both.
+_SCRIPTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'scripts')
+if _SCRIPTS not in sys.path:
+    sys.path.append(_SCRIPTS)
+
+from bb_launch.processes import find_executable  # noqa: E402,F401 - re-exported for the tests
+
 # Domain ids that are safe for Fast DDS on Linux (ports stay below the ephemeral range).
 DOMAIN_IDS = tuple(range(1, 102))
 LOCK_DIR = os.path.join(tempfile.gettempdir(), 'balancebot-domains')
@@ -69,19 +76,6 @@ def graph_env(domain_id: int, extra: dict | None = None) -> dict:
     if extra:
         env.update(extra)
     return env
-
-
-def find_executable(package: str, executable: str) -> str:
-    """``<prefix>/lib/<package>/<executable>`` from AMENT_PREFIX_PATH, as ros2run finds it."""
-    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-        if not prefix:
-            continue
-        path = os.path.join(prefix, 'lib', package, executable)
-        if os.path.isfile(path) and os.access(path, os.X_OK):
-            return path
-    raise FileNotFoundError(
-        f'{package}/{executable} not found in AMENT_PREFIX_PATH; run the tests through '
-        f'scripts/test.sh (it builds the workspace and sources it)')
 
 
 class NodeProcess:
