@@ -304,13 +304,9 @@ class Options:
 
 # -- the graph ------------------------------------------------------------------------------
 def robot_yaml() -> str:
-    """The installed robot.yaml (share/bb_sim/config/robot.yaml)."""
-    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-        path = os.path.join(prefix, 'share', 'bb_sim', 'config', 'robot.yaml')
-        if prefix and os.path.isfile(path):
-            return path
-    raise FileNotFoundError('bb_sim/config/robot.yaml not found in AMENT_PREFIX_PATH; '
-                            'run scripts/setup.sh and source scripts/env.sh')
+    """The installed robot.yaml (share/bb_description/config/robot.yaml)."""
+    from bb_description.robot_params import default_path
+    return default_path()
 
 
 def run_parameters(opts: Options) -> dict:

@@ -157,7 +157,7 @@ def run_simspeed(domain: int | None = None, seconds: float = SIMSPEED_SECONDS,
     """Lockstep graph RTF beside bare PyBullet, the bb_sim plant alone and the batch path."""
     from bb_bench import bare_pybullet, graph
     from bb_sim import batch
-    from bb_sim.robot_params import load_robot_params
+    from bb_description.robot_params import load_robot_params
     robot = load_robot_params()
     out = {'rate': rate, 'seconds': seconds}
     progress(f'simspeed: bare PyBullet, {seconds:g} sim s ...')

@@ -19,8 +19,9 @@ import math
 
 import numpy as np
 
+from bb_description.robot_params import load_robot_params
+
 from bb_sim.batch import BatchConfig, run as run_batch
-from bb_sim.robot_params import load_robot_params
 
 HEIGHTS = (0.05, 0.08, 0.102, 0.12, 0.15)
 DURATION = 6.0

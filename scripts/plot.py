@@ -24,14 +24,14 @@ from bb_launch import recording as rec  # noqa: E402
 
 DPI = 110
 FIGSIZE = (10.0, 11.0)   # inches
-WHEEL_RADIUS = None      # None: from the installed robot.yaml (bb_sim.robot_params)
+WHEEL_RADIUS = None      # None: from the installed robot.yaml (bb_description.robot_params)
 
 
 def _wheel_radius() -> float:
     if WHEEL_RADIUS is not None:
         return WHEEL_RADIUS
     try:
-        from bb_sim.robot_params import load_robot_params
+        from bb_description.robot_params import load_robot_params
         return float(load_robot_params().wheel_radius)
     except Exception:  # noqa: BLE001 - the plot still works without the workspace
         return 0.04

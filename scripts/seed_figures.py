@@ -107,7 +107,7 @@ class Row:
 
 
 def _robot():
-    from bb_sim.robot_params import load_robot_params
+    from bb_description.robot_params import load_robot_params
     return load_robot_params()
 
 

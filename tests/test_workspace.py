@@ -1,4 +1,5 @@
-"""The workspace is four valid ament_python packages, and set-up keeps DDS on this machine."""
+"""The workspace is valid ament_python packages with the dependency directions of
+docs/architecture.md, and set-up keeps DDS on this machine."""
 
 import configparser
 import os
@@ -11,11 +12,14 @@ import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SRC = os.path.join(ROOT, 'ros2_ws', 'src')
-PACKAGES = ['bb_control', 'bb_imu', 'bb_kalman', 'bb_sim']
+PACKAGES = ['bb_bringup', 'bb_common', 'bb_control', 'bb_description', 'bb_imu', 'bb_kalman', 'bb_sim']
+NODE_PACKAGES = ['bb_control', 'bb_imu', 'bb_kalman', 'bb_sim']   # run nodes, ship their defaults
+# What runs on a real robot must not need the simulator (and so pybullet).
+NO_SIM = ['bb_common', 'bb_control', 'bb_description', 'bb_imu', 'bb_kalman']
 EMAIL = re.compile(r'^[^@\s]+@[^@\s]+\.[a-z]{2,}$')
 
 
-def test_colcon_lists_the_four_packages_as_ament_python():
+def test_colcon_lists_the_packages_as_ament_python():
     colcon = shutil.which('colcon')
     assert colcon, 'colcon not on PATH (run through scripts/test.sh)'
     out = subprocess.run([colcon, '--log-base', os.devnull, 'list', '--base-paths', SRC], capture_output=True, text=True,
@@ -33,13 +37,25 @@ def test_package_manifest_and_setup_files(pkg):
     assert maintainer is not None and EMAIL.match(maintainer.get('email', '')), \
         'colcon silently treats a package with an invalid maintainer e-mail as plain Python'
     assert root.findtext('export/build_type') == 'ament_python'
-    assert [d.text for d in root.findall('exec_depend')].count('rclpy') == 1
+    assert [d.text for d in root.findall('exec_depend')].count('rclpy') == (pkg != 'bb_description')
     assert os.path.isfile(os.path.join(SRC, pkg, 'resource', pkg))
     cfg = configparser.ConfigParser()
     cfg.read(os.path.join(SRC, pkg, 'setup.cfg'))
     assert cfg['develop']['script_dir'] == f'$base/lib/{pkg}'
     assert cfg['install']['install_scripts'] == f'$base/lib/{pkg}'
-    assert os.listdir(os.path.join(SRC, pkg, 'config')), f'{pkg} ships no config/*.yaml'
+    if pkg in NODE_PACKAGES or pkg == 'bb_description':
+        assert os.listdir(os.path.join(SRC, pkg, 'config')), f'{pkg} ships no config/*.yaml'
+
+
+@pytest.mark.parametrize('pkg', NO_SIM)
+def test_robot_side_packages_do_not_depend_on_the_simulator(pkg):
+    root = ET.parse(os.path.join(SRC, pkg, 'package.xml')).getroot()
+    deps = {d.text for tag in ('depend', 'exec_depend', 'build_depend', 'test_depend')
+            for d in root.findall(tag)}
+    assert not deps & {'bb_sim', 'bb_bringup', 'python3-pybullet'}, deps
+    sources = subprocess.run(['grep', '-rlE', r'^\s*(from|import) (bb_sim|bb_bringup|pybullet)\b',
+                              os.path.join(SRC, pkg)], capture_output=True, text=True).stdout
+    assert not sources, f'{pkg} imports the simulator: {sources}'
 
 
 def test_env_script_keeps_discovery_on_localhost_unless_chosen():

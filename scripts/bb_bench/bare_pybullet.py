@@ -1,6 +1,6 @@
 """Bare PyBullet stepping of the same robot with the same per-step I/O, no DDS, no cores.
 
-The baseline of the lockstep simulation speed: the robot of ``bb_sim.urdf.robot_urdf`` on a
+The baseline of the lockstep simulation speed: the robot of ``bb_description.urdf.robot_urdf`` on a
 plane, in its own DIRECT client, wheel motors switched off and driven by torque; per physics
 step it reads both wheel joint states, sets two wheel torques and the opposite body torque,
 and steps; per sensor period it also reads the base pose and velocity (what the sim publishes).
@@ -19,7 +19,7 @@ class BarePyBullet:
 
     def __init__(self, robot, physics_rate: float = 1000.0, sensor_rate: float = 200.0):
         import pybullet as p
-        from bb_sim.urdf import WHEEL_JOINTS, robot_urdf
+        from bb_description.urdf import WHEEL_JOINTS, robot_urdf
         ratio = physics_rate / sensor_rate
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(f'physics_rate ({physics_rate}) must be an integer multiple of '

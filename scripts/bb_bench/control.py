@@ -100,7 +100,7 @@ def bisect(ok, lo: float, hi: float, tol: float) -> float:
 def run(controllers=CONTROLLERS, drives=tuple(DRIVES), estimators=tuple(ESTIMATORS),
         seed: int = 0, quick: bool = False, progress=print) -> dict:
     """All control figures; ``quick`` shortens every run (smoke test), figures then rough."""
-    from bb_sim.robot_params import load_robot_params
+    from bb_description.robot_params import load_robot_params
     from bb_bench.capture import largest_recoverable_tilt
     scale = 0.25 if quick else 1.0
     tol = 0.05 if quick else 1.0

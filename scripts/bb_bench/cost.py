@@ -132,7 +132,7 @@ def _cases(robot, rate: float, physics_rate: float):
 def run(number: int = 2000, repeat: int = 7, rate: float = 200.0, physics_rate: float = 1000.0,
         progress=print) -> dict:
     """Time every core; returns ``{'cores': {name: us}, 'missing': {...}, 'empty_call': us}``."""
-    from bb_sim.robot_params import load_robot_params
+    from bb_description.robot_params import load_robot_params
     robot = load_robot_params()
     cases, missing = _cases(robot, rate, physics_rate)
     out = {}

@@ -36,7 +36,7 @@ class Recorder:
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import Imu, JointState
         from std_msgs.msg import Float64, Float64MultiArray, String
-        from bb_sim.node_runtime import make_executor
+        from bb_common.node_runtime import make_executor
         self.node = Node('bench_recorder', context=context)
         deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT,
                           history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
@@ -112,7 +112,7 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
     import rclpy
     from rclpy.context import Context
     import bb_graph_testing as bbt
-    from bb_sim.robot_params import default_path
+    from bb_description.robot_params import default_path
     from bb_bench.latency import ESTIMATORS, CONTROLLERS, _find_encoder_package
 
     env = bbt.graph_env(domain_id, {'BB_EXECUTOR': executor})

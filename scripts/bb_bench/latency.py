@@ -119,7 +119,7 @@ class StandInSim:
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import Imu, JointState
         from std_msgs.msg import Float64, Float64MultiArray, String
-        from bb_sim.node_runtime import make_executor
+        from bb_common.node_runtime import make_executor
 
         self.rate = float(sensor_rate)
         self.plant = plant or RestPlant(sensor_rate)
@@ -298,7 +298,7 @@ def node_commands(kind: str, estimator: str = 'kalman', controller: str = 'lqr',
     """{role: argv} of the processes of one variant: ``graph`` (real nodes) or ``relay``."""
     import sys
     import bb_graph_testing as bbt
-    from bb_sim.robot_params import default_path
+    from bb_description.robot_params import default_path
     if kind == 'relay':
         relay = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'relay.py')
         return {role: [sys.executable, relay, role, '--ros-args', '-p', 'use_sim_time:=true']
@@ -417,8 +417,8 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
     from std_msgs.msg import String
     import bb_graph_testing as bbt
     from bb_sim.loop_timing import latencies_ms, read_log
-    from bb_sim.robot_params import default_path
-    from bb_sim.node_runtime import make_executor
+    from bb_description.robot_params import default_path
+    from bb_common.node_runtime import make_executor
 
     env = bbt.graph_env(domain_id, {'BB_EXECUTOR': executor})
     cmds = node_commands('graph', estimator, controller)

@@ -20,7 +20,7 @@ class PlantAdapter:
 
     def __init__(self, sensor_rate: float, seed: int = 0, physics_rate: float | None = None,
                  release_time: float = RELEASE_TIME, robot=None):
-        from bb_sim.robot_params import load_robot_params
+        from bb_description.robot_params import load_robot_params
         robot = robot or load_robot_params()
         physics_rate = physics_rate or max(1000.0, float(sensor_rate))
         self.plant = Plant(robot, physics_rate=physics_rate, sensor_rate=sensor_rate, seed=seed)

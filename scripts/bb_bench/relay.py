@@ -91,7 +91,7 @@ def main(argv=None) -> int:
         print(f'usage: {os.path.basename(argv[0])} {{{",".join(ROLES)}}} [--ros-args ...]',
               file=sys.stderr)
         return 2
-    from bb_sim.node_runtime import run_node
+    from bb_common.node_runtime import run_node
     return run_node(Relay, argv, role=argv[1])
 
 

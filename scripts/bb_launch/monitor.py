@@ -24,6 +24,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
+from bb_common.quaternion import pitch_from_quaternion
+
 from bb_launch.msgdefs import full_name, import_message
 
 # Contract topics, subscribed from the start: name -> (type, reliable?)
@@ -269,7 +271,7 @@ class Monitor:
                 msg = deserialize_message(raw, cls)
                 t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
                 self.sim_time = max(self.sim_time, t)
-                out.append((t, pitch(msg.orientation)))
+                out.append((t, pitch_from_quaternion(msg.orientation)))
                 self._record(topic, raw, int(msg.header.stamp.sec) * 1_000_000_000
                              + int(msg.header.stamp.nanosec))
             return on_oriented
@@ -425,6 +427,3 @@ class Monitor:
         self.node.destroy_node()
 
 
-def pitch(q) -> float:
-    """Pitch about +y [rad] of a quaternion (ZYX Euler angles): the tilt theta."""
-    return math.asin(max(-1.0, min(1.0, 2.0 * (q.w * q.y - q.z * q.x))))

@@ -11,14 +11,13 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>bb_sim</exec_depend>
+  <exec_depend>bb_common</exec_depend>
+  <exec_depend>bb_description</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>bb_imu</test_depend>
-  <test_depend>bb_kalman</test_depend>
   <test_depend>builtin_interfaces</test_depend>
   <test_depend>geometry_msgs</test_depend>
   <test_depend>rosgraph_msgs</test_depend>

@@ -13,7 +13,8 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>bb_sim</exec_depend>
+  <exec_depend>bb_common</exec_depend>
+  <exec_depend>bb_description</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -52,11 +52,14 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, Header, String
 
+from bb_common.node_runtime import run_node
+from bb_common.quaternion import pitch_from_quaternion
+from bb_common.robot_ros import declare_robot_params
+from bb_common.stamps import stamp_ns
+
 from bb_control import controller as core
 from bb_control.controller import MODES, BalanceController, SafetyLimits
 from bb_control.pid import PidGains
-from bb_sim.node_runtime import run_node
-from bb_sim.robot_ros import declare_robot_params
 
 WHEEL_JOINTS = ('left_wheel_joint', 'right_wheel_joint')
 RESET_JUMP_NS = 1_000_000_000      # a stamp this much older than the newest = sim reset
@@ -83,19 +86,6 @@ DEFAULTS = {
 
 _PID_KEYS = tuple(f'pid.{k}' for k in core.DEFAULT_PID)
 _GAIN_MAX = 1e4
-
-
-def stamp_ns(stamp) -> int:
-    """builtin_interfaces/Time as integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def pitch_of(q) -> float:
-    """Pitch about +y [rad] of a geometry_msgs/Quaternion (ZYX Euler angles)."""
-    s = 2.0 * (q.w * q.y - q.z * q.x)
-    if not math.isfinite(s):
-        return math.nan
-    return math.asin(max(-1.0, min(1.0, s)))
 
 
 def wheel_mean(msg: JointState):
@@ -400,7 +390,7 @@ class BalanceControllerNode(Node):
         # The estimate exists even when its stamp was already answered (by a zero while the
         # estimator lagged): count it for the staleness test, so that the next joint state
         # waits for its estimate again and the lockstep graph falls back in step.
-        theta = pitch_of(msg.orientation)
+        theta = pitch_from_quaternion(msg.orientation)
         theta_dot = float(msg.angular_velocity.y)
         if self._newest_est_ns is None or t_ns > self._newest_est_ns:
             self._newest_est_ns = t_ns

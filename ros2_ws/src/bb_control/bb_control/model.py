@@ -147,7 +147,7 @@ def linearized_model(robot) -> LinearModel:
 
     Parameters
     ----------
-    robot : bb_sim.robot_params.RobotParams
+    robot : bb_description.robot_params.RobotParams
         The physical parameters (SI units).
 
     Returns

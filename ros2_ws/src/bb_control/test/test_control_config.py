@@ -31,12 +31,9 @@ def test_yaml_equals_code_defaults():
     assert 'mode' not in params   # chosen by the executable
 
 
-def test_pitch_and_wheel_mean():
-    from geometry_msgs.msg import Quaternion
+def test_wheel_mean():
     from sensor_msgs.msg import JointState
     import math
-    q = Quaternion(x=0.0, y=math.sin(0.15), z=0.0, w=math.cos(0.15))
-    assert controller_node.pitch_of(q) == pytest.approx(0.3)
     m = JointState(name=['right_wheel_joint', 'left_wheel_joint'], position=[1.0, 3.0],
                    velocity=[-2.0, 4.0])
     assert controller_node.wheel_mean(m) == (2.0, 1.0)

@@ -5,9 +5,10 @@ import math
 import numpy as np
 import pytest
 
+from bb_description.robot_params import load_robot_params
+
 from bb_control import model
 from bb_control.controller import BalanceController, SafetyLimits, lqr_gain
-from bb_sim.robot_params import load_robot_params
 
 PERIOD = 0.005
 

@@ -7,9 +7,10 @@ import os
 import numpy as np
 import pytest
 
+from bb_description.robot_params import load_robot_params
+
 from bb_control import lqr
 from bb_control.model import linearized_model
-from bb_sim.robot_params import load_robot_params
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..', '..', '..'))
 

@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
+from bb_description.robot_params import load_robot_params
+
 from bb_control import model
-from bb_sim.robot_params import load_robot_params
 
 
 @pytest.fixture(scope='module')

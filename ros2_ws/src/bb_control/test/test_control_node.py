@@ -17,8 +17,9 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, String
 
 import bb_graph_testing as bbt
+from bb_description.robot_params import load_robot_params
+
 from bb_control.controller import BalanceController
-from bb_sim.robot_params import load_robot_params
 
 PERIOD_NS = 5_000_000
 T0_NS = 2_000_000_000

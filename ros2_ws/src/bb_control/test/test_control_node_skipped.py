@@ -17,8 +17,9 @@ from std_msgs.msg import Header
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bb_graph_testing as bbt  # noqa: E402
+from bb_description.robot_params import load_robot_params  # noqa: E402
+
 from bb_control.controller import BalanceController  # noqa: E402
-from bb_sim.robot_params import load_robot_params  # noqa: E402
 from test_control_node import PERIOD_NS, T0_NS, rig, stamp  # noqa: E402,F401
 
 QUIET = 0.3   # s: how long "no answer yet" is checked for

@@ -22,17 +22,14 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
+from bb_common.node_runtime import model_parameters_callback, run_node
+from bb_common.stamps import stamp_ns
+
 from bb_imu.encoder import EncoderConfig, EncoderModel
-from bb_sim.node_runtime import model_parameters_callback, run_node
 
 WARN_PERIOD = 5.0  # s (wall clock) between repeated warnings of one kind
 _DEFAULTS = EncoderConfig()
 _MODEL_PARAMS = ('counts_per_rev', 'reverse_edge_offset', 'speed_window')
-
-
-def stamp_ns(stamp) -> int:
-    """A builtin_interfaces/Time as integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 class EncoderNode(Node):

@@ -25,8 +25,10 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 
+from bb_common.node_runtime import model_parameters_callback, run_node
+from bb_common.stamps import stamp_ns
+
 from bb_imu.mpu6050 import ACCEL_SENSITIVITY, GYRO_SENSITIVITY, Mpu6050, Mpu6050Config
-from bb_sim.node_runtime import model_parameters_callback, run_node
 
 FRAME_ID = 'imu_link'
 WARN_PERIOD = 5.0  # s (wall clock) between repeated warnings of one kind
@@ -35,11 +37,6 @@ _DEFAULTS = Mpu6050Config()
 _MODEL_PARAMS = ('seed', 'accel_range_g', 'gyro_range_dps', 'accel_noise_density',
                  'gyro_noise_density', 'accel_bias', 'gyro_bias', 'gyro_bias_sigma',
                  'gyro_bias_random_walk')
-
-
-def stamp_ns(stamp) -> int:
-    """A builtin_interfaces/Time as integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def _frange(lo: float, hi: float) -> list:

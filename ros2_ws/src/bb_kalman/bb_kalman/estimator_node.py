@@ -33,6 +33,9 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64, Header
 
+from bb_common.quaternion import quaternion_from_pitch
+from bb_common.stamps import stamp_ns
+
 from bb_kalman.complementary import ComplementaryTilt
 from bb_kalman.estimator import (
     COUNTER_NAMES, EV_NONFINITE, EV_OUTPUT, EV_REINIT_BACK, EV_REINIT_GAP, EV_SATURATED, EV_STALE,
@@ -144,7 +147,7 @@ class EstimatorNode(Node):
         g = msg.angular_velocity
         a = msg.linear_acceleration
         runner = self._runner
-        if not runner.process(stamp.sec * 1_000_000_000 + stamp.nanosec,
+        if not runner.process(stamp_ns(stamp),
                               (g.x, g.y, g.z), (a.x, a.y, a.z)):
             self._report(runner.last_event, stamp)
             self._skipped_pub.publish(Header(stamp=stamp, frame_id=runner.last_event))
@@ -170,9 +173,8 @@ class EstimatorNode(Node):
         out = Imu()
         out.header.stamp = stamp
         out.header.frame_id = msg.header.frame_id or DEFAULT_FRAME
-        half = 0.5 * theta                       # rotation by theta about +y
-        out.orientation.y = math.sin(half)
-        out.orientation.w = math.cos(half)
+        (out.orientation.x, out.orientation.y, out.orientation.z,
+         out.orientation.w) = quaternion_from_pitch(theta)
         out.orientation_covariance = [UNKNOWN_VARIANCE, 0.0, 0.0,
                                       0.0, var, 0.0,
                                       0.0, 0.0, UNKNOWN_VARIANCE]

@@ -6,7 +6,7 @@ Interface (topics, parameters): :mod:`bb_kalman.estimator_node`; the filter:
 
 import sys
 
-from bb_sim.node_runtime import run_node
+from bb_common.node_runtime import run_node
 
 from bb_kalman.estimator_node import EstimatorNode
 

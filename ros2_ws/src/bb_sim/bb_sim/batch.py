@@ -40,8 +40,10 @@ from typing import Sequence
 
 import numpy as np
 
+from bb_common.quaternion import pitch_from_xyzw, quaternion_from_pitch
+from bb_description.robot_params import RobotParams, load_robot_params
+
 from bb_sim.plant import Plant
-from bb_sim.robot_params import RobotParams, load_robot_params
 
 ESTIMATORS = ('kalman', 'complementary')
 CONTROLLERS = ('lqr', 'pid')
@@ -185,10 +187,7 @@ def estimate_pitch(theta: float) -> float:
     pitch ``asin(2 (w y - z x))`` of it, which equals ``theta`` only to rounding: the batch path
     does the same arithmetic so that it stays bit-identical to the graph.
     """
-    half = 0.5 * theta
-    y, w = math.sin(half), math.cos(half)
-    s = 2.0 * (w * y - 0.0 * 0.0)
-    return math.asin(max(-1.0, min(1.0, s)))
+    return pitch_from_xyzw(*quaternion_from_pitch(theta))
 
 
 class ControllerShell:

@@ -2,7 +2,7 @@
 
 Pure Python (no rclpy). :class:`Plant` owns one PyBullet physics client (DIRECT by default,
 GUI on request), a fixed time step (``1 / physics_rate``, ``setRealTimeSimulation(0)``), the robot
-loaded from :func:`bb_sim.urdf.robot_urdf` with ``URDF_USE_INERTIA_FROM_FILE`` and a ground plane.
+loaded from :func:`bb_description.urdf.robot_urdf` with ``URDF_USE_INERTIA_FROM_FILE`` and a ground plane.
 The wheel joints' default velocity motors are switched off (``VELOCITY_CONTROL``, force 0) and
 the wheels are driven in ``TORQUE_CONTROL`` by one :class:`bb_sim.motor.GearMotor` each,
 evaluated at every physics step with the wheel's current speed relative to the body.
@@ -39,9 +39,10 @@ import tempfile
 import numpy as np
 import pybullet as pb
 
+from bb_description.robot_params import RobotParams
+from bb_description.urdf import robot_urdf
+
 from bb_sim.motor import DEFAULT_MOTOR_INERTIA, GearMotor
-from bb_sim.robot_params import RobotParams
-from bb_sim.urdf import robot_urdf
 
 RIG_PROFILES = ('sine', 'square', 'steps')
 RIG_CLEARANCE = 0.02            # wheels above the ground in rig mode [m]

@@ -48,12 +48,14 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
+from bb_common.node_runtime import run_node
+from bb_common.robot_ros import declare_robot_params
+from bb_common.stamps import sec_nanosec
+from bb_description.urdf import IMU_LINK, WHEEL_JOINTS
+
 from bb_sim.loop_timing import LoopTiming
 from bb_sim.motor import DEFAULT_MOTOR_INERTIA
-from bb_sim.node_runtime import run_node
 from bb_sim.plant import RIG_PROFILES, Plant, check_rates
-from bb_sim.robot_ros import declare_robot_params
-from bb_sim.urdf import IMU_LINK, WHEEL_JOINTS
 
 MODES = ('balance', 'rig')
 
@@ -366,7 +368,7 @@ class SimNode(Node):
     def _publish_sample(self) -> None:
         s = self.plant.sample()
         ns = self._now_ns
-        sec, nanosec = divmod(ns, 1_000_000_000)
+        sec, nanosec = sec_nanosec(ns)
         clock = self._clock_msg
         clock.clock.sec, clock.clock.nanosec = sec, nanosec
         self._clock_pub.publish(clock)

@@ -11,9 +11,10 @@ import math
 import numpy as np
 import pytest
 
+from bb_description.robot_params import load_robot_params
+
 from bb_sim import batch
 from bb_sim.plant import rig_tilt
-from bb_sim.robot_params import load_robot_params
 
 
 @pytest.fixture(scope='module')

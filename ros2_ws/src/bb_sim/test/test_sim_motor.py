@@ -4,8 +4,9 @@ import math
 
 import pytest
 
+from bb_description.robot_params import load_robot_params
+
 from bb_sim.motor import GearMotor
-from bb_sim.robot_params import load_robot_params
 
 SEED_DATASHEET_STALL_TORQUE = 0.611  # N m, Pololu 47:1 datasheet figure quoted by the seed
 

@@ -5,9 +5,10 @@ import math
 import numpy as np
 import pytest
 
+from bb_description.robot_params import load_robot_params
+
 from bb_control.model import linearized_model
 from bb_sim.plant import Plant, check_rates, rig_tilt
-from bb_sim.robot_params import load_robot_params
 
 
 @pytest.fixture

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from rcl_interfaces.msg import ParameterDescriptor
 
-from bb_sim.robot_params import PREFIX, RobotParams, load_robot_params
+from bb_description.robot_params import PREFIX, RobotParams, load_robot_params
 
 
 def declare_robot_params(node) -> RobotParams:

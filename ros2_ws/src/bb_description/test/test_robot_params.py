@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from bb_sim.robot_params import RobotParams, load_robot_params
+from bb_description.robot_params import RobotParams, load_robot_params
 
 
 def test_defaults_are_the_seed_table_4():

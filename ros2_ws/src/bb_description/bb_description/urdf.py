@@ -1,4 +1,4 @@
-"""The robot's URDF, generated from :class:`bb_sim.robot_params.RobotParams` (nothing to sync).
+"""The robot's URDF, generated from :class:`bb_description.robot_params.RobotParams` (nothing to sync).
 
 Links and frames (REP-103, x forward, y left, z up):
 
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 
-from bb_sim.robot_params import RobotParams
+from bb_description.robot_params import RobotParams
 
 ROBOT_NAME = 'balancebot'
 WHEEL_JOINTS = ('left_wheel_joint', 'right_wheel_joint')

@@ -17,7 +17,7 @@ from typing import Any, Mapping
 
 import yaml
 
-PACKAGE = 'bb_sim'
+PACKAGE = 'bb_description'
 FILE_NAME = 'robot.yaml'
 PREFIX = 'robot'
 

@@ -1,0 +1,1 @@
+"""How the balancebot graph is started: launcher library, graph definition, batch path."""

@@ -1,0 +1,1 @@
+"""What every balancebot node uses, without pybullet: node runner, stamps, quaternion pitch, robot parameters."""

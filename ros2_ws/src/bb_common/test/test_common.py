@@ -1,0 +1,42 @@
+"""bb_common's conversions against closed forms."""
+
+import math
+from types import SimpleNamespace
+
+import pytest
+
+from bb_common.quaternion import pitch_from_quaternion, pitch_from_xyzw, quaternion_from_pitch
+from bb_common.stamps import NS_PER_S, sec_nanosec, stamp_ns, to_stamp
+
+
+def test_stamp_round_trip_is_exact():
+    for ns in (0, 1, NS_PER_S - 1, NS_PER_S, 123 * NS_PER_S + 456_789_012, 2 ** 62):
+        msg = to_stamp(ns)
+        assert (msg.sec, msg.nanosec) == sec_nanosec(ns)
+        assert stamp_ns(msg) == ns
+    assert stamp_ns(SimpleNamespace(sec=2, nanosec=5)) == 2_000_000_005
+
+
+def test_to_stamp_fills_a_given_message():
+    from builtin_interfaces.msg import Time
+    t = Time()
+    assert to_stamp(3_000_000_007, t) is t and (t.sec, t.nanosec) == (3, 7)
+
+
+@pytest.mark.parametrize('theta', [0.0, 0.3, -0.3, 1.2, -1.5])
+def test_pitch_of_a_pitch_rotation_is_the_angle(theta):
+    x, y, z, w = quaternion_from_pitch(theta)
+    assert (x, z) == (0.0, 0.0) and x * x + y * y + z * z + w * w == pytest.approx(1.0)
+    assert (y, w) == (math.sin(theta / 2), math.cos(theta / 2))
+    assert pitch_from_xyzw(x, y, z, w) == pytest.approx(theta, abs=1e-12)
+    assert pitch_from_quaternion(SimpleNamespace(x=x, y=y, z=z, w=w)) == pitch_from_xyzw(x, y, z, w)
+
+
+def test_pitch_of_a_yawed_quaternion_and_of_nan():
+    # yaw 90 deg then pitch 0.2: ZYX pitch is still 0.2
+    cy, sy = math.cos(math.pi / 4), math.sin(math.pi / 4)
+    cp, sp = math.cos(0.1), math.sin(0.1)
+    q = (-sy * sp, cy * sp, sy * cp, cy * cp)     # q_yaw * q_pitch, (x, y, z, w)
+    assert pitch_from_xyzw(*q) == pytest.approx(0.2)
+    assert math.isnan(pitch_from_xyzw(0.0, math.nan, 0.0, 1.0))
+    assert pitch_from_xyzw(0.0, 1.0, 0.0, 1.0) == pytest.approx(math.pi / 2)   # clamped
