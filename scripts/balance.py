@@ -76,6 +76,7 @@ EXIT_OK, EXIT_FELL, EXIT_USAGE, EXIT_NODE_FAILED, EXIT_STALLED, EXIT_NOT_DONE = 
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 CONTROLLER_STATUS = '/balance_controller/status'
+SIM_STATUS = '/sim/status'
 SIM_STATUS_PERIOD = 0.1      # s of sim time between /sim/status (its counters feed the summary)
 NODE_NAMES = ('sim', 'imu', 'encoders', 'tilt_estimator', 'balance_controller')
 
@@ -435,14 +436,16 @@ class Progress:
         self._last = 0.0
         self._shown = False
 
-    def update(self, sim_time: float, tilt, mode: str, force: bool = False) -> None:
+    def update(self, sim_time: float, tilt, mode: str, force: bool = False,
+               held: str | None = None) -> None:
         now = time.monotonic()
         if not self.enabled or (not force and now - self._last < 0.2):
             return
         self._last = now
         tilt_text = 'n/a' if tilt is None else f'{math.degrees(tilt):+6.2f} deg'
+        extra = f'   {held}' if held else ''
         sys.stdout.write(f'\r  t = {sim_time:6.2f} / {self.duration:.2f} s   '
-                         f'tilt {tilt_text}   mode {mode:<4}')
+                         f'tilt {tilt_text}   mode {mode:<4}{extra}\x1b[K')
         sys.stdout.flush()
         self._shown = True
 
@@ -450,6 +453,11 @@ class Progress:
         if self._shown:
             sys.stdout.write('\n')
             sys.stdout.flush()
+
+
+def _released_at(monitor):
+    """Sim time [s] at which the sim released the body (its /sim/status), None while held."""
+    return monitor.series.status.get(SIM_STATUS, {}).get('data.released_at')
 
 
 # -- the run --------------------------------------------------------------------------------
@@ -677,9 +685,10 @@ def _run(opts: Options, domain_id: int) -> RunResult:
                                         f'{monitor.sim_time:.2f} s although connected: '
                                         f'subscribed again')
             true_tilt = monitor.series.true_tilt
-            while scanned < len(true_tilt) and fell_at is None:
+            released_at = _released_at(monitor)
+            while released_at is not None and scanned < len(true_tilt) and fell_at is None:
                 ts, th = true_tilt[scanned]
-                if ts >= opts.release_time and abs(th) >= opts.fall_angle:
+                if ts >= released_at and abs(th) >= opts.fall_angle:
                     fell_at = ts
                 scanned += 1
             if fell_at is not None and opts.stop_on_fall and t >= fell_at + FALL_GRACE:
@@ -709,7 +718,8 @@ def _run(opts: Options, domain_id: int) -> RunResult:
                 break
             tilt = true_tilt[-1][1] if true_tilt else None
             mode = monitor.series.status.get(CONTROLLER_STATUS, {}).get('data.mode', mode)
-            progress.update(t, tilt, mode)
+            progress.update(t, tilt, mode, held=None if released_at is not None
+                            else monitor.series.status.get(SIM_STATUS, {}).get('data.release'))
         if monitor.clock_received:
             progress.update(monitor.sim_time, monitor.series.true_tilt[-1][1]
                             if monitor.series.true_tilt else None, mode, force=True)
@@ -730,9 +740,15 @@ def _run(opts: Options, domain_id: int) -> RunResult:
         check_dead()  # (expected exits are not failures)
 
     # After the ExitStack: recording closed, context shut down, processes gone.
+    released_at = _released_at(monitor)
     figures = summary_mod.compute(monitor.series, duration=opts.duration,
-                                  release_time=opts.release_time, fall_angle=opts.fall_angle,
-                                  sim_time=monitor.sim_time)
+                                  release_time=math.inf if released_at is None else released_at,
+                                  fall_angle=opts.fall_angle, sim_time=monitor.sim_time)
+    figures['released_at'] = released_at
+    if released_at is None:
+        warnings.append('the robot was never released: '
+                        + str(monitor.series.status.get(SIM_STATUS, {}).get(
+                            'data.release', 'no /sim/status heard')))
     figures.update(_status_figures(monitor))
     if ended_by == 'sim_unheard':
         warnings.append('the sim ran its whole duration but the launcher heard none of its '

@@ -111,6 +111,8 @@ def format_summary(figures: dict) -> str:
         f"{'lockstep' if figures.get('lockstep') else 'real time'}, seed {figures.get('seed')}",
         f'  result          {verdict}; ended by {figures.get("ended_by", "?")}, '
         f'exit status {figures.get("exit_code")}',
+        f"  released at     {_fmt(figures.get('released_at'), ' s')} (held until the graph "
+        f"was ready, then release_time)",
         f"  settle time     {_fmt(figures.get('settle_time'), ' s')} after release "
         f'(|theta| < {SETTLE_BAND_DEG:g} deg)',
         f"  tilt            RMS {_fmt(figures.get('rms_tilt_deg'), ' deg')}, "

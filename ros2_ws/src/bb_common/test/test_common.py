@@ -40,3 +40,13 @@ def test_pitch_of_a_yawed_quaternion_and_of_nan():
     assert pitch_from_xyzw(*q) == pytest.approx(0.2)
     assert math.isnan(pitch_from_xyzw(0.0, math.nan, 0.0, 1.0))
     assert pitch_from_xyzw(0.0, 1.0, 0.0, 1.0) == pytest.approx(math.pi / 2)   # clamped
+
+
+def test_readiness_message_round_trip():
+    from bb_common.readiness import Readiness, from_message, to_message
+    for state in (Readiness(True, 3_145_000_000, 'estimating'),
+                  Readiness(False, 0, 'calibrating: 50 still samples')):
+        msg = to_message('/tilt_estimator', state)
+        assert msg.status[0].name == '/tilt_estimator'
+        assert msg.status[0].values[0].value == str(state.ready).lower()
+        assert from_message(msg) == state

@@ -64,6 +64,9 @@ DEFAULT_SPEED_SOURCE = 'observer'
 # the centre of a region of (kp, kd) where none of the start-up variants falls.
 DEFAULT_PID = dict(kp=70.0, ki=10.0, kd=3.0, i_limit=0.2, k_x=0.15, k_v=0.6, max_tilt_ref=0.1)
 
+#: Cut reasons that mean the controller lacks valid input (it is not ready, see ``ready``).
+INPUT_CUTS = ('no estimate', 'stale estimate', 'non-finite input')
+
 
 @dataclasses.dataclass
 class SafetyLimits:
@@ -324,6 +327,18 @@ class BalanceController:
         if now - self.last_t > self.limits.input_timeout + 1e-9:   # 1 ns: float stamps
             return 'stale estimate'
         return None
+
+    @property
+    def ready(self) -> bool:
+        """Ready to balance: the last step had fresh, finite inputs and the body has not fallen.
+
+        The sim holds the body until the controller is ready (and the estimator), so that the
+        robot is released only to a controller that can catch it. Not armed yet (tilted beyond
+        ``rearm_angle``, or before ``arm_time``) still counts as ready: it is the controller's
+        own rule, and the release must not wait for it.
+        """
+        return (self.last_t is not None and not self.fallen
+                and self.cut_reason not in INPUT_CUTS)
 
     def cut(self, reason: str) -> StepResult:
         """Motors off for ``reason`` (controllers reset)."""

@@ -54,6 +54,7 @@ from std_msgs.msg import Float64MultiArray, Header, String
 
 from bb_common.node_runtime import run_node
 from bb_common.quaternion import pitch_from_quaternion
+from bb_common.readiness import ReadyPublisher
 from bb_common.robot_ros import declare_robot_params
 from bb_common.stamps import stamp_ns
 
@@ -154,6 +155,8 @@ class BalanceControllerNode(Node):
                                  qos_profile_sensor_data)
         self._skipped_sub = self.create_subscription(
             Header, '/tilt_estimator/skipped', self._on_skipped, qos_profile_sensor_data)
+        self._ready = ReadyPublisher(self)
+        self._ready.update(False, 0, 'waiting for estimates on /imu/data and /joint_states')
         self.watchdog = self.create_timer(values['watchdog_period'], self._on_watchdog)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.pending_timer = self.create_timer(
@@ -380,6 +383,7 @@ class BalanceControllerNode(Node):
         res = self.ctrl.step(theta, theta_dot, phi, phi_dot, t_ns * 1e-9)
         self._mark_answered(t_ns)
         self._watchdog_cut = False
+        self._say_ready(t_ns)
         self._publish(res.duty)
         self.counters['answered'] += 1
 
@@ -470,8 +474,15 @@ class BalanceControllerNode(Node):
         reason = 'no estimate' if self._newest_est_ns is None else 'stale estimate'
         self.ctrl.cut(reason)
         self._mark_answered(t_ns)
+        self._say_ready(t_ns)
         self._publish(0.0)
         self.counters['zero_' + reason.replace(' ', '_')] += 1
+
+    def _say_ready(self, t_ns: int) -> None:
+        """``~/ready`` as of sample ``t_ns`` (before its answer is published)."""
+        ctrl = self.ctrl
+        self._ready.update(ctrl.ready, t_ns, 'ready to balance' if ctrl.ready else
+                           f'motors off: {ctrl.cut_reason or "no input"}')
 
     def _on_pending_timer(self) -> None:
         if self._blind is not None and \

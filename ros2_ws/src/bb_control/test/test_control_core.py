@@ -314,3 +314,21 @@ def test_set_lqr_gain(robot):
     ctrl.set_lqr_weights([1.0, 1.0, 1.0, 1.0], 1.0)
     np.testing.assert_allclose(ctrl.K, designed)
     assert ctrl.lqr_gain_stable()
+
+
+def test_ready_means_valid_inputs_and_not_fallen():
+    c = BalanceController(load_robot_params(), mode='lqr')
+    assert not c.ready                               # nothing received yet
+    c.cut('no estimate')
+    assert not c.ready
+    c.step(0.3, 0.0, 0.0, 0.0, 1.0)                  # beyond rearm_angle: not armed, but ready
+    assert c.ready and not c.armed
+    c.step(0.0, 0.0, 0.0, 0.0, 1.005)
+    assert c.ready and c.armed
+    c.step(float('nan'), 0.0, 0.0, 0.0, 1.01)
+    assert not c.ready
+    c.step(0.0, 0.0, 0.0, 0.0, 1.015)
+    c.cut('stale estimate')
+    assert not c.ready
+    c.step(1.0, 0.0, 0.0, 0.0, 1.02)                 # fallen
+    assert not c.ready

@@ -34,6 +34,9 @@ a wrong bias. Such a start-up is discarded and begun again.
 DEFAULT_MAX_GAP = 0.1
 """s: a stamp gap longer than this re-initialises (20 periods at the seed's 200 Hz)."""
 
+DEFAULT_INIT_MAX_TILT = 0.785
+"""rad (45 deg, the controller's fall angle): a start-up on a body tilted more waits."""
+
 BACKWARD_RUN_REINIT = 3
 """Consecutive stamps older than the last accepted one that count as a time jump back."""
 
@@ -84,6 +87,10 @@ class TiltEstimator:
     init_max_rate_std : float
         rad/s; if the standard deviation of the start-up gyro rates exceeds it, the sensor
         moved: the start-up is discarded and begins again (counted in :attr:`init_restarts`).
+
+    A start-up whose mean accelerometer pitch is beyond :attr:`init_max_tilt` (the body lies
+    on the ground) is discarded too: a filter never starts on a fallen body. :attr:`waiting`
+    says why the start-up last began again (None while it has not).
     """
 
     def __init__(self, init_samples: int = DEFAULT_INIT_SAMPLES,
@@ -91,6 +98,8 @@ class TiltEstimator:
         self._init_samples = check_init_samples(init_samples)
         self.init_max_rate_std = _positive('init_max_rate_std', init_max_rate_std)
         self.init_restarts = 0
+        self.init_max_tilt = DEFAULT_INIT_MAX_TILT
+        self.waiting: str | None = None
         self.stats: StationaryStats | None = None
         self.reset()
 
@@ -158,12 +167,20 @@ class TiltEstimator:
         var_rate = (max(self._sum_rate2 - n * mean_rate * mean_rate, 0.0) / (n - 1)
                     if n > 1 else 0.0)
         var_th = max(self._sum_th2 - n * mean_th * mean_th, 0.0) / (n - 1) if n > 1 else 0.0
+        theta0 = accel_pitch(self._sum_ax / n, self._sum_az / n)
         if var_rate > self.init_max_rate_std ** 2:      # moved during the start-up: again
+            self.waiting = (f'body moving (gyro std {math.sqrt(var_rate):.3f} rad/s > '
+                            f'{self.init_max_rate_std:g})')
+        elif abs(theta0) > self.init_max_tilt:          # lying on the ground: again
+            self.waiting = (f'body lying at {math.degrees(theta0):.0f} deg (beyond '
+                            f'{math.degrees(self.init_max_tilt):.0f} deg)')
+        else:
+            self.waiting = None
+        if self.waiting is not None:
             self.init_restarts += 1
             self.reset()
             return False
-        self.stats = StationaryStats(n, accel_pitch(self._sum_ax / n, self._sum_az / n),
-                                     mean_rate, var_th, var_rate)
+        self.stats = StationaryStats(n, theta0, mean_rate, var_th, var_rate)
         self.start(self.stats)
         self._initialised = True
         return True

@@ -12,6 +12,8 @@ driven through :class:`bb_kalman.estimator.EstimatorRunner`:
   sample that gives no estimate (start-up, dropped sample, re-initialisation), so that a
   lockstep controller knows no estimate of that stamp will come and answers it at once, in
   step (without it the controller cannot tell a slow estimator from one that skipped);
+- publishes ``~/ready`` (bb_common.readiness: latched, OK once the start-up is over, WARN with
+  what it waits for: calibrating, or a body that moves or lies beyond ``init_max_tilt``);
 - publishes a ``diagnostic_msgs/DiagnosticArray`` on ``/diagnostics`` once a second (status name
   = the node's full name): counters of received, dropped and re-initialised samples, bias, state.
 
@@ -34,6 +36,7 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64, Header
 
 from bb_common.quaternion import quaternion_from_pitch
+from bb_common.readiness import ReadyPublisher
 from bb_common.stamps import stamp_ns
 
 from bb_kalman.complementary import ComplementaryTilt
@@ -66,15 +69,18 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
 def make_filter(kind: str, values: dict):
     """The pure filter of ``kind`` ('kalman' or 'complementary') from parameter values."""
     if kind == 'kalman':
-        return TiltKalman(q_angle=values['q_angle'], q_bias=values['q_bias'],
-                          r=values['r_measure'], p0=values['p0'],
-                          init_samples=values['init_samples'],
-                          init_max_rate_std=values['init_max_rate_std'])
-    if kind == 'complementary':
-        return ComplementaryTilt(time_constant=values['time_constant'],
-                                 init_samples=values['init_samples'],
-                                 init_max_rate_std=values['init_max_rate_std'])
-    raise ValueError(f'unknown filter kind {kind!r}: kalman or complementary')
+        f = TiltKalman(q_angle=values['q_angle'], q_bias=values['q_bias'],
+                       r=values['r_measure'], p0=values['p0'],
+                       init_samples=values['init_samples'],
+                       init_max_rate_std=values['init_max_rate_std'])
+    elif kind == 'complementary':
+        f = ComplementaryTilt(time_constant=values['time_constant'],
+                              init_samples=values['init_samples'],
+                              init_max_rate_std=values['init_max_rate_std'])
+    else:
+        raise ValueError(f'unknown filter kind {kind!r}: kalman or complementary')
+    f.init_max_tilt = values['init_max_tilt']
+    return f
 
 
 class EstimatorNode(Node):
@@ -107,6 +113,8 @@ class EstimatorNode(Node):
         self._sub = self.create_subscription(Imu, 'imu/data_raw', self._on_imu,
                                              qos_profile_sensor_data)
         self._diag_timer = self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+        self._ready = ReadyPublisher(self)
+        self._ready.update(False, 0, f'waiting for samples on {self._sub.topic_name}')
         self._was_initialised = False
         self._drops_since_report = 0
         self.get_logger().info(
@@ -135,6 +143,8 @@ class EstimatorNode(Node):
                 f.init_samples = int(p.value)
             elif p.name == 'init_max_rate_std':
                 f.init_max_rate_std = float(p.value)
+            elif p.name == 'init_max_tilt':
+                f.init_max_tilt = float(p.value)
             elif p.name == 'max_gap':
                 self._runner.max_gap = float(p.value)
             else:
@@ -150,9 +160,15 @@ class EstimatorNode(Node):
         if not runner.process(stamp_ns(stamp),
                               (g.x, g.y, g.z), (a.x, a.y, a.z)):
             self._report(runner.last_event, stamp)
+            f = self._filter
+            if not f.initialised:
+                self._ready.update(False, stamp_ns(stamp), f.waiting or (
+                    f'calibrating: {f.init_samples} still samples (tilt within '
+                    f'{math.degrees(f.init_max_tilt):.0f} deg)'))
             self._skipped_pub.publish(Header(stamp=stamp, frame_id=runner.last_event))
             return
         f = self._filter
+        self._ready.update(True, stamp_ns(stamp), 'estimating')
         theta = f.angle
         var = f.angle_variance
         if not (math.isfinite(theta) and math.isfinite(f.bias) and math.isfinite(var)):

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 from bb_kalman.accel_angle import DEFAULT_ACCEL_RANGE_G, DEFAULT_GYRO_RANGE_DPS
 from bb_kalman.complementary import DEFAULT_TIME_CONSTANT
-from bb_kalman.estimator import DEFAULT_INIT_MAX_RATE_STD, DEFAULT_INIT_SAMPLES, DEFAULT_MAX_GAP
+from bb_kalman.estimator import (
+    DEFAULT_INIT_MAX_RATE_STD, DEFAULT_INIT_MAX_TILT, DEFAULT_INIT_SAMPLES, DEFAULT_MAX_GAP)
 from bb_kalman.tilt_kalman import DEFAULT_P0, DEFAULT_Q_ANGLE, DEFAULT_Q_BIAS, DEFAULT_R
 
 NODE_NAME = 'tilt_estimator'
@@ -34,6 +35,9 @@ COMMON = (
     ParamSpec('init_max_rate_std', DEFAULT_INIT_MAX_RATE_STD,
               'largest standard deviation [rad/s] of the start-up gyro rates; a start-up that '
               'spreads more (the sensor moved) is discarded and begun again', 0.0, 100.0),
+    ParamSpec('init_max_tilt', DEFAULT_INIT_MAX_TILT,
+              'largest |tilt| [rad] of the body at start-up; a start-up on a body tilted more '
+              '(lying on the ground) is discarded and begun again', 0.0, 1.5),
     ParamSpec('max_gap', DEFAULT_MAX_GAP,
               'stamp gap [s] beyond which the filter re-initialises (also: time jumping back '
               'by more than this)', 0.0, 3600.0),

@@ -92,7 +92,7 @@ def test_bad_samples_are_dropped_counted_and_never_reach_the_state():
 
 def test_saturation_limits_follow_the_configured_ranges():
     r = _runner(n=1, accel_range_g=4.0, gyro_range_dps=2000.0)
-    assert r.process(0, (math.radians(1500), 0, 0), (3.0 * STANDARD_GRAVITY, 0, 0))
+    assert r.process(0, (math.radians(1500), 0, 0), (0, 0, 3.0 * STANDARD_GRAVITY))
     r2 = _runner(n=1)
     assert not r2.process(0, (math.radians(1500), 0, 0), (0, 0, G))
     assert r2.last_event == EV_SATURATED
@@ -178,13 +178,40 @@ def test_motion_during_start_up_restarts_it(kind):
         assert not r.process(t, (0.0, rate, 0.0), accel_of(0.05 + 0.0001 * k * k))
         t += PERIOD_NS
     assert r.estimator.init_restarts == 1 and r.estimator.init_count == 0
-    # then it lies still: a clean start-up from the 50 next samples
+    # then it lies still on the ground: no start-up on a fallen body, it waits and says so
     rng = np.random.default_rng(4)
     for k in range(50):
-        ok = r.process(t, (0.001, bias + rng.normal(0, 1e-3), 0.0), accel_of(1.5))
+        assert not r.process(t, (0.001, bias + rng.normal(0, 1e-3), 0.0), accel_of(1.5))
+        t += PERIOD_NS
+    assert r.estimator.init_restarts == 2 and 'lying at 86 deg' in r.estimator.waiting
+    # picked up and held still: a clean start-up from the 50 next samples
+    for k in range(50):
+        ok = r.process(t, (0.001, bias + rng.normal(0, 1e-3), 0.0), accel_of(0.1))
         t += PERIOD_NS
     assert ok and r.estimator.bias == pytest.approx(bias, abs=5e-4)
     assert r.bias_x == pytest.approx(0.001, abs=1e-12), \
         'the x bias mixes in samples of the failed start-up'
-    assert r.estimator.angle == pytest.approx(1.5, abs=1e-9)
-    assert r.estimator.init_restarts == 1
+    assert r.estimator.angle == pytest.approx(0.1, abs=1e-9)
+    assert r.estimator.init_restarts == 2
+
+
+@pytest.mark.parametrize('tilt', [1.0, -1.0, 1.57])
+def test_a_start_up_on_a_fallen_body_waits_and_says_why(tilt):
+    r = _runner(n=5)
+    for k in range(40):
+        assert not r.process(k * PERIOD_NS, (0, 0, 0), accel_of(tilt))
+    f = r.estimator
+    assert not f.initialised and f.init_restarts == 8
+    assert 'lying at' in f.waiting and 'beyond 45 deg' in f.waiting, f.waiting
+    # picked up and held upright: it starts
+    for k in range(40, 45):
+        done = r.process(k * PERIOD_NS, (0, 0, 0), accel_of(0.05))
+    assert done and f.initialised and f.waiting is None
+    assert f.angle == pytest.approx(0.05, abs=1e-6)
+
+
+def test_a_start_up_on_a_moving_body_says_why():
+    r = _runner(n=5)
+    for k in range(5):
+        r.process(k * PERIOD_NS, (0.5 * (-1) ** k, 0.5 * (-1) ** k, 0), accel_of(0.0))
+    assert not r.estimator.initialised and 'body moving' in r.estimator.waiting

@@ -7,8 +7,9 @@ core behind a port of the node's answer rule (``balance_controller``) -- in lock
 graph's data flow, arithmetic and seeds, so that a run gives the graph's numbers to the bit
 (``tests/test_batch_vs_graph.py`` checks it). For each sensor period k:
 
-1. ``sim`` (``sim_node._before_period``): release the body once ``t >= release_time``
-   (``- dt/2``), apply a push that is due; the stamp ``round(step_count * 1e9 / physics_rate)``
+1. ``sim`` (``sim_node._before_period``): release the body when the
+   :class:`~bb_sim.episode.ReleaseGate` says so (``release_time`` after the estimator and the
+   controller were both ready, the sample stamps of their ``~/ready``), apply a push that is due; the stamp ``round(step_count * 1e9 / physics_rate)``
    ns; the plant's truth (``/sim/joint_states``, ``/sim/imu``, ``/sim/tilt``);
 2. ``encoders``: count edges and estimate speeds (the first sample initialises, dt None);
 3. ``imu``: the first sample only starts the clock; later ones give an MPU-6050 reading with
@@ -43,6 +44,7 @@ import numpy as np
 from bb_common.quaternion import pitch_from_xyzw, quaternion_from_pitch
 from bb_description.robot_params import RobotParams, load_robot_params
 
+from bb_sim.episode import ReleaseGate
 from bb_sim.plant import Plant
 
 ESTIMATORS = ('kalman', 'complementary')
@@ -53,6 +55,9 @@ def sim_stamp_ns(step_count: int, physics_rate: float, offset_ns: int = 0) -> in
     """The sim node's stamp [ns] after ``step_count`` physics steps (``sim_node.stamp_ns``)."""
     return offset_ns + int(round(step_count * 1.0e9 / physics_rate))
 
+
+#: What the batch sim waits for (the sim node's default ``ready_topics``, by role).
+GATE_PARTIES = ('estimator', 'controller')
 
 @dataclasses.dataclass
 class Push:
@@ -93,6 +98,7 @@ class BatchConfig:
     physics_rate: float = 1000.0
     initial_tilt: float = 0.0
     release_time: float = 0.3
+    wait_for_ready: bool = True      # the sim's wait_for_ready: hold until the graph is ready
     seed: int = 0
     imu_seed: int = 0
     estimator: str = 'kalman'
@@ -157,6 +163,7 @@ class BatchResult:
     init_bias: float
     fell: bool
     fall_time: float | None
+    released_at: float | None        # episode time of the release (None: never released)
     unanswered: int
     final_state: dict
 
@@ -336,12 +343,14 @@ class BatchGraph:
             plant.set_rig(*cfg.rig)
             return False
         plant.reset(cfg.initial_tilt)
-        plant.hold(cfg.release_time > 0.0)
+        plant.hold(self.gate.holds)
         return False
 
     def run(self) -> BatchResult:
         cfg, plant = self.cfg, self.plant
         n = int(round(cfg.duration * cfg.sensor_rate))
+        gate = self.gate = ReleaseGate(
+            cfg.release_time, GATE_PARTIES if cfg.wait_for_ready and cfg.rig is None else ())
         rig_pending = self._start_episode()
         pushes = sorted(cfg.pushes, key=lambda p: p.t)
         push_i = 0
@@ -371,11 +380,13 @@ class BatchGraph:
             else cfg.first_encoder_sample
         for k in range(n):
             # sim, _before_period(): release (and a held rig's start), scheduled pushes
-            if plant.held and plant.t >= cfg.release_time - half_dt:
+            if rig_pending and plant.t >= cfg.release_time - half_dt:
                 plant.hold(False)
-                if rig_pending:
-                    plant.set_rig(*cfg.rig)
-                    rig_pending = False
+                plant.set_rig(*cfg.rig)
+                rig_pending = False
+            elif plant.held and gate.due(plant.t, half_dt):
+                plant.hold(False)
+                gate.mark_released(plant.t)
             while push_i < len(pushes) and plant.t >= pushes[push_i].t - half_dt:
                 if pushes[push_i].impulse != 0.0:
                     plant.push(pushes[push_i].impulse, pushes[push_i].height)
@@ -421,8 +432,11 @@ class BatchGraph:
                                 init_bias = self.filter.stats.bias
                             rec['estimate'][k] = theta
                             estimate = (theta, self.runner.rate_y)
+                            gate.update('estimator', True, s.t)
                         else:
                             skipped = True
+                            if not self.filter.initialised:
+                                gate.update('estimator', False, s.t)
             # balance_controller: /joint_states and /imu/data of this sample, joint states
             # first except for the race at the start (see BatchConfig.lost_first_estimates)
             sh = self.shell
@@ -450,6 +464,7 @@ class BatchGraph:
             if answer is None:
                 unanswered += 1
             else:
+                gate.update('controller', self.controller.ready, s.t)
                 command = answer[0]
                 last_command_ns = t_ns
                 answered[k] = True
@@ -476,7 +491,8 @@ class BatchGraph:
             cut=cut[:m], gyro_bias_true=rec['bias'][:m], wheel_angle=wheels[:m],
             raw_gyro=raw_g[:m],
             raw_accel=raw_a[:m], stamp_ns=stamps[:m], init_bias=init_bias, fell=fell,
-            fall_time=fall_time, unanswered=unanswered, final_state=final)
+            fall_time=fall_time, released_at=gate.released_at, unanswered=unanswered,
+            final_state=final)
 
 
 def run(cfg: BatchConfig | None = None, robot: RobotParams | None = None,

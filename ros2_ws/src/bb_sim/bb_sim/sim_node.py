@@ -25,6 +25,12 @@ Timing
 - real time: the physics steps are paced to the wall clock times ``rate_factor`` (0: as fast as
   possible) and each /wheel_pwm is applied from the physics step after it arrived.
 
+Release: in balance mode the body is held still at ``initial_tilt`` from the start of each
+episode until every topic of ``ready_topics`` (default: the estimator's and the controller's
+``~/ready``, bb_common.readiness) says ready, then for ``release_time`` more sim seconds
+(:class:`bb_sim.episode.ReleaseGate`); ``/sim/status`` says what the hold waits for. With
+``wait_for_ready`` false the body is released at ``release_time`` (rig mode always is).
+
 Sim time never runs backwards: ``/sim/reset`` puts the robot back in its initial state (held
 for ``release_time`` again, the scheduled push re-armed) and the episode restarts at the present
 sim time.
@@ -38,6 +44,7 @@ import sys
 import threading
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.exceptions import ParameterException
@@ -50,9 +57,11 @@ from std_srvs.srv import Trigger
 
 from bb_common.node_runtime import run_node
 from bb_common.robot_ros import declare_robot_params
+from bb_common.readiness import from_message, ready_qos
 from bb_common.stamps import sec_nanosec
 from bb_description.urdf import IMU_LINK, WHEEL_JOINTS
 
+from bb_sim.episode import ReleaseGate
 from bb_sim.loop_timing import LoopTiming
 from bb_sim.motor import DEFAULT_MOTOR_INERTIA
 from bb_sim.plant import RIG_PROFILES, Plant, check_rates
@@ -63,8 +72,12 @@ MODES = ('balance', 'rig')
 PARAMETERS = {
     'initial_tilt': (0.0, 'tilt at start and after /sim/reset [rad], + leaning forward',
                      (-1.5, 1.5), False),
-    'release_time': (0.3, 'sim time after start/reset during which the body is held still at '
-                     'initial_tilt [s]', (0.0, 1.0e6), False),
+    'release_time': (0.3, 'sim time the body is still held at initial_tilt after the graph is '
+                     'ready (ready_topics), at the start and after /sim/reset [s]',
+                     (0.0, 1.0e6), False),
+    'wait_for_ready': (True, 'balance mode: hold the body until every ready_topics topic says '
+                       'ready, then release_time more; false: release at release_time',
+                       None, True),
     'lockstep': (False, 'advance one sensor period only after a /wheel_pwm answered the last '
                  'sample (or lockstep_timeout)', None, True),
     'physics_rate': (1000.0, 'physics steps per second [Hz], an integer multiple of '
@@ -101,6 +114,9 @@ PARAMETERS = {
     'status_period': (1.0, 'sim seconds between /sim/status messages', (0.01, 1.0e6), False),
     'ground_friction': (1.0, 'tyre-ground Coulomb friction coefficient', (0.01, 10.0), True),
 }
+
+#: What the release waits for: the estimator's and the controller's readiness.
+DEFAULT_READY_TOPICS = ['/tilt_estimator/ready', '/balance_controller/ready']
 
 MOTOR_PARAMETERS = ('motor_dead_zone', 'gear_backlash', 'motor_inertia', 'pwm_bits')
 STARTUP_WAIT = 20.0   # lockstep: wall s to wait for a connected graph before stepping anyway
@@ -169,6 +185,17 @@ class SimNode(Node):
                 description='lockstep: comma-separated names of nodes that must be in the graph '
                             '(and matched) before the first sample, e.g. the launcher\'s',
                 read_only=True)).value.split(',') if n.strip()]
+        ready_topics = list(self.declare_parameter(
+            'ready_topics', DEFAULT_READY_TOPICS, ParameterDescriptor(
+                description='balance mode: the body is held until each of these latched '
+                            'readiness topics (diagnostic_msgs/DiagnosticArray, level OK = '
+                            'ready) says ready, then for release_time; empty: released at '
+                            'release_time', read_only=True)).value)
+        if self.cfg['mode'] == 'rig' or not self.cfg['wait_for_ready']:
+            ready_topics = []
+        self._gate = ReleaseGate(self.cfg['release_time'], ready_topics)
+        self._gate_lock = threading.Lock()
+        self._ready_states = {}          # topic -> the newest bb_common.readiness.Readiness
         timing_log = self.declare_parameter('timing_log', '', ParameterDescriptor(
             description='path of a CSV file with, per sample, the monotonic time it was '
                         'published and the time of the first /wheel_pwm after it (empty: no '
@@ -205,6 +232,10 @@ class SimNode(Node):
         self._status_pub = self.create_publisher(String, '/sim/status', 10)
         self._cmd_sub = self.create_subscription(Float64MultiArray, '/wheel_pwm', self._on_wheel_pwm,
                                  command_qos)
+        for topic in ready_topics:
+            self.create_subscription(DiagnosticArray, topic,
+                                     lambda msg, topic=topic: self._on_ready(topic, msg),
+                                     ready_qos())
         self.create_service(Trigger, '/sim/reset', self._on_reset)
         self.create_service(Trigger, '/sim/push', self._on_push)
 
@@ -275,6 +306,13 @@ class SimNode(Node):
         self._answered_once = True
         self._wake.set()
 
+    def _on_ready(self, topic: str, msg: DiagnosticArray) -> None:
+        state = from_message(msg)
+        with self._gate_lock:
+            self._ready_states[topic] = state
+            self._gate.update(topic, state.ready, (state.stamp_ns - self._offset_ns) * 1e-9,
+                              state.message)
+
     def _on_reset(self, request, response):
         self._reset_done.clear()
         self._reset_requested.set()
@@ -312,7 +350,14 @@ class SimNode(Node):
                               self.cfg['rig_period'])
         else:
             plant.reset(self.cfg['initial_tilt'])
-            plant.hold(self.cfg['release_time'] > 0.0)
+        with self._gate_lock:
+            gate = self._gate
+            gate.release_time = self.cfg['release_time']
+            gate.reset()
+            for topic, st in self._ready_states.items():   # what is known counts from now
+                gate.update(topic, st.ready, (st.stamp_ns - self._offset_ns) * 1e-9, st.message)
+        if self.cfg['mode'] != 'rig':
+            plant.hold(gate.holds)
         self._pushed = False
         self._duty = (0.0, 0.0)
         self._last_command_ns = None
@@ -331,11 +376,16 @@ class SimNode(Node):
             self._motors_dirty = False
             plant.configure_motors(cfg['motor_dead_zone'], cfg['gear_backlash'],
                                    cfg['pwm_bits'], cfg['motor_inertia'])
-        if plant.held and plant.t >= cfg['release_time'] - 0.5 * plant.dt:
+        if self._rig_pending and plant.t >= cfg['release_time'] - 0.5 * plant.dt:
             plant.hold(False)
-            if self._rig_pending:
-                self._rig_pending = False
-                plant.set_rig(cfg['rig_profile'], cfg['rig_amplitude'], cfg['rig_period'])
+            self._rig_pending = False
+            plant.set_rig(cfg['rig_profile'], cfg['rig_amplitude'], cfg['rig_period'])
+        elif plant.held and self._release_due():
+            plant.hold(False)
+            self.get_logger().info(
+                f'released at episode time {plant.t:.3f} s (sim time '
+                f'{self._now_ns * 1e-9:.3f} s), {self._gate.release_time:g} s after the graph '
+                f'was ready')
         push_time = cfg['push_time']
         scheduled = (not self._pushed and push_time >= 0.0
                      and plant.t >= push_time - 0.5 * plant.dt)
@@ -348,6 +398,15 @@ class SimNode(Node):
                 self.get_logger().info(
                     f'push {cfg["push_impulse"]:g} N s at {cfg["push_height"]:g} m, '
                     f'sim time {self._now_ns * 1e-9:.3f} s')
+
+    def _release_due(self) -> bool:
+        plant = self.plant
+        with self._gate_lock:
+            self._gate.release_time = self.cfg['release_time']
+            due = self._gate.due(plant.t, 0.5 * plant.dt)
+            if due:
+                self._gate.mark_released(plant.t)
+        return due
 
     def _command(self) -> tuple[float, float]:
         """The duty to apply now: the last valid command, zero once it is too old."""
@@ -397,9 +456,15 @@ class SimNode(Node):
         status.update(sim_time=round(self._now_ns * 1e-9, 6),
                       episode_time=round(self.plant.t, 6),
                       real_time_factor=round(rtf, 3), held=self.plant.held,
+                      release=self._gate.describe(), released_at=self._released_sim_time(),
                       mode=self.cfg['mode'], lockstep=self.cfg['lockstep'],
                       loop=self.timing.window())
         self._status_pub.publish(String(data=json.dumps(status, sort_keys=True)))
+
+    def _released_sim_time(self) -> float | None:
+        """Sim time [s] of this episode's release (None while held)."""
+        at = self._gate.released_at
+        return None if at is None else round(self._offset_ns * 1e-9 + at, 6)
 
     def _wait_for_answer(self, seq0: int) -> None:
         """Lockstep: wait for the first /wheel_pwm after ``seq0`` (or the wall timeout)."""

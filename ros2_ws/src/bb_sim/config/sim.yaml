@@ -3,7 +3,9 @@
 sim:
   ros__parameters:
     initial_tilt: 0.0          # rad, + leaning forward, at start and after /sim/reset
-    release_time: 0.3          # s (sim): body held still at initial_tilt until then
+    release_time: 0.3          # s (sim): body still held at initial_tilt this long after the graph is ready
+    wait_for_ready: true       # hold until ready_topics say ready (false: release at release_time)
+    ready_topics: ['/tilt_estimator/ready', '/balance_controller/ready']
     lockstep: false            # step one sensor period per /wheel_pwm answer (or timeout)
     physics_rate: 1000.0       # Hz, an integer multiple of sensor_rate
     sensor_rate: 200.0         # Hz, /sim/* samples (the seed's loop rate)

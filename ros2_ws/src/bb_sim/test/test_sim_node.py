@@ -18,7 +18,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
-from bb_sim.sim_node import PARAMETERS
+from bb_sim.sim_node import DEFAULT_READY_TOPICS, PARAMETERS
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                       'config', 'sim.yaml')
@@ -73,6 +73,7 @@ def test_yaml_defaults_equal_code_defaults():
     with open(CONFIG, encoding='utf-8') as f:
         params = yaml.safe_load(f)['sim']['ros__parameters']
     defaults = {name: spec[0] for name, spec in PARAMETERS.items()}
+    defaults['ready_topics'] = DEFAULT_READY_TOPICS
     assert params == defaults
     assert all(type(params[k]) is type(v) for k, v in defaults.items())
 
@@ -161,7 +162,7 @@ def test_lockstep_waits_for_each_answer_and_counts_timeouts(ros_env, test_node):
 
     node.create_subscription(JointState, '/sim/joint_states', answer, qos_profile_sensor_data)
     params = {'lockstep': True, 'lockstep_timeout': 0.25, 'status_period': 0.05,
-              'release_time': 0.0}
+              'release_time': 0.0, 'wait_for_ready': False}
     with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
         wait_for(lambda: len(answered) >= 300, 30.0, executor, processes=[proc],
                  describe=lambda: f'{len(answered)} samples answered')
@@ -201,7 +202,7 @@ def lockstep_run(ros_env, node, executor, samples=200):
 
     sub = node.create_subscription(Imu, '/sim/imu', answer, qos_profile_sensor_data)
     params = {'lockstep': True, 'initial_tilt': 0.02, 'release_time': 0.05,
-              'status_period': 0.1}
+              'status_period': 0.1, 'wait_for_ready': False}
     with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
         wait_for(lambda: len(tilts) >= samples, 30.0, executor, processes=[proc],
                  describe=lambda: f'{len(tilts)} samples')
@@ -227,7 +228,7 @@ def test_reset_returns_to_the_initial_state(ros_env, test_node):
     node, executor = test_node
     probe = Probe(node)
     params = {'initial_tilt': 0.1, 'release_time': 0.1, 'rate_factor': 2.0,
-              'status_period': 0.1}
+              'status_period': 0.1, 'wait_for_ready': False}
     with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
         wait_for(lambda: probe.tilt and probe.tilt[-1][1].data > 0.5, 20.0, executor,
                  processes=[proc], describe=lambda: f'{len(probe.tilt)} tilts')
@@ -274,7 +275,7 @@ def test_scheduled_push_tips_the_robot_at_push_time(ros_env, test_node):
     # lockstep with the probe answering: the sim waits at t = 0 until the probe listens
     node.create_subscription(Imu, '/sim/imu', lambda m: probe.send(0.0, 0.0), PROBE_QOS)
     params = {'lockstep': True, 'lockstep_timeout': 0.5, 'release_time': 0.05,
-              'push_time': 0.1, 'push_impulse': -0.3, 'push_height': 0.2,
+              'wait_for_ready': False, 'push_time': 0.1, 'push_impulse': -0.3, 'push_height': 0.2,
               'status_period': 0.05}
     with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
         wait_for(lambda: probe.imu and stamp(probe.imu[-1][1]) > 200_000_000, 20.0,
@@ -372,3 +373,56 @@ def test_bad_physics_rate_is_refused_with_exit_status_2(ros_env):
         out = proc.output()
         assert proc.poll() == 2, out[-2000:]
         assert 'integer multiple' in out, out[-2000:]
+
+
+def test_the_body_is_held_until_the_graph_is_ready(ros_env, test_node):
+    """Released release_time after the last readiness topic said ready, never before."""
+    from bb_common.readiness import Readiness, ready_qos, to_message
+    from diagnostic_msgs.msg import DiagnosticArray
+    node, executor = test_node
+    probe = Probe(node)
+    est = node.create_publisher(DiagnosticArray, '/tilt_estimator/ready', ready_qos())
+    ctrl = node.create_publisher(DiagnosticArray, '/balance_controller/ready', ready_qos())
+    params = {'initial_tilt': 0.1, 'release_time': 0.2, 'rate_factor': 4.0,
+              'status_period': 0.05}
+    with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
+        est.publish(to_message('/tilt_estimator', Readiness(True, 0, 'estimating')))
+        ctrl.publish(to_message('/balance_controller', Readiness(False, 0, 'no estimate')))
+        # 2 s of sim time: still held, and the status says for what
+        wait_for(lambda: probe.last_status().get('sim_time', 0.0) > 2.0, 20.0, executor,
+                 processes=[proc], describe=lambda: f'status {probe.last_status()}')
+        status = probe.last_status()
+        assert status['held'] and status['released_at'] is None, status
+        assert '/balance_controller/ready (no estimate)' in status['release'], status
+        assert '/tilt_estimator/ready' not in status['release'], status
+        assert max(abs(m.data - 0.1) for _, m in probe.tilt) < 1e-9
+        # the controller is ready as of a sample stamp: released release_time after it
+        ready_ns = stamp(probe.imu[-1][1])
+        ctrl.publish(to_message('/balance_controller', Readiness(True, ready_ns, 'ready')))
+        wait_for(lambda: probe.last_status().get('released_at') is not None, 20.0, executor,
+                 processes=[proc], describe=lambda: f'status {probe.last_status()}')
+        released = probe.last_status()['released_at']
+        assert released == pytest.approx(ready_ns * 1e-9 + 0.2, abs=0.0051), released
+        # a free body at 0.1 rad with the motors off falls
+        wait_for(lambda: probe.tilt[-1][1].data > 0.3, 20.0, executor, processes=[proc])
+
+
+def test_a_graph_that_stops_being_ready_delays_the_release(ros_env, test_node):
+    from bb_common.readiness import Readiness, ready_qos, to_message
+    from diagnostic_msgs.msg import DiagnosticArray
+    node, executor = test_node
+    probe = Probe(node)
+    est = node.create_publisher(DiagnosticArray, '/tilt_estimator/ready', ready_qos())
+    ctrl = node.create_publisher(DiagnosticArray, '/balance_controller/ready', ready_qos())
+    params = {'release_time': 1.0, 'rate_factor': 4.0, 'status_period': 0.05}
+    with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
+        ctrl.publish(to_message('/balance_controller', Readiness(True, 0, 'ready')))
+        est.publish(to_message('/tilt_estimator', Readiness(True, 0, 'estimating')))
+        wait_for(lambda: 'release at' in probe.last_status().get('release', ''), 20.0,
+                 executor, processes=[proc], describe=lambda: f'status {probe.last_status()}')
+        # the estimator restarts its calibration before the release: held again
+        est.publish(to_message('/tilt_estimator', Readiness(False, 0, 'calibrating')))
+        wait_for(lambda: probe.last_status().get('sim_time', 0.0) > 3.0, 20.0, executor,
+                 processes=[proc], describe=lambda: f'status {probe.last_status()}')
+        status = probe.last_status()
+        assert status['held'] and 'calibrating' in status['release'], status
