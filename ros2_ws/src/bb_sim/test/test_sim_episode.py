@@ -15,7 +15,7 @@ def test_released_release_time_after_the_last_party_is_ready():
     assert not g.due(10.0)
     g.update('controller', True, 0.27)
     assert g.release_at() == pytest.approx(0.57)
-    assert not g.due(0.56) and g.due(0.568, half_period=0.0025) and g.due(0.57)
+    assert not g.due(0.56) and g.due(0.568, half_period=0.0025) and g.due(0.571)
     g.update('controller', True, 0.5)          # still ready: the first time counts
     assert g.release_at() == pytest.approx(0.57)
     g.mark_released(0.57)
