@@ -173,7 +173,8 @@ LAUNCHER_OWNED = {
             'duration': '--duration', 'push_time': '--push', 'push_impulse': '--push',
             'push_height': '--push'},
     'imu': {'seed': '--seed'},
-    'balance_controller': {'fall_angle': 'Options.fall_angle', 'arm_time': '--arm-time'},
+    'balance_controller': {'fall_angle': 'Options.fall_angle', 'arm_time': '--arm-time',
+                           'arm_delay': 'Options.release_time'},
 }
 
 
@@ -335,8 +336,10 @@ def run_parameters(opts: Options) -> dict:
     params = {
         'sim': sim,
         'imu': {'seed': int(opts.seed)},
+        # the controller arms when the sim lets go: release_time after the graph was ready
         'balance_controller': {'fall_angle': float(opts.fall_angle),
-                               'arm_time': float(opts.arm_time)},
+                               'arm_time': float(opts.arm_time),
+                               'arm_delay': float(opts.release_time)},
     }
     for node, values in (opts.params or {}).items():
         params.setdefault(node, {}).update(values)

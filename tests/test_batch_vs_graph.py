@@ -138,8 +138,8 @@ def start_up_of(g: dict, period_ns: int) -> dict:
     - the encoders' (and the controller's) first sample: the sim counts the samples it had
       to time out on before the first answer (before its first estimate the controller answers
       every joint state at once);
-    - the first sample the controller computed a command for: the first sample after which the
-      graph's wheels differ from a batch run with the motors off (the plant is deterministic);
+    - the first sample the controller computed a command for: the sample time its core first
+      became ready (``ready_since`` in its status: the first estimate it took);
     - the imu node's first sample: the one whose batch run gives the graph's first raw sample
       (the noise sequence depends on how many samples the model has drawn);
     - the estimator's first raw sample: 49 before its first estimate (50 start-up samples).
@@ -148,23 +148,9 @@ def start_up_of(g: dict, period_ns: int) -> dict:
     base = dict(duration=DURATION, initial_tilt=INITIAL_TILT, seed=SEED, imu_seed=SEED,
                 sensor_rate=RATE)
     first_enc = int(g['status']['/sim/status']['lockstep_startup_timeouts'])
-    moved = None
-    js = {st: pos for st, pos, _ in g['sim_joint']}
-    with batch.BatchGraph(batch.BatchConfig(**base, first_sample=10 ** 9)) as bg:
-        plant = bg.plant
-        plant.reset(INITIAL_TILT)
-        plant.hold(True)
-        for k in range(int(round(DURATION * RATE)) + 1):
-            if plant.held and plant.t >= 0.3 - 0.5 * plant.dt:
-                plant.hold(False)
-            st = batch.sim_stamp_ns(plant.step_count, plant.physics_rate)
-            s = plant.sample()
-            if st in js and tuple(js[st]) != tuple(s.wheel_angle):
-                moved = k
-                break
-            plant.step_sensor_period(0.0, 0.0)
+    ready_since = g['status'].get('/balance_controller/status', {}).get('ready_since')
     # never: the controller never took an estimate (every one lost the race), motors off
-    first_control = 10 ** 9 if moved is None else moved - 1
+    first_control = 10 ** 9 if ready_since is None else int(round(ready_since * RATE))
     first_est_k = g['est_stamps'][0] // period_ns
     raw_k = g['raw'][0][0] // period_ns
     for first_imu in range(raw_k - 1, -1, -1):

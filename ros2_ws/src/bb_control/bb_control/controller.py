@@ -19,9 +19,12 @@ Safety, in this order, each cut sets the duty to 0, resets the controllers and r
    ``|theta| <= rearm_angle`` (hysteresis), when the controller re-arms from a reset state and
    holds the position where it re-armed;
 3. not armed yet (never within ``rearm_angle``) -> ``'not armed'``; before the sample time
-   ``arm_time`` [s] (default 0: no wait) it does not arm at all -> ``'waiting for arm_time'``
-   (e.g. the sim's ``release_time``: a controller that runs while a hand holds the body winds
-   its observer up against the held robot and kicks it at the release, docs/control.md);
+   ``arm_time`` [s] (default 0: no wait) it does not arm at all -> ``'waiting for arm_time'``;
+   for ``arm_delay`` [s] after it first became ready (:attr:`ready`) it does not arm either ->
+   ``'waiting for arm_delay'``: the hand that holds the body until the graph is ready lets go
+   ``release_time`` after it (the sim's rule), and a controller that drove against the held
+   body would wind its observer up and kick the robot at the release (docs/control.md), so
+   the default ``arm_delay`` equals the sim's default ``release_time``;
 4. the newest estimate older than ``input_timeout`` (:meth:`check_timeout`, called by the node's
    watchdog and by its joint-state handler) -> ``'stale estimate'`` (or ``'no estimate'``).
 
@@ -51,6 +54,7 @@ DEFAULT_FALL_ANGLE = 0.785
 DEFAULT_REARM_ANGLE = 0.175
 DEFAULT_INPUT_TIMEOUT = 0.05
 DEFAULT_ARM_TIME = 0.0
+DEFAULT_ARM_DELAY = 0.3     # s: the node's (and batch path's) default, the sim's release_time
 DEFAULT_CONTROL_PERIOD = 0.005
 DEFAULT_BLEND_TIME = 0.2
 DEFAULT_LQR_Q_DIAG = lqr_mod.DEFAULT_Q_DIAG
@@ -71,19 +75,22 @@ INPUT_CUTS = ('no estimate', 'stale estimate', 'non-finite input')
 @dataclasses.dataclass
 class SafetyLimits:
     """Safety limits (rad, rad, s, s). ``rearm_angle < fall_angle``; all finite, > 0 but
-    ``arm_time`` (sample time before which the controller does not arm), >= 0."""
+    ``arm_time`` (sample time before which the controller does not arm) and ``arm_delay``
+    (time after it first became ready before which it does not arm), >= 0."""
 
     fall_angle: float = DEFAULT_FALL_ANGLE
     rearm_angle: float = DEFAULT_REARM_ANGLE
     input_timeout: float = DEFAULT_INPUT_TIMEOUT
     arm_time: float = DEFAULT_ARM_TIME
+    arm_delay: float = 0.0      # the core on its own arms at once; the node: DEFAULT_ARM_DELAY
 
     def __post_init__(self) -> None:
-        for name in ('fall_angle', 'rearm_angle', 'input_timeout', 'arm_time'):
+        for name in ('fall_angle', 'rearm_angle', 'input_timeout', 'arm_time', 'arm_delay'):
             v = getattr(self, name)
+            zero_ok = name in ('arm_time', 'arm_delay')
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-                    or v < 0 or (v == 0 and name != 'arm_time'):
-                bound = '>= 0' if name == 'arm_time' else '> 0'
+                    or v < 0 or (v == 0 and not zero_ok):
+                bound = '>= 0' if zero_ok else '> 0'
                 raise ValueError(f'{name} must be a finite number {bound}, got {v!r}')
             setattr(self, name, float(v))
         if self.rearm_angle >= self.fall_angle:
@@ -162,6 +169,7 @@ class BalanceController:
         self.mode = mode
         self.armed = False
         self.fallen = False
+        self.ready_since: float | None = None   # sample time it first became ready
         self.saturated = False
         self.cut_reason: str | None = 'not armed'
         self.last_cut_reason: str | None = 'not armed'
@@ -296,6 +304,7 @@ class BalanceController:
         """Back to the state at construction (a sim reset): not armed, no estimate yet."""
         self.armed = False
         self.fallen = False
+        self.ready_since = None
         self.saturated = False
         self.cut_reason = 'not armed'
         self.last_voltage = 0.0
@@ -306,6 +315,8 @@ class BalanceController:
 
     # ---------------------------------------------------------------- stepping
     def _cut(self, reason: str) -> StepResult:
+        if reason in INPUT_CUTS and not self.armed:
+            self.ready_since = None      # not ready any more: arm_delay starts again when it is
         if self.cut_reason != reason:
             self.counters['cuts'] += 1
         self.cut_reason = reason
@@ -368,6 +379,10 @@ class BalanceController:
         if not self.armed:
             if t < lim.arm_time - 1e-9:           # 1 ns: float stamps
                 return self._cut('waiting for arm_time')
+            if self.ready_since is None:
+                self.ready_since = t
+            if not self.fallen and t < self.ready_since + lim.arm_delay - 1e-9:
+                return self._cut('waiting for arm_delay')
             if abs(theta) <= lim.rearm_angle:
                 self.armed = True
                 if self.fallen:
@@ -412,6 +427,7 @@ class BalanceController:
     def status(self) -> dict:
         """Observable state: mode, armed, fallen, saturated, cut reasons, gains, counters."""
         return dict(mode=self.mode, armed=self.armed, fallen=self.fallen,
+                    ready_since=self.ready_since,
                     saturated=self.saturated, motors_cut=self.cut_reason is not None,
                     cut_reason=self.cut_reason, last_cut_reason=self.last_cut_reason,
                     duty=self.last_duty, speed_source=self.speed_source,

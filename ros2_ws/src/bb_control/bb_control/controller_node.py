@@ -72,6 +72,7 @@ DEFAULTS = {
     'rearm_angle': core.DEFAULT_REARM_ANGLE,
     'input_timeout': core.DEFAULT_INPUT_TIMEOUT,
     'arm_time': core.DEFAULT_ARM_TIME,
+    'arm_delay': core.DEFAULT_ARM_DELAY,
     'control_period': core.DEFAULT_CONTROL_PERIOD,
     'blend_time': core.DEFAULT_BLEND_TIME,
     'pending_timeout': 0.02,
@@ -190,6 +191,13 @@ class BalanceControllerNode(Node):
                         'e.g. the sim\'s release_time, so that it does not drive against the '
                         'hand holding the body; 0 = arm as soon as upright',
             floating_point_range=_range(0.0, 1.0e6)))
+        self.declare_parameter('arm_delay', d['arm_delay'], ParameterDescriptor(
+            description='s (sim time) after the controller first became ready (fresh estimates '
+                        'and joint states) before it arms: the sim lets go of the held body '
+                        'release_time after the graph is ready, and a controller that drove '
+                        'against the hand would kick the robot at the release; the default is '
+                        'the sim\'s default release_time; 0 = arm at once',
+            floating_point_range=_range(0.0, 1.0e6)))
         self.declare_parameter('control_period', d['control_period'], ParameterDescriptor(
             description='sample period the discrete LQR is designed for, s (the sensor period)',
             floating_point_range=_range(1e-4, 0.1), read_only=True))
@@ -248,7 +256,7 @@ class BalanceControllerNode(Node):
     @staticmethod
     def _limits(values) -> SafetyLimits:
         return SafetyLimits(values['fall_angle'], values['rearm_angle'], values['input_timeout'],
-                            values['arm_time'])
+                            values['arm_time'], values['arm_delay'])
 
     @staticmethod
     def _pid_values(values) -> dict:

@@ -8,6 +8,7 @@ balance_controller:
     rearm_angle: 0.175       # rad: motors on again only within this |tilt| (10 deg)
     input_timeout: 0.05      # s (sim time): motors off when the newest estimate is older
     arm_time: 0.0            # s (sim time): the controller does not arm before (0 = no wait; the sim's release_time to wait for the release)
+    arm_delay: 0.3           # s (sim time) after first ready before arming (= the sim's release_time: arms at the release)
     control_period: 0.005    # s: the discrete LQR is designed for this sample period
     blend_time: 0.2          # s: output blend after a mode switch
     pending_timeout: 0.02    # s (wall): an estimate waiting longer for its joint state uses the newest

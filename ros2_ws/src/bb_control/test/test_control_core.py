@@ -332,3 +332,23 @@ def test_ready_means_valid_inputs_and_not_fallen():
     assert not c.ready
     c.step(1.0, 0.0, 0.0, 0.0, 1.02)                 # fallen
     assert not c.ready
+
+
+def test_arm_delay_counts_from_when_it_last_became_ready():
+    """As the sim's release: a controller that loses its input before it armed waits again."""
+    c = BalanceController(load_robot_params(), mode='lqr',
+                          limits=SafetyLimits(arm_delay=0.3))
+    t = 1.0
+    assert c.step(0.05, 0.0, 0.0, 0.0, t).cut_reason == 'waiting for arm_delay'
+    assert c.ready and c.ready_since == 1.0
+    c.cut('stale estimate')                      # the estimator restarted its start-up
+    assert c.ready_since is None and not c.ready
+    t = 1.2
+    c.step(0.05, 0.0, 0.0, 0.0, t)
+    assert c.ready_since == 1.2
+    assert c.step(0.05, 0.0, 0.0, 0.0, 1.495).cut_reason == 'waiting for arm_delay'
+    res = c.step(0.05, 0.0, 0.0, 0.0, 1.5)
+    assert res.cut_reason is None and c.armed and res.duty != 0.0
+    c.cut('stale estimate')                      # once armed, a cut does not restart the delay
+    assert c.ready_since == 1.2
+    assert c.step(0.05, 0.0, 0.0, 0.0, 1.505).cut_reason is None

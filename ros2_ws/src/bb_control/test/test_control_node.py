@@ -118,9 +118,27 @@ class Rig:
 @pytest.fixture
 def rig(ros_env, test_node):
     node, executor = test_node
+    # arm_delay 0: the node answers as the core with its defaults (arm_delay: its own test)
+    with bbt.start_node('bb_control', 'lqr_node', ros_env,
+                        params={'use_sim_time': True, 'status_period': 0.05,
+                                'arm_delay': 0.0}) as proc:
+        yield Rig(node, executor, proc)
+
+
+def test_by_default_it_arms_release_time_after_it_became_ready(ros_env, test_node):
+    """The sim lets go release_time (0.3 s) after the graph is ready: the controller, ready at
+    its first valid input, does not drive against the hand before then."""
+    node, executor = test_node
     with bbt.start_node('bb_control', 'lqr_node', ros_env,
                         params={'use_sim_time': True, 'status_period': 0.05}) as proc:
-        yield Rig(node, executor, proc)
+        rig = Rig(node, executor, proc)
+        t = rig.warm_up(T0_NS)
+        first = t
+        while t < first + 300_000_000:
+            assert rig.sample(t, 0.05, 0.0) == 0.0, f'drove at {(t - first) * 1e-9:.3f} s'
+            t += PERIOD_NS
+        assert rig.sample(t, 0.05, 0.0) != 0.0
+        rig.wait(lambda: any(s.get('armed') for s in rig.status), 5.0, 'armed in the status')
 
 
 def test_answers_equal_the_core_and_safety_cuts(rig):

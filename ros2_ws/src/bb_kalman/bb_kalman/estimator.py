@@ -32,7 +32,16 @@ a wrong bias. Such a start-up is discarded and begun again.
 """
 
 DEFAULT_MAX_GAP = 0.1
-"""s: a stamp gap longer than this re-initialises (20 periods at the seed's 200 Hz)."""
+"""s (20 periods at the seed's 200 Hz): a longer stamp gap is a gap in the data. After the
+start-up the filter coasts over it (one step of at most ``max_gap``: its covariance grows, the
+gyro rate is not extrapolated further); during the start-up it restarts the start-up."""
+
+DEFAULT_STAMP_TOLERANCE = 0.1
+"""s: a sample whose stamp advanced by more than this more (or less) than the receiver's clock
+did since the last accepted sample is not believed: dropped and counted (a stamp is a claim)."""
+
+BAD_STAMP_RESYNC = 3
+"""Consecutive unbelieved stamps after which the stamps are believed again (the clock moved)."""
 
 DEFAULT_INIT_MAX_TILT = 0.785
 """rad (45 deg, the controller's fall angle): a start-up on a body tilted more waits."""
@@ -225,11 +234,14 @@ EV_INIT = 'initialising'        # taken as a start-up sample, no estimate yet
 EV_NONFINITE = 'nonfinite'      # dropped: NaN / inf value
 EV_SATURATED = 'saturated'      # dropped: an axis at full scale
 EV_STALE = 'stale_stamp'        # dropped: stamp not newer than the last accepted one
-EV_REINIT_GAP = 'reinit_gap'    # stamp gap > max_gap: re-initialised (this sample starts it)
-EV_REINIT_BACK = 'reinit_back'  # time jumped back (sim reset): re-initialised
+EV_BAD_STAMP = 'bad_stamp'      # dropped: stamp disagrees with the receiver's clock
+EV_GAP = 'gap'                  # stamp gap > max_gap after the start-up: coasted over it
+EV_REINIT_GAP = 'reinit_gap'    # stamp gap > max_gap during the start-up: start-up restarted
+EV_REINIT_BACK = 'reinit_back'  # time jumped back (clock too: a replay loop): re-initialised
 
 COUNTER_NAMES = ('received', 'estimated', 'dropped_nonfinite', 'dropped_saturated',
-                 'dropped_stale_stamp', 'reinit_gap', 'reinit_back')
+                 'dropped_stale_stamp', 'dropped_bad_stamp', 'gaps', 'reinit_gap',
+                 'reinit_back')
 
 
 class EstimatorRunner:
@@ -242,21 +254,29 @@ class EstimatorRunner:
     accel_range_g, gyro_range_dps : float
         Sensor full scale; an axis at (99.9 % of) it is saturated and the sample dropped.
     max_gap : float
-        s; a stamp more than ``max_gap`` after the last accepted one, or more than ``max_gap``
-        before it (a sim reset), re-initialises the filter with this sample as the first start-up
-        sample. A stamp equal to the last one, or slightly older (out-of-order delivery), is
-        dropped; :data:`BACKWARD_RUN_REINIT` such older stamps in a row count as a jump back.
+        s; a stamp more than ``max_gap`` after the last accepted one is a gap: after the
+        start-up the filter coasts over it (counted in ``gaps``; never a re-initialisation),
+        during the start-up the start-up begins again. A stamp more than ``max_gap`` before it
+        re-initialises (time jumped back). A stamp equal to the last one, or slightly older
+        (out-of-order delivery), is dropped; :data:`BACKWARD_RUN_REINIT` such older stamps in a
+        row count as a jump back.
+    stamp_tolerance : float
+        s; with the receiver's clock given to :meth:`process` (``now_ns``), a stamp that moved
+        more than this away from the clock since the last accepted sample (one sample 1 s old,
+        0, or 0.2 s ahead) is dropped and counted, unless :data:`BAD_STAMP_RESYNC` in a row do.
 
     The gyro x and z axes have no filter: their bias is the mean of the start-up samples, and
     :attr:`rate_x` / :attr:`rate_z` are corrected with it (:attr:`rate_y` with the filter's bias).
     """
 
     def __init__(self, estimator: TiltEstimator, accel_range_g: float = DEFAULT_ACCEL_RANGE_G,
-                 gyro_range_dps: float = DEFAULT_GYRO_RANGE_DPS, max_gap: float = DEFAULT_MAX_GAP):
+                 gyro_range_dps: float = DEFAULT_GYRO_RANGE_DPS, max_gap: float = DEFAULT_MAX_GAP,
+                 stamp_tolerance: float = DEFAULT_STAMP_TOLERANCE):
         self.estimator = estimator
         self._accel_lim = accel_limit(_positive('accel_range_g', accel_range_g))
         self._gyro_lim = gyro_limit(_positive('gyro_range_dps', gyro_range_dps))
         self.max_gap = max_gap
+        self.stamp_tolerance = stamp_tolerance
         self.counters = dict.fromkeys(COUNTER_NAMES, 0)
         self.last_event = None
         self.rate_x = self.rate_y = self.rate_z = 0.0
@@ -270,9 +290,19 @@ class EstimatorRunner:
     def max_gap(self, value: float) -> None:
         self._max_gap_ns = int(round(_positive('max_gap', value) * 1e9))
 
+    @property
+    def stamp_tolerance(self) -> float:
+        return self._tolerance_ns * 1e-9
+
+    @stamp_tolerance.setter
+    def stamp_tolerance(self, value: float) -> None:
+        self._tolerance_ns = int(round(_positive('stamp_tolerance', value) * 1e9))
+
     def _restart(self) -> None:
         self.estimator.reset()
         self._last_ns = None
+        self._last_now_ns = None
+        self._bad_run = 0
         self._backward_run = 0
         self._sum_gx = self._sum_gz = 0.0
         self.bias_x = self.bias_z = 0.0
@@ -281,13 +311,16 @@ class EstimatorRunner:
         """Start again from the start-up (counters are kept)."""
         self._restart()
 
-    def process(self, stamp_ns: int, gyro, accel) -> bool:
+    def process(self, stamp_ns: int, gyro, accel, now_ns: int | None = None) -> bool:
         """Feed one raw sample; return True when an estimate for it is available.
 
         Parameters
         ----------
         stamp_ns : int
             Sample time [ns] (header stamp).
+        now_ns : int, optional
+            The receiver's clock when the sample arrived [ns] (sim time with the sim); the
+            stamp is checked against it (see ``stamp_tolerance``). None or 0: not checked.
         gyro : sequence of 3 float
             Angular velocity (x, y, z) [rad/s].
         accel : sequence of 3 float
@@ -303,12 +336,28 @@ class EstimatorRunner:
             c['dropped_' + reason] += 1
             return False
         event = None
+        coast = False
+        if not now_ns:
+            now_ns = None
         if self._last_ns is None:
             dt = 0.0                                      # the first sample only starts the clock
         else:
             d = stamp_ns - self._last_ns
+            if now_ns is not None and self._last_now_ns is not None and \
+                    abs(d - (now_ns - self._last_now_ns)) > self._tolerance_ns:
+                self._bad_run += 1
+                if self._bad_run < BAD_STAMP_RESYNC:      # one strange stamp: not believed
+                    self.last_event = EV_BAD_STAMP
+                    c['dropped_bad_stamp'] += 1
+                    return False
+            self._bad_run = 0
             if d > self._max_gap_ns:
-                event = EV_REINIT_GAP
+                if self.estimator.initialised:            # coast over the gap, no restart
+                    coast = True
+                    c['gaps'] += 1
+                    d = self._max_gap_ns
+                else:
+                    event = EV_REINIT_GAP
             elif d < -self._max_gap_ns:
                 event = EV_REINIT_BACK
             elif d <= 0:
@@ -325,6 +374,7 @@ class EstimatorRunner:
             dt = 0.0
         self._backward_run = 0
         self._last_ns = stamp_ns
+        self._last_now_ns = now_ns
         gx, gy, gz = gyro
         est = self.estimator
         was_initialised = est.initialised
@@ -344,6 +394,6 @@ class EstimatorRunner:
         self.rate_x = gx - self.bias_x
         self.rate_y = gy - est.bias
         self.rate_z = gz - self.bias_z
-        self.last_event = EV_OUTPUT if event is None else event
+        self.last_event = EV_GAP if coast else (EV_OUTPUT if event is None else event)
         c['estimated'] += 1
         return True

@@ -41,8 +41,8 @@ from bb_common.stamps import stamp_ns
 
 from bb_kalman.complementary import ComplementaryTilt
 from bb_kalman.estimator import (
-    COUNTER_NAMES, EV_NONFINITE, EV_OUTPUT, EV_REINIT_BACK, EV_REINIT_GAP, EV_SATURATED, EV_STALE,
-    EstimatorRunner)
+    COUNTER_NAMES, EV_BAD_STAMP, EV_GAP, EV_NONFINITE, EV_OUTPUT, EV_REINIT_BACK, EV_REINIT_GAP,
+    EV_SATURATED, EV_STALE, EstimatorRunner)
 from bb_kalman.settings import NODE_NAME, PARAMS, ParamSpec, validate
 from bb_kalman.tilt_kalman import TiltKalman
 
@@ -101,7 +101,8 @@ class EstimatorNode(Node):
                 raise ValueError(f'parameter {reason}')
         self._filter = make_filter(kind, values)
         self._runner = EstimatorRunner(self._filter, values['accel_range_g'],
-                                       values['gyro_range_dps'], values['max_gap'])
+                                       values['gyro_range_dps'], values['max_gap'],
+                                       values['stamp_tolerance'])
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
@@ -147,6 +148,8 @@ class EstimatorNode(Node):
                 f.init_max_tilt = float(p.value)
             elif p.name == 'max_gap':
                 self._runner.max_gap = float(p.value)
+            elif p.name == 'stamp_tolerance':
+                self._runner.stamp_tolerance = float(p.value)
             else:
                 continue
             self.get_logger().info(f'{p.name} set to {p.value}')
@@ -157,8 +160,8 @@ class EstimatorNode(Node):
         g = msg.angular_velocity
         a = msg.linear_acceleration
         runner = self._runner
-        if not runner.process(stamp_ns(stamp),
-                              (g.x, g.y, g.z), (a.x, a.y, a.z)):
+        if not runner.process(stamp_ns(stamp), (g.x, g.y, g.z), (a.x, a.y, a.z),
+                              self.get_clock().now().nanoseconds):
             self._report(runner.last_event, stamp)
             f = self._filter
             if not f.initialised:
@@ -169,6 +172,10 @@ class EstimatorNode(Node):
             return
         f = self._filter
         self._ready.update(True, stamp_ns(stamp), 'estimating')
+        if runner.last_event == EV_GAP:
+            self.get_logger().warning(
+                f'coasted over a gap in the samples before t={stamp_ns(stamp) * 1e-9:.4f} s '
+                f'({runner.counters["gaps"]} so far)', throttle_duration_sec=WARN_THROTTLE)
         theta = f.angle
         var = f.angle_variance
         if not (math.isfinite(theta) and math.isfinite(f.bias) and math.isfinite(var)):
@@ -212,14 +219,14 @@ class EstimatorNode(Node):
         log = self.get_logger()
         c = self._runner.counters
         t = stamp.sec + stamp.nanosec * 1e-9
-        if event in (EV_NONFINITE, EV_SATURATED, EV_STALE):
+        if event in (EV_NONFINITE, EV_SATURATED, EV_STALE, EV_BAD_STAMP):
             self._drops_since_report += 1
             log.warning(f'dropped a {event} sample at t={t:.4f} s '
                         f'({c["dropped_" + event]} so far)',
                         throttle_duration_sec=WARN_THROTTLE)
         elif event in (EV_REINIT_GAP, EV_REINIT_BACK):
             self._was_initialised = False
-            what = 'a stamp gap' if event == EV_REINIT_GAP else 'time jumping back'
+            what = 'a stamp gap in the start-up' if event == EV_REINIT_GAP else 'time jumping back'
             log.warning(f're-initialising after {what} at t={t:.4f} s '
                         f'({c[event]} so far)', throttle_duration_sec=WARN_THROTTLE)
 

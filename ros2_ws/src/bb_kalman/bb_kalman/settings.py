@@ -11,7 +11,8 @@ from dataclasses import dataclass
 from bb_kalman.accel_angle import DEFAULT_ACCEL_RANGE_G, DEFAULT_GYRO_RANGE_DPS
 from bb_kalman.complementary import DEFAULT_TIME_CONSTANT
 from bb_kalman.estimator import (
-    DEFAULT_INIT_MAX_RATE_STD, DEFAULT_INIT_MAX_TILT, DEFAULT_INIT_SAMPLES, DEFAULT_MAX_GAP)
+    DEFAULT_INIT_MAX_RATE_STD, DEFAULT_INIT_MAX_TILT, DEFAULT_INIT_SAMPLES, DEFAULT_MAX_GAP,
+    DEFAULT_STAMP_TOLERANCE)
 from bb_kalman.tilt_kalman import DEFAULT_P0, DEFAULT_Q_ANGLE, DEFAULT_Q_BIAS, DEFAULT_R
 
 NODE_NAME = 'tilt_estimator'
@@ -39,8 +40,12 @@ COMMON = (
               'largest |tilt| [rad] of the body at start-up; a start-up on a body tilted more '
               '(lying on the ground) is discarded and begun again', 0.0, 1.5),
     ParamSpec('max_gap', DEFAULT_MAX_GAP,
-              'stamp gap [s] beyond which the filter re-initialises (also: time jumping back '
-              'by more than this)', 0.0, 3600.0),
+              'stamp gap [s] beyond which the filter coasts over a gap in the samples (one step '
+              'of max_gap, covariance grown) or, during the start-up, restarts it; time jumping '
+              'back by more than this re-initialises', 0.0, 3600.0),
+    ParamSpec('stamp_tolerance', DEFAULT_STAMP_TOLERANCE,
+              'a sample whose stamp moved more than this [s] away from the node\'s clock since '
+              'the last accepted one is dropped and counted (a stamp is a claim)', 0.0, 3600.0),
     ParamSpec('accel_range_g', DEFAULT_ACCEL_RANGE_G,
               'accelerometer full scale [g]; a sample with an axis at full scale is dropped',
               0.0, 64.0, read_only=True),

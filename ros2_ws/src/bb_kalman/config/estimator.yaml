@@ -8,7 +8,8 @@ tilt_estimator:
     init_samples: 50                 # stationary start-up samples (seed: 50)
     init_max_rate_std: 0.05          # rad/s; a start-up with more gyro spread (motion) restarts
     init_max_tilt: 0.785             # rad; a start-up on a body tilted more (fallen) restarts
-    max_gap: 0.1                     # s; a longer stamp gap (or a jump back) re-initialises
+    max_gap: 0.1                     # s; a longer gap is coasted over (start-up: restarted)
+    stamp_tolerance: 0.1             # s; a stamp this far off the node's clock is dropped
     accel_range_g: 2.0               # MPU-6050 accelerometer full scale [g]
     gyro_range_dps: 1000.0           # MPU-6050 gyro full scale [deg/s]
     # Kalman filter (kalman_node)

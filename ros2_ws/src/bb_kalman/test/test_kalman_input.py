@@ -10,7 +10,7 @@ from bb_kalman.accel_angle import (
     STANDARD_GRAVITY, accel_limit, accel_pitch, check_sample, gyro_limit)
 from bb_kalman.complementary import ComplementaryTilt
 from bb_kalman.estimator import (
-    BACKWARD_RUN_REINIT, EV_INIT, EV_NONFINITE, EV_OUTPUT, EV_REINIT_BACK, EV_REINIT_GAP,
+    BACKWARD_RUN_REINIT, BAD_STAMP_RESYNC, EV_BAD_STAMP, EV_GAP, EV_INIT, EV_NONFINITE, EV_OUTPUT, EV_REINIT_BACK, EV_REINIT_GAP,
     EV_SATURATED, EV_STALE, EstimatorRunner)
 from bb_kalman.tilt_kalman import TiltKalman
 
@@ -112,15 +112,30 @@ def test_stale_and_out_of_order_stamps_are_dropped():
     assert r.process(2 * PERIOD_NS, (0, 0, 0), accel_of(0.0)) and r.estimator.initialised
 
 
-def test_gap_and_jump_back_reinitialise():
+def test_a_gap_after_the_start_up_is_coasted_over_and_one_in_it_restarts_it():
     r = _runner(n=3, max_gap=0.05)
     t = 0
     for _ in range(5):
         r.process(t, (0, 0.01, 0), accel_of(0.3))
         t += PERIOD_NS
     assert r.estimator.initialised
-    # a gap of 0.2 s (40 periods) restarts the start-up; this sample is its first
+    # the same filter stepped once by max_gap from the state before the gap
+    ref = TiltKalman(init_samples=1)
+    f = r.estimator
+    ref.initialise(f.theta, f.b)
+    ref.p00, ref.p01, ref.p10, ref.p11 = f.p00, f.p01, f.p10, f.p11
+    ref.step(1.01, math.atan2(-accel_of(0.3)[0], accel_of(0.3)[2]), 0.05)
+    # samples stop for 0.2 s (40 periods), then resume: an estimate, no re-initialisation;
+    # one step of max_gap (the covariance grows, the rate is not extrapolated over 0.2 s)
     t += 40 * PERIOD_NS
+    assert r.process(t, (0, 1.01, 0), accel_of(0.3)) and r.last_event == EV_GAP
+    assert f.initialised and r.counters['gaps'] == 1 and r.counters['reinit_gap'] == 0
+    assert (f.theta, f.b, f.p00, f.p11) == (ref.theta, ref.b, ref.p00, ref.p11)
+    # a gap during a start-up restarts it; this sample is its first
+    r = _runner(n=3, max_gap=0.05)
+    r.process(0, (0, 0, 0), accel_of(0.0))
+    r.process(PERIOD_NS, (0, 0, 0), accel_of(0.0))
+    t = 40 * PERIOD_NS
     assert not r.process(t, (0, 0.0, 0), accel_of(-0.1)) and r.last_event == EV_REINIT_GAP
     assert not r.estimator.initialised and r.estimator.init_count == 1
     for _ in range(2):
@@ -215,3 +230,32 @@ def test_a_start_up_on_a_moving_body_says_why():
     for k in range(5):
         r.process(k * PERIOD_NS, (0.5 * (-1) ** k, 0.5 * (-1) ** k, 0), accel_of(0.0))
     assert not r.estimator.initialised and 'body moving' in r.estimator.waiting
+
+
+def test_a_stamp_is_a_claim_checked_against_the_clock():
+    """One sample 1 s old, 0, 0.2 s or 100 s ahead is dropped (counted), never a restart."""
+    r = _runner(n=3)
+    t = 5 * 10 ** 9
+    for _ in range(10):
+        assert r.process(t, (0, 0, 0), accel_of(0.1), now_ns=t) or not r.estimator.initialised
+        t += PERIOD_NS
+    assert r.estimator.initialised
+    for bad in (t - 10 ** 9, 0, t + 2 * 10 ** 8, t + 100 * 10 ** 9):
+        assert not r.process(bad, (0, 0, 0), accel_of(0.1), now_ns=t)
+        assert r.last_event == EV_BAD_STAMP
+        assert r.process(t, (0, 0, 0), accel_of(0.1), now_ns=t) and r.last_event == EV_OUTPUT
+        t += PERIOD_NS
+    assert r.counters['dropped_bad_stamp'] == 4 and r.counters['reinit_back'] == 0
+    assert r.counters['gaps'] == 0
+    # a real stall: the clock moved as much as the stamps: coasted over, not dropped
+    t += 3 * 10 ** 8
+    assert r.process(t, (0, 0, 0), accel_of(0.1), now_ns=t + 10 ** 7)
+    assert r.last_event == EV_GAP
+    # the clock itself jumped (use_sim_time switched on): believed after a few samples
+    now = 10 ** 18
+    events = []
+    for k in range(BAD_STAMP_RESYNC):
+        t += PERIOD_NS
+        events.append(r.process(t, (0, 0, 0), accel_of(0.1), now_ns=now + k * PERIOD_NS)
+                      or r.last_event)
+    assert events == [EV_BAD_STAMP] * (BAD_STAMP_RESYNC - 1) + [True], events

@@ -297,7 +297,7 @@ class BatchGraph:
 
     def __init__(self, cfg: BatchConfig | None = None, robot: RobotParams | None = None,
                  plant: Plant | None = None):
-        from bb_control.controller import BalanceController, SafetyLimits
+        from bb_control.controller import DEFAULT_ARM_DELAY, BalanceController, SafetyLimits
         from bb_imu.encoder import EncoderConfig, EncoderModel
         from bb_imu.mpu6050 import Mpu6050, Mpu6050Config
         self.cfg = cfg = cfg or BatchConfig()
@@ -315,9 +315,9 @@ class BatchGraph:
         self.imu = Mpu6050(Mpu6050Config(seed=cfg.imu_seed, **cfg.imu))
         self.encoders = EncoderModel(EncoderConfig(**cfg.encoder))
         self.filter, self.runner = _make_estimator(cfg)
-        cp = dict(cfg.controller_params)
+        cp = {'arm_delay': DEFAULT_ARM_DELAY, **cfg.controller_params}   # the node's default
         limits = SafetyLimits(**{k: cp.pop(k) for k in ('fall_angle', 'rearm_angle',
-                                                         'input_timeout', 'arm_time')
+                                                         'input_timeout', 'arm_time', 'arm_delay')
                                  if k in cp})
         self.controller = BalanceController(robot, mode=cfg.controller, limits=limits, **cp)
         self.shell = ControllerShell(self.controller, robot)

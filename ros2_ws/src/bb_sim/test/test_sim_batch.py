@@ -148,7 +148,9 @@ def test_controller_shell_answer_rule(robot):
 
 def test_lost_first_estimates_delay_the_first_control(robot):
     runs = {n: batch.run(batch.BatchConfig(duration=0.5, initial_tilt=0.05,
-                                           lost_first_estimates=n)) for n in (0, 3)}
+                                           lost_first_estimates=n,
+                                           controller_params=dict(arm_delay=0.0)))
+            for n in (0, 3)}
     first_est = int(np.nonzero(~np.isnan(runs[0].estimate))[0][0])
     first_ctl = {n: int(np.nonzero(~r.cut)[0][0]) for n, r in runs.items()}
     # only the very first estimate can lose the race: once one is noted, joint states wait
@@ -167,7 +169,7 @@ def test_config_is_checked():
 
 
 def test_complementary_and_pid_run(short_run):
-    r = batch.run(batch.BatchConfig(duration=0.5, initial_tilt=0.05, estimator='complementary',
+    r = batch.run(batch.BatchConfig(duration=1.0, initial_tilt=0.05, estimator='complementary',
                                     controller='pid'))
     assert r.answered.all()
     # same plant and IMU seeds: the raw samples are those of the Kalman/LQR run until the

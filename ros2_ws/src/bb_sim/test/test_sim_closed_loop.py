@@ -88,20 +88,20 @@ def test_lqr_pid_lqr_switching_is_bumpless_and_keeps_it_up():
 
 
 def test_arming_at_the_release_removes_the_kick_of_the_hold():
-    """Released upright: with the controller armed during the hold (arm_time 0, the default) the
-    observer winds up against the held robot and kicks it at the release (measured: 5.6 deg
-    within 0.3 s, duty -0.44 at the release); armed at the release (arm_time = the release,
-    release_time after the graph was ready) it stays within 1 deg."""
-    release = batch.run(batch.BatchConfig(duration=1.0, initial_tilt=0.0)).released_at
-    assert release is not None and release > RELEASE, release   # held until ready, then 0.3 s
-    peaks, duty_at_release = {}, {}
-    for arm_time in (0.0, release):
+    """Released upright: a controller armed during the hold (arm_delay 0) winds its observer up
+    against the held robot and kicks it at the release (measured: 5.6 deg within 0.3 s, duty
+    -0.44 at the release); by default (arm_delay = release_time = 0.3 s) it arms when the sim
+    lets go and stays within 1 deg."""
+    peaks, duty_at_release, released = {}, {}, {}
+    for arm_delay in (0.0, 0.3):
         r = batch.run(batch.BatchConfig(duration=2.0, initial_tilt=0.0,
-                                        controller_params=dict(arm_time=arm_time)))
-        assert not r.fell and r.released_at == release
-        peaks[arm_time] = float(np.degrees(np.max(np.abs(r.tilt))))
-        duty_at_release[arm_time] = float(r.duty[int(round(release / 0.005))])
-    msg = f'peak |tilt| [deg] {peaks}, duty at the release {duty_at_release}'
-    assert peaks[release] < 1.0, msg
+                                        controller_params=dict(arm_delay=arm_delay)))
+        assert not r.fell and r.released_at is not None and r.released_at > RELEASE
+        released[arm_delay] = r.released_at
+        peaks[arm_delay] = float(np.degrees(np.max(np.abs(r.tilt))))
+        duty_at_release[arm_delay] = float(r.duty[int(round(r.released_at / 0.005))])
+    msg = f'peak |tilt| [deg] {peaks}, duty at the release {duty_at_release}, {released}'
+    assert released[0.0] == released[0.3], msg       # the release does not wait for arming
+    assert peaks[0.3] < 1.0, msg
     assert peaks[0.0] > 3.0 and abs(duty_at_release[0.0]) > 0.2, msg   # the kick, as measured
-    assert abs(duty_at_release[release]) < 0.1, msg
+    assert abs(duty_at_release[0.3]) < 0.1, msg
