@@ -17,13 +17,14 @@ setup(
     zip_safe=True,
     maintainer='balancebot maintainers',
     maintainer_email='maintainers@balancebot.dev',
-    description='Tilt estimation: the seed 2-state Kalman filter and a complementary filter, publishing /tilt.',
+    description='Tilt estimation: the seed 2-state Kalman filter, a complementary filter and a full-state model Kalman filter, publishing /tilt.',
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'kalman_node = bb_kalman.kalman_node:main',
             'complementary_node = bb_kalman.complementary_node:main',
+            'model_kalman_node = bb_kalman.model_kalman_node:main',
         ],
     },
 )

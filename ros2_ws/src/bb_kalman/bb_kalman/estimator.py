@@ -139,7 +139,7 @@ class TiltEstimator:
         if self._initialised:
             if not (dt > 0.0 and dt < math.inf):
                 raise ValueError(f'dt must be finite and > 0, got {dt!r}')
-            self.step(rate, math.atan2(-ax, az), dt)
+            self.step_sample(rate, ax, az, dt)
             return True
         th = accel_pitch(ax, az)
         self._n += 1
@@ -177,6 +177,13 @@ class TiltEstimator:
         raise NotImplementedError
 
     # -- filter -----------------------------------------------------------------------------
+    def step_sample(self, rate: float, ax: float, az: float, dt: float) -> None:
+        """One filter step from a raw sample; the 1-axis filters use the accelerometer pitch.
+
+        A filter that models the specific force itself (``model_kalman``) overrides this.
+        """
+        self.step(rate, math.atan2(-ax, az), dt)
+
     def step(self, rate: float, theta_acc: float, dt: float) -> None:
         """One filter step from a gyro rate [rad/s], an accelerometer angle [rad] and dt [s]."""
         raise NotImplementedError

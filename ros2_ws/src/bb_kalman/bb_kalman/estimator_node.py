@@ -23,6 +23,7 @@ and the bias topic is private, so two estimators run side by side with remaps, e
 from __future__ import annotations
 
 import math
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
@@ -30,8 +31,10 @@ from rcl_interfaces.msg import (
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from sensor_msgs.msg import Imu
-from std_msgs.msg import Float64, Header
+from rclpy.clock import Clock, ClockType
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64, Float64MultiArray, Header
 
 from bb_common.quaternion import quaternion_from_pitch
 from bb_common.stamps import stamp_ns
@@ -40,6 +43,8 @@ from bb_kalman.complementary import ComplementaryTilt
 from bb_kalman.estimator import (
     COUNTER_NAMES, EV_NONFINITE, EV_OUTPUT, EV_REINIT_BACK, EV_REINIT_GAP, EV_SATURATED, EV_STALE,
     EstimatorRunner)
+from bb_kalman.model_kalman import COUNTER_NAMES as MODEL_COUNTERS
+from bb_kalman.model_kalman import ModelKalman, ModelKalmanNoise, mean_duty, mean_wheel_angle
 from bb_kalman.settings import NODE_NAME, PARAMS, ParamSpec, validate
 from bb_kalman.tilt_kalman import TiltKalman
 
@@ -51,6 +56,10 @@ DIAGNOSTICS_PERIOD = 1.0   # s
 
 # parameter name -> attribute of the filter it sets at run time
 _KALMAN_TUNING = {'q_angle': 'q_angle', 'q_bias': 'q_bias', 'r_measure': 'r', 'p0': 'p0'}
+# parameters of the model filter: stated figures (ModelKalmanNoise fields) and attributes
+_MODEL_NOISE = ('accel_noise_density', 'gyro_noise_density', 'bias_walk',
+                'encoder_counts_per_rev', 'voltage_sigma', 'force_density')
+_MODEL_TUNING = {'gate': float, 'max_rejections': int, 'command_timeout': float}
 
 
 def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -63,8 +72,11 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return d
 
 
-def make_filter(kind: str, values: dict):
-    """The pure filter of ``kind`` ('kalman' or 'complementary') from parameter values."""
+def make_filter(kind: str, values: dict, robot=None):
+    """The pure filter of ``kind`` ('kalman', 'complementary', 'model') from parameter values.
+
+    ``robot`` (RobotParams) is needed by 'model' only.
+    """
     if kind == 'kalman':
         return TiltKalman(q_angle=values['q_angle'], q_bias=values['q_bias'],
                           r=values['r_measure'], p0=values['p0'],
@@ -74,7 +86,14 @@ def make_filter(kind: str, values: dict):
         return ComplementaryTilt(time_constant=values['time_constant'],
                                  init_samples=values['init_samples'],
                                  init_max_rate_std=values['init_max_rate_std'])
-    raise ValueError(f'unknown filter kind {kind!r}: kalman or complementary')
+    if kind == 'model':
+        noise = ModelKalmanNoise(**{k: values[k] for k in _MODEL_NOISE})
+        return ModelKalman(robot, noise=noise, gate=values['gate'],
+                           max_rejections=values['max_rejections'],
+                           command_timeout=values['command_timeout'],
+                           init_samples=values['init_samples'],
+                           init_max_rate_std=values['init_max_rate_std'])
+    raise ValueError(f'unknown filter kind {kind!r}: kalman, complementary or model')
 
 
 class EstimatorNode(Node):
@@ -93,7 +112,12 @@ class EstimatorNode(Node):
             reason = validate(spec, values[name])
             if reason is not None:
                 raise ValueError(f'parameter {reason}')
-        self._filter = make_filter(kind, values)
+        robot = None
+        if kind == 'model':
+            from bb_common.robot_ros import declare_robot_params
+            robot = declare_robot_params(self)
+        self._values = values
+        self._filter = make_filter(kind, values, robot)
         self._runner = EstimatorRunner(self._filter, values['accel_range_g'],
                                        values['gyro_range_dps'], values['max_gap'])
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -107,6 +131,23 @@ class EstimatorNode(Node):
         self._sub = self.create_subscription(Imu, 'imu/data_raw', self._on_imu,
                                              qos_profile_sensor_data)
         self._diag_timer = self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+        self._model = kind == 'model'
+        self._joints = {}                 # stamp [ns] -> mean wheel angle
+        self._newest_joint_ns = None
+        self._pending = None              # (msg, wall time) waiting for its joint state
+        self._bad_joint_states = 0
+        self._bad_commands = 0
+        if self._model:
+            # what a real robot has besides the IMU: the encoders and the command it sent
+            self._js_sub = self.create_subscription(JointState, 'joint_states',
+                                                    self._on_joint_states,
+                                                    qos_profile_sensor_data)
+            cmd_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                                 reliability=ReliabilityPolicy.RELIABLE)
+            self._cmd_sub = self.create_subscription(Float64MultiArray, 'wheel_pwm',
+                                                     self._on_command, cmd_qos)
+            self._pending_timer = self.create_timer(
+                0.005, self._on_pending_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._was_initialised = False
         self._drops_since_report = 0
         self.get_logger().info(
@@ -131,6 +172,12 @@ class EstimatorNode(Node):
                 setattr(f, _KALMAN_TUNING[p.name], float(p.value))
             elif p.name == 'time_constant' and self._kind == 'complementary':
                 f.time_constant = float(p.value)
+            elif p.name in _MODEL_NOISE and self._kind == 'model':
+                f.set_noise(**{p.name: p.value})
+            elif p.name in _MODEL_TUNING and self._kind == 'model':
+                setattr(f, p.name, _MODEL_TUNING[p.name](p.value))
+            elif p.name == 'joint_state_wait':
+                self._values['joint_state_wait'] = float(p.value)
             elif p.name == 'init_samples':
                 f.init_samples = int(p.value)
             elif p.name == 'init_max_rate_std':
@@ -142,8 +189,69 @@ class EstimatorNode(Node):
             self.get_logger().info(f'{p.name} set to {p.value}')
 
     # -- data -------------------------------------------------------------------------------
+    def _on_joint_states(self, msg: JointState) -> None:
+        pos = msg.position
+        if len(pos) < 2 or not (math.isfinite(pos[0]) and math.isfinite(pos[1])):
+            self._bad_joint_states += 1
+            self.get_logger().warning(
+                f'ignored a /joint_states sample without 2 finite positions '
+                f'({self._bad_joint_states} so far)', throttle_duration_sec=WARN_THROTTLE)
+            return
+        t = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._joints[t] = mean_wheel_angle(pos)
+        while len(self._joints) > 64:
+            del self._joints[next(iter(self._joints))]
+        if self._newest_joint_ns is None or t > self._newest_joint_ns or \
+                t < self._newest_joint_ns - 1_000_000_000:      # newer, or a sim reset
+            self._newest_joint_ns = t
+        if self._pending is not None:
+            p = self._pending[0].header.stamp
+            if p.sec * 1_000_000_000 + p.nanosec <= t:
+                self._flush_pending()
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        d = msg.data
+        if len(d) < 2 or not (math.isfinite(d[0]) and math.isfinite(d[1])):
+            self._bad_commands += 1
+            self.get_logger().warning(
+                f'ignored a /wheel_pwm command without 2 finite duties '
+                f'({self._bad_commands} so far)', throttle_duration_sec=WARN_THROTTLE)
+            return
+        self._filter.set_command(mean_duty(d))
+
+    def _on_pending_timer(self) -> None:
+        if self._pending is not None and \
+                time.monotonic() - self._pending[1] > self._values['joint_state_wait']:
+            self._flush_pending()
+
+    def _flush_pending(self) -> None:
+        msg = self._pending[0]
+        self._pending = None
+        self._estimate(msg)
+
     def _on_imu(self, msg: Imu) -> None:
+        if not self._model:
+            self._estimate(msg)
+            return
+        if self._pending is not None:          # the previous sample's joint state never came
+            self._flush_pending()
         stamp = msg.header.stamp
+        t = stamp.sec * 1_000_000_000 + stamp.nanosec
+        newest = self._newest_joint_ns
+        # wait for the joint state of this stamp only while joint states flow
+        flowing = newest is not None and \
+            t - newest <= self._filter.command_timeout * 1e9 and t >= newest - 1_000_000_000
+        if t in self._joints or not flowing:
+            self._estimate(msg)
+        else:
+            self._pending = (msg, time.monotonic())
+
+    def _estimate(self, msg: Imu) -> None:
+        stamp = msg.header.stamp
+        if self._model:
+            phi = self._joints.get(stamp.sec * 1_000_000_000 + stamp.nanosec)
+            if phi is not None:
+                self._filter.set_wheel_angle(phi)
         g = msg.angular_velocity
         a = msg.linear_acceleration
         runner = self._runner
@@ -226,6 +334,11 @@ class EstimatorNode(Node):
         values = [('filter', self._kind), ('initialised', str(f.initialised).lower())]
         values += [(k, str(runner.counters[k])) for k in COUNTER_NAMES]
         values.append(('init_restarts', str(f.init_restarts)))
+        if self._model:
+            values += [(k, str(f.counters[k])) for k in MODEL_COUNTERS]
+            values += [('ignored_joint_states', str(self._bad_joint_states)),
+                       ('ignored_commands', str(self._bad_commands)),
+                       ('voltage', f'{f.voltage:.4g}')]
         if f.initialised:
             values += [('tilt', f'{f.angle:.6g}'), ('gyro_bias_y', f'{f.bias:.6g}'),
                        ('gyro_bias_x', f'{runner.bias_x:.6g}'),

@@ -11,6 +11,10 @@ from dataclasses import dataclass
 from bb_kalman.accel_angle import DEFAULT_ACCEL_RANGE_G, DEFAULT_GYRO_RANGE_DPS
 from bb_kalman.complementary import DEFAULT_TIME_CONSTANT
 from bb_kalman.estimator import DEFAULT_INIT_MAX_RATE_STD, DEFAULT_INIT_SAMPLES, DEFAULT_MAX_GAP
+from bb_kalman.model_kalman import (
+    DATASHEET_ACCEL_NOISE_DENSITY, DATASHEET_GYRO_NOISE_DENSITY, DEFAULT_COMMAND_TIMEOUT,
+    DEFAULT_GATE, DEFAULT_MAX_REJECTIONS, DISTURBANCE_FORCE_DENSITY, ENCODER_COUNTS_PER_REV,
+    PWM_VOLTAGE_SIGMA, SEED_BIAS_WALK)
 from bb_kalman.tilt_kalman import DEFAULT_P0, DEFAULT_Q_ANGLE, DEFAULT_Q_BIAS, DEFAULT_R
 
 NODE_NAME = 'tilt_estimator'
@@ -64,7 +68,40 @@ COMPLEMENTARY = (
               'time constant tau [s]: beta = tau/(tau + dt) (seed eq. 33)', 0.0, 100.0),
 )
 
-PARAMS = {'kalman': COMMON + KALMAN, 'complementary': COMMON + COMPLEMENTARY}
+MODEL = (
+    ParamSpec('accel_noise_density', DATASHEET_ACCEL_NOISE_DENSITY,
+              'accelerometer white noise per axis [m/s^2/sqrt(Hz)] (MPU-6050 datasheet '
+              '400 ug/sqrt(Hz))', 0.0, 1.0),
+    ParamSpec('gyro_noise_density', DATASHEET_GYRO_NOISE_DENSITY,
+              'gyro white noise [rad/s/sqrt(Hz)] (MPU-6050 datasheet 0.005 deg/s/sqrt(Hz))',
+              0.0, 1.0),
+    ParamSpec('bias_walk', SEED_BIAS_WALK,
+              'gyro bias random walk [rad/s/sqrt(s)] (the seed Q_gyro 0.01 (deg/s)^2/s)',
+              0.0, 1.0),
+    ParamSpec('encoder_counts_per_rev', ENCODER_COUNTS_PER_REV,
+              'encoder counts per wheel revolution (its tick sets the angle noise); read at '
+              'start', 1, 1000000, read_only=True),
+    ParamSpec('voltage_sigma', PWM_VOLTAGE_SIGMA,
+              'std of the motor voltage against the command [V] (8-bit PWM at 12 V: '
+              '0.047 V / sqrt(12))', 0.0, 12.0),
+    ParamSpec('force_density', DISTURBANCE_FORCE_DENSITY,
+              'white disturbance force on the body [N/sqrt(Hz)] (the model error measured '
+              'against the plant, docs/estimation.md)', 0.0, 100.0),
+    ParamSpec('gate', DEFAULT_GATE,
+              'chi-square gate per measured component on the normalised innovation '
+              '(accelerometer samples beyond it are not used; gyro jumps are impulses)',
+              0.0, 1.0e6),
+    ParamSpec('max_rejections', DEFAULT_MAX_REJECTIONS,
+              'rejected accelerometer samples in a row after which the next is used', 1, 100000),
+    ParamSpec('command_timeout', DEFAULT_COMMAND_TIMEOUT,
+              'a /wheel_pwm command older than this [s, sim time] counts as 0 V', 0.0, 10.0),
+    ParamSpec('joint_state_wait', 0.02,
+              'wall time [s] an IMU sample waits for the /joint_states of its stamp (while '
+              'joint states flow) before it is used without', 0.0, 1.0),
+)
+
+PARAMS = {'kalman': COMMON + KALMAN, 'complementary': COMMON + COMPLEMENTARY,
+          'model': COMMON + MODEL}
 
 
 def validate(spec: ParamSpec, value) -> str | None:

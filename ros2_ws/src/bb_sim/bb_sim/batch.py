@@ -45,7 +45,7 @@ from bb_description.robot_params import RobotParams, load_robot_params
 
 from bb_sim.plant import Plant
 
-ESTIMATORS = ('kalman', 'complementary')
+ESTIMATORS = ('kalman', 'complementary', 'model')
 CONTROLLERS = ('lqr', 'pid')
 
 
@@ -166,17 +166,20 @@ class BatchResult:
         return self.estimate[~np.isnan(self.estimate)]
 
 
-def _make_estimator(cfg: BatchConfig):
+def _make_estimator(cfg: BatchConfig, robot: RobotParams):
     from bb_kalman.complementary import ComplementaryTilt
     from bb_kalman.estimator import EstimatorRunner
+    from bb_kalman.model_kalman import ModelKalman
     from bb_kalman.tilt_kalman import TiltKalman
     p = dict(cfg.estimator_params)
     runner_keys = ('accel_range_g', 'gyro_range_dps', 'max_gap')
     runner_kw = {k: p.pop(k) for k in runner_keys if k in p}
     if cfg.estimator == 'kalman':
         f = TiltKalman(**p)
-    else:
+    elif cfg.estimator == 'complementary':
         f = ComplementaryTilt(**p)
+    else:
+        f = ModelKalman.from_params(robot, **p)
     return f, EstimatorRunner(f, **runner_kw)
 
 
@@ -307,7 +310,11 @@ class BatchGraph:
         self.plant = plant
         self.imu = Mpu6050(Mpu6050Config(seed=cfg.imu_seed, **cfg.imu))
         self.encoders = EncoderModel(EncoderConfig(**cfg.encoder))
-        self.filter, self.runner = _make_estimator(cfg)
+        self.filter, self.runner = _make_estimator(cfg, robot)
+        self._feeds = hasattr(self.filter, 'set_wheel_angle')   # /joint_states, /wheel_pwm
+        if self._feeds:
+            from bb_kalman.model_kalman import mean_wheel_angle
+            self._mean_wheel_angle = mean_wheel_angle
         cp = dict(cfg.controller_params)
         limits = SafetyLimits(**{k: cp.pop(k) for k in ('fall_angle', 'rearm_angle',
                                                          'input_timeout', 'arm_time')
@@ -415,6 +422,8 @@ class BatchGraph:
                     raw_g[k] = gyro
                     raw_a[k] = accel
                     if k >= first_est:
+                        if self._feeds and joints is not None:
+                            self.filter.set_wheel_angle(self._mean_wheel_angle(joints[0]))
                         if self.runner.process(t_ns, gyro, accel):
                             theta = self.filter.angle
                             if math.isnan(init_bias) and self.filter.stats is not None:
@@ -452,6 +461,8 @@ class BatchGraph:
             else:
                 command = answer[0]
                 last_command_ns = t_ns
+                if self._feeds and k >= first_est:
+                    self.filter.set_command(command)
                 answered[k] = True
                 cut[k] = answer[1]
             if last_command_ns is None or (t_ns - last_command_ns) * 1e-9 > cfg.command_timeout:

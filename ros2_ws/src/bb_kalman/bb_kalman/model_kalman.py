@@ -1,0 +1,412 @@
+"""A full-state Kalman filter on the robot's linear model: what the accelerometer really measures.
+
+Pure numpy/scipy (no rclpy). The seed's filters take ``atan2(-ax, az)`` for the tilt, which is
+right only when gravity is the only specific force. On a balancing robot the IMU, at height
+``h`` above the axle, measures (body frame, exact for the planar rigid body)::
+
+    f_x = a cos(theta) + h theta_dd - g sin(theta)
+    f_z = a sin(theta) + g cos(theta) - h theta_d^2           (a = x_dd, the axle's acceleration)
+
+This filter estimates the whole state of the derived model (``bb_control.model``, docs/model.md)
+plus the gyro bias, and predicts ``f_x, f_z`` from it and the command:
+
+    s = [x, x_dot, theta, theta_dot, b]                       (m, m/s, rad, rad/s, rad/s)
+    s_dot = A s + B V + w                                     (A, B: the linear model; b constant)
+    gyro     y_g = theta_dot + b + n_g                        (rad/s)
+    encoder  y_e = x / r - theta + n_e                        (rad, mean of both wheels)
+    accel    y_a = [f_x, f_z](s, V) + n_a                     (m/s^2, linearised at the prediction)
+
+with ``x_dd, theta_dd`` in ``f`` the rows of ``A s + B V``. ``V`` is the voltage applied over the
+last sample interval: the last command (duty in [-1, 1], mean of both wheels) times the supply
+voltage, 0 when the command is older than ``command_timeout`` (the sim's and a motor driver's
+rule).
+
+Noise from stated figures (:class:`ModelKalmanNoise`): the gyro and accelerometer white noise
+densities of the MPU-6050 datasheet (per-sample variance ``rho^2 fs / 2`` plus the LSB's
+``q^2 / 12``), the seed's bias random walk (``Q_gyro``), the encoder's tick (``tick^2 / 12``), and
+the model's uncertainty as a voltage error ``voltage_sigma`` (the report's motor dead zone,
+10/255 of 12 V) and a disturbance force density on the body.
+
+Robustness (the release, pushes, impacts): every measurement's normalised innovation
+``nu' S^-1 nu`` is checked against a chi-square gate. An accelerometer or encoder sample beyond
+it is not used (counted); a gyro sample beyond it is a push or an impact: the rate and the
+speed get the covariance of an unknown impulse of the size of the innovation before the update,
+so the state takes the jump and the bias (whose covariance is unchanged) does not. After
+``max_rejections`` rejected samples in a row of one kind the next one is used anyway (the
+filter, not the sensor, is then likely wrong).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import scipy.linalg
+
+from bb_kalman.estimator import (
+    DEFAULT_INIT_MAX_RATE_STD, DEFAULT_INIT_SAMPLES, StationaryStats, TiltEstimator, _positive)
+
+DEG = math.pi / 180.0
+STANDARD_GRAVITY = 9.80665
+
+# -- stated figures -----------------------------------------------------------------------------
+DATASHEET_ACCEL_NOISE_DENSITY = 400e-6 * STANDARD_GRAVITY
+"""MPU-6050 datasheet: 400 ug/sqrt(Hz) [m/s^2/sqrt(Hz)]."""
+DATASHEET_GYRO_NOISE_DENSITY = 0.005 * DEG
+"""MPU-6050 datasheet: 0.005 deg/s/sqrt(Hz) [rad/s/sqrt(Hz)]."""
+SEED_BIAS_WALK = math.sqrt(0.01) * DEG
+"""rad/s/sqrt(s): the random walk the seed's Q_gyro = 0.01 (deg/s)^2/s stands for."""
+ENCODER_COUNTS_PER_REV = 562
+"""The seed's encoders: 562 counts per wheel revolution (rising edges of A, 47:1 gearbox)."""
+PWM_VOLTAGE_SIGMA = 12.0 / 255.0 / math.sqrt(12.0)
+"""V: the command's quantisation on the report's drive (8-bit PWM, 255 steps of 12 V):
+one step / sqrt(12) = 0.0136 V, the voltage error the model's input carries."""
+DISTURBANCE_FORCE_DENSITY = 0.003
+"""N/sqrt(Hz): white horizontal force on the body's centre of mass standing for everything the
+model leaves out. Measured (docs/estimation.md): the model's one-step prediction error against the
+simulated plant (LQR from 0.15 rad, 5 ms steps) is 3.9e-4 rad/s rms in the tilt rate and
+4.8e-5 m/s in the speed, i.e. 0.0028 and 0.0009 N/sqrt(Hz) through the model's force map."""
+ACCEL_LSB = STANDARD_GRAVITY / 16384.0       # +-2 g
+GYRO_LSB = DEG / 32.8                        # +-1000 deg/s
+DEFAULT_GATE = 16.0
+"""Chi-square gate on the normalised innovation per measured component (1 dof: 16 is p = 6e-5,
+4 sigma); the 2-dof accelerometer gate is twice this (p = 1e-7)."""
+DEFAULT_MAX_REJECTIONS = 40
+"""Consecutive rejected samples of one kind (0.2 s at 200 Hz) after which the next is used."""
+DEFAULT_COMMAND_TIMEOUT = 0.1
+"""s: a command older than this is taken as 0 V (the sim's ``command_timeout``)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelKalmanNoise:
+    """The stated figures the filter's covariances follow from (SI units).
+
+    Attributes
+    ----------
+    accel_noise_density : float
+        Accelerometer white noise per axis [m/s^2/sqrt(Hz)].
+    gyro_noise_density : float
+        Gyro white noise [rad/s/sqrt(Hz)].
+    bias_walk : float
+        Gyro bias random walk [rad/s/sqrt(s)].
+    encoder_counts_per_rev : int
+        Encoder counts per wheel revolution; the angle's variance is ``tick^2 / 12`` per wheel.
+    voltage_sigma : float
+        Standard deviation of the voltage the motors really get against the model's [V].
+    force_density : float
+        White disturbance force on the body's centre of mass [N/sqrt(Hz)].
+    accel_lsb, gyro_lsb : float
+        One LSB of the configured range (quantisation ``lsb^2 / 12``).
+    """
+
+    accel_noise_density: float = DATASHEET_ACCEL_NOISE_DENSITY
+    gyro_noise_density: float = DATASHEET_GYRO_NOISE_DENSITY
+    bias_walk: float = SEED_BIAS_WALK
+    encoder_counts_per_rev: int = ENCODER_COUNTS_PER_REV
+    voltage_sigma: float = PWM_VOLTAGE_SIGMA
+    force_density: float = DISTURBANCE_FORCE_DENSITY
+    accel_lsb: float = ACCEL_LSB
+    gyro_lsb: float = GYRO_LSB
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            _positive(f.name, getattr(self, f.name))
+
+    @property
+    def encoder_tick(self) -> float:
+        """rad per count."""
+        return 2.0 * math.pi / self.encoder_counts_per_rev
+
+    def gyro_variance(self, dt: float) -> float:
+        """Per-sample gyro variance [(rad/s)^2]: ``rho^2 / (2 dt) + lsb^2 / 12``."""
+        return self.gyro_noise_density ** 2 * 0.5 / dt + self.gyro_lsb ** 2 / 12.0
+
+    def accel_variance(self, dt: float) -> float:
+        """Per-sample accelerometer variance per axis [(m/s^2)^2]."""
+        return self.accel_noise_density ** 2 * 0.5 / dt + self.accel_lsb ** 2 / 12.0
+
+    def encoder_variance(self) -> float:
+        """Variance of the counted wheel angle [rad^2]: ``tick^2 / 12 + (tick / 4)^2``.
+
+        A tick's quantisation, plus the counter's hysteresis: the seed's decoding counts the
+        rising edge of A going forward and the other edge, half a tick away, going back, so the
+        reading's mean moves by +-tick/4 with the direction. Both wheels turn alike while
+        balancing, so their mean is no better than one wheel.
+        """
+        tick = self.encoder_tick
+        return tick * tick / 12.0 + (0.25 * tick) ** 2
+
+
+def mean_wheel_angle(positions) -> float:
+    """The wheel angle the filter measures: the mean of the encoders' angles [rad]."""
+    return (0.0 + float(positions[0]) + float(positions[1])) / 2.0
+
+
+def mean_duty(duties) -> float:
+    """The duty of the model's single motor voltage: the mean of ``[left, right]``."""
+    return (0.0 + float(duties[0]) + float(duties[1])) / 2.0
+
+
+def _model_matrices(robot):
+    """Continuous ``A`` (5x5), ``B`` (5,), disturbance-force map ``G`` (5,) of the filter."""
+    from bb_control.model import linearized_model
+    lin = linearized_model(robot)
+    A = np.zeros((5, 5))
+    A[:4, :4] = lin.A
+    B = np.zeros(5)
+    B[:4] = lin.B[:, 0]
+    # a horizontal force F at the body's centre of mass: generalised forces [F, F L] on
+    # [x, theta] (virtual work at (x + L sin theta)), accelerations M^-1 [1, L] F
+    mb, mw, jb, jw = robot.body_mass, robot.wheel_mass, robot.body_inertia, robot.wheel_inertia
+    r, L = robot.wheel_radius, robot.com_height
+    M = np.array([[mb + 2 * mw + 2 * jw / r ** 2, mb * L], [mb * L, jb + mb * L ** 2]])
+    acc = np.linalg.solve(M, np.array([1.0, L]))
+    G = np.zeros(5)
+    G[1], G[3] = acc
+    return A, B, G
+
+
+def discretise(A, B, G, q_force: float, q_bias: float, dt: float):
+    """ZOH ``(Ad, Bd)`` and the process covariance of one step (Van Loan).
+
+    ``Qd = int_0^dt e^(A s) Qc e^(A' s) ds`` with ``Qc = q_force G G' + q_bias e_b e_b'``
+    (spectral densities: N^2/Hz, (rad/s)^2/s).
+    """
+    n = A.shape[0]
+    big = np.zeros((n + 1, n + 1))
+    big[:n, :n] = A
+    big[:n, n] = B
+    e = scipy.linalg.expm(big * dt)
+    Ad, Bd = e[:n, :n], e[:n, n]
+    Qc = q_force * np.outer(G, G)
+    Qc[4, 4] += q_bias
+    vl = np.zeros((2 * n, 2 * n))
+    vl[:n, :n] = -A
+    vl[:n, n:] = Qc
+    vl[n:, n:] = A.T
+    ev = scipy.linalg.expm(vl * dt)
+    Qd = ev[n:, n:].T @ ev[:n, n:]
+    return Ad, Bd, 0.5 * (Qd + Qd.T)
+
+
+COUNTER_NAMES = ('accel_rejected', 'accel_forced', 'gyro_impulses', 'encoder_missing')
+"""Counters of :class:`ModelKalman` (kept across re-initialisations)."""
+
+
+class ModelKalman(TiltEstimator):
+    """Full-state Kalman filter (``[x, x_dot, theta, theta_dot, b]``) with the stationary start-up.
+
+    Parameters
+    ----------
+    robot : RobotParams-like
+        The robot's parameters (``bb_description``/``bb_sim`` ``RobotParams``: masses, inertias,
+        motor constants, ``imu_height``, ``supply_voltage``, ``gravity``).
+    noise : ModelKalmanNoise
+        The stated figures (defaults: datasheet, seed, encoder, model uncertainty).
+    gate : float
+        Chi-square gate per measured component (1 dof); 2 components get ``2 gate``.
+    max_rejections : int
+        Rejected samples of one kind in a row after which the next one is used.
+    command_timeout : float
+        s; a command older than this counts as 0 V.
+    init_samples, init_max_rate_std
+        Stationary start-up (:class:`~bb_kalman.estimator.TiltEstimator`).
+
+    Feed the other sensors before each IMU sample: :meth:`set_command` when a command arrives,
+    :meth:`set_wheel_angle` with the encoder angle of the coming sample's stamp (used once).
+    """
+
+    def __init__(self, robot, noise: ModelKalmanNoise | None = None, gate: float = DEFAULT_GATE,
+                 max_rejections: int = DEFAULT_MAX_REJECTIONS,
+                 command_timeout: float = DEFAULT_COMMAND_TIMEOUT,
+                 init_samples: int = DEFAULT_INIT_SAMPLES,
+                 init_max_rate_std: float = DEFAULT_INIT_MAX_RATE_STD):
+        self.robot = robot
+        self.noise = noise or ModelKalmanNoise()
+        self.gate = _positive('gate', gate)
+        self.max_rejections = int(_positive('max_rejections', max_rejections))
+        self.command_timeout = _positive('command_timeout', command_timeout)
+        self._A, self._B, self._G = _model_matrices(robot)
+        self._cache = {}
+        self._duty = 0.0
+        self._wheel = None              # encoder angle for the next sample (consumed)
+        self._wheel_last = 0.0          # the newest encoder angle (start-up position)
+        self.counters = dict.fromkeys(COUNTER_NAMES, 0)
+        super().__init__(init_samples, init_max_rate_std)
+
+    @classmethod
+    def from_params(cls, robot, **kw):
+        """Build from flat keyword values: :class:`ModelKalmanNoise` fields and the others."""
+        names = {f.name for f in dataclasses.fields(ModelKalmanNoise)}
+        noise = ModelKalmanNoise(**{k: kw.pop(k) for k in list(kw) if k in names})
+        return cls(robot, noise=noise, **kw)
+
+    def set_noise(self, **changes) -> None:
+        """Change stated figures (:class:`ModelKalmanNoise` fields) at run time."""
+        self.noise = dataclasses.replace(self.noise, **changes)
+        self._cache.clear()
+
+    # -- inputs from the other sensors ------------------------------------------------------
+    def set_command(self, duty: float) -> None:
+        """The motor command just sent (duty, mean of both wheels, clamped to [-1, 1])."""
+        duty = float(duty)
+        if not math.isfinite(duty):
+            raise ValueError(f'duty must be finite, got {duty!r}')
+        self._duty = max(-1.0, min(1.0, duty))
+        self._cmd_t = self._t
+
+    def set_wheel_angle(self, phi: float) -> None:
+        """Encoder angle [rad] (mean of both wheels, relative to the body) of the next sample."""
+        phi = float(phi)
+        if not math.isfinite(phi):
+            raise ValueError(f'wheel angle must be finite, got {phi!r}')
+        self._wheel = phi
+        self._wheel_last = phi
+
+    @property
+    def voltage(self) -> float:
+        """The voltage the filter takes as applied from now on [V]."""
+        if self._cmd_t is None or self._t - self._cmd_t > self.command_timeout + 1e-9:
+            return 0.0
+        return self._duty * self.robot.supply_voltage
+
+    # -- TiltEstimator ----------------------------------------------------------------------
+    def reset(self) -> None:
+        super().reset()
+        self.s = np.zeros(5)
+        self.P = np.eye(5)
+        self._t = 0.0
+        self._cmd_t = None
+        self._wheel = None
+        self._rej = {'accel': 0}
+        self.innovation_accel = np.zeros(2)
+
+    def start(self, stats: StationaryStats) -> None:
+        r = self.robot.wheel_radius
+        dt = 0.005
+        tick = self.noise.encoder_tick
+        n = stats.n
+        self.initialise(stats.theta_acc, stats.bias)
+        self.s[0] = r * (self._wheel_last + stats.theta_acc)
+        # held still: position from the encoder, speeds zero to the gyro's noise, angle and
+        # bias as good as the mean of n samples
+        self.P = np.diag([(r * tick) ** 2, (r * 1e-2) ** 2,
+                          max(stats.theta_acc_var, self.noise.accel_variance(dt) / 96.0) / n,
+                          self.noise.gyro_variance(dt),
+                          max(stats.rate_var, self.noise.gyro_variance(dt)) / n])
+
+    def initialise(self, theta: float, bias: float) -> None:
+        self.s = np.array([0.0, 0.0, float(theta), 0.0, float(bias)])
+        self.P = np.diag([1e-6, 1e-4, 1e-4, 1e-4, 1e-4])
+        self._initialised = True
+
+    def _matrices(self, dt: float):
+        key = round(dt * 1e7)
+        m = self._cache.get(key)
+        if m is None:
+            m = discretise(self._A, self._B, self._G, self.noise.force_density ** 2,
+                           self.noise.bias_walk ** 2, dt)
+            if len(self._cache) > 64:
+                self._cache.clear()
+            self._cache[key] = m
+        return m
+
+    def _update(self, nu, H, R, kind: str | None, dof: int):
+        """Measurement update with the innovation ``nu`` (gated when ``kind`` is given)."""
+        P = self.P
+        S = H @ P @ H.T + R                              # S = H P H' + R
+        Sinv = np.linalg.inv(S)
+        nis = float(nu @ Sinv @ nu)
+        if kind is not None:
+            if nis > self.gate * dof and self._rej[kind] < self.max_rejections:
+                self._rej[kind] += 1
+                self.counters[kind + '_rejected'] += 1
+                return nis
+            if nis > self.gate * dof:
+                self.counters[kind + '_forced'] += 1
+            self._rej[kind] = 0
+        K = P @ H.T @ Sinv                               # K = P H' S^-1
+        self.s = self.s + K @ nu
+        IKH = np.eye(5) - K @ H                          # Joseph form: P = (I-KH) P (I-KH)' + K R K'
+        self.P = IKH @ P @ IKH.T + K @ R @ K.T
+        return nis
+
+    def step_sample(self, rate: float, ax: float, az: float, dt: float) -> None:
+        Ad, Bd, Qd = self._matrices(dt)
+        V = self.voltage
+        # predict over the last interval with the voltage applied in it
+        self.s = Ad @ self.s + Bd * V                    # s = Ad s + Bd V
+        self.P = Ad @ self.P @ Ad.T + Qd + np.outer(Bd, Bd) * self.noise.voltage_sigma ** 2
+        self._t += dt
+        nz = self.noise
+        # gyro: rate = theta_dot + b; a jump beyond the gate is an impulse (push, impact)
+        Hg = np.array([[0.0, 0.0, 0.0, 1.0, 1.0]])
+        Rg = np.array([[nz.gyro_variance(dt)]])
+        nu = np.array([rate - self.s[3] - self.s[4]])
+        S = float(self.P[3, 3] + 2.0 * self.P[3, 4] + self.P[4, 4] + Rg[0, 0])
+        if nu[0] * nu[0] > self.gate * S:
+            self.counters['gyro_impulses'] += 1
+            self._impulse(nu[0])
+        self._update(nu, Hg, Rg, None, 1)
+        # encoder: phi = x / r - theta
+        if self._wheel is not None:
+            r = self.robot.wheel_radius
+            He = np.array([[1.0 / r, 0.0, -1.0, 0.0, 0.0]])
+            nu = np.array([self._wheel - (self.s[0] / r - self.s[2])])
+            self._update(nu, He, np.array([[nz.encoder_variance()]]), None, 1)
+            self._wheel = None
+        else:
+            self.counters['encoder_missing'] += 1
+        # accelerometer: f = [a cos th + h th_dd - g sin th, a sin th + g cos th - h th_d^2]
+        h, g = self.robot.imu_height, self.robot.gravity
+        A, B = self._A, self._B
+        s = self.s
+        a = float(A[1] @ s + B[1] * V)
+        thdd = float(A[3] @ s + B[3] * V)
+        th, thd = s[2], s[3]
+        c, sn = math.cos(th), math.sin(th)
+        f = np.array([a * c + h * thdd - g * sn, a * sn + g * c - h * thd * thd])
+        Ha = np.vstack([c * A[1] + h * A[3], sn * A[1]])
+        Ha[0, 2] += -a * sn - g * c
+        Ha[1, 2] += a * c - g * sn
+        Ha[1, 3] += -2.0 * h * thd
+        # the voltage error enters the measured acceleration directly as well
+        bv = np.array([c * B[1] + h * B[3], sn * B[1]]) * nz.voltage_sigma
+        Ra = np.eye(2) * nz.accel_variance(dt) + np.outer(bv, bv)
+        self.innovation_accel = np.array([ax, az]) - f
+        self._update(self.innovation_accel, Ha, Ra, 'accel', 2)
+
+    def _impulse(self, nu_rate: float) -> None:
+        """Covariance of an unknown impulse that changes the rate by about ``nu_rate``.
+
+        A horizontal impulse J at height z changes ``[x_dot, theta_dot]`` by ``M^-1 [1, z] J``;
+        with z unknown along the body, the rate and speed get independent variances of the
+        innovation's size (the speed scaled by the centre-of-mass height).
+        """
+        v = nu_rate * nu_rate
+        L = self.robot.com_height
+        self.P[3, 3] += v
+        self.P[1, 1] += v * L * L
+
+    # -- read-outs --------------------------------------------------------------------------
+    @property
+    def angle(self) -> float:
+        return float(self.s[2])
+
+    @property
+    def bias(self) -> float:
+        return float(self.s[4])
+
+    @property
+    def angle_variance(self) -> float:
+        return float(self.P[2, 2])
+
+    @property
+    def bias_variance(self) -> float:
+        return float(self.P[4, 4])
+
+    @property
+    def rate(self) -> float:
+        """Estimated tilt rate [rad/s]."""
+        return float(self.s[3])
