@@ -45,7 +45,8 @@ CONTROLLER = 'lqr'
 ESTIMATOR = 'kalman'
 CONTROLLERS = {'lqr': ('bb_control', 'lqr_node'), 'pid': ('bb_control', 'pid_node')}
 ESTIMATORS = {'kalman': ('bb_kalman', 'kalman_node'),
-              'complementary': ('bb_kalman', 'complementary_node')}
+              'complementary': ('bb_kalman', 'complementary_node'),
+              'model': ('bb_kalman', 'model_kalman_node')}
 INITIAL_TILT = 0.15          # rad
 DURATION = 10.0              # s of sim time
 SEED = 0

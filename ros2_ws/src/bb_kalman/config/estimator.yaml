@@ -1,4 +1,4 @@
-# Defaults of the tilt estimator nodes (kalman_node and complementary_node, node name
+# Defaults of the tilt estimator nodes (kalman_node, complementary_node, model_kalman_node; node name
 # tilt_estimator). Equal to the code defaults in bb_kalman/settings.py (a unit test checks).
 # SI units, radians. The Kalman tuning is the seed's (degree units) times (pi/180)^2, which keeps
 # every ratio and so the filter's gain: see docs/estimation.md.
@@ -17,3 +17,14 @@ tilt_estimator:
     p0: 0.0015230870989335428        # rad^2         = 5 deg^2        (seed sketch P_00, P_11)
     # Complementary filter (complementary_node)
     time_constant: 0.0844            # s; 1 - beta = K0 of the Kalman filter at 200 Hz
+    # Full-state model Kalman filter (model_kalman_node): stated figures, docs/estimation.md
+    accel_noise_density: 0.00392266          # m/s^2/sqrt(Hz) = 400 ug/sqrt(Hz) (MPU-6050 datasheet)
+    gyro_noise_density: 8.726646259971648e-05  # rad/s/sqrt(Hz) = 0.005 deg/s/sqrt(Hz) (datasheet)
+    bias_walk: 0.0017453292519943296         # rad/s/sqrt(s) = sqrt(seed Q_gyro 0.01 (deg/s)^2/s)
+    encoder_counts_per_rev: 562              # the seed's encoders (tick 11.2 mrad)
+    voltage_sigma: 0.013584712216226489      # V = (12 V / 255) / sqrt(12): 8-bit PWM
+    force_density: 0.003                     # N/sqrt(Hz): model error measured against the plant
+    gate: 16.0                               # chi-square gate per component (4 sigma)
+    max_rejections: 40                       # rejected accelerometer samples in a row, then use
+    command_timeout: 0.1                     # s: an older /wheel_pwm counts as 0 V
+    joint_state_wait: 0.02                   # s wall: an IMU sample waits for its joint state
