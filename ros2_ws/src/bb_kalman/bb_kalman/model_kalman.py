@@ -23,13 +23,13 @@ rule).
 
 Noise from stated figures (:class:`ModelKalmanNoise`): the gyro and accelerometer white noise
 densities of the MPU-6050 datasheet (per-sample variance ``rho^2 fs / 2`` plus the LSB's
-``q^2 / 12``), the seed's bias random walk (``Q_gyro``), the encoder's tick (``tick^2 / 12``), and
-the model's uncertainty as a voltage error ``voltage_sigma`` (the report's motor dead zone,
-10/255 of 12 V) and a disturbance force density on the body.
+``q^2 / 12``), the seed's bias random walk (``Q_gyro``), the encoder's tick, and the model's
+uncertainty as a voltage error ``voltage_sigma`` (8-bit PWM) and a disturbance force density on
+the body (the model's one-step error measured against the simulated plant).
 
 Robustness (the release, pushes, impacts): every measurement's normalised innovation
-``nu' S^-1 nu`` is checked against a chi-square gate. An accelerometer or encoder sample beyond
-it is not used (counted); a gyro sample beyond it is a push or an impact: the rate and the
+``nu' S^-1 nu`` is checked against a chi-square gate. An accelerometer sample beyond it is not
+used (counted; the encoder, whose error is bounded by a tick, is not gated); a gyro sample beyond it is a push or an impact: the rate and the
 speed get the covariance of an unknown impulse of the size of the innovation before the update,
 so the state takes the jump and the bias (whose covariance is unchanged) does not. After
 ``max_rejections`` rejected samples in a row of one kind the next one is used anyway (the
