@@ -79,6 +79,32 @@ class EncoderConfig:
         return 2.0 * math.pi / self.counts_per_rev
 
 
+class WindowedSpeed:
+    """The seed's eq. 41 over a window: speed from the count difference over the last ``window``
+    sample intervals (all of them while fewer exist; 0 at the first sample).
+
+    Used by :class:`EncoderModel` and by the GPIO encoder driver (``bb_hardware``), so a real
+    encoder's speed is estimated exactly as the simulated one's.
+    """
+
+    def __init__(self, window: int, tick: float):
+        self.tick = float(tick)
+        self._history: collections.deque = collections.deque(maxlen=int(window) + 1)
+
+    def reset(self) -> None:
+        self._history.clear()
+
+    def update(self, time: float, counts) -> np.ndarray:
+        """Speed [rad/s] per channel after ``counts`` (integers) at ``time`` [s]."""
+        counts = np.array(counts, dtype=np.int64)
+        self._history.append((float(time), counts))
+        t0, c0 = self._history[0]
+        elapsed = float(time) - t0
+        if elapsed > 0.0:
+            return (counts - c0) * self.tick / elapsed   # eq. 41
+        return np.zeros(counts.shape)
+
+
 class EncoderModel:
     """Encoders of ``n`` wheels: call :meth:`update` once per sample with the true angles."""
 
@@ -93,7 +119,7 @@ class EncoderModel:
         """Forget everything: the next sample initialises the counters again."""
         self.counts: np.ndarray | None = None
         self._u: np.ndarray | None = None
-        self._history: collections.deque = collections.deque(maxlen=self.config.speed_window + 1)
+        self._speed = WindowedSpeed(self.config.speed_window, self.config.tick)
         self._time = 0.0
 
     def _ticks(self, angles: np.ndarray) -> np.ndarray:
@@ -135,11 +161,5 @@ class EncoderModel:
             self.counts = self.counts + np.where(u > u0, up, -down).astype(np.int64)
             self._time += float(dt)
         self._u = u
-        self._history.append((self._time, self.counts.copy()))
-        t0, c0 = self._history[0]
-        elapsed = self._time - t0
-        if elapsed > 0.0:
-            velocity = (self.counts - c0) * self.config.tick / elapsed   # eq. 41
-        else:
-            velocity = np.zeros(self.n)
+        velocity = self._speed.update(self._time, self.counts)
         return self.counts * self.config.tick, velocity

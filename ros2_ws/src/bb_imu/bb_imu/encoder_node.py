@@ -26,6 +26,7 @@ from bb_common.node_runtime import model_parameters_callback, run_node
 from bb_common.stamps import stamp_ns
 
 from bb_imu.encoder import EncoderConfig, EncoderModel
+from bb_imu.messages import joint_state_message
 
 WARN_PERIOD = 5.0  # s (wall clock) between repeated warnings of one kind
 _DEFAULTS = EncoderConfig()
@@ -128,12 +129,8 @@ class EncoderNode(Node):
             dt = (t - self._last_ns) * 1e-9
         self._last_ns = t
         position, velocity = self.model.update(angles, dt)
-        out = JointState()
-        out.header.stamp = msg.header.stamp
-        out.header.frame_id = msg.header.frame_id
-        out.name = names
-        out.position = [float(v) for v in position]
-        out.velocity = [float(v) for v in velocity]
+        out = joint_state_message(msg.header.stamp, msg.header.frame_id, names, position,
+                                  velocity)
         self.pub.publish(out)
         self.published += 1
 

@@ -28,9 +28,10 @@ from sensor_msgs.msg import Imu
 from bb_common.node_runtime import model_parameters_callback, run_node
 from bb_common.stamps import stamp_ns
 
+from bb_imu.messages import IMU_FRAME_ID, imu_message
 from bb_imu.mpu6050 import ACCEL_SENSITIVITY, GYRO_SENSITIVITY, Mpu6050, Mpu6050Config
 
-FRAME_ID = 'imu_link'
+FRAME_ID = IMU_FRAME_ID
 WARN_PERIOD = 5.0  # s (wall clock) between repeated warnings of one kind
 
 _DEFAULTS = Mpu6050Config()
@@ -164,21 +165,8 @@ class ImuNode(Node):
 
     def _message(self, stamp, sample, dt: float) -> Imu:
         cfg = self.model.config
-        out = Imu()
-        out.header.stamp = stamp
-        out.header.frame_id = self.frame_id
-        out.orientation_covariance[0] = -1.0  # REP-145: no orientation estimate
-        a, g = sample.linear_acceleration, sample.angular_velocity
-        out.linear_acceleration.x, out.linear_acceleration.y, out.linear_acceleration.z = (
-            float(a[0]), float(a[1]), float(a[2]))
-        out.angular_velocity.x, out.angular_velocity.y, out.angular_velocity.z = (
-            float(g[0]), float(g[1]), float(g[2]))
-        va, vg = cfg.accel_variance(dt), cfg.gyro_variance(dt)
-        for i in (0, 4, 8):  # diagonal of the row-major 3x3
-            out.linear_acceleration_covariance[i] = va
-            out.angular_velocity_covariance[i] = vg
-        return out
-
+        return imu_message(stamp, sample.linear_acceleration, sample.angular_velocity,
+                           cfg.accel_variance(dt), cfg.gyro_variance(dt), self.frame_id)
 
 def main(args=None):
     sys.exit(run_node(ImuNode, args))
