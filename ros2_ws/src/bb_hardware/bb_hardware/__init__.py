@@ -1,0 +1,1 @@
+"""balancebot hardware drivers: MPU-6050 over I2C, H-bridge motors and quadrature encoders on GPIO."""
