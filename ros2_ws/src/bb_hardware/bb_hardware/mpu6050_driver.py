@@ -5,7 +5,8 @@
 (:func:`open_bus`), or :class:`bb_hardware.emulated_mpu6050.EmulatedMpu6050Bus`.
 
 Errors. A missing bus or a device that does not answer (or answers with the wrong WHO_AM_I) at
-start-up raises :class:`DeviceError`, whose message names the bus and the address. A failed
+start-up raises :class:`DeviceError`, whose message names the bus and the address (the
+start-up transactions are retried as reads are). A failed
 read (``OSError``: a NACK, a bus timeout) is counted and retried at once up to ``retries``
 times; if every try fails, :meth:`Mpu6050Driver.read` returns ``None`` (no sample: never the
 previous one again, never a made-up one). ``consecutive_failures`` tells the node when the
@@ -66,10 +67,22 @@ class Mpu6050Driver:
     def where(self) -> str:
         return describe(self.bus_number, self.config.address)
 
+    def _retrying(self, call, *args):
+        """``call(*args)``, retried up to ``retries`` times on OSError (each one counted)."""
+        for attempt in range(self.retries + 1):
+            if attempt:
+                self.counters.retries += 1
+            try:
+                return call(*args)
+            except OSError:
+                self.counters.i2c_errors += 1
+                if attempt == self.retries:
+                    raise
+
     def probe(self) -> int:
         """Read WHO_AM_I; :class:`DeviceError` unless it is an MPU-6050's 0x68."""
         try:
-            who = self.bus.read_byte_data(self.config.address, WHO_AM_I)
+            who = self._retrying(self.bus.read_byte_data, self.config.address, WHO_AM_I)
         except OSError as exc:
             raise DeviceError(f'no device answers on {self.where}: {exc}') from exc
         if who != WHO_AM_I_VALUE:
@@ -87,7 +100,10 @@ class Mpu6050Driver:
         for w in self.config.writes():
             to_chip = w.address == self.config.address
             try:
-                self.bus.write_byte_data(w.address, w.register, w.value)
+                if to_chip:
+                    self._retrying(self.bus.write_byte_data, w.address, w.register, w.value)
+                else:   # the sketch's stray write: once, as the sketch made it
+                    self.bus.write_byte_data(w.address, w.register, w.value)
             except OSError as exc:
                 if to_chip:
                     raise DeviceError(f'configuring {self.where}: writing 0x{w.value:02X} to '
@@ -96,7 +112,7 @@ class Mpu6050Driver:
                 continue
             if to_chip and self.config.profile == 'intended':
                 try:
-                    back = self.bus.read_byte_data(w.address, w.register)
+                    back = self._retrying(self.bus.read_byte_data, w.address, w.register)
                 except OSError as exc:
                     raise DeviceError(f'configuring {self.where}: reading back register '
                                       f'0x{w.register:02X} failed: {exc}') from exc

@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from bb_hardware.hbridge import OFF, ChannelOutput, channel_output, output_duty, \
-    wheel_command_error
+from bb_common.wheel_command import wheel_command_error
+from bb_hardware.hbridge import OFF, ChannelOutput, channel_output, output_duty
 
 
 def test_duty_to_pins_direction_and_pwm():

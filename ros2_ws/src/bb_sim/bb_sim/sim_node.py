@@ -59,6 +59,7 @@ from bb_common.node_runtime import run_node
 from bb_common.robot_ros import declare_robot_params
 from bb_common.readiness import from_message, ready_qos
 from bb_common.stamps import sec_nanosec
+from bb_common.wheel_command import wheel_command_error
 from bb_description.urdf import IMU_LINK, WHEEL_JOINTS
 
 from bb_sim.episode import ReleaseGate
@@ -292,10 +293,11 @@ class SimNode(Node):
     def _on_wheel_pwm(self, msg: Float64MultiArray) -> None:
         self.timing.answered(time.monotonic_ns())
         data = msg.data
-        if len(data) != 2 or not (math.isfinite(data[0]) and math.isfinite(data[1])):
+        reason = wheel_command_error(data)
+        if reason:
             self.counters['refused_commands'] += 1
             self.get_logger().warn(
-                f'/wheel_pwm refused (need 2 finite duties [left, right], got {list(data)!r}); '
+                f'/wheel_pwm refused ({reason}); '
                 f'{self.counters["refused_commands"]} refused so far, keeping the last valid '
                 f'command', throttle_duration_sec=1.0)
         else:
