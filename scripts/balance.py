@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+from bb_launch import hardware as hardware_mod  # noqa: E402
 from bb_launch import summary as summary_mod  # noqa: E402
 from bb_launch.processes import NodeGraph, NodeSpec, find_executable  # noqa: E402
 
@@ -256,12 +257,17 @@ class Options:
     stall_timeout: float = STALL_TIMEOUT
     quiet: bool = False                             # no summary printed
     commands: dict | None = None                    # {node: argv} instead of the real nodes
+    hardware: str | None = None                     # None (simulated sensors), 'emulated', 'real'
 
     def validate(self) -> 'Options':
         if self.controller not in CONTROLLERS:
             raise UsageError(f'controller must be one of {sorted(CONTROLLERS)}')
         if self.estimator not in ESTIMATORS:
             raise UsageError(f'estimator must be one of {sorted(ESTIMATORS)}')
+        if self.hardware == 'real':
+            raise UsageError('a real robot has no simulator: run scripts/robot.py')
+        if self.hardware not in (None, *hardware_mod.MODES):
+            raise UsageError(f'hardware must be one of {hardware_mod.MODES}')
         self.initial_tilt = _check_finite('initial_tilt', self.initial_tilt, -1.5, 1.5)
         self.duration = _check_finite('duration', self.duration, 0.0)
         if self.duration <= 0.0:
@@ -328,7 +334,8 @@ def run_parameters(opts: Options) -> dict:
     }
     if opts.lockstep:   # the start gate (see run()): the first sample waits for the launcher
         sim['lockstep_timeout'] = START_GATE_TIMEOUT
-        sim['startup_nodes'] = ','.join(STARTUP_NODES)
+        sim['startup_nodes'] = ','.join(hardware_mod.startup_nodes(STARTUP_NODES,
+                                                                   opts.hardware))
     if opts.pushes:   # the first push by parameters (exact in sim time), later ones by service
         t, impulse, height = opts.pushes[0]
         sim.update(push_time=float(t), push_impulse=float(impulse), push_height=float(height))
@@ -338,6 +345,8 @@ def run_parameters(opts: Options) -> dict:
         'balance_controller': {'fall_angle': float(opts.fall_angle),
                                'arm_time': float(opts.arm_time)},
     }
+    for node, values in hardware_mod.parameters(opts.hardware).items():
+        params.setdefault(node, {}).update(values)
     for node, values in (opts.params or {}).items():
         params.setdefault(node, {}).update(values)
     return params
@@ -365,12 +374,13 @@ def node_specs(opts: Options, params_file: str) -> list[NodeSpec]:
         ('balance_controller', CONTROLLERS[opts.controller]),
         ('sim', ('bb_sim', 'sim_node')),
     ]
+    table = hardware_mod.node_table(table, opts.hardware)
     specs = []
     for name, (pkg, exe) in table:
         if opts.commands and name in opts.commands:
             specs.append(NodeSpec(name, [*opts.commands[name], '--ros-args', *base]))
             continue
-        if name == 'encoders':
+        if name == 'encoders' and not opts.hardware:
             # The contract allows encoder_node in bb_sim or bb_imu.
             try:
                 path = find_executable('bb_imu', exe)
@@ -378,7 +388,8 @@ def node_specs(opts: Options, params_file: str) -> list[NodeSpec]:
                 path = find_executable('bb_sim', exe)
         else:
             path = find_executable(pkg, exe)
-        specs.append(NodeSpec(name, [path, '--ros-args', *base]))
+        specs.append(NodeSpec(name, [path, '--ros-args', *base,
+                                     *hardware_mod.node_arguments(name, opts.hardware)]))
     return specs
 
 
@@ -886,6 +897,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--progress', action='store_true', default=None,
                    help='show the progress line even when stdout is not a terminal')
     p.add_argument('--log-dir', help='keep the node logs and parameter file here')
+    p.add_argument('--hardware', choices=hardware_mod.MODES, default=None,
+                   help='emulated: the bb_hardware driver nodes on emulated devices bridged to '
+                        'the sim (docs/hardware.md); real: see scripts/robot.py')
     return p
 
 

@@ -1,0 +1,56 @@
+"""The hardware stack in the loop: ``scripts/balance.py --hardware emulated``.
+
+The three bb_hardware driver nodes run on emulated devices (an MPU-6050 register device behind
+the SMBus interface, gpiozero mock pins for the motors and the encoders) bridged to the sim; the
+estimator and the controller are the usual nodes. The robot must balance as in a simulated run.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(os.path.dirname(HERE), 'scripts'))
+
+import balance  # noqa: E402
+
+pytestmark = pytest.mark.timeout(240)
+
+
+def test_balances_on_emulated_hardware_in_lockstep(ros_domain, tmp_path):
+    r = balance.run(domain_id=ros_domain, hardware='emulated', lockstep=True, quiet=True,
+                    duration=5.0, initial_tilt=0.15, record=str(tmp_path / 'run.mcap'),
+                    plot=str(tmp_path / 'run.png'), log_dir=str(tmp_path / 'logs'))
+    f = r.figures
+    assert r.exit_code == 0 and f['stayed_up'], r.summary
+    assert f['rms_tilt_tail_deg'] < 0.5, r.summary
+    assert f['rms_estimation_error_deg'] < 5.0, r.summary
+    assert os.path.getsize(tmp_path / 'run.mcap') > 0 and os.path.isfile(tmp_path / 'run.png')
+    logs = {name: open(tmp_path / 'logs' / f'{name}.log').read()
+            for name in ('imu', 'encoders', 'motor_driver')}
+    assert 'GYRO_CONFIG 0x10' in logs['imu'] and 'emulated' in logs['imu']
+    assert 'emulated (mock pins)' in logs['encoders']
+    assert 'emulated (mock pins)' in logs['motor_driver']
+
+
+def test_real_hardware_is_refused_by_the_simulation_launcher():
+    with pytest.raises(balance.UsageError, match='robot.py'):
+        balance.run(hardware='real')
+    with pytest.raises(balance.UsageError, match='hardware'):
+        balance.run(hardware='nonsense')
+
+
+def test_the_simulated_graph_is_unchanged_without_hardware(tmp_path):
+    params = os.path.join(tmp_path, 'p.yaml')
+    open(params, 'w').close()
+    opts = balance.Options().validate()
+    names = [s.name for s in balance.node_specs(opts, params)]
+    assert names == ['imu', 'encoders', 'tilt_estimator', 'balance_controller', 'sim']
+    opts = balance.Options(hardware='emulated').validate()
+    specs = balance.node_specs(opts, params)
+    assert [s.name for s in specs] == ['imu', 'encoders', 'tilt_estimator',
+                                       'balance_controller', 'motor_driver', 'sim']
+    assert '/wheel_pwm:=/emulated/wheel_pwm' in specs[-1].cmd
