@@ -12,10 +12,11 @@ import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SRC = os.path.join(ROOT, 'ros2_ws', 'src')
-PACKAGES = ['bb_bringup', 'bb_common', 'bb_control', 'bb_description', 'bb_imu', 'bb_kalman', 'bb_sim']
-NODE_PACKAGES = ['bb_control', 'bb_imu', 'bb_kalman', 'bb_sim']   # run nodes, ship their defaults
+PACKAGES = ['bb_bringup', 'bb_common', 'bb_control', 'bb_description', 'bb_hardware', 'bb_imu',
+            'bb_kalman', 'bb_sim']
+NODE_PACKAGES = ['bb_control', 'bb_hardware', 'bb_imu', 'bb_kalman', 'bb_sim']   # run nodes, ship their defaults
 # What runs on a real robot must not need the simulator (and so pybullet).
-NO_SIM = ['bb_common', 'bb_control', 'bb_description', 'bb_imu', 'bb_kalman']
+NO_SIM = ['bb_common', 'bb_control', 'bb_description', 'bb_hardware', 'bb_imu', 'bb_kalman']
 EMAIL = re.compile(r'^[^@\s]+@[^@\s]+\.[a-z]{2,}$')
 
 
