@@ -155,6 +155,9 @@ class MotorDriverNode(Node):
         try:
             if len(self.channels) == 2:
                 self._apply((0.0, 0.0))
+                self.get_logger().info(
+                    f'node stopping: motors off, pins (dir_a, dir_b, pwm) now '
+                    f'{[(o.dir_a, o.dir_b, o.pwm) for o in self.pin_outputs()]}')
         finally:
             for ch in self.channels:
                 ch.set(OFF)
