@@ -205,3 +205,21 @@ def set_parameter(node, executor, target: str, name: str, value,
         return future.result().results[0]
     finally:
         node.destroy_client(client)
+
+
+@contextlib.contextmanager
+def busy_core(cores: int = 1) -> Iterator[list]:
+    """Keep ``cores`` CPU cores busy (a spinning process each) for the ``with`` block.
+
+    The load generator of the live tests and benchmarks: what "one core kept busy" means.
+    """
+    procs = [subprocess.Popen([sys.executable, '-c', 'while True: pass'],
+                              stdin=subprocess.DEVNULL, start_new_session=True)
+             for _ in range(cores)]
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            with contextlib.suppress(ProcessLookupError):
+                p.kill()
+            p.wait(timeout=10)

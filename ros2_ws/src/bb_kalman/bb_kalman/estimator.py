@@ -37,8 +37,9 @@ start-up the filter coasts over it (one step of at most ``max_gap``: its covaria
 gyro rate is not extrapolated further); during the start-up it restarts the start-up."""
 
 DEFAULT_STAMP_TOLERANCE = 0.1
-"""s: a sample whose stamp advanced by more than this more (or less) than the receiver's clock
-did since the last accepted sample is not believed: dropped and counted (a stamp is a claim)."""
+"""s: a sample whose stamp advanced by more than this more than the receiver's clock did since
+the last accepted sample claims the future: not believed, dropped and counted (a stamp is a
+claim). A late sample (the clock advanced more) is data delivered late and is taken."""
 
 BAD_STAMP_RESYNC = 3
 """Consecutive unbelieved stamps after which the stamps are believed again (the clock moved)."""
@@ -268,9 +269,12 @@ class EstimatorRunner:
         (out-of-order delivery), is dropped; :data:`BACKWARD_RUN_REINIT` such older stamps in a
         row count as a jump back.
     stamp_tolerance : float
-        s; with the receiver's clock given to :meth:`process` (``now_ns``), a stamp that moved
-        more than this away from the clock since the last accepted sample (one sample 1 s old,
-        0, or 0.2 s ahead) is dropped and counted, unless :data:`BAD_STAMP_RESYNC` in a row do.
+        s; with the receiver's clock given to :meth:`process` (``now_ns``), a stamp that
+        advanced more than this beyond the clock since the last accepted sample (0.2 s or 100 s
+        ahead) is dropped and counted, unless :data:`BAD_STAMP_RESYNC` in a row do. A stamp
+        older than the last accepted one while the clock did not go back (1 s old, or 0) is
+        dropped as stale; only with the clock (or, without one, by more than ``max_gap`` or
+        :data:`BACKWARD_RUN_REINIT` times in a row) does time jumping back re-initialise.
 
     The gyro x and z axes have no filter: their bias is the mean of the start-up samples, and
     :attr:`rate_x` / :attr:`rate_z` are corrected with it (:attr:`rate_y` with the filter's bias).
@@ -350,8 +354,9 @@ class EstimatorRunner:
             dt = 0.0                                      # the first sample only starts the clock
         else:
             d = stamp_ns - self._last_ns
-            if now_ns is not None and self._last_now_ns is not None and \
-                    abs(d - (now_ns - self._last_now_ns)) > self._tolerance_ns:
+            dn = None if now_ns is None or self._last_now_ns is None else \
+                now_ns - self._last_now_ns                # how far the receiver's clock moved
+            if dn is not None and d > dn + self._tolerance_ns:
                 self._bad_run += 1
                 if self._bad_run < BAD_STAMP_RESYNC:      # one strange stamp: not believed
                     self.last_event = EV_BAD_STAMP
@@ -365,8 +370,8 @@ class EstimatorRunner:
                     d = self._max_gap_ns
                 else:
                     event = EV_REINIT_GAP
-            elif d < -self._max_gap_ns:
-                event = EV_REINIT_BACK
+            elif d < -self._max_gap_ns and (dn is None or dn < -self._max_gap_ns):
+                event = EV_REINIT_BACK                    # time jumped back, the clock too
             elif d <= 0:
                 self._backward_run = self._backward_run + 1 if d < 0 else 0
                 if self._backward_run < BACKWARD_RUN_REINIT:

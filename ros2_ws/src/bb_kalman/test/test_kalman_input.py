@@ -240,22 +240,30 @@ def test_a_stamp_is_a_claim_checked_against_the_clock():
         assert r.process(t, (0, 0, 0), accel_of(0.1), now_ns=t) or not r.estimator.initialised
         t += PERIOD_NS
     assert r.estimator.initialised
-    for bad in (t - 10 ** 9, 0, t + 2 * 10 ** 8, t + 100 * 10 ** 9):
+    for bad, event in ((t - 10 ** 9, EV_STALE), (0, EV_STALE), (t + 2 * 10 ** 8, EV_BAD_STAMP),
+                       (t + 100 * 10 ** 9, EV_BAD_STAMP)):
         assert not r.process(bad, (0, 0, 0), accel_of(0.1), now_ns=t)
-        assert r.last_event == EV_BAD_STAMP
+        assert r.last_event == event
         assert r.process(t, (0, 0, 0), accel_of(0.1), now_ns=t) and r.last_event == EV_OUTPUT
         t += PERIOD_NS
-    assert r.counters['dropped_bad_stamp'] == 4 and r.counters['reinit_back'] == 0
-    assert r.counters['gaps'] == 0
+    assert r.counters['dropped_bad_stamp'] == 2 and r.counters['dropped_stale_stamp'] == 2
+    assert r.counters['reinit_back'] == 0 and r.counters['gaps'] == 0
     # a real stall: the clock moved as much as the stamps: coasted over, not dropped
     t += 3 * 10 ** 8
     assert r.process(t, (0, 0, 0), accel_of(0.1), now_ns=t + 10 ** 7)
     assert r.last_event == EV_GAP
-    # the clock itself jumped (use_sim_time switched on): believed after a few samples
-    now = 10 ** 18
+    # late data (the source paused, its stamps did not): taken
+    t += PERIOD_NS
+    assert r.process(t, (0, 0, 0), accel_of(0.1), now_ns=t + 10 ** 9)
+    assert r.last_event == EV_OUTPUT
+    # the stamps jumped ahead for good (the source restarted its clock): believed after a few
+    now = t + 10 ** 9
+    t += 50 * 10 ** 9
     events = []
     for k in range(BAD_STAMP_RESYNC):
-        t += PERIOD_NS
-        events.append(r.process(t, (0, 0, 0), accel_of(0.1), now_ns=now + k * PERIOD_NS)
-                      or r.last_event)
+        events.append(r.process(t + k * PERIOD_NS, (0, 0, 0), accel_of(0.1),
+                                now_ns=now + k * PERIOD_NS) or r.last_event)
     assert events == [EV_BAD_STAMP] * (BAD_STAMP_RESYNC - 1) + [True], events
+    # time jumps back with the clock (a replay loop): re-initialised
+    assert not r.process(10 ** 9, (0, 0, 0), accel_of(0.1), now_ns=10 ** 9)
+    assert r.last_event == EV_REINIT_BACK

@@ -388,8 +388,13 @@ def test_the_body_is_held_until_the_graph_is_ready(ros_env, test_node):
     with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
         est.publish(to_message('/tilt_estimator', Readiness(True, 0, 'estimating')))
         ctrl.publish(to_message('/balance_controller', Readiness(False, 0, 'no estimate')))
-        # 2 s of sim time: still held, and the status says for what
-        wait_for(lambda: probe.last_status().get('sim_time', 0.0) > 2.0, 20.0, executor,
+        # the sim heard both (latched: however late it matched) and says what it waits for
+        wait_for(lambda: probe.last_status().get('release', '').endswith(
+            'waiting for /balance_controller/ready (no estimate)'), 30.0, executor,
+            processes=[proc], describe=lambda: f'status {probe.last_status()}')
+        t1 = probe.last_status()['sim_time']
+        # 2 s of sim time more: still held
+        wait_for(lambda: probe.last_status().get('sim_time', 0.0) > t1 + 2.0, 20.0, executor,
                  processes=[proc], describe=lambda: f'status {probe.last_status()}')
         status = probe.last_status()
         assert status['held'] and status['released_at'] is None, status
@@ -414,15 +419,18 @@ def test_a_graph_that_stops_being_ready_delays_the_release(ros_env, test_node):
     probe = Probe(node)
     est = node.create_publisher(DiagnosticArray, '/tilt_estimator/ready', ready_qos())
     ctrl = node.create_publisher(DiagnosticArray, '/balance_controller/ready', ready_qos())
-    params = {'release_time': 1.0, 'rate_factor': 4.0, 'status_period': 0.05}
+    params = {'release_time': 100.0, 'rate_factor': 4.0, 'status_period': 0.05}
     with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
         ctrl.publish(to_message('/balance_controller', Readiness(True, 0, 'ready')))
         est.publish(to_message('/tilt_estimator', Readiness(True, 0, 'estimating')))
-        wait_for(lambda: 'release at' in probe.last_status().get('release', ''), 20.0,
+        wait_for(lambda: 'release at' in probe.last_status().get('release', ''), 30.0,
                  executor, processes=[proc], describe=lambda: f'status {probe.last_status()}')
         # the estimator restarts its calibration before the release: held again
         est.publish(to_message('/tilt_estimator', Readiness(False, 0, 'calibrating')))
-        wait_for(lambda: probe.last_status().get('sim_time', 0.0) > 3.0, 20.0, executor,
+        wait_for(lambda: 'calibrating' in probe.last_status().get('release', ''), 30.0,
+                 executor, processes=[proc], describe=lambda: f'status {probe.last_status()}')
+        t1 = probe.last_status()['sim_time']
+        wait_for(lambda: probe.last_status().get('sim_time', 0.0) > t1 + 2.0, 20.0, executor,
                  processes=[proc], describe=lambda: f'status {probe.last_status()}')
         status = probe.last_status()
         assert status['held'] and 'calibrating' in status['release'], status
