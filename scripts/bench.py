@@ -16,7 +16,10 @@ Sub-commands (figures and definitions: docs/benchmarks.md):
 - ``estimation``: RMS / max tilt error of each estimator on a rig square wave and a balancing
   run with a drifting gyro bias (batch path);
 - ``control``: settle time, largest recoverable tilt (beside the full-voltage bound), largest
-  push, steady RMS tilt and duty, with ideal motors and with the seed's dead zone and backlash.
+  push, steady RMS tilt and duty, with ideal motors and with the seed's dead zone and backlash;
+- ``live``: the README's shell recipe and the launcher's real-time default, ``--runs`` times
+  each, idle and with one core busy (stayed-up counts), and a live run with ``ros2`` commands
+  against the graph (stale-estimate cuts beside a quiet run). Not part of ``all``.
 
 Graph benchmarks take a ROS_DOMAIN_ID (``--domain``; default: a free one, leased machine-wide
 like the tests do) and keep DDS on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
@@ -53,6 +56,8 @@ TARGET_MISSED_1000 = 0.1      # %
 TARGET_P99_1000 = 3.0         # ms
 TARGET_LOCKSTEP_RTF = 4.0
 TARGET_LQR_FRACTION = 0.9
+LIVE_RUNS = 20                # live: runs of each kind and load
+LIVE_CLI_SECONDS = 60.0       # live: sim seconds of the run with CLI commands
 
 
 def _verdict(ok: bool, text: str) -> str:
@@ -246,8 +251,18 @@ def run_control(quick: bool = False, progress=print) -> dict:
     return control.run(progress=progress)
 
 
+def run_live(domain: int | None, runs: int, seconds: float, progress=print) -> dict:
+    from bb_bench import live
+    with common.Domain(domain) as dom:
+        counts = live.run_counts(dom.domain_id, runs, progress)
+        cli = live.run_cli(dom.domain_id, seconds, progress)
+    return {'counts': {f'{k} {load}': v for (k, load), v in counts.items()}, 'cli': cli,
+            'report': live.report(counts, cli)}
+
+
 def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates=RATES,
-        seconds: float | None = None, executor: str = EXECUTOR, progress=print) -> dict:
+        seconds: float | None = None, executor: str = EXECUTOR, progress=print,
+        runs: int = LIVE_RUNS) -> dict:
     """Run the chosen benchmarks; returns ``{'machine': ..., name: figures, 'errors': ...}``."""
     from bb_bench import control, cost, estimation
     results = {'machine': common.machine(), 'errors': {}}
@@ -272,6 +287,10 @@ def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates
             elif name == 'control':
                 r = run_control(quick, progress)
                 reports[name] = control.report(r)
+            elif name == 'live':
+                r = run_live(domain, runs, seconds or (5.0 if quick else LIVE_CLI_SECONDS),
+                             progress)
+                reports[name] = r.pop('report')
             else:
                 raise ValueError(f'unknown benchmark {name!r}: one of {COMMANDS}')
             r['wall_s'] = time.monotonic() - t0
@@ -300,7 +319,9 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter,
                                 epilog='See docs/benchmarks.md for the figures and methods.')
-    p.add_argument('command', choices=COMMANDS + ('all',), help='which benchmark')
+    p.add_argument('command', choices=COMMANDS + ('live', 'all'), help='which benchmark')
+    p.add_argument('--runs', type=int, default=LIVE_RUNS,
+                   help=f'live: runs of each kind and load (default {LIVE_RUNS})')
     p.add_argument('--quick', action='store_true', help='tiny budget (seconds), rough figures')
     p.add_argument('--domain', type=int, default=None,
                    help='ROS_DOMAIN_ID for graph benchmarks (default: a free one, leased)')
@@ -316,7 +337,7 @@ def main(argv=None) -> int:
     commands = COMMANDS if a.command == 'all' else (a.command,)
     m = common.machine()
     print(f'machine: {common.format_machine(m)}')
-    res = run(commands, a.quick, a.domain, a.rates, a.seconds, a.executor)
+    res = run(commands, a.quick, a.domain, a.rates, a.seconds, a.executor, runs=a.runs)
     print()
     for name in commands:
         print(f'== {name} ' + '=' * (70 - len(name)))
