@@ -500,334 +500,407 @@ def _environ(**defaults):
 
 
 def _run(opts: Options, domain_id: int) -> RunResult:
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    from bb_launch.monitor import Monitor
-    from bb_launch.recorder import McapRecorder
-
-    own_log_dir = opts.log_dir is None
-    log_dir = tempfile.mkdtemp(prefix='balancebot-run-') if own_log_dir else opts.log_dir
-    os.makedirs(log_dir, exist_ok=True)
-    recording = opts.record
-    if opts.plot and not recording:
-        recording = os.path.join(log_dir, 'run.mcap')
-    for path in (recording, opts.plot, opts.summary_json, opts.summary_text):
-        if path and os.path.dirname(os.path.abspath(path)):
-            os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-
-    flag = StopFlag()
-    failures: list[dict] = []
-    not_done: list[str] = []
-    warnings: list[str] = []
-    ended_by = 'start'
-    mode = opts.controller
-    monitor = None
-    pushes_done = []
-    show_progress = opts.progress if opts.progress is not None else sys.stdout.isatty()
-    progress = Progress(show_progress and not opts.quiet, opts.duration)
-
+    launch = _Launch(opts, domain_id)
     with contextlib.ExitStack() as stack:
-        stack.enter_context(catch_signals(flag))
-        recorder = stack.enter_context(McapRecorder(recording)) if recording else None
+        launch.open(stack)
+        launch.start_graph()
+        launch.supervise()
+        launch.teardown()
+    # After the ExitStack: recording closed, context shut down, processes gone.
+    return launch.finish()
+
+
+class _Launch:
+    """One run's state, from the start of the nodes to the summary (used by :func:`_run`)."""
+
+    def __init__(self, opts: Options, domain_id: int):
+        self.opts = opts
+        self.domain_id = domain_id
+        self.own_log_dir = opts.log_dir is None
+        self.log_dir = (tempfile.mkdtemp(prefix='balancebot-run-') if self.own_log_dir
+                        else opts.log_dir)
+        os.makedirs(self.log_dir, exist_ok=True)
+        self.recording = opts.record
+        if opts.plot and not self.recording:
+            self.recording = os.path.join(self.log_dir, 'run.mcap')
+        for path in (self.recording, opts.plot, opts.summary_json, opts.summary_text):
+            if path and os.path.dirname(os.path.abspath(path)):
+                os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        self.flag = StopFlag()
+        self.failures: list[dict] = []
+        self.not_done: list[str] = []
+        self.warnings: list[str] = []
+        self.ended_by = 'start'
+        self.mode = opts.controller
+        self.monitor = None
+        self.graph = None
+        self.executor = None
+        self.specs: list[NodeSpec] = []
+        self.pushes_done: list[dict] = []
+        show_progress = opts.progress if opts.progress is not None else sys.stdout.isatty()
+        self.progress = Progress(show_progress and not opts.quiet, opts.duration)
+
+    # -- resources ---------------------------------------------------------------------------
+    def open(self, stack: contextlib.ExitStack) -> None:
+        """Signals, recorder, the launcher's rclpy context, node and executor, the graph."""
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        from bb_launch.monitor import Monitor
+        from bb_launch.recorder import McapRecorder
+        opts = self.opts
+        stack.enter_context(catch_signals(self.flag))
+        recorder = (stack.enter_context(McapRecorder(self.recording)) if self.recording
+                    else None)
         ctx = Context()
-        rclpy.init(context=ctx, domain_id=domain_id,
+        rclpy.init(context=ctx, domain_id=self.domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
         stack.callback(ctx.try_shutdown)
-        monitor = Monitor(ctx, recorder)
-        stack.callback(monitor.close)
+        self.monitor = Monitor(ctx, recorder)
+        stack.callback(self.monitor.close)
         if os.environ.get('BB_EXECUTOR', 'events') == 'single':
-            executor = SingleThreadedExecutor(context=ctx)
+            self.executor = SingleThreadedExecutor(context=ctx)
         else:   # about half the CPU per message of the single-threaded executor
             from rclpy.experimental import EventsExecutor
-            executor = EventsExecutor(context=ctx)
-        executor.add_node(monitor.node)
-        stack.callback(executor.shutdown)
-        stack.callback(progress.close)
-
-        def spin(seconds: float, until_end: bool = False) -> None:
-            end = time.monotonic() + seconds
-            while time.monotonic() < end:
-                executor.spin_once(timeout_sec=min(0.01, max(0.0, end - time.monotonic())))
-                if until_end and monitor.sim_time >= opts.duration:
-                    return
-
-        params_file = write_params_file(run_parameters(opts), log_dir)
-        graph = stack.enter_context(NodeGraph(graph_environment(domain_id), log_dir))
+            self.executor = EventsExecutor(context=ctx)
+        self.executor.add_node(self.monitor.node)
+        stack.callback(self.executor.shutdown)
+        stack.callback(self.progress.close)
+        params_file = write_params_file(run_parameters(opts), self.log_dir)
+        self.graph = stack.enter_context(NodeGraph(graph_environment(self.domain_id),
+                                                   self.log_dir))
         try:
-            specs = node_specs(opts, params_file)
+            self.specs = node_specs(opts, params_file)
         except FileNotFoundError as exc:
-            specs = []
-            failures.append({'node': 'launcher', 'exit_code': None, 'reason': str(exc),
-                             'log_tail': ''})
-            ended_by = 'node_failed'
+            self.specs = []
+            self.failures.append({'node': 'launcher', 'exit_code': None, 'reason': str(exc),
+                                  'log_tail': ''})
+            self.ended_by = 'node_failed'
 
-        def check_dead() -> bool:
-            dead = graph.unexpected_exits()
-            for p in dead:
-                if any(f['node'] == p.name for f in failures):
-                    continue
-                code = p.poll()
-                why = (f'refused its parameters (exit status {code})' if code == 2 else
-                       f'killed by signal {-code}' if code is not None and code < 0 else
-                       f'exited with status {code}')
-                failures.append({'node': p.name, 'exit_code': code, 'reason': why,
-                                 'log_tail': p.log_tail(), 'sim_time': monitor.sim_time})
-            return bool(dead)
+    def spin(self, seconds: float, until_end: bool = False) -> None:
+        """Serve the launcher's node for ``seconds`` of wall time (less once the run is over)."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=min(0.01, max(0.0, end - time.monotonic())))
+            if until_end and self.monitor.sim_time >= self.opts.duration:
+                return
 
-        # Start everything but the sim, wait until the nodes are in the graph, then the sim.
-        def start_gate() -> str:
-            """Lockstep start: the sim publishes its first sample once its topics are matched
-            with every known peer, and waits (lockstep_timeout = START_GATE_TIMEOUT) for the
-            controller's answer. Once the launcher and the sim are matched (and GATE_SETTLE s
-            more), the timeout goes back to LOCKSTEP_TIMEOUT."""
-            deadline = time.monotonic() + START_GATE_TIMEOUT - 5.0
-            sim = graph.get('sim')
-            bypassed = False
-            while not monitor.sim_connected():
-                spin(0.05)
-                if monitor.sim_time > 0.0:
-                    # Other nodes' samples flow: the sim runs without the launcher hearing it.
-                    warnings.append('lockstep start: the graph started before the launcher '
-                                    'heard the sim')
-                    bypassed = True
-                    break
-                if sim.poll() == 0:
-                    sim.expected_exit = True
-                    return 'sim_unheard'   # it ran its whole duration without the launcher
-                if check_dead():
-                    return 'node_failed'
-                if flag.signum is not None:
-                    return 'interrupted'
-                if time.monotonic() > deadline:
-                    warnings.append('lockstep start: the launcher never connected to the sim')
-                    bypassed = True
-                    break
-            if not bypassed:
-                spin(GATE_SETTLE)
-            for _ in range(3):   # in every case: a 20 s timeout must not outlive the start
-                if monitor.set_sim_parameter('lockstep_timeout', LOCKSTEP_TIMEOUT, spin=spin):
-                    break
-            else:
-                warnings.append('lockstep start: could not set the sim\'s lockstep_timeout '
-                                f'back to {LOCKSTEP_TIMEOUT:g} s')
-            # The first sample is the controller's to answer (it waits for the estimator's
-            # word on it, or skip_timeout): a zero from here could arrive after that sample
-            # was answered and be taken by the sim as the answer to the next one.
-            return 'running'
+    def check_dead(self) -> bool:
+        """Note every node that exited although nobody asked it to; True if there is one."""
+        dead = self.graph.unexpected_exits()
+        for p in dead:
+            if any(f['node'] == p.name for f in self.failures):
+                continue
+            code = p.poll()
+            why = (f'refused its parameters (exit status {code})' if code == 2 else
+                   f'killed by signal {-code}' if code is not None and code < 0 else
+                   f'exited with status {code}')
+            self.failures.append({'node': p.name, 'exit_code': code, 'reason': why,
+                                  'log_tail': p.log_tail(),
+                                  'sim_time': self.monitor.sim_time})
+        return bool(dead)
 
-        def start(spec) -> bool:
-            try:
-                graph.start(spec)
-                return True
-            except OSError as exc:
-                failures.append({'node': spec.name, 'exit_code': None, 'log_tail': '',
-                                 'reason': f'could not start {spec.cmd[0]}: {exc}'})
-                return False
+    # -- start-up ----------------------------------------------------------------------------
+    def start_node(self, spec: NodeSpec) -> bool:
+        try:
+            self.graph.start(spec)
+            return True
+        except OSError as exc:
+            self.failures.append({'node': spec.name, 'exit_code': None, 'log_tail': '',
+                                  'reason': f'could not start {spec.cmd[0]}: {exc}'})
+            return False
 
-        if specs and not all(start(spec) for spec in specs[:-1]):
-            ended_by = 'node_failed'
-        if ended_by == 'start':
-            deadline = time.monotonic() + STARTUP_TIMEOUT
-            match_deadline = time.monotonic() + MATCH_TIMEOUT
-            wanted = {'imu', 'encoders', 'tilt_estimator', 'balance_controller'}
-            while flag.signum is None:
-                spin(0.05)
-                if check_dead():
-                    ended_by = 'node_failed'
-                    break
-                names = set(monitor.node.get_node_names())
-                if wanted <= names and not monitor.unmatched(NODE_TOPICS):
-                    break
-                if wanted <= names and time.monotonic() > match_deadline:
-                    # DDS has not matched every endpoint yet: go on, the summary counts tell.
-                    warnings.append('the launcher was not connected to '
-                                    + ', '.join(monitor.unmatched(NODE_TOPICS))
-                                    + f' after {MATCH_TIMEOUT:.0f} s')
-                    break
-                if time.monotonic() > deadline:
-                    failures.append({'node': ', '.join(sorted(wanted - names)), 'exit_code': None,
-                                     'reason': f'not in the graph after {STARTUP_TIMEOUT:.0f} s',
-                                     'log_tail': ''})
-                    ended_by = 'node_failed'
-                    break
-            if ended_by == 'start' and flag.signum is None:
-                ended_by = 'running' if start(specs[-1]) else 'node_failed'
-                if ended_by == 'running' and opts.lockstep:
-                    ended_by = start_gate()
-        if flag.signum is not None:
-            ended_by = 'interrupted'
+    def start_graph(self) -> None:
+        """Start everything but the sim, wait until the nodes are in the graph, then the sim
+        (and, in lockstep, the start gate)."""
+        if self.specs and not all(self.start_node(spec) for spec in self.specs[:-1]):
+            self.ended_by = 'node_failed'
+        if self.ended_by == 'start':
+            self.ended_by = self._wait_for_nodes()
+            if self.ended_by == 'start' and self.flag.signum is None:
+                self.ended_by = 'running' if self.start_node(self.specs[-1]) else 'node_failed'
+                if self.ended_by == 'running' and self.opts.lockstep:
+                    self.ended_by = self.start_gate()
+        if self.flag.signum is not None:
+            self.ended_by = 'interrupted'
 
-        # The run itself.
-        switches = list(opts.switches)
-        kills = list(opts.kills)
-        later_pushes = list(opts.pushes[1:])
+    def _wait_for_nodes(self) -> str:
+        """Wait for the four nodes in the graph and the monitor matched with them: 'start'
+        (go on), or 'node_failed'."""
+        monitor = self.monitor
+        deadline = time.monotonic() + STARTUP_TIMEOUT
+        match_deadline = time.monotonic() + MATCH_TIMEOUT
+        wanted = {'imu', 'encoders', 'tilt_estimator', 'balance_controller'}
+        while self.flag.signum is None:
+            self.spin(0.05)
+            if self.check_dead():
+                return 'node_failed'
+            names = set(monitor.node.get_node_names())
+            if wanted <= names and not monitor.unmatched(NODE_TOPICS):
+                break
+            if wanted <= names and time.monotonic() > match_deadline:
+                # DDS has not matched every endpoint yet: go on, the summary counts tell.
+                self.warnings.append('the launcher was not connected to '
+                                     + ', '.join(monitor.unmatched(NODE_TOPICS))
+                                     + f' after {MATCH_TIMEOUT:.0f} s')
+                break
+            if time.monotonic() > deadline:
+                self.failures.append({'node': ', '.join(sorted(wanted - names)),
+                                      'exit_code': None, 'log_tail': '',
+                                      'reason': f'not in the graph after {STARTUP_TIMEOUT:.0f} s'})
+                return 'node_failed'
+        return 'start'
+
+    def start_gate(self) -> str:
+        """Lockstep start: the sim publishes its first sample once its topics are matched
+        with every known peer, and waits (lockstep_timeout = START_GATE_TIMEOUT) for the
+        controller's answer. Once the launcher and the sim are matched (and GATE_SETTLE s
+        more), the timeout goes back to LOCKSTEP_TIMEOUT."""
+        monitor = self.monitor
+        deadline = time.monotonic() + START_GATE_TIMEOUT - 5.0
+        sim = self.graph.get('sim')
+        bypassed = False
+        while not monitor.sim_connected():
+            self.spin(0.05)
+            if monitor.sim_time > 0.0:
+                # Other nodes' samples flow: the sim runs without the launcher hearing it.
+                self.warnings.append('lockstep start: the graph started before the launcher '
+                                     'heard the sim')
+                bypassed = True
+                break
+            if sim.poll() == 0:
+                sim.expected_exit = True
+                return 'sim_unheard'   # it ran its whole duration without the launcher
+            if self.check_dead():
+                return 'node_failed'
+            if self.flag.signum is not None:
+                return 'interrupted'
+            if time.monotonic() > deadline:
+                self.warnings.append('lockstep start: the launcher never connected to the sim')
+                bypassed = True
+                break
+        if not bypassed:
+            self.spin(GATE_SETTLE)
+        for _ in range(3):   # in every case: a 20 s timeout must not outlive the start
+            if monitor.set_sim_parameter('lockstep_timeout', LOCKSTEP_TIMEOUT, spin=self.spin):
+                break
+        else:
+            self.warnings.append('lockstep start: could not set the sim\'s lockstep_timeout '
+                                 f'back to {LOCKSTEP_TIMEOUT:g} s')
+        # The first sample is the controller's to answer (it waits for the estimator's
+        # word on it, or skip_timeout): a zero from here could arrive after that sample
+        # was answered and be taken by the sim as the answer to the next one.
+        return 'running'
+
+    # -- the run -----------------------------------------------------------------------------
+    def supervise(self) -> None:
+        """The run itself: until the duration, a fall, a failure, a stall or a signal."""
+        opts, monitor = self.opts, self.monitor
+        self.switches = list(opts.switches)
+        self.kills = list(opts.kills)
+        self.later_pushes = list(opts.pushes[1:])
         if opts.pushes:
-            pushes_done.append({'time': opts.pushes[0][0], 'impulse': opts.pushes[0][1],
-                                'height': opts.pushes[0][2], 'how': 'sim parameters'})
-        last_discovery = 0.0
-        revived: dict[str, int] = {}
+            self.pushes_done.append({'time': opts.pushes[0][0], 'impulse': opts.pushes[0][1],
+                                     'height': opts.pushes[0][2], 'how': 'sim parameters'})
+        self._last_discovery = 0.0
+        self._revived: dict[str, int] = {}
         last_progress_time = time.monotonic()
         last_sim_time = -1.0
-        scanned = 0
-        fell_at = None
-        while ended_by == 'running':
-            spin(0.05, until_end=True)
+        self._scanned = 0
+        self.fell_at = None
+        while self.ended_by == 'running':
+            self.spin(0.05, until_end=True)
             now = time.monotonic()
             t = monitor.sim_time
-            if flag.signum is not None:
-                ended_by = 'interrupted'
+            ended = self._check_end(now, t)
+            if ended:
+                self.ended_by = ended
                 break
-            sim = graph.get('sim')
-            if sim.poll() == 0 and not sim.expected_exit:
-                # The sim stops itself at its `duration` (a sample after ours): a normal end.
-                sim.expected_exit = True
-                spin(0.2)
-                ended_by = 'duration' if monitor.series.true_tilt else 'sim_unheard'
-                break
-            if check_dead():
-                ended_by = 'node_failed'
-                break
-            if now - last_discovery > DISCOVERY_PERIOD:
-                monitor.discover()
-                last_discovery = now
-                for topic in (monitor.revive() if len(kills) == len(opts.kills) else []):
-                    revived[topic] = revived.get(topic, 0) + 1
-                    if revived[topic] == 1:
-                        warnings.append(f'heard nothing on {topic} at t = '
-                                        f'{monitor.sim_time:.2f} s although connected: '
-                                        f'subscribed again')
-            true_tilt = monitor.series.true_tilt
-            released_at = _released_at(monitor)
-            while released_at is not None and scanned < len(true_tilt) and fell_at is None:
-                ts, th = true_tilt[scanned]
-                if ts >= released_at and abs(th) >= opts.fall_angle:
-                    fell_at = ts
-                scanned += 1
-            if fell_at is not None and opts.stop_on_fall and t >= fell_at + FALL_GRACE:
-                ended_by = 'fell'
-                break
-            while switches and t >= switches[0][0]:
-                at, new_mode = switches.pop(0)
-                monitor.set_mode(new_mode, t)
-                mode = new_mode
-            while kills and t >= kills[0][0]:
-                at, name = kills.pop(0)
-                graph.stop(graph.get(name))
-            while later_pushes and t >= later_pushes[0][0]:
-                at, impulse, height = later_pushes.pop(0)
-                pushes_done.append({'time': t, 'impulse': impulse, 'height': height,
-                                    'how': '/sim/push'})
-                if not monitor.push(impulse, height):
-                    not_done.append(f'push at {at:g} s: /sim/push not available')
+            self._scheduled(t)
             if t >= opts.duration:
-                ended_by = 'duration'
+                self.ended_by = 'duration'
                 break
             if t != last_sim_time:
                 last_sim_time = t
                 last_progress_time = now
             elif now - last_progress_time > opts.stall_timeout:
-                ended_by = 'stalled'
+                self.ended_by = 'stalled'
                 break
+            true_tilt = monitor.series.true_tilt
             tilt = true_tilt[-1][1] if true_tilt else None
-            mode = monitor.series.status.get(CONTROLLER_STATUS, {}).get('data.mode', mode)
-            progress.update(t, tilt, mode, held=None if released_at is not None
-                            else monitor.series.status.get(SIM_STATUS, {}).get('data.release'))
+            self.mode = monitor.series.status.get(CONTROLLER_STATUS, {}).get('data.mode',
+                                                                               self.mode)
+            held = (None if _released_at(monitor) is not None
+                    else monitor.series.status.get(SIM_STATUS, {}).get('data.release'))
+            self.progress.update(t, tilt, self.mode, held=held)
         if monitor.clock_received:
-            progress.update(monitor.sim_time, monitor.series.true_tilt[-1][1]
-                            if monitor.series.true_tilt else None, mode, force=True)
+            self.progress.update(monitor.sim_time, monitor.series.true_tilt[-1][1]
+                                 if monitor.series.true_tilt else None, self.mode, force=True)
 
-        # Teardown: motors at zero, the sim first, then the controller, then everybody else.
-        # The zero goes out again once both have stopped, so it is the last command (the
-        # controller may still have answered a sample in between).
+    def _check_end(self, now: float, t: float) -> str | None:
+        """Why the run ends now (signal, the sim's own end, a node failure, a fall), or None;
+        also looks for new topics and revives silent subscriptions."""
+        monitor = self.monitor
+        if self.flag.signum is not None:
+            return 'interrupted'
+        sim = self.graph.get('sim')
+        if sim.poll() == 0 and not sim.expected_exit:
+            # The sim stops itself at its `duration` (a sample after ours): a normal end.
+            sim.expected_exit = True
+            self.spin(0.2)
+            return 'duration' if monitor.series.true_tilt else 'sim_unheard'
+        if self.check_dead():
+            return 'node_failed'
+        if now - self._last_discovery > DISCOVERY_PERIOD:
+            monitor.discover()
+            self._last_discovery = now
+            for topic in (monitor.revive() if len(self.kills) == len(self.opts.kills) else []):
+                self._revived[topic] = self._revived.get(topic, 0) + 1
+                if self._revived[topic] == 1:
+                    self.warnings.append(f'heard nothing on {topic} at t = '
+                                         f'{monitor.sim_time:.2f} s although connected: '
+                                         f'subscribed again')
+        true_tilt = monitor.series.true_tilt
+        released_at = _released_at(monitor)
+        while released_at is not None and self._scanned < len(true_tilt) and \
+                self.fell_at is None:
+            ts, th = true_tilt[self._scanned]
+            if ts >= released_at and abs(th) >= self.opts.fall_angle:
+                self.fell_at = ts
+            self._scanned += 1
+        if self.fell_at is not None and self.opts.stop_on_fall and \
+                t >= self.fell_at + FALL_GRACE:
+            return 'fell'
+        return None
+
+    def _scheduled(self, t: float) -> None:
+        """The switches, scheduled stops and later pushes due at sim time ``t``."""
+        while self.switches and t >= self.switches[0][0]:
+            at, new_mode = self.switches.pop(0)
+            self.monitor.set_mode(new_mode, t)
+            self.mode = new_mode
+        while self.kills and t >= self.kills[0][0]:
+            at, name = self.kills.pop(0)
+            self.graph.stop(self.graph.get(name))
+        while self.later_pushes and t >= self.later_pushes[0][0]:
+            at, impulse, height = self.later_pushes.pop(0)
+            self.pushes_done.append({'time': t, 'impulse': impulse, 'height': height,
+                                     'how': '/sim/push'})
+            if not self.monitor.push(impulse, height):
+                self.not_done.append(f'push at {at:g} s: /sim/push not available')
+
+    def teardown(self) -> None:
+        """Motors at zero, the sim first, then the controller, then everybody else. The zero
+        goes out again once both have stopped, so it is the last command (the controller may
+        still have answered a sample in between)."""
+        monitor = self.monitor
+        if monitor is None or self.graph is None:
+            return
         monitor.publish_zero()
-        spin(0.05)
-        graph.stop_all(first=('sim', 'balance_controller'),
-                       between=lambda: (monitor.publish_zero(), spin(0.1)))
-        spin(0.05)   # what was still in flight goes into the recording
+        self.spin(0.05)
+        self.graph.stop_all(first=('sim', 'balance_controller'),
+                            between=lambda: (monitor.publish_zero(), self.spin(0.1)))
+        self.spin(0.05)   # what was still in flight goes into the recording
         for s in monitor.switch_results:
             if s['ok'] is None:
-                spin(0.2)
+                self.spin(0.2)
             if not s['ok']:
-                not_done.append(f"switch to {s['mode']} at {s['time']:.2f} s: {s['reason']}")
-        check_dead()  # (expected exits are not failures)
+                self.not_done.append(f"switch to {s['mode']} at {s['time']:.2f} s: "
+                                     f"{s['reason']}")
+        self.check_dead()  # (expected exits are not failures)
 
-    # After the ExitStack: recording closed, context shut down, processes gone.
-    released_at = _released_at(monitor)
-    figures = summary_mod.compute(monitor.series, duration=opts.duration,
-                                  release_time=math.inf if released_at is None else released_at,
-                                  fall_angle=opts.fall_angle, sim_time=monitor.sim_time)
-    figures['released_at'] = released_at
-    if released_at is None:
-        warnings.append('the robot was never released: '
-                        + str(monitor.series.status.get(SIM_STATUS, {}).get(
-                            'data.release', 'no /sim/status heard')))
-    figures.update(_status_figures(monitor))
-    if ended_by == 'sim_unheard':
-        warnings.append('the sim ran its whole duration but the launcher heard none of its '
-                        'samples (DDS matching failed): no figures')
-    heard = monitor.series.true_tilt[0][0] if monitor.series.true_tilt else None
-    if heard is not None and heard > LATE_SAMPLE:
-        warnings.append(f'the launcher heard the sim only from t = {heard:.3f} s on (DDS '
-                        f'discovery was late): the figures start there')
-    if ended_by == 'interrupted':
-        exit_code = EXIT_SIGTERM if flag.signum == signal.SIGTERM else EXIT_SIGINT
-    elif ended_by == 'node_failed' or failures:
-        exit_code = EXIT_NODE_FAILED
-    elif ended_by in ('stalled', 'sim_unheard'):
-        exit_code = EXIT_STALLED
-    elif not figures['stayed_up']:
-        exit_code = EXIT_FELL
-    elif not_done:
-        exit_code = EXIT_NOT_DONE
-    else:
-        exit_code = EXIT_OK
-    figures.update({
-        'controller': opts.controller, 'estimator': opts.estimator,
-        'initial_tilt': opts.initial_tilt, 'lockstep': opts.lockstep, 'seed': opts.seed,
-        'domain_id': domain_id, 'ended_by': ended_by, 'exit_code': exit_code,
-        'switches': monitor.switch_results, 'pushes': pushes_done, 'kills': opts.kills,
-        'failures': failures, 'not_done': not_done, 'warnings': warnings,
-        'first_sample_heard': (monitor.series.true_tilt[0][0] if monitor.series.true_tilt
-                               else None),
-        'message_counts': dict(monitor.counts),
-        'recording': recording, 'log_dir': None,
-    })
+    # -- the result --------------------------------------------------------------------------
+    def exit_code(self, figures: dict) -> int:
+        if self.ended_by == 'interrupted':
+            return EXIT_SIGTERM if self.flag.signum == signal.SIGTERM else EXIT_SIGINT
+        if self.ended_by == 'node_failed' or self.failures:
+            return EXIT_NODE_FAILED
+        if self.ended_by in ('stalled', 'sim_unheard'):
+            return EXIT_STALLED
+        if not figures['stayed_up']:
+            return EXIT_FELL
+        if self.not_done:
+            return EXIT_NOT_DONE
+        return EXIT_OK
 
-    plot_path = None
-    if opts.plot and recording and os.path.isfile(recording):
+    def figures(self) -> dict:
+        """The run's figures (the summary's and --summary-json's content)."""
+        opts, monitor = self.opts, self.monitor
+        released_at = _released_at(monitor)
+        figures = summary_mod.compute(
+            monitor.series, duration=opts.duration,
+            release_time=math.inf if released_at is None else released_at,
+            fall_angle=opts.fall_angle, sim_time=monitor.sim_time)
+        figures['released_at'] = released_at
+        if released_at is None:
+            self.warnings.append('the robot was never released: '
+                                 + str(monitor.series.status.get(SIM_STATUS, {}).get(
+                                     'data.release', 'no /sim/status heard')))
+        figures.update(_status_figures(monitor))
+        if self.ended_by == 'sim_unheard':
+            self.warnings.append('the sim ran its whole duration but the launcher heard none '
+                                 'of its samples (DDS matching failed): no figures')
+        heard = monitor.series.true_tilt[0][0] if monitor.series.true_tilt else None
+        if heard is not None and heard > LATE_SAMPLE:
+            self.warnings.append(f'the launcher heard the sim only from t = {heard:.3f} s on '
+                                 f'(DDS discovery was late): the figures start there')
+        exit_code = self.exit_code(figures)
+        figures.update({
+            'controller': opts.controller, 'estimator': opts.estimator,
+            'initial_tilt': opts.initial_tilt, 'lockstep': opts.lockstep, 'seed': opts.seed,
+            'domain_id': self.domain_id, 'ended_by': self.ended_by, 'exit_code': exit_code,
+            'switches': monitor.switch_results, 'pushes': self.pushes_done,
+            'kills': opts.kills, 'failures': self.failures, 'not_done': self.not_done,
+            'warnings': self.warnings, 'first_sample_heard': heard,
+            'message_counts': dict(monitor.counts),
+            'recording': self.recording, 'log_dir': None,
+        })
+        return figures
+
+    def plot(self) -> str | None:
+        """The plot of the recording (--plot), or None; a failed plot is a NOT DONE line."""
+        opts = self.opts
+        if not (opts.plot and self.recording and os.path.isfile(self.recording)):
+            return None
         try:
             import plot as plot_mod
-            events = [(s['time'], f"-> {s['mode']}") for s in monitor.switch_results]
-            events += [(p['time'], f"push {p['impulse']:g} N s") for p in pushes_done]
+            events = [(s['time'], f"-> {s['mode']}") for s in self.monitor.switch_results]
+            events += [(p['time'], f"push {p['impulse']:g} N s") for p in self.pushes_done]
             events += [(t, f'stop {name}') for t, name in opts.kills]
-            plot_mod.run(recording, opts.plot, events=events,
+            plot_mod.run(self.recording, opts.plot, events=events,
                          title=f'{opts.controller} + {opts.estimator}, initial tilt '
                                f'{opts.initial_tilt:g} rad, seed {opts.seed}')
-            plot_path = opts.plot
+            return opts.plot
         except Exception as exc:  # noqa: BLE001 - a failed plot must not hide the run's result
-            not_done.append(f'plot: {exc}')
-    figures['plot'] = plot_path
-    keep_logs = not own_log_dir or exit_code != EXIT_OK
-    if keep_logs:
-        figures['log_dir'] = log_dir
-    else:
-        shutil.rmtree(log_dir, ignore_errors=True)
-    text = summary_mod.format_summary(figures)
-    if opts.summary_text:
-        with open(opts.summary_text, 'w', encoding='utf-8') as f:
-            f.write(text + '\n')
-    if opts.summary_json:
-        with open(opts.summary_json, 'w', encoding='utf-8') as f:
-            json.dump(figures, f, indent=2, default=str)
-    if not opts.quiet:
-        print(text, flush=True)
-    return RunResult(exit_code=exit_code, ended_by=ended_by, figures=figures, summary=text,
-                     recording=recording, plot=plot_path,
-                     log_dir=log_dir if keep_logs else None, failures=failures,
-                     series=monitor.series)
+            self.not_done.append(f'plot: {exc}')
+            return None
+
+    def finish(self) -> RunResult:
+        """Figures, plot, logs kept or removed, the summary printed and written."""
+        opts = self.opts
+        figures = self.figures()
+        exit_code = figures['exit_code']
+        plot_path = figures['plot'] = self.plot()
+        keep_logs = not self.own_log_dir or exit_code != EXIT_OK
+        if keep_logs:
+            figures['log_dir'] = self.log_dir
+        else:
+            shutil.rmtree(self.log_dir, ignore_errors=True)
+        text = summary_mod.format_summary(figures)
+        if opts.summary_text:
+            with open(opts.summary_text, 'w', encoding='utf-8') as f:
+                f.write(text + '\n')
+        if opts.summary_json:
+            with open(opts.summary_json, 'w', encoding='utf-8') as f:
+                json.dump(figures, f, indent=2, default=str)
+        if not opts.quiet:
+            print(text, flush=True)
+        return RunResult(exit_code=exit_code, ended_by=self.ended_by, figures=figures,
+                         summary=text, recording=self.recording, plot=plot_path,
+                         log_dir=self.log_dir if keep_logs else None, failures=self.failures,
+                         series=self.monitor.series)
 
 
 def _status_figures(monitor) -> dict:
