@@ -73,6 +73,10 @@ MATCH_TIMEOUT = 20.0         # s wall time for DDS to match the launcher with th
 PUSH_HEIGHT = 0.15          # m above the axle, where a push hits the body (the sim's default)
 SIM_DURATION_MARGIN = 0.0    # s: the sim's own `duration` is the run's plus this
 DISCOVERY_PERIOD = 0.5       # s wall time between looks for new topics (status topics)
+# The sim ending by itself is the end of the run only if it got there: its last /clock within
+# this of the duration (waited for up to SIM_END_WAIT s wall); earlier, it is a node failure.
+SIM_END_TOLERANCE = 0.05     # s of sim time
+SIM_END_WAIT = 2.0           # s wall
 
 EXIT_OK, EXIT_FELL, EXIT_USAGE, EXIT_NODE_FAILED, EXIT_STALLED, EXIT_NOT_DONE = 0, 1, 2, 3, 4, 5
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
@@ -416,6 +420,13 @@ def choose_domain(opts: Options) -> int:
 
 
 # -- signals ------------------------------------------------------------------------------
+def _signal_name(signum: int) -> str:
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f'signal {signum}'
+
+
 class StopFlag:
     """Set by SIGINT/SIGTERM while a run is going (handlers restored afterwards)."""
 
@@ -595,7 +606,10 @@ class _Launch:
                 continue
             code = p.poll()
             why = (f'refused its parameters (exit status {code})' if code == 2 else
-                   f'killed by signal {-code}' if code is not None and code < 0 else
+                   f'killed by signal {-code} ({_signal_name(-code)})'
+                   if code is not None and code < 0 else
+                   f'exited with status {code} at t = {self.monitor.sim_time:.2f} s, before '
+                   f'the end of the run (stopped by a signal or by itself)' if code == 0 else
                    f'exited with status {code}')
             self.failures.append({'node': p.name, 'exit_code': code, 'reason': why,
                                   'log_tail': p.log_tail(),
@@ -747,14 +761,14 @@ class _Launch:
             return 'interrupted'
         sim = self.graph.get('sim')
         if sim.poll() == 0 and not sim.expected_exit:
-            # The sim stops itself at its `duration` (a sample after ours): a normal end.
-            sim.expected_exit = True
-            self.spin(0.2)
-            return 'duration' if monitor.series.true_tilt else 'sim_unheard'
+            return self._sim_ended()
         if self.check_dead():
             return 'node_failed'
         if now - self._last_discovery > DISCOVERY_PERIOD:
             monitor.discover()
+            self.graph.note_shm()
+            if monitor.recorder is not None:
+                monitor.recorder.maybe_flush()
             self._last_discovery = now
             for topic in (monitor.revive() if len(self.kills) == len(self.opts.kills) else []):
                 self._revived[topic] = self._revived.get(topic, 0) + 1
@@ -774,6 +788,28 @@ class _Launch:
                 t >= self.fell_at + FALL_GRACE:
             return 'fell'
         return None
+
+    def _sim_ended(self) -> str:
+        """The sim exited with status 0: at its `duration` (a normal end), or before it (a
+        signal such as SIGTERM, which rclpy answers with a clean exit, or its own decision):
+        a node failure, never a clean run."""
+        sim, monitor = self.graph.get('sim'), self.monitor
+        sim.expected_exit = True
+        end = self.opts.duration - SIM_END_TOLERANCE
+        deadline = time.monotonic() + SIM_END_WAIT
+        self.spin(0.2)
+        while monitor.sim_time < end and time.monotonic() < deadline:
+            self.spin(0.05)   # its last /clock (reliable) may still be on its way
+        if not monitor.clock_received and not monitor.series.true_tilt:
+            return 'sim_unheard'
+        if monitor.sim_time >= end:
+            return 'duration'
+        self.failures.append({
+            'node': 'sim', 'exit_code': 0, 'log_tail': sim.log_tail(),
+            'sim_time': monitor.sim_time,
+            'reason': f'exited (status 0) at t = {monitor.sim_time:.2f} s, before the end of '
+                      f'the run ({self.opts.duration:g} s): stopped by a signal or by itself'})
+        return 'node_failed'
 
     def _scheduled(self, t: float) -> None:
         """The switches, scheduled stops and later pushes due at sim time ``t``."""
@@ -855,6 +891,7 @@ class _Launch:
             'kills': opts.kills, 'failures': self.failures, 'not_done': self.not_done,
             'warnings': self.warnings, 'first_sample_heard': heard,
             'message_counts': dict(monitor.counts),
+            'shm_files_removed': len(self.graph.shm_removed) if self.graph else 0,
             'recording': self.recording, 'log_dir': None,
         })
         return figures
@@ -903,8 +940,36 @@ class _Launch:
                          series=self.monitor.series)
 
 
+#: A node's counter of bad input: an integer whose name (the last part of its key in a status
+#: topic or a /diagnostics entry) contains one of these words.
+BAD_INPUT_WORDS = ('dropped', 'refused', 'rejected', 'clipped', 'foreign', 'invalid',
+                   'malformed', 'nonfinite', 'free_fall', 'freefall', 'stale')
+
+
+def bad_input_counters(status: dict, diagnostics: dict) -> dict:
+    """{source: {counter: n}} of every bad-input counter the nodes report (newest values).
+
+    ``status`` is topic -> flattened newest message (``/diagnostics`` left out: each of its
+    entries is a source of its own, by status name, from ``diagnostics``).
+    """
+    sources = {t: v for t, v in status.items() if t != '/diagnostics'}
+    sources.update({f'/diagnostics {name}': v for name, v in diagnostics.items()})
+    out = {}
+    for source, values in sources.items():
+        found = {}
+        for key, value in values.items():
+            name = key.rsplit('.', 1)[-1].lower()
+            if isinstance(value, int) and not isinstance(value, bool) and \
+                    any(w in name for w in BAD_INPUT_WORDS):
+                found[key.rsplit('.', 1)[-1]] = value
+        if found:
+            out[source] = found
+    return out
+
+
 def _status_figures(monitor) -> dict:
-    """Lockstep timeouts and dropped messages from the nodes' status topics (None if absent)."""
+    """Lockstep timeouts, dropped messages and every bad input from the nodes' status topics
+    (None if absent), and the stamps off sim time the launcher heard."""
     timeouts = monitor.series.status.get('/sim/status', {}).get('data.lockstep_timeouts')
     dropped = 0
     found = False
@@ -914,8 +979,13 @@ def _status_figures(monitor) -> dict:
                     and not isinstance(value, bool):
                 dropped += value
                 found = True
+    bad = bad_input_counters(monitor.series.status, monitor.series.diagnostics)
+    strange = dict(monitor.strange_stamps)
     return {'lockstep_timeouts': timeouts, 'messages_dropped': dropped if found else None,
-            'status': {k: v for k, v in monitor.series.status.items()}}
+            'status': {k: v for k, v in monitor.series.status.items()},
+            'bad_inputs': bad,
+            'bad_inputs_total': sum(sum(c.values()) for c in bad.values()) if bad else None,
+            'strange_stamps': strange, 'strange_stamps_total': sum(strange.values())}
 
 
 # -- command line ---------------------------------------------------------------------------

@@ -3,8 +3,11 @@
 It subscribes to every topic of the contract (and, as they appear, to every other topic of the
 graph such as the nodes' status topics), takes the raw CDR bytes of each message (``raw=True``)
 for the recording, and decodes the few it needs for the run's figures. Sim time is the newest
-``/clock`` or header stamp it heard; the figures use the stamped samples (``/sim/imu``,
-``/imu/data``), so they never depend on the order messages arrive in. It also performs the
+``/clock`` it heard, never a header stamp (a stamp is what a publisher claims: one far off is
+recorded and counted in :attr:`Monitor.strange_stamps`, nothing else); the figures use the
+stamped samples (``/sim/imu``, ``/imu/data``), so they never depend on the order messages
+arrive in. The samples are kept in ``array('d')`` columns (8 bytes a value), so a long run's
+memory grows by about 50 bytes per sample, not 450. It also performs the
 run's scheduled controller switches (``mode`` through
 ``/balance_controller/set_parameters``, as ``ros2 param set`` does) and can publish ``[0, 0]``
 on ``/wheel_pwm`` when the launcher stops a failed graph.
@@ -16,6 +19,7 @@ from __future__ import annotations
 
 import math
 import struct
+from array import array
 from time import monotonic as _monotonic
 from dataclasses import dataclass, field
 
@@ -48,6 +52,8 @@ ESTIMATOR_TOPICS = frozenset({'/tilt', '/imu/data'})
 ESTIMATES_BY = 1.0    # s of sim time by which an estimator publishes (it initialises in ~0.25 s)
 REVIVE_AFTER = 2.0    # s wall of silence on a matched contract topic before re-subscribing
 HISTORY_DEPTH = 500   # deep queues: the monitor never drops what it could not read yet
+STAMP_TOLERANCE = 1.0  # s: a header stamp further than this from sim time is strange (counted)
+MAX_TIME_NS = 2 ** 64 - 1   # MCAP times are uint64 ns
 
 QOS_YAML = ('- history: 3\n  depth: 0\n  reliability: {rel}\n  durability: 2\n'
             '  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n'
@@ -134,16 +140,46 @@ def _number(text):
         return text
 
 
+class Samples:
+    """An append-only sequence of float tuples of one width, stored as ``array('d')`` columns.
+
+    Reads like a list of tuples (``len``, iteration, ``s[i]``, ``s[-1]``, slices) at 8 bytes a
+    value instead of about 140 bytes a tuple of two Python floats in a list.
+    """
+
+    def __init__(self, width: int):
+        self._cols = tuple(array('d') for _ in range(width))
+
+    def append(self, item) -> None:
+        for col, value in zip(self._cols, item):
+            col.append(value)
+
+    def __len__(self) -> int:
+        return len(self._cols[0])
+
+    def __iter__(self):
+        return zip(*self._cols)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [tuple(c[j] for c in self._cols) for j in range(*i.indices(len(self)))]
+        return tuple(c[i] for c in self._cols)
+
+    def __repr__(self) -> str:
+        return f'Samples({list(self)!r})'
+
+
 @dataclass
 class Series:
     """What the monitor keeps for the figures (sim time [s] per sample)."""
-    true_tilt: list = field(default_factory=list)   # (stamp, rad) from /sim/imu
-    est_tilt: list = field(default_factory=list)    # (stamp, rad) from /imu/data
-    sim_tilt_values: list = field(default_factory=list)  # every /sim/tilt, in order
-    tilt_values: list = field(default_factory=list)      # every /tilt, in order
-    pwm: list = field(default_factory=list)         # (t, left, right) from /wheel_pwm
+    true_tilt: Samples = field(default_factory=lambda: Samples(2))  # (stamp, rad) /sim/imu
+    est_tilt: Samples = field(default_factory=lambda: Samples(2))   # (stamp, rad) /imu/data
+    sim_tilt_values: array = field(default_factory=lambda: array('d'))  # every /sim/tilt
+    tilt_values: array = field(default_factory=lambda: array('d'))      # every /tilt
+    pwm: Samples = field(default_factory=lambda: Samples(3))  # (t, left, right) /wheel_pwm
     status: dict = field(default_factory=dict)      # topic -> newest flattened message
     status_text: dict = field(default_factory=dict)  # topic -> newest message as decoded
+    diagnostics: dict = field(default_factory=dict)  # /diagnostics status name -> flattened
 
 
 class Monitor:
@@ -154,9 +190,10 @@ class Monitor:
                          parameter_overrides=[Parameter('use_sim_time', value=True)])
         self.recorder = recorder
         self.series = Series()
-        self.sim_time = 0.0            # newest /clock or sample stamp [s]
+        self.sim_time = 0.0            # newest /clock [s]
         self.clock_received = False
         self.counts: dict[str, int] = {}
+        self.strange_stamps: dict[str, int] = {}   # topic -> stamps off sim time (counted)
         self.switch_results: list[dict] = []
         self.push_results: list[dict] = []
         self._subs = {}
@@ -270,7 +307,6 @@ class Monitor:
             def on_oriented(raw):
                 msg = deserialize_message(raw, cls)
                 t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                self.sim_time = max(self.sim_time, t)
                 out.append((t, pitch_from_quaternion(msg.orientation)))
                 self._record(topic, raw, int(msg.header.stamp.sec) * 1_000_000_000
                              + int(msg.header.stamp.nanosec))
@@ -291,11 +327,7 @@ class Monitor:
             return on_pwm
         if topic in CONTRACT_TOPICS:
             def on_plain(raw):
-                ns = stamp(raw) if stamp else None
-                if ns is not None and ns * 1e-9 > self.sim_time:
-                    # A sample stamped t_k proves sim time t_k even if /clock is late.
-                    self.sim_time = ns * 1e-9
-                self._record(topic, raw, ns)
+                self._record(topic, raw, stamp(raw) if stamp else None)
             return on_plain
 
         def on_other(raw):  # status topics and anything else: keep the newest, decoded
@@ -303,6 +335,9 @@ class Monitor:
             series.status_text[topic] = msg
             try:
                 series.status[topic] = flatten(msg)
+                if topic == '/diagnostics':   # one entry per reporting node (status name)
+                    for st in getattr(msg, 'status', ()):
+                        series.diagnostics[st.name] = flatten(st)
             except Exception:  # noqa: BLE001 - a status we cannot flatten is still recorded
                 pass
             self._record(topic, raw, stamp(raw) if stamp else None)
@@ -315,8 +350,15 @@ class Monitor:
         if self.sim_time != self._sim_seen:
             self._sim_seen = self.sim_time
             self._sim_advanced = now
+        log_ns = int(round(self.sim_time * 1e9))
+        if stamp_ns is not None and (stamp_ns < 0 or stamp_ns > MAX_TIME_NS or
+                                     abs(stamp_ns - log_ns) > STAMP_TOLERANCE * 1e9):
+            # A stamp far from sim time (a clock jump, a bug, a foreign publisher): recorded
+            # as it came, counted; an MCAP publish_time cannot be negative, so log time then.
+            self.strange_stamps[topic] = self.strange_stamps.get(topic, 0) + 1
+            if not 0 <= stamp_ns <= MAX_TIME_NS:
+                stamp_ns = None
         if self.recorder is not None:
-            log_ns = int(round(self.sim_time * 1e9))
             self.recorder.write(topic, raw, log_ns, stamp_ns if stamp_ns is not None else log_ns)
 
     # -- actions -------------------------------------------------------------------------

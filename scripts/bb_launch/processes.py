@@ -4,17 +4,49 @@
 an exception or on Ctrl-C) stops them all, the simulator first, each with SIGINT (what Ctrl-C
 sends) and SIGKILL for the whole process group after a timeout. Output goes to one log file per
 node, whose last lines the launcher reports when a node dies.
+
+Should the launcher itself die without its teardown (SIGKILL, a crash of the interpreter), every
+node still goes: each is started with a parent-death signal (Linux ``prctl(PR_SET_PDEATHSIG)``,
+set in the child between fork and exec), SIGTERM by default, which rclpy nodes answer with a
+clean shutdown (their DDS participant removes its shared-memory files).
+
+The graph notes the Fast DDS shared-memory files its nodes map (:meth:`NodeGraph.note_shm`) and,
+once they are all gone, removes those their dead owners left behind (:mod:`bb_launch.shm`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import ctypes.util
+import functools
 import os
 import signal
 import subprocess
 import time
 from dataclasses import dataclass, field
 from typing import Sequence
+
+from bb_launch import shm
+
+
+PDEATHSIG = signal.SIGTERM   # what a node gets when the launcher dies without stopping it
+_PR_SET_PDEATHSIG = 1
+try:
+    _prctl = ctypes.CDLL(ctypes.util.find_library('c') or None, use_errno=True).prctl
+except (OSError, AttributeError):   # not Linux: no parent-death signal, the teardown only
+    _prctl = None
+
+
+def _die_with_parent(parent_pid: int, sig: int) -> None:
+    """In the child, before exec: get ``sig`` when the parent dies (it survives the exec).
+
+    If the parent already died between fork and here, the signal would never come: exit.
+    """
+    if _prctl is not None:
+        _prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
+        if os.getppid() != parent_pid:
+            os._exit(1)
 
 
 def find_executable(package: str, executable: str) -> str:
@@ -80,18 +112,26 @@ class NodeProcess:
 class NodeGraph:
     """Start node processes; stop them all (in a given order) when the ``with`` block ends."""
 
-    def __init__(self, env: dict, log_dir: str, stop_timeout: float = 5.0):
+    def __init__(self, env: dict, log_dir: str, stop_timeout: float = 5.0,
+                 parent_death_signal: int | None = PDEATHSIG):
         self.env = env
         self.log_dir = log_dir
         self.stop_timeout = stop_timeout
+        self.parent_death_signal = parent_death_signal
         self.processes: list[NodeProcess] = []
+        self.shm_files: set[str] = set()      # Fast DDS files the nodes were seen to map
+        self.shm_removed: list[str] = []      # those removed after the nodes died
 
     def start(self, spec: NodeSpec) -> NodeProcess:
         log_path = os.path.join(self.log_dir, f'{spec.name}.log')
         log_file = open(log_path, 'w', encoding='utf-8')
+        # The parent-death signal is tied to the thread that forks: start nodes from the
+        # thread that supervises them (the launcher's main thread).
+        preexec = (functools.partial(_die_with_parent, os.getpid(), self.parent_death_signal)
+                   if self.parent_death_signal else None)
         popen = subprocess.Popen(
             spec.cmd, env=self.env, stdout=log_file, stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL, start_new_session=True)
+            stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=preexec)
         proc = NodeProcess(spec, popen, log_path, _log_file=log_file)
         self.processes.append(proc)
         return proc
@@ -106,6 +146,12 @@ class NodeGraph:
         """Processes that exited although nobody asked them to."""
         return [p for p in self.processes if not p.expected_exit and p.poll() is not None]
 
+    def note_shm(self) -> None:
+        """Note the Fast DDS shared-memory files every live node maps (cheap: /proc reads)."""
+        for p in self.processes:
+            if p.poll() is None:
+                self.shm_files |= shm.mapped(p.pid)
+
     def stop(self, proc: NodeProcess, sig: int = signal.SIGINT) -> None:
         """Ask one process to stop (its exit then counts as expected)."""
         proc.expected_exit = True
@@ -117,6 +163,7 @@ class NodeGraph:
         """SIGINT the processes named in ``first`` (in order, each waited for), call
         ``between()``, then SIGINT the rest together; SIGKILL any process group still alive
         after ``stop_timeout``."""
+        self.note_shm()
         ordered = [self.get(n) for n in first if any(p.name == n for p in self.processes)]
         rest = [p for p in self.processes if p not in ordered]
         for p in ordered:
@@ -133,6 +180,11 @@ class NodeGraph:
             if p._log_file is not None:
                 with contextlib.suppress(OSError):
                     p._log_file.close()
+        for p in self.processes:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                p.popen.wait(timeout=self.stop_timeout)
+        # What the nodes killed outright left in /dev/shm (files of live owners stay).
+        self.shm_removed += shm.clean(self.shm_files)
 
     def _wait(self, procs: Sequence[NodeProcess]) -> None:
         deadline = time.monotonic() + self.stop_timeout

@@ -6,10 +6,15 @@ Channels carry ``message_encoding='cdr'`` and a ``ros2msg`` schema holding the f
 came off the wire (no re-serialisation). Times are integer nanoseconds.
 
 Use as a context manager: the file is finished (summary, index) on exit, also on an exception,
-so a run interrupted by Ctrl-C leaves a readable file.
+so a run interrupted by Ctrl-C leaves a readable file. The chunk in progress is closed and
+written out at least every ``flush_period`` seconds (wall time), so a process killed outright
+(SIGKILL) leaves a file readable up to its last flushed chunk (``bb_launch.recording.load``
+reads such a file; ``mcap recover`` makes it a finished one).
 """
 
 from __future__ import annotations
+
+import time
 
 from mcap.writer import CompressionType, Writer
 
@@ -19,8 +24,10 @@ from bb_launch.msgdefs import full_definition, full_name
 class McapRecorder:
     """Write raw CDR messages of many topics into one MCAP file."""
 
-    def __init__(self, path: str, compression: str = 'zstd'):
+    def __init__(self, path: str, compression: str = 'zstd', flush_period: float = 1.0):
         self.path = path
+        self.flush_period = flush_period
+        self._flushed_at = time.monotonic()
         self._file = open(path, 'wb')
         comp = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                 'none': CompressionType.NONE}[compression]
@@ -57,6 +64,18 @@ class McapRecorder:
         self._writer.add_message(
             channel_id=self._channels[topic], log_time=int(log_time_ns), data=bytes(data),
             publish_time=int(publish_time_ns), sequence=self._sequence[topic])
+        self.maybe_flush()
+
+    def maybe_flush(self) -> None:
+        """:meth:`flush` if the last one is older than ``flush_period``."""
+        if time.monotonic() - self._flushed_at > self.flush_period:
+            self.flush()
+
+    def flush(self) -> None:
+        """Close the chunk in progress and hand everything written to the OS."""
+        if not self._closed:
+            self._writer.flush()
+            self._flushed_at = time.monotonic()
 
     def close(self) -> None:
         if not self._closed:

@@ -18,13 +18,53 @@ class Record:
 
 
 def load(path: str, topics=None) -> dict[str, list[Record]]:
-    """{topic: [Record, ...]} in log-time order."""
+    """{topic: [Record, ...]} in log-time order.
+
+    A file that was never finished (its writer was killed) has no summary and no index: it is
+    then read from the start up to its last complete chunk (:func:`load_unfinished`).
+    """
+    from mcap.exceptions import McapError
     from mcap_ros2.reader import read_ros2_messages
     out: dict[str, list[Record]] = defaultdict(list)
-    for m in read_ros2_messages(path, topics=topics):
-        out[m.channel.topic].append(Record(m.log_time_ns * 1e-9, m.publish_time_ns * 1e-9,
-                                           m.ros_msg))
+    try:
+        for m in read_ros2_messages(path, topics=topics):
+            out[m.channel.topic].append(Record(m.log_time_ns * 1e-9, m.publish_time_ns * 1e-9,
+                                               m.ros_msg))
+    except (McapError, EOFError, ValueError):
+        return load_unfinished(path, topics)
     return dict(out)
+
+
+def load_unfinished(path: str, topics=None) -> dict[str, list[Record]]:
+    """Every message of the complete chunks of an MCAP file read as a stream (in file order,
+    each topic sorted by log time), stopping quietly where the file ends mid-record."""
+    from mcap.exceptions import McapError
+    from mcap.reader import NonSeekingReader
+    from mcap_ros2.decoder import DecoderFactory
+    out: dict[str, list[Record]] = defaultdict(list)
+    with open(path, 'rb') as f:
+        reader = NonSeekingReader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        try:
+            for _schema, channel, message, msg in reader.iter_decoded_messages(
+                    topics=topics, log_time_order=False):
+                out[channel.topic].append(Record(message.log_time * 1e-9,
+                                                 message.publish_time * 1e-9, msg))
+        except (McapError, EOFError, ValueError):
+            pass   # the unfinished tail
+    for records in out.values():
+        records.sort(key=lambda r: r.log_time)
+    return dict(out)
+
+
+def is_finished(path: str) -> bool:
+    """True if the file has its footer and summary (closed by its writer)."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+    try:
+        with open(path, 'rb') as f:
+            return make_reader(f).get_summary() is not None
+    except (McapError, EOFError, ValueError):
+        return False
 
 
 def channel_types(path: str) -> dict[str, str]:

@@ -93,6 +93,22 @@ def _fmt(value, unit='', digits=2):
     return f'{value}{unit}'
 
 
+def bad_input_text(figures: dict) -> str:
+    """``N counted by the nodes (source counter n, ...); M stamps off sim time (topic m)``,
+    naming only the counters that are not zero."""
+    parts = [f"{source} {name} {n}" for source, counters in
+             sorted((figures.get('bad_inputs') or {}).items())
+             for name, n in sorted(counters.items()) if n]
+    text = f"{_fmt(figures.get('bad_inputs_total'))} counted by the nodes"
+    if parts:
+        text += ' (' + ', '.join(parts) + ')'
+    strange = figures.get('strange_stamps') or {}
+    text += f"; {figures.get('strange_stamps_total', 0)} stamps off sim time heard"
+    if strange:
+        text += ' (' + ', '.join(f'{t} {n}' for t, n in sorted(strange.items())) + ')'
+    return text
+
+
 def format_summary(figures: dict) -> str:
     """A few lines a person reads at a glance."""
     ended = figures.get('ended_by')
@@ -124,6 +140,8 @@ def format_summary(figures: dict) -> str:
         f"  lockstep        {_fmt(figures.get('lockstep_timeouts'))} timeouts;  "
         f"messages dropped {_fmt(figures.get('messages_dropped'))}",
     ]
+    if 'bad_inputs_total' in figures or figures.get('strange_stamps_total'):
+        lines.append(f'  bad input       {bad_input_text(figures)}')
     for s in figures.get('switches', []):
         lines.append(f"  switch          t = {s['time']:.2f} s -> {s['mode']}: "
                      f"{'ok' if s.get('ok') else 'FAILED ' + str(s.get('reason', ''))}")
