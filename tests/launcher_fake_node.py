@@ -6,7 +6,8 @@ ROLE sim publishes /clock, /sim/imu (orientation only) and /sim/tilt (a slow sin
 0.01 rad) every 5 ms of sim time as fast as it can; tilt_estimator answers each /sim/imu with
 /imu/data and /tilt (+0.001 rad); balance_controller answers each /tilt with /wheel_pwm; imu
 and encoders only offer their topics. ``--die-at`` makes the node exit with status 7 at that
-sim time (a crash, as the launcher sees it).
+sim time (a crash, as the launcher sees it). ``--real-time`` paces the sim at one sim second per
+wall second (about 2.5 x faster otherwise).
 """
 
 import math
@@ -37,6 +38,7 @@ def main():
     die_at = None
     if '--die-at' in sys.argv:
         die_at = float(sys.argv[sys.argv.index('--die-at') + 1])
+    real_time = '--real-time' in sys.argv
     rclpy.init(args=sys.argv)
     node = Node(NAMES[role])
     state = {'t': 0.0}
@@ -70,6 +72,7 @@ def main():
                              reliable)
     try:
         k = 0
+        t_start = None
         if role == 'sim':   # like a lockstep sim: start once the estimator and the monitor hear
             while rclpy.ok() and imu.get_subscription_count() < 2:
                 rclpy.spin_once(node, timeout_sec=0.05)
@@ -84,7 +87,11 @@ def main():
                 tilt.publish(Float64(data=0.01 * math.sin(t)))
                 state['t'] = t
                 rclpy.spin_once(node, timeout_sec=0.0)
-                time.sleep(0.002)
+                if real_time:
+                    t_start = time.monotonic() - t if t_start is None else t_start
+                    time.sleep(max(0.0, t_start + t - time.monotonic()))
+                else:
+                    time.sleep(0.002)
             else:
                 rclpy.spin_once(node, timeout_sec=0.01)
             if die_at is not None and state['t'] >= die_at:

@@ -49,6 +49,34 @@ def mapped(pid: int) -> set[str]:
     return out
 
 
+def lock_owners(directory: str = SHM_DIR) -> dict[str, set[int]]:
+    """{base name: pids holding one of its lock files}, from /proc/locks (flock entries)."""
+    by_inode = {}
+    try:
+        names = os.listdir(directory)
+    except OSError:
+        return {}
+    for name in names:
+        base = base_name(name)
+        if base and name != base:
+            with contextlib.suppress(OSError):
+                by_inode[os.stat(os.path.join(directory, name)).st_ino] = base
+    out: dict[str, set[int]] = {}
+    try:
+        with open('/proc/locks', encoding='utf-8') as f:
+            for line in f:
+                parts = line.split()
+                if len(parts) < 6 or parts[1] != 'FLOCK':
+                    continue
+                with contextlib.suppress(ValueError):
+                    pid, inode = int(parts[4]), int(parts[5].rsplit(':', 1)[-1])
+                    if inode in by_inode:
+                        out.setdefault(by_inode[inode], set()).add(pid)
+    except OSError:
+        pass
+    return out
+
+
 def _held(path: str) -> bool:
     """True if a living process holds a lock on ``path`` (we could not take it)."""
     try:

@@ -1,0 +1,271 @@
+"""Fault injection against the launcher's verdict (issue 13): strange stamps, a node ended by a
+signal, the launcher itself killed.
+
+The stamp faults run the stand-in graph (tests/launcher_fake_node.py), whose nodes ignore the
+injected messages, so the verdict is the launcher's alone; the signal faults run the real nodes
+in lockstep. An injector (its own rclpy context in a thread of the test) waits for a sim time on
+/clock and publishes messages with the stamps under test beside the graph's own publisher.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import psutil
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SCRIPTS = os.path.join(os.path.dirname(HERE), 'scripts')
+sys.path.insert(0, SCRIPTS)
+
+import balance  # noqa: E402
+from bb_launch import recording, shm  # noqa: E402
+
+FAKE = [sys.executable, os.path.join(HERE, 'launcher_fake_node.py')]
+SAMPLE = 0.005    # s, the stand-in sim's period
+
+pytestmark = pytest.mark.timeout(240)
+
+
+def fake_commands():
+    """The stand-in graph, its sim in real time: the injector has seconds to be matched."""
+    cmds = {name: FAKE + [name] for name in balance.NODE_NAMES}
+    cmds['sim'] = FAKE + ['sim', '--real-time']
+    return cmds
+
+
+def stamp_of(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+class Injector(threading.Thread):
+    """Publishes ``count`` messages on ``topic`` once /clock reaches ``at``, each stamped
+    ``stamp(t)`` for the sim time t it is sent at (a function, so that "100 s ahead" and "0"
+    are both expressible). ``sent`` holds the stamps it used."""
+
+    def __init__(self, domain: int, topic: str, at: float, stamp, count: int = 3):
+        super().__init__(daemon=True)
+        self.domain, self.topic, self.at, self.stamp, self.count = domain, topic, at, stamp, count
+        self.sent: list[float] = []
+        self.error = None
+        self._done = threading.Event()
+
+    def stop(self):
+        self._done.set()
+        self.join(timeout=10)
+
+    def _message(self, stamp: float):
+        from sensor_msgs.msg import Imu, JointState
+        msg = Imu() if self.topic == '/imu/data_raw' else JointState()
+        if isinstance(msg, JointState):
+            msg.name = ['left_wheel_joint', 'right_wheel_joint']
+            msg.position, msg.velocity = [0.0, 0.0], [0.0, 0.0]
+        sec = int(stamp // 1)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, int(round((stamp - sec) * 1e9))
+        return msg
+
+    def run(self):
+        try:
+            self._run()
+        except Exception as exc:  # noqa: BLE001 - reported by the test
+            self.error = exc
+
+    def _run(self):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import Imu, JointState
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=self.domain)
+        try:
+            node = rclpy.create_node('bb_fault_injector', context=ctx)
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(node)
+            now = [0.0]
+            node.create_subscription(
+                Clock, '/clock', lambda m: now.__setitem__(0, m.clock.sec + m.clock.nanosec * 1e-9),
+                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+            pub = node.create_publisher(Imu if self.topic == '/imu/data_raw' else JointState,
+                                        self.topic, qos_profile_sensor_data)
+            last = None
+            while not self._done.is_set() and len(self.sent) < self.count:
+                ex.spin_once(timeout_sec=0.01)
+                if now[0] >= self.at and now[0] != last:
+                    last = now[0]
+                    stamp = self.stamp(now[0])
+                    pub.publish(self._message(stamp))
+                    self.sent.append(stamp)
+            while not self._done.is_set():   # stay matched until the run ends
+                ex.spin_once(timeout_sec=0.05)
+            node.destroy_node()
+        finally:
+            ctx.try_shutdown()
+
+
+def run_with(ros_domain, tmp_path, topic, at, stamp, duration=4.0):
+    path = str(tmp_path / 'run.mcap')
+    inj = Injector(ros_domain, topic, at, stamp)
+    inj.start()
+    try:
+        result = balance.run(commands=fake_commands(), duration=duration, domain_id=ros_domain,
+                             record=path, quiet=True)
+    finally:
+        inj.stop()
+    assert inj.error is None, inj.error
+    assert inj.sent, f'the injector never reached t = {at} s' + result.summary
+    return result, path, inj
+
+
+def assert_full_clean_run(result, duration):
+    """The verdict of a run that went its whole duration: exit 0, and the samples prove it."""
+    assert result.exit_code == balance.EXIT_OK and result.ended_by == 'duration', result.summary
+    last_truth = result.series.true_tilt[-1][0]
+    assert last_truth >= duration - 2 * SAMPLE, (
+        f'the last truth sample heard is at {last_truth:.3f} s of a {duration} s run: the run '
+        f'ended early' + result.summary)
+
+
+@pytest.mark.parametrize('topic', ['/imu/data_raw', '/joint_states'])
+def test_a_stamp_100_s_ahead_neither_ends_the_run_nor_fools_the_verdict(ros_domain, tmp_path,
+                                                                        topic):
+    duration = 4.0
+    result, path, inj = run_with(ros_domain, tmp_path, topic, at=2.0,
+                                 stamp=lambda t: t + 100.0, duration=duration)
+    assert_full_clean_run(result, duration)
+    assert result.figures['sim_time'] == pytest.approx(duration, abs=1e-6), result.summary
+    counted = result.figures['strange_stamps'].get(topic, 0)
+    assert counted >= 1, f'{len(inj.sent)} sent, {counted} counted' + result.summary
+    assert 'stamps off sim time heard' in result.summary, result.summary
+    records = recording.load(path, topics=[topic]).get(topic, [])
+    ahead = [r for r in records if stamp_of(r.msg) > 50.0]
+    assert len(ahead) == counted, (len(ahead), counted)
+    # recorded as they came, at the sim time they were heard
+    assert all(r.log_time <= duration + 0.1 and r.publish_time > 50.0 for r in ahead), \
+        [(r.log_time, r.publish_time) for r in ahead]
+
+
+@pytest.mark.parametrize('topic,back', [('/imu/data_raw', 88.0), ('/joint_states', 5.0)])
+def test_stamps_far_in_the_past_are_recorded_and_counted(ros_domain, tmp_path, topic, back):
+    duration = 4.0
+    result, path, inj = run_with(ros_domain, tmp_path, topic, at=2.0,
+                                 stamp=lambda t: t - back, duration=duration)
+    assert_full_clean_run(result, duration)
+    counted = result.figures['strange_stamps'].get(topic, 0)
+    assert counted >= 1, f'{len(inj.sent)} sent, {counted} counted' + result.summary
+    assert recording.is_finished(path)
+    records = recording.load(path, topics=[topic]).get(topic, [])
+    old = [r for r in records if stamp_of(r.msg) < 0.0]
+    assert len(old) == counted, (len(old), counted, [stamp_of(r.msg) for r in records[:3]])
+    # a negative stamp cannot be an MCAP publish time: the log time stands in
+    assert all(r.publish_time == r.log_time for r in old)
+
+
+def test_a_stamp_of_zero_is_counted(ros_domain, tmp_path):
+    duration = 4.0
+    result, _, inj = run_with(ros_domain, tmp_path, '/imu/data_raw', at=2.0,
+                              stamp=lambda t: 0.0, duration=duration)
+    assert_full_clean_run(result, duration)
+    assert result.figures['strange_stamps'].get('/imu/data_raw', 0) >= 1, result.summary
+
+
+# -- signals -------------------------------------------------------------------------------------
+def _child(pid: int, needle: str, timeout: float) -> psutil.Process:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for c in psutil.Process(pid).children():
+            try:
+                if any(needle in part for part in c.cmdline()):
+                    return c
+            except psutil.NoSuchProcess:
+                continue
+        time.sleep(0.1)
+    raise AssertionError(f'no child {needle} of {pid} within {timeout} s')
+
+
+class ClockWatch:
+    """The newest /clock of a domain, heard by a node of the test's own context."""
+
+    def __init__(self, test_node):
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        self.node, self.executor = test_node
+        self.now = 0.0
+        self.node.create_subscription(
+            Clock, '/clock', lambda m: setattr(self, 'now', m.clock.sec + m.clock.nanosec * 1e-9),
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+
+    def wait(self, t: float, timeout: float, alive=lambda: True) -> None:
+        deadline = time.monotonic() + timeout
+        while self.now < t:
+            assert alive(), f'the run ended before sim time {t} s (at {self.now:.2f} s)'
+            assert time.monotonic() < deadline, f'sim time {self.now:.2f} s < {t} s'
+            self.executor.spin_once(timeout_sec=0.05)
+
+
+def test_sigterm_to_the_sim_mid_run_is_a_node_failure(ros_domain, ros_env, test_node):
+    """rclpy answers SIGTERM with a clean exit (status 0): still a failure, the sim named."""
+    clock = ClockWatch(test_node)
+    cmd = [sys.executable, os.path.join(SCRIPTS, 'balance.py'), '--lockstep', '--duration', '30',
+           '--domain-id', str(ros_domain)]
+    proc = subprocess.Popen(cmd, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+    try:
+        sim = _child(proc.pid, 'sim_node', 60)
+        clock.wait(1.5, 60, alive=lambda: proc.poll() is None)
+        sim.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == balance.EXIT_NODE_FAILED, out
+    assert 'NODE FAILED     sim: exited (status 0)' in out, out
+    assert 'ended by node_failed' in out and 'STAYED UP' not in out, out
+
+
+def test_sigkill_of_the_launcher_ends_its_nodes_and_leaves_a_readable_recording(
+        ros_domain, ros_env, test_node, tmp_path):
+    clock = ClockWatch(test_node)
+    path = str(tmp_path / 'run.mcap')
+    cmd = [sys.executable, os.path.join(SCRIPTS, 'balance.py'), '--lockstep', '--duration', '60',
+           '--domain-id', str(ros_domain), '--record', path, '--no-stop-on-fall']
+    proc = subprocess.Popen(cmd, env=ros_env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        _child(proc.pid, 'sim_node', 60)
+        clock.wait(3.0, 60, alive=lambda: proc.poll() is None)
+        nodes = psutil.Process(proc.pid).children()
+        pids = {n.pid for n in nodes}
+        owned = [b for b, owners in shm.lock_owners().items() if owners & pids]
+        proc.send_signal(signal.SIGKILL)
+        t0 = time.monotonic()
+        proc.wait(timeout=10)
+        gone, alive = psutil.wait_procs(nodes, timeout=10)
+        took = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    for p in alive:   # (never left behind, whatever the assertion says)
+        p.kill()
+    assert len(nodes) == 5, [n.cmdline()[:2] for n in nodes]
+    assert not alive, f'{len(alive)} of 5 nodes still running {took:.1f} s after the SIGKILL'
+    data = recording.load(path)    # unfinished file: read up to its last flushed chunk
+    counts = {t: len(v) for t, v in data.items()}
+    assert not recording.is_finished(path)
+    assert counts.get('/clock', 0) >= 200 and counts.get('/wheel_pwm', 0) >= 200, counts
+    last = max(r.msg.clock.sec + r.msg.clock.nanosec * 1e-9 for r in data['/clock'])
+    assert last >= 1.0, f'the recording ends at {last:.2f} s of sim time, the kill was after 3 s'
+    # the nodes got SIGTERM from the kernel and shut down cleanly: the shared-memory segments
+    # they owned (held the locks of) are gone (the launcher's own, killed outright, stay)
+    assert owned, 'no shared-memory segment owned by the nodes was seen'
+    left = [b for b in owned if not b.startswith('fastrtps_port')
+            and os.path.exists(os.path.join(shm.SHM_DIR, b))]
+    assert not left, f'segments of the dead nodes left in /dev/shm: {left}'
