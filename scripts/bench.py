@@ -5,6 +5,7 @@
     scripts/bench.py latency --rates 200 1000 --seconds 20
     scripts/bench.py simspeed | cost | estimation | control
     scripts/bench.py all --quick         # a tiny budget (the smoke test runs this)
+    scripts/bench.py soak --duration 600  # one long real-time run, memory per process
 
 Sub-commands (figures and definitions: docs/benchmarks.md):
 
@@ -16,7 +17,10 @@ Sub-commands (figures and definitions: docs/benchmarks.md):
 - ``estimation``: RMS / max tilt error of each estimator on a rig square wave and a balancing
   run with a drifting gyro bias (batch path);
 - ``control``: settle time, largest recoverable tilt (beside the full-voltage bound), largest
-  push, steady RMS tilt and duty, with ideal motors and with the seed's dead zone and backlash.
+  push, steady RMS tilt and duty, with ideal motors and with the seed's dead zone and backlash;
+- ``soak`` (not part of ``all``): one real-time run of the launcher (default 10 minutes of sim
+  time, ``--duration``), the RSS of the launcher and of every node sampled over time (growth in
+  MB per 100 s), the timeouts and drops from the nodes' status topics.
 
 Graph benchmarks take a ROS_DOMAIN_ID (``--domain``; default: a free one, leased machine-wide
 like the tests do) and keep DDS on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
@@ -40,6 +44,8 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 from bb_bench import common  # noqa: E402
 
 COMMANDS = ('latency', 'simspeed', 'cost', 'estimation', 'control')
+EXTRA_COMMANDS = ('soak',)   # run only when asked for by name
+SOAK_DURATION = 600.0        # s of sim time (real time: as many of wall time)
 RATES = (200.0, 1000.0)
 LATENCY_SECONDS = 20.0
 SIMSPEED_SECONDS = 10.0
@@ -221,6 +227,16 @@ def report_simspeed(res: dict) -> str:
     return s
 
 
+# ------------------------------------------------------------------------------------- soak
+def run_soak(domain: int | None = None, duration: float = SOAK_DURATION, period: float = 5.0,
+             progress=print) -> dict:
+    """One real-time run of ``duration`` sim seconds, memory per process over time."""
+    from bb_bench import soak
+    with common.Domain(domain) as dom:
+        return soak.run(dom.domain_id, duration=duration, period=period,
+                        warmup=min(20.0, 0.2 * duration), progress=progress)
+
+
 # ------------------------------------------------------------------------------ the rest
 def run_cost(quick: bool = False, progress=print) -> dict:
     from bb_bench import cost
@@ -247,7 +263,8 @@ def run_control(quick: bool = False, progress=print) -> dict:
 
 
 def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates=RATES,
-        seconds: float | None = None, executor: str = EXECUTOR, progress=print) -> dict:
+        seconds: float | None = None, executor: str = EXECUTOR, progress=print,
+        duration: float | None = None) -> dict:
     """Run the chosen benchmarks; returns ``{'machine': ..., name: figures, 'errors': ...}``."""
     from bb_bench import control, cost, estimation
     results = {'machine': common.machine(), 'errors': {}}
@@ -272,8 +289,14 @@ def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates
             elif name == 'control':
                 r = run_control(quick, progress)
                 reports[name] = control.report(r)
+            elif name == 'soak':
+                from bb_bench import soak
+                r = run_soak(domain, duration or (10.0 if quick else SOAK_DURATION),
+                             progress=progress)
+                reports[name] = soak.report(r)
             else:
-                raise ValueError(f'unknown benchmark {name!r}: one of {COMMANDS}')
+                raise ValueError(f'unknown benchmark {name!r}: one of '
+                                 f'{COMMANDS + EXTRA_COMMANDS}')
             r['wall_s'] = time.monotonic() - t0
             results[name] = r
         except Exception as exc:  # noqa: BLE001 - report and go on with the others
@@ -300,7 +323,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter,
                                 epilog='See docs/benchmarks.md for the figures and methods.')
-    p.add_argument('command', choices=COMMANDS + ('all',), help='which benchmark')
+    p.add_argument('command', choices=COMMANDS + EXTRA_COMMANDS + ('all',),
+                   help='which benchmark (all: every one but soak)')
     p.add_argument('--quick', action='store_true', help='tiny budget (seconds), rough figures')
     p.add_argument('--domain', type=int, default=None,
                    help='ROS_DOMAIN_ID for graph benchmarks (default: a free one, leased)')
@@ -311,12 +335,15 @@ def main(argv=None) -> int:
                         f'simspeed: sim seconds (default {SIMSPEED_SECONDS:g})')
     p.add_argument('--executor', choices=('events', 'single'), default=EXECUTOR,
                    help=f'executor of every node and relay (BB_EXECUTOR; default {EXECUTOR})')
+    p.add_argument('--duration', type=float, default=None,
+                   help=f'soak: sim seconds of the run (default {SOAK_DURATION:g})')
     p.add_argument('--json', metavar='FILE', help='write every figure as JSON')
     a = p.parse_args(argv)
     commands = COMMANDS if a.command == 'all' else (a.command,)
     m = common.machine()
     print(f'machine: {common.format_machine(m)}')
-    res = run(commands, a.quick, a.domain, a.rates, a.seconds, a.executor)
+    res = run(commands, a.quick, a.domain, a.rates, a.seconds, a.executor,
+              duration=a.duration)
     print()
     for name in commands:
         print(f'== {name} ' + '=' * (70 - len(name)))

@@ -96,6 +96,22 @@ def test_control_smoke():
     assert 'bound' in control.report(res)
 
 
+@pytest.mark.timeout(240)
+def test_soak_smoke(ros_domain):
+    from bb_bench import soak
+    res = bench.run_soak(ros_domain, duration=5.0, period=1.0, progress=_quiet)
+    assert res['exit_code'] in (0, 1), res['summary']   # ran (a fall is a figure, not an error)
+    assert res['sim_time'] and res['sim_time'] > 0.3, res
+    names = set(res['memory'])
+    assert {'launcher', 'sim', 'imu', 'encoders', 'tilt_estimator',
+            'balance_controller'} <= names, names
+    for name, m in res['memory'].items():
+        assert 0.0 < m['first_mb'] and m['samples'] >= 1, (name, m)
+    assert res['lockstep_timeouts'] is not None and res['messages_dropped'] is not None, res
+    text = soak.report(res)
+    assert 'growth MB / 100 s' in text and 'lockstep timeouts' in text, text
+
+
 def test_main_rejects_an_unknown_command(capsys):
     with pytest.raises(SystemExit):
         bench.main(['nonsense'])

@@ -198,3 +198,85 @@ def test_figures_of_a_fall():
     assert not f['stayed_up'] and f['settle_time'] is None
     text = summary.format_summary({**f, 'ended_by': 'fell'})
     assert 'FELL at t = 0.85 s' in text
+
+
+def test_samples_read_like_a_list_of_tuples():
+    from bb_launch.monitor import Samples
+    s = Samples(2)
+    assert len(s) == 0 and list(s) == []
+    for i in range(5):
+        s.append((i * 0.005, -0.1 * i))
+    assert len(s) == 5 and s[0] == (0.0, 0.0) and s[-1] == (0.02, -0.4)
+    assert s[1:3] == [(0.005, -0.1), (0.01, -0.2)]
+    assert [t for t, _ in s] == [0.0, 0.005, 0.01, 0.015, 0.02]
+    series = Series()
+    series.true_tilt.append((0.3, 0.01))
+    series.pwm.append((0.3, 0.5, -0.5))
+    assert list(series.pwm) == [(0.3, 0.5, -0.5)] and series.true_tilt[-1][1] == 0.01
+
+
+def test_bad_input_counters_are_picked_by_name_per_source():
+    status = {
+        '/sim/status': {'data.refused_commands': 3, 'data.commands': 600, 'data.held': False,
+                        'data.clipped_commands': 0, 'data.loop.missed': 4},
+        '/balance_controller/status': {'data.counters.saturated': 13, 'data.mode': 'lqr'},
+        '/diagnostics': {'dropped_nonfinite': 9},   # merged view: replaced by the per-name one
+    }
+    diagnostics = {'/tilt_estimator': {'dropped_nonfinite': 1, 'dropped_stale_stamp': 2,
+                                       'received': 500, 'initialised': 'true'},
+                   '/encoders': {'malformed_joint_states': 4, 'level': 0}}
+    bad = balance.bad_input_counters(status, diagnostics)
+    assert bad == {'/sim/status': {'refused_commands': 3, 'clipped_commands': 0},
+                   '/diagnostics /tilt_estimator': {'dropped_nonfinite': 1,
+                                                    'dropped_stale_stamp': 2},
+                   '/diagnostics /encoders': {'malformed_joint_states': 4}}, bad
+    figures = {'bad_inputs': bad, 'bad_inputs_total': 10,
+               'strange_stamps': {'/imu/data_raw': 2}, 'strange_stamps_total': 2}
+    text = summary.bad_input_text(figures)
+    assert text.startswith('10 counted by the nodes (') and 'clipped' not in text, text
+    assert '/sim/status refused_commands 3' in text and '(/imu/data_raw 2)' in text, text
+
+
+def test_an_unfinished_recording_is_read_up_to_its_last_flushed_chunk(tmp_path):
+    import shutil
+    from std_msgs.msg import Float64
+    from rclpy.serialization import serialize_message
+    from bb_launch import recording
+    path, copy = str(tmp_path / 'a.mcap'), str(tmp_path / 'killed.mcap')
+    with McapRecorder(path, flush_period=1e9) as rec:
+        rec.add_topic('/tilt', 'std_msgs/msg/Float64')
+        for i in range(100):
+            rec.write('/tilt', serialize_message(Float64(data=float(i))), i * 1000, i * 1000)
+        rec.flush()
+        for i in range(100, 150):   # in the chunk in progress: lost with the writer
+            rec.write('/tilt', serialize_message(Float64(data=float(i))), i * 1000, i * 1000)
+        shutil.copy(path, copy)     # what a SIGKILL now would leave
+    assert recording.is_finished(path) and not recording.is_finished(copy)
+    assert [r.msg.data for r in recording.load(copy)['/tilt']] == [float(i) for i in range(100)]
+    assert len(recording.load(path)['/tilt']) == 150
+
+
+def test_shm_clean_removes_only_file_sets_nobody_holds(tmp_path):
+    import fcntl
+    from bb_launch import shm
+    d = str(tmp_path)
+    for base in ('fastrtps_0123456789abcdef', 'fastrtps_fedcba9876543210', 'fastrtps_port7411'):
+        for suffix in ('', '_el'):
+            open(os.path.join(d, base + suffix), 'w').close()
+    open(os.path.join(d, 'sem.fastrtps_port7411_mutex'), 'w').close()
+    open(os.path.join(d, 'fastrtps_port7413'), 'w').close()        # no lock file left: stale
+    open(os.path.join(d, 'other_file'), 'w').close()
+    held = open(os.path.join(d, 'fastrtps_fedcba9876543210_el'))
+    fcntl.flock(held, fcntl.LOCK_EX)     # a live owner
+    try:
+        removed = shm.clean(['fastrtps_0123456789abcdef', 'fastrtps_fedcba9876543210',
+                             'fastrtps_port7411', 'fastrtps_port7413'], directory=d)
+    finally:
+        held.close()
+    assert sorted(os.path.basename(p) for p in removed) == [
+        'fastrtps_0123456789abcdef', 'fastrtps_0123456789abcdef_el', 'fastrtps_port7411',
+        'fastrtps_port7411_el', 'fastrtps_port7413', 'sem.fastrtps_port7411_mutex']
+    assert sorted(os.listdir(d)) == ['fastrtps_fedcba9876543210',
+                                     'fastrtps_fedcba9876543210_el', 'other_file']
+    assert shm.base_name('/dev/shm/fastrtps_port7411_el') == 'fastrtps_port7411'
+    assert shm.base_name('sem.fastrtps_port7411_mutex') is None
