@@ -941,7 +941,9 @@ class _Launch:
 
 
 #: A node's counter of bad input: an integer whose name (the last part of its key in a status
-#: topic or a /diagnostics entry) contains one of these words.
+#: topic or a /diagnostics entry) starts with one of these words, or contains one of the first
+#: three (``dropped_stale_stamp``, ``malformed_joint_states``, ``imu_dropped``; not the
+#: controller's ``zero_stale_estimate``, a timeout).
 BAD_INPUT_WORDS = ('dropped', 'refused', 'rejected', 'clipped', 'foreign', 'invalid',
                    'malformed', 'nonfinite', 'free_fall', 'freefall', 'stale')
 
@@ -959,8 +961,9 @@ def bad_input_counters(status: dict, diagnostics: dict) -> dict:
         found = {}
         for key, value in values.items():
             name = key.rsplit('.', 1)[-1].lower()
-            if isinstance(value, int) and not isinstance(value, bool) and \
-                    any(w in name for w in BAD_INPUT_WORDS):
+            if isinstance(value, int) and not isinstance(value, bool) and (
+                    any(name.startswith(w) for w in BAD_INPUT_WORDS)
+                    or any(w in name for w in BAD_INPUT_WORDS[:3])):
                 found[key.rsplit('.', 1)[-1]] = value
         if found:
             out[source] = found

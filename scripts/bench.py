@@ -229,12 +229,13 @@ def report_simspeed(res: dict) -> str:
 
 # ------------------------------------------------------------------------------------- soak
 def run_soak(domain: int | None = None, duration: float = SOAK_DURATION, period: float = 5.0,
-             progress=print) -> dict:
-    """One real-time run of ``duration`` sim seconds, memory per process over time."""
+             lockstep: bool = False, progress=print) -> dict:
+    """One real-time (or lockstep) run of ``duration`` sim seconds, memory per process."""
     from bb_bench import soak
     with common.Domain(domain) as dom:
         return soak.run(dom.domain_id, duration=duration, period=period,
-                        warmup=min(20.0, 0.2 * duration), progress=progress)
+                        warmup=min(20.0, 0.2 * duration), lockstep=lockstep,
+                        progress=progress)
 
 
 # ------------------------------------------------------------------------------ the rest

@@ -219,7 +219,8 @@ def test_bad_input_counters_are_picked_by_name_per_source():
     status = {
         '/sim/status': {'data.refused_commands': 3, 'data.commands': 600, 'data.held': False,
                         'data.clipped_commands': 0, 'data.loop.missed': 4},
-        '/balance_controller/status': {'data.counters.saturated': 13, 'data.mode': 'lqr'},
+        '/balance_controller/status': {'data.counters.saturated': 13, 'data.mode': 'lqr',
+                                       'data.counters.zero_stale_estimate': 10},
         '/diagnostics': {'dropped_nonfinite': 9},   # merged view: replaced by the per-name one
     }
     diagnostics = {'/tilt_estimator': {'dropped_nonfinite': 1, 'dropped_stale_stamp': 2,

@@ -49,14 +49,16 @@ def slope_per_100s(samples) -> float | None:
 
 
 def run(domain: int, duration: float = 600.0, period: float = 5.0, warmup: float = 20.0,
-        extra_args=(), progress=print) -> dict:
-    """Run the graph for ``duration`` sim seconds (real time) and sample memory."""
+        lockstep: bool = False, extra_args=(), progress=print) -> dict:
+    """Run the graph for ``duration`` sim seconds (real time unless ``lockstep``) and sample
+    memory. The run goes on after a fall (``--no-stop-on-fall``): the soak is of the software;
+    whether the robot stayed up is in the summary."""
     import psutil
     out_dir = tempfile.mkdtemp(prefix='bb-soak-')
     summary_path = os.path.join(out_dir, 'summary.json')
     cmd = [sys.executable, os.path.join(SCRIPTS, 'balance.py'), '--duration', f'{duration:g}',
            '--domain-id', str(domain), '--summary-json', summary_path, '--arm-time', '0.3',
-           *extra_args]
+           '--no-stop-on-fall', *(['--lockstep'] if lockstep else []), *extra_args]
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     progress(f'soak: {" ".join(cmd[1:])}')
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -99,7 +101,8 @@ def run(domain: int, duration: float = 600.0, period: float = 5.0, warmup: float
                         'max_mb': max(v for _, v in samples), 'samples': len(samples),
                         'slope_mb_per_100s': slope_per_100s(steady)}
     status = figures.get('status', {})
-    return {'duration': duration, 'wall_s': wall, 'exit_code': proc.returncode,
+    return {'duration': duration, 'wall_s': wall, 'lockstep': lockstep,
+            'fell_at': figures.get('fell_at'), 'exit_code': proc.returncode,
             'ended_by': figures.get('ended_by'), 'sim_time': figures.get('sim_time'),
             'memory': memory, 'rss': rss,
             'lockstep_timeouts': figures.get('lockstep_timeouts'),
@@ -123,7 +126,8 @@ def report(res: dict) -> str:
     s = table(rows, ['process', 'RSS first MB', 'RSS last MB', 'RSS max MB',
                      'growth MB / 100 s', 'samples'])
     s += (f"\nrun: {res['duration']:g} s of sim time asked, {f(res['sim_time'], 2)} s run, "
-          f"ended by {res['ended_by']}, exit {res['exit_code']}, {res['wall_s']:.0f} s wall")
+          f"{'lockstep' if res['lockstep'] else 'real time'}, ended by {res['ended_by']}, exit "
+          f"{res['exit_code']}, fell at {f(res['fell_at'], 2)} s, {res['wall_s']:.0f} s wall")
     s += (f"\nsim: lockstep timeouts {res['lockstep_timeouts']}, command timeouts "
           f"{res['command_timeouts']}; controller: {res['controller_timeouts'] or 'n/a'}")
     s += (f"\ndrops: messages dropped {res['messages_dropped']}; bad inputs counted by the "
