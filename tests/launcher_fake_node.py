@@ -3,13 +3,15 @@
     python launcher_fake_node.py ROLE [--die-at SIM_SECONDS] --ros-args ...
 
 ROLE sim publishes /clock, /sim/imu (orientation only) and /sim/tilt (a slow sine around
-0.01 rad) every 5 ms of sim time as fast as it can; tilt_estimator answers each /sim/imu with
+0.01 rad) every 5 ms of sim time as fast as it can, and a JSON /sim/status every 0.1 s that
+says it released the body at 0.3 s; tilt_estimator answers each /sim/imu with
 /imu/data and /tilt (+0.001 rad); balance_controller answers each /tilt with /wheel_pwm; imu
 and encoders only offer their topics. ``--die-at`` makes the node exit with status 7 at that
 sim time (a crash, as the launcher sees it). ``--real-time`` paces the sim at one sim second per
 wall second (about 2.5 x faster otherwise).
 """
 
+import json
 import math
 import sys
 import time
@@ -19,7 +21,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray, String
 
 NAMES = {'sim': 'sim', 'imu': 'imu', 'encoders': 'encoders',
          'tilt_estimator': 'tilt_estimator', 'balance_controller': 'balance_controller'}
@@ -47,6 +49,7 @@ def main():
         clock = node.create_publisher(Clock, '/clock', reliable)
         tilt = node.create_publisher(Float64, '/sim/tilt', qos_profile_sensor_data)
         imu = node.create_publisher(Imu, '/sim/imu', qos_profile_sensor_data)
+        status = node.create_publisher(String, '/sim/status', 10)
     elif role == 'imu':       # publishers only: the launcher waits to be matched with them
         node.create_publisher(Imu, '/imu/data_raw', qos_profile_sensor_data)
     elif role == 'encoders':
@@ -85,6 +88,10 @@ def main():
                 clock.publish(msg)
                 imu.publish(oriented(msg.clock, 0.01 * math.sin(t)))
                 tilt.publish(Float64(data=0.01 * math.sin(t)))
+                if k % 20 == 0:
+                    status.publish(String(data=json.dumps({
+                        'released_at': 0.3 if t >= 0.3 else None,
+                        'release': 'released' if t >= 0.3 else 'held', 'lockstep_timeouts': 0})))
                 state['t'] = t
                 rclpy.spin_once(node, timeout_sec=0.0)
                 if real_time:
