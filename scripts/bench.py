@@ -5,6 +5,7 @@
     scripts/bench.py latency --rates 200 1000 --seconds 20
     scripts/bench.py simspeed | cost | estimation | control
     scripts/bench.py all --quick         # a tiny budget (the smoke test runs this)
+    scripts/bench.py soak --duration 600  # one long real-time run, memory per process
 
 Sub-commands (figures and definitions: docs/benchmarks.md):
 
@@ -17,9 +18,12 @@ Sub-commands (figures and definitions: docs/benchmarks.md):
   run with a drifting gyro bias (batch path);
 - ``control``: settle time, largest recoverable tilt (beside the full-voltage bound), largest
   push, steady RMS tilt and duty, with ideal motors and with the seed's dead zone and backlash;
-- ``live``: the README's shell recipe and the launcher's real-time default, ``--runs`` times
+- ``live`` (not part of ``all``): the README's shell recipe and the launcher's default, ``--runs`` times
   each, idle and with one core busy (stayed-up counts), and a live run with ``ros2`` commands
-  against the graph (stale-estimate cuts beside a quiet run). Not part of ``all``.
+  against the graph (stale-estimate cuts beside a quiet run).
+- ``soak`` (not part of ``all``): one real-time run of the launcher (default 10 minutes of sim
+  time, ``--duration``), the RSS of the launcher and of every node sampled over time (growth in
+  MB per 100 s), the timeouts and drops from the nodes' status topics.
 
 Graph benchmarks take a ROS_DOMAIN_ID (``--domain``; default: a free one, leased machine-wide
 like the tests do) and keep DDS on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
@@ -43,6 +47,8 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 from bb_bench import common  # noqa: E402
 
 COMMANDS = ('latency', 'simspeed', 'cost', 'estimation', 'control')
+EXTRA_COMMANDS = ('soak', 'live')   # run only when asked for by name
+SOAK_DURATION = 600.0        # s of sim time (real time: as many of wall time)
 RATES = (200.0, 1000.0)
 LATENCY_SECONDS = 20.0
 SIMSPEED_SECONDS = 10.0
@@ -226,6 +232,17 @@ def report_simspeed(res: dict) -> str:
     return s
 
 
+# ------------------------------------------------------------------------------------- soak
+def run_soak(domain: int | None = None, duration: float = SOAK_DURATION, period: float = 5.0,
+             lockstep: bool = False, progress=print) -> dict:
+    """One real-time (or lockstep) run of ``duration`` sim seconds, memory per process."""
+    from bb_bench import soak
+    with common.Domain(domain) as dom:
+        return soak.run(dom.domain_id, duration=duration, period=period,
+                        warmup=min(20.0, 0.2 * duration), lockstep=lockstep,
+                        progress=progress)
+
+
 # ------------------------------------------------------------------------------ the rest
 def run_cost(quick: bool = False, progress=print) -> dict:
     from bb_bench import cost
@@ -262,7 +279,7 @@ def run_live(domain: int | None, runs: int, seconds: float, progress=print) -> d
 
 def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates=RATES,
         seconds: float | None = None, executor: str = EXECUTOR, progress=print,
-        runs: int = LIVE_RUNS) -> dict:
+        runs: int = LIVE_RUNS, duration: float | None = None) -> dict:
     """Run the chosen benchmarks; returns ``{'machine': ..., name: figures, 'errors': ...}``."""
     from bb_bench import control, cost, estimation
     results = {'machine': common.machine(), 'errors': {}}
@@ -291,8 +308,14 @@ def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates
                 r = run_live(domain, runs, seconds or (5.0 if quick else LIVE_CLI_SECONDS),
                              progress)
                 reports[name] = r.pop('report')
+            elif name == 'soak':
+                from bb_bench import soak
+                r = run_soak(domain, duration or (10.0 if quick else SOAK_DURATION),
+                             progress=progress)
+                reports[name] = soak.report(r)
             else:
-                raise ValueError(f'unknown benchmark {name!r}: one of {COMMANDS}')
+                raise ValueError(f'unknown benchmark {name!r}: one of '
+                                 f'{COMMANDS + EXTRA_COMMANDS}')
             r['wall_s'] = time.monotonic() - t0
             results[name] = r
         except Exception as exc:  # noqa: BLE001 - report and go on with the others
@@ -319,7 +342,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter,
                                 epilog='See docs/benchmarks.md for the figures and methods.')
-    p.add_argument('command', choices=COMMANDS + ('live', 'all'), help='which benchmark')
+    p.add_argument('command', choices=COMMANDS + EXTRA_COMMANDS + ('all',),
+                   help='which benchmark (all: every one but soak and live)')
     p.add_argument('--runs', type=int, default=LIVE_RUNS,
                    help=f'live: runs of each kind and load (default {LIVE_RUNS})')
     p.add_argument('--quick', action='store_true', help='tiny budget (seconds), rough figures')
@@ -332,12 +356,15 @@ def main(argv=None) -> int:
                         f'simspeed: sim seconds (default {SIMSPEED_SECONDS:g})')
     p.add_argument('--executor', choices=('events', 'single'), default=EXECUTOR,
                    help=f'executor of every node and relay (BB_EXECUTOR; default {EXECUTOR})')
+    p.add_argument('--duration', type=float, default=None,
+                   help=f'soak: sim seconds of the run (default {SOAK_DURATION:g})')
     p.add_argument('--json', metavar='FILE', help='write every figure as JSON')
     a = p.parse_args(argv)
     commands = COMMANDS if a.command == 'all' else (a.command,)
     m = common.machine()
     print(f'machine: {common.format_machine(m)}')
-    res = run(commands, a.quick, a.domain, a.rates, a.seconds, a.executor, runs=a.runs)
+    res = run(commands, a.quick, a.domain, a.rates, a.seconds, a.executor, runs=a.runs,
+              duration=a.duration)
     print()
     for name in commands:
         print(f'== {name} ' + '=' * (70 - len(name)))

@@ -3,12 +3,15 @@
     python launcher_fake_node.py ROLE [--die-at SIM_SECONDS] --ros-args ...
 
 ROLE sim publishes /clock, /sim/imu (orientation only) and /sim/tilt (a slow sine around
-0.01 rad) every 5 ms of sim time as fast as it can; tilt_estimator answers each /sim/imu with
+0.01 rad) every 5 ms of sim time as fast as it can, and a JSON /sim/status every 0.1 s that
+says it released the body at 0.3 s; tilt_estimator answers each /sim/imu with
 /imu/data and /tilt (+0.001 rad); balance_controller answers each /tilt with /wheel_pwm; imu
 and encoders only offer their topics. ``--die-at`` makes the node exit with status 7 at that
-sim time (a crash, as the launcher sees it).
+sim time (a crash, as the launcher sees it). ``--real-time`` paces the sim at one sim second per
+wall second (about 2.5 x faster otherwise).
 """
 
+import json
 import math
 import sys
 import time
@@ -18,7 +21,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray, String
 
 NAMES = {'sim': 'sim', 'imu': 'imu', 'encoders': 'encoders',
          'tilt_estimator': 'tilt_estimator', 'balance_controller': 'balance_controller'}
@@ -37,6 +40,7 @@ def main():
     die_at = None
     if '--die-at' in sys.argv:
         die_at = float(sys.argv[sys.argv.index('--die-at') + 1])
+    real_time = '--real-time' in sys.argv
     rclpy.init(args=sys.argv)
     node = Node(NAMES[role])
     state = {'t': 0.0}
@@ -45,6 +49,7 @@ def main():
         clock = node.create_publisher(Clock, '/clock', reliable)
         tilt = node.create_publisher(Float64, '/sim/tilt', qos_profile_sensor_data)
         imu = node.create_publisher(Imu, '/sim/imu', qos_profile_sensor_data)
+        status = node.create_publisher(String, '/sim/status', 10)
     elif role == 'imu':       # publishers only: the launcher waits to be matched with them
         node.create_publisher(Imu, '/imu/data_raw', qos_profile_sensor_data)
     elif role == 'encoders':
@@ -70,6 +75,7 @@ def main():
                              reliable)
     try:
         k = 0
+        t_start = None
         if role == 'sim':   # like a lockstep sim: start once the estimator and the monitor hear
             while rclpy.ok() and imu.get_subscription_count() < 2:
                 rclpy.spin_once(node, timeout_sec=0.05)
@@ -82,9 +88,17 @@ def main():
                 clock.publish(msg)
                 imu.publish(oriented(msg.clock, 0.01 * math.sin(t)))
                 tilt.publish(Float64(data=0.01 * math.sin(t)))
+                if k % 20 == 0:
+                    status.publish(String(data=json.dumps({
+                        'released_at': 0.3 if t >= 0.3 else None,
+                        'release': 'released' if t >= 0.3 else 'held', 'lockstep_timeouts': 0})))
                 state['t'] = t
                 rclpy.spin_once(node, timeout_sec=0.0)
-                time.sleep(0.002)
+                if real_time:
+                    t_start = time.monotonic() - t if t_start is None else t_start
+                    time.sleep(max(0.0, t_start + t - time.monotonic()))
+                else:
+                    time.sleep(0.002)
             else:
                 rclpy.spin_once(node, timeout_sec=0.01)
             if die_at is not None and state['t'] >= die_at:
