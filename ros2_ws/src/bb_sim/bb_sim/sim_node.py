@@ -233,10 +233,11 @@ class SimNode(Node):
         self._status_pub = self.create_publisher(String, '/sim/status', 10)
         self._cmd_sub = self.create_subscription(Float64MultiArray, '/wheel_pwm', self._on_wheel_pwm,
                                  command_qos)
-        for topic in ready_topics:
+        self._ready_subs = [
             self.create_subscription(DiagnosticArray, topic,
                                      lambda msg, topic=topic: self._on_ready(topic, msg),
                                      ready_qos())
+            for topic in ready_topics]
         self.create_service(Trigger, '/sim/reset', self._on_reset)
         self.create_service(Trigger, '/sim/push', self._on_push)
 
@@ -523,6 +524,33 @@ class SimNode(Node):
                 f'lockstep: /sim/imu, /sim/joint_states and /wheel_pwm not all connected after '
                 f'{timeout:g} s; stepping anyway')
 
+    def _wait_for_ready_links(self, timeout: float = STARTUP_WAIT) -> None:
+        """Real time: before the first sample, wait until every readiness topic is connected.
+
+        DDS discovery takes seconds here; a sim that started its clock before it could hear the
+        estimator and the controller would learn of their readiness late, and release the body
+        after the controller armed (it arms ``arm_delay`` after it became ready, when the hand
+        should let go). So sim time starts once each ``ready_topics`` topic has a matched
+        publisher (up to ``timeout`` wall seconds, then anyway, with a warning).
+        """
+        deadline = time.monotonic() + timeout
+        next_note = time.monotonic()
+        while not self._stop and time.monotonic() < deadline:
+            missing = [s.topic_name for s in self._ready_subs if s.get_publisher_count() == 0]
+            if not missing:
+                return
+            if time.monotonic() >= next_note:
+                next_note = time.monotonic() + 1.0
+                self._status_pub.publish(String(data=json.dumps(
+                    {'held': True, 'released_at': None, 'sim_time': 0.0,
+                     'release': 'waiting for the graph: nothing publishes '
+                                + ', '.join(missing)})))
+            time.sleep(0.01)
+        if not self._stop:
+            self.get_logger().warn(
+                f'real time: no publisher on {", ".join(missing)} after {timeout:g} s; '
+                f'starting the clock anyway (the body stays held until they say ready)')
+
     def _run(self) -> None:
         plant = self.plant
         rate = self.cfg['physics_rate']
@@ -531,6 +559,8 @@ class SimNode(Node):
             self._start_episode()
             if self.cfg['lockstep']:
                 self._wait_for_graph()
+            else:
+                self._wait_for_ready_links()
             wall0, sim0 = time.monotonic(), self._now_ns
             status_wall, status_sim = wall0, self._now_ns
             next_status_ns = self._now_ns

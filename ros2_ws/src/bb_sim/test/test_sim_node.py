@@ -82,7 +82,8 @@ def test_real_time_publishes_every_topic_at_the_sensor_rate(ros_env, test_node):
     node, executor = test_node
     probe = Probe(node)
     with start_node('bb_sim', 'sim_node', ros_env,
-                    params={'sensor_rate': 200.0, 'status_period': 0.2}) as proc:
+                    params={'sensor_rate': 200.0, 'status_period': 0.2,
+                            'wait_for_ready': False}) as proc:
         wait_for(lambda: len(probe.imu) >= 300, 30.0, executor, processes=[proc],
                  describe=lambda: f'{len(probe.imu)} /sim/imu samples')
     imu = probe.imu[-250:]
@@ -129,7 +130,7 @@ def test_real_time_loop_timing_in_status_and_log(ros_env, test_node, tmp_path):
                              lambda msg: answering[0] and probe.send(0.0, 0.0),
                              qos_profile_sensor_data)
     log = tmp_path / 'timing.csv'
-    params = {'status_period': 0.2, 'timing_log': str(log)}
+    params = {'status_period': 0.2, 'timing_log': str(log), 'wait_for_ready': False}
     with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
         wait_for(lambda: probe.last_status().get('loop', {}).get('n', 0) >= 20, 30.0,
                  executor, processes=[proc], describe=lambda: f'{probe.last_status()}')
@@ -294,7 +295,8 @@ def test_scheduled_push_tips_the_robot_at_push_time(ros_env, test_node):
 def test_bad_commands_are_refused_counted_and_the_last_valid_one_kept(ros_env, test_node):
     node, executor = test_node
     probe = Probe(node)
-    params = {'release_time': 1.0e5, 'status_period': 0.05, 'command_timeout': 0.5,
+    params = {'release_time': 1.0e5, 'wait_for_ready': False, 'status_period': 0.05,
+              'command_timeout': 0.5,
               'push_impulse': 0.1}
     with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
         wait_for(lambda: probe.pwm.get_subscription_count() > 0 and probe.status, 20.0,
@@ -359,7 +361,8 @@ def test_parameters_at_run_time_are_checked(ros_env, test_node):
 
 def test_duration_ends_the_node_with_status_0(ros_env):
     cmd = node_command('bb_sim', 'sim_node',
-                       params={'duration': 0.5, 'rate_factor': 0.0, 'physics_rate': 2000.0})
+                       params={'duration': 0.5, 'rate_factor': 0.0, 'physics_rate': 2000.0,
+                               'wait_for_ready': False})
     with start_process(cmd, ros_env, name='sim_node') as proc:
         wait_for(lambda: proc.poll() is not None, 20.0, describe=lambda: proc.output()[-2000:])
         assert proc.poll() == 0, proc.output()[-2000:]
@@ -383,7 +386,7 @@ def test_the_body_is_held_until_the_graph_is_ready(ros_env, test_node):
     probe = Probe(node)
     est = node.create_publisher(DiagnosticArray, '/tilt_estimator/ready', ready_qos())
     ctrl = node.create_publisher(DiagnosticArray, '/balance_controller/ready', ready_qos())
-    params = {'initial_tilt': 0.1, 'release_time': 0.2, 'rate_factor': 4.0,
+    params = {'initial_tilt': 0.1, 'release_time': 0.2, 'rate_factor': 2.0,
               'status_period': 0.05}
     with start_node('bb_sim', 'sim_node', ros_env, params=params) as proc:
         est.publish(to_message('/tilt_estimator', Readiness(True, 0, 'estimating')))
@@ -401,8 +404,9 @@ def test_the_body_is_held_until_the_graph_is_ready(ros_env, test_node):
         assert '/balance_controller/ready (no estimate)' in status['release'], status
         assert '/tilt_estimator/ready' not in status['release'], status
         assert max(abs(m.data - 0.1) for _, m in probe.tilt) < 1e-9
-        # the controller is ready as of a sample stamp: released release_time after it
-        ready_ns = stamp(probe.imu[-1][1])
+        # the controller is ready as of a sample stamp (one 1 s ahead of what the probe heard,
+        # so that the message is there in time): released release_time after it
+        ready_ns = stamp(probe.imu[-1][1]) + 1_000_000_000
         ctrl.publish(to_message('/balance_controller', Readiness(True, ready_ns, 'ready')))
         wait_for(lambda: probe.last_status().get('released_at') is not None, 20.0, executor,
                  processes=[proc], describe=lambda: f'status {probe.last_status()}')
