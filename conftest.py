@@ -2,7 +2,8 @@
 
 Every test that touches DDS gets its own ROS_DOMAIN_ID (held machine-wide for the test's
 duration) and discovery restricted to this machine. The test process itself never talks on
-the default domain: ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE are set for it at start.
+the default domain: ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE are set for it at start, and
+its participants use the workspace's Fast DDS profile as the node processes do (graph_env).
 """
 
 import os
@@ -16,6 +17,8 @@ import bb_graph_testing as bbt  # noqa: E402
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
+os.environ.pop(bbt.DDS_PROFILE_VARIABLE, None)
+os.environ.update(bbt.dds_profile_env(os.environ))
 
 
 @pytest.fixture

@@ -4,6 +4,7 @@
     scripts/bench.py all                 # everything (several minutes)
     scripts/bench.py latency --rates 200 1000 --seconds 20
     scripts/bench.py simspeed | cost | estimation | control
+    scripts/bench.py discovery --tries 100
     scripts/bench.py all --quick         # a tiny budget (the smoke test runs this)
     scripts/bench.py soak --duration 600  # one long real-time run, memory per process
 
@@ -24,6 +25,9 @@ Sub-commands (figures and definitions: docs/benchmarks.md):
 - ``soak`` (not part of ``all``): one real-time run of the launcher (default 10 minutes of sim
   time, ``--duration``), the RSS of the launcher and of every node sampled over time (growth in
   MB per 100 s), the timeouts and drops from the nodes' status topics.
+- ``discovery``: how long a fresh participant needs to see the five nodes (names) and their
+  topics, idle and with one core busy, with the workspace's Fast DDS profile beside Fast DDS's
+  defaults (docs/discovery.md).
 
 Graph benchmarks take a ROS_DOMAIN_ID (``--domain``; default: a free one, leased machine-wide
 like the tests do) and keep DDS on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
@@ -46,7 +50,7 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 from bb_bench import common  # noqa: E402
 
-COMMANDS = ('latency', 'simspeed', 'cost', 'estimation', 'control')
+COMMANDS = ('latency', 'simspeed', 'cost', 'estimation', 'control', 'discovery')
 EXTRA_COMMANDS = ('soak', 'live')   # run only when asked for by name
 SOAK_DURATION = 600.0        # s of sim time (real time: as many of wall time)
 RATES = (200.0, 1000.0)
@@ -243,6 +247,15 @@ def run_soak(domain: int | None = None, duration: float = SOAK_DURATION, period:
                         progress=progress)
 
 
+# ---------------------------------------------------------------------------------- discovery
+def run_discovery(domain: int | None = None, tries: int | None = None, quick: bool = False,
+                  progress=print) -> dict:
+    """Fresh participants against the five nodes: baseline and profile, idle and busy."""
+    from bb_bench import discovery
+    tries = tries or (2 if quick else discovery.TRIES)
+    return discovery.run(tries=tries, domain=domain, progress=progress)
+
+
 # ------------------------------------------------------------------------------ the rest
 def run_cost(quick: bool = False, progress=print) -> dict:
     from bb_bench import cost
@@ -279,9 +292,10 @@ def run_live(domain: int | None, runs: int, seconds: float, progress=print) -> d
 
 def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates=RATES,
         seconds: float | None = None, executor: str = EXECUTOR, progress=print,
-        runs: int = LIVE_RUNS, duration: float | None = None) -> dict:
+        runs: int = LIVE_RUNS, duration: float | None = None,
+        tries: int | None = None) -> dict:
     """Run the chosen benchmarks; returns ``{'machine': ..., name: figures, 'errors': ...}``."""
-    from bb_bench import control, cost, estimation
+    from bb_bench import control, cost, discovery, estimation
     results = {'machine': common.machine(), 'errors': {}}
     reports = {}
     for name in commands:
@@ -313,6 +327,9 @@ def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates
                 r = run_soak(domain, duration or (10.0 if quick else SOAK_DURATION),
                              progress=progress)
                 reports[name] = soak.report(r)
+            elif name == 'discovery':
+                r = run_discovery(domain, tries, quick, progress)
+                reports[name] = discovery.report(r)
             else:
                 raise ValueError(f'unknown benchmark {name!r}: one of '
                                  f'{COMMANDS + EXTRA_COMMANDS}')
@@ -358,13 +375,18 @@ def main(argv=None) -> int:
                    help=f'executor of every node and relay (BB_EXECUTOR; default {EXECUTOR})')
     p.add_argument('--duration', type=float, default=None,
                    help=f'soak: sim seconds of the run (default {SOAK_DURATION:g})')
+    p.add_argument('--tries', type=int, default=None,
+                   help='discovery: fresh participants per configuration and load '
+                        '(default 50; --quick 2)')
     p.add_argument('--json', metavar='FILE', help='write every figure as JSON')
     a = p.parse_args(argv)
     commands = COMMANDS if a.command == 'all' else (a.command,)
     m = common.machine()
     print(f'machine: {common.format_machine(m)}')
+    if a.tries is not None and a.tries < 1:
+        p.error('--tries must be at least 1')
     res = run(commands, a.quick, a.domain, a.rates, a.seconds, a.executor, runs=a.runs,
-              duration=a.duration)
+              duration=a.duration, tries=a.tries)
     print()
     for name in commands:
         print(f'== {name} ' + '=' * (70 - len(name)))

@@ -1,7 +1,8 @@
 # Source this file (bash) for a shell in which `ros2 run bb_control lqr_node` and
 # `ros2 topic echo /tilt` work:      source scripts/env.sh
-# It activates .venv, sources the colcon workspace and keeps DDS discovery on this machine
-# unless you have chosen a range yourself (see README: "Across machines").
+# It activates .venv, sources the colcon workspace, keeps DDS discovery on this machine
+# unless you have chosen a range yourself (see README: "Across machines") and makes it fast
+# (the workspace's Fast DDS profile, docs/discovery.md).
 _bb_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 if [ ! -f "$_bb_root/ros2_ws/install/setup.bash" ]; then
   echo "balancebot: not set up yet, run $_bb_root/scripts/setup.sh first" >&2
@@ -18,4 +19,17 @@ case ":${AMENT_PREFIX_PATH:-}:" in
 esac
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+# Fast DDS discovery timings for one machine (docs/discovery.md), unless you chose a profile file
+# yourself or switched it off with BB_DDS_PROFILE=off. The same rule as the launcher's and the
+# tests' (scripts/bb_launch/processes.py: dds_profile_env).
+if [ "${BB_DDS_PROFILE:-on}" = off ]; then
+  case "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" in
+    */bb_bringup/config/fastdds.xml) unset FASTRTPS_DEFAULT_PROFILES_FILE ;;
+  esac
+elif [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ]; then
+  _bb_profile="$_bb_root/ros2_ws/install/bb_bringup/share/bb_bringup/config/fastdds.xml"
+  [ -f "$_bb_profile" ] || _bb_profile="$_bb_root/ros2_ws/src/bb_bringup/config/fastdds.xml"
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$_bb_profile"
+  unset _bb_profile
+fi
 unset _bb_root

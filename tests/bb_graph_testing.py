@@ -3,7 +3,7 @@
 - :func:`allocate_domain` gives a ``ROS_DOMAIN_ID`` that no other test on this machine holds
   (a lock file per id), so concurrent test runs never hear each other;
 - :func:`graph_env` is the environment a node process gets: that domain, discovery on
-  ``LOCALHOST``;
+  ``LOCALHOST``, the workspace's Fast DDS profile (docs/discovery.md);
 - :func:`start_node` / :class:`NodeProcess` run an executable from the ament index like
   ``ros2 run`` does, in its own process group, and always stop it (SIGINT, then SIGKILL);
 - :func:`wait_for` waits for a condition with a deadline while spinning an rclpy executor.
@@ -28,7 +28,8 @@ _SCRIPTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__
 if _SCRIPTS not in sys.path:
     sys.path.append(_SCRIPTS)
 
-from bb_launch.processes import find_executable  # noqa: E402,F401 - re-exported for the tests
+from bb_launch.processes import (  # noqa: E402,F401 - re-exported for the tests
+    DDS_PROFILE_VARIABLE, dds_profile_env, find_executable)
 
 # Domain ids that are safe for Fast DDS on Linux (ports stay below the ephemeral range).
 DOMAIN_IDS = tuple(range(1, 102))
@@ -66,11 +67,14 @@ def allocate_domain() -> DomainLease:
 
 
 def graph_env(domain_id: int, extra: dict | None = None) -> dict:
-    """The environment of a process in the test graph: own domain, discovery on loopback only."""
+    """The environment of a process in the test graph: own domain, discovery on loopback only,
+    the workspace's Fast DDS profile (not a user's; ``BB_DDS_PROFILE=off`` runs without)."""
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env.pop('ROS_STATIC_PEERS', None)
+    env.pop(DDS_PROFILE_VARIABLE, None)
+    env = dds_profile_env(env)
     env['PYTHONUNBUFFERED'] = '1'
     env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
     if extra:

@@ -62,6 +62,30 @@ def find_executable(package: str, executable: str) -> str:
         f'run scripts/setup.sh and source scripts/env.sh')
 
 
+#: The workspace's Fast DDS profile (docs/discovery.md), below a share folder, and the variable
+#: that names it (Fast DDS 2.14, Jazzy).
+DDS_PROFILE = os.path.join('bb_bringup', 'config', 'fastdds.xml')
+DDS_PROFILE_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+
+
+def dds_profile_env(env: dict) -> dict:
+    """``env`` with the workspace's Fast DDS profile (installed, else the source tree's), unless
+    the user named a profile file or switched it off (``BB_DDS_PROFILE=off``). The same rule as
+    scripts/env.sh."""
+    env = dict(env)
+    if env.get('BB_DDS_PROFILE', 'on') == 'off':
+        if env.get(DDS_PROFILE_VARIABLE, '').endswith(DDS_PROFILE):   # ours, set before
+            del env[DDS_PROFILE_VARIABLE]
+    elif not env.get(DDS_PROFILE_VARIABLE):
+        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+        shares = [os.path.join(p, 'share') for p in env.get('AMENT_PREFIX_PATH', '').split(
+            os.pathsep) if p] + [os.path.join(root, 'ros2_ws', 'src')]
+        env[DDS_PROFILE_VARIABLE] = next(
+            (path for path in (os.path.join(s, DDS_PROFILE) for s in shares)
+             if os.path.isfile(path)), os.path.join(shares[-1], DDS_PROFILE))
+    return env
+
+
 def tail(path: str, lines: int = 15) -> str:
     """The last ``lines`` lines of a text file ('' if it cannot be read)."""
     try:
@@ -114,7 +138,7 @@ class NodeGraph:
 
     def __init__(self, env: dict, log_dir: str, stop_timeout: float = 5.0,
                  parent_death_signal: int | None = PDEATHSIG):
-        self.env = env
+        self.env = dds_profile_env(env)
         self.log_dir = log_dir
         self.stop_timeout = stop_timeout
         self.parent_death_signal = parent_death_signal

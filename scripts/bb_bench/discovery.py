@@ -1,0 +1,218 @@
+"""Discovery: how long a fresh participant needs to see the graph's five nodes and their topics.
+
+The five nodes are started as the launcher starts them (``balance.node_specs``, the launcher's
+environment, one process each, real time); then a probe process makes ``tries`` fresh rclpy
+participants one after the other (a new Context each, as a ``ros2 node list`` would) and times,
+from just before ``rclpy.init`` (participant creation included):
+
+- ``names``: until every node name of the graph is in ``get_node_names()``;
+- ``topics``: until every topic the nodes publish (the contract's) has a publisher;
+- ``seen``: when each node name and each topic was first seen (which one was late).
+
+Each configuration (``baseline``: Fast DDS defaults, no XML profile, as before the profile;
+``profile``: the workspace's profile, ``bb_launch.processes.dds_profile_env``) runs in its own
+graph and its own probe process (Fast DDS reads its XML profile once per process), in
+alternating blocks, idle and with one core kept busy (``bb_graph_testing.busy_core``).
+A try that has not seen everything after ``deadline`` counts as a miss (its time as > deadline).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+from bb_bench import common
+
+TRIES = 50
+DEADLINE = 10.0          # s: a try that has not seen everything by then is a miss
+TARGET = 0.5             # s: issue 12's target (all five nodes within 0.5 s, 99 of 100 tries)
+READY_TIMEOUT = 60.0     # s: the graph must be seen whole once before the timed tries
+POLL = 0.002             # s between two looks at the graph cache
+CONFIGS = ('baseline', 'profile')
+LOADS = ('idle', 'busy')
+BLOCKS = 2               # blocks per configuration, alternating (baseline, profile, ...)
+#: Topics the five nodes publish (docs/interfaces.md): the ``topics`` figure waits for each to
+#: have a publisher.
+TOPICS = ('/clock', '/sim/imu', '/sim/joint_states', '/sim/tilt', '/imu/data_raw',
+          '/joint_states', '/tilt', '/imu/data', '/wheel_pwm')
+def environment(config: str, domain_id: int) -> dict:
+    """The environment of the graph and the probe for ``config`` (the launcher's, on a domain)."""
+    import balance
+    from bb_launch.processes import DDS_PROFILE_VARIABLE, dds_profile_env
+    env = balance.graph_environment(domain_id)
+    for name in (DDS_PROFILE_VARIABLE, 'BB_DDS_PROFILE'):
+        env.pop(name, None)
+    if config == 'profile':
+        env = dds_profile_env(env)
+    elif config == 'baseline':
+        env['BB_DDS_PROFILE'] = 'off'      # the documented switch (NodeGraph honours it)
+    else:
+        raise ValueError(f'unknown configuration {config!r}: one of {CONFIGS}')
+    return env
+
+
+@contextlib.contextmanager
+def start_graph(env: dict, log_dir: str):
+    """The launcher's five nodes (real time, robot upright, the sim running "forever")."""
+    import balance
+    from bb_launch.processes import NodeGraph
+    opts = balance.Options(duration=1.0e6, initial_tilt=0.0).validate()
+    params = balance.write_params_file(balance.run_parameters(opts), log_dir)
+    with NodeGraph(env, log_dir) as graph:
+        for spec in balance.node_specs(opts, params):
+            graph.start(spec)
+        yield graph
+
+
+def probe_command(tries: int, deadline: float) -> list[str]:
+    """The probe process (run in ``common.SCRIPTS``)."""
+    return [sys.executable, '-m', 'bb_bench.discovery', '--probe', str(tries), str(deadline)]
+
+
+def measure(config: str, load: str, tries: int, domain_id: int,
+            deadline: float = DEADLINE) -> dict:
+    """One block: a graph in ``config``, ``tries`` fresh participants; the times in s."""
+    env = environment(config, domain_id)
+    with tempfile.TemporaryDirectory(prefix='bb-discovery-') as log_dir, \
+            start_graph(env, log_dir) as graph:
+        proc = subprocess.run(probe_command(tries, deadline), env=env, cwd=common.SCRIPTS,
+                              capture_output=True, text=True,
+                              timeout=READY_TIMEOUT + tries * (deadline + 5.0))
+        dead = [p.name for p in graph.unexpected_exits()]
+        if proc.returncode != 0 or dead:
+            logs = '\n'.join(f'--- {p.name}:\n{p.log_tail(8)}' for p in graph.processes)
+            raise RuntimeError(f'discovery probe ({config}, {load}) failed with '
+                               f'{proc.returncode}, nodes exited: {dead}\n{proc.stderr[-2000:]}'
+                               f'\n{logs}')
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    out.update(config=config, load=load)
+    return out
+
+
+def run(tries: int = TRIES, loads=LOADS, configs=CONFIGS, blocks: int = BLOCKS,
+        domain: int | None = None, deadline: float = DEADLINE, progress=print) -> dict:
+    """Every configuration under every load, in alternating blocks; the merged tries."""
+    import bb_graph_testing as bbt      # the tests' load generator (one core kept busy)
+    blocks = max(1, min(blocks, tries // 5))
+    sizes = [tries // blocks + (1 if i < tries % blocks else 0) for i in range(blocks)]
+    results = {}
+    with common.Domain(domain) as dom:
+        for load in loads:
+            with (bbt.busy_core(1) if load == 'busy' else contextlib.nullcontext()):
+                for size in sizes:
+                    for config in configs:
+                        progress(f'discovery: {config}, {load}, {size} tries ...')
+                        r = measure(config, load, size, dom.domain_id, deadline)
+                        merged = results.setdefault((config, load), {
+                            'config': config, 'load': load, 'names': [], 'topics': [],
+                            'init': [], 'seen': [], 'profile_file': r['profile_file']})
+                        for k in ('names', 'topics', 'init', 'seen'):
+                            merged[k] += r[k]
+    return {'tries': tries, 'deadline': deadline, 'target': TARGET,
+            'runs': [figures(r, deadline) for r in results.values()]}
+
+
+def figures(r: dict, deadline: float) -> dict:
+    """Percentiles of one configuration's tries (a miss counts as ``inf``)."""
+    out = dict(r)
+    for k in ('names', 'topics'):
+        xs = [math.inf if x is None else x for x in r[k]]
+        finite = [x for x in xs if math.isfinite(x)]
+        s = common.summary(finite + [deadline] * (len(xs) - len(finite)))
+        s.update(missed=len(xs) - len(finite), within=sum(x <= TARGET for x in xs), n=len(xs))
+        out[k + '_summary'] = s
+    return out
+
+
+def report(res: dict) -> str:
+    from bb_bench.common import table
+    rows = []
+    by = {}
+    for r in res['runs']:
+        by[(r['config'], r['load'])] = r
+        for k in ('names', 'topics'):
+            s = r[k + '_summary']
+            miss = f" ({s['missed']} > {res['deadline']:g} s)" if s['missed'] else ''
+
+            def ms(x, s=s):
+                return ('>' if s['missed'] and x >= res['deadline'] else '') + f'{x * 1e3:.0f}'
+            rows.append([r['config'], r['load'], k, ms(s['p50']), ms(s['p90']), ms(s['p99']),
+                         ms(s['max']), f"{s['within']}/{s['n']}{miss}"])
+    lines = [table(rows, ['config', 'load', 'seen', 'median ms', 'p90 ms', 'p99 ms', 'max ms',
+                          f'within {TARGET:g} s'])]
+    lines.append('(from just before rclpy.init of a fresh participant; names: every node name '
+                 'in the graph; topics: every published topic with a publisher)')
+    for r in res['runs']:
+        if r['config'] == 'profile':
+            lines.append(f"profile: {r['profile_file']}")
+            break
+    for r in res['runs']:
+        s = r['names_summary']
+        ok = s['within'] >= math.ceil(0.99 * s['n'])
+        lines.append(f'{"MET   " if ok else "MISSED"} {r["config"]}, {r["load"]}: all five nodes '
+                     f'seen within {TARGET:g} s in {s["within"]} of {s["n"]} tries (target: 99 %)')
+    return '\n'.join(lines)
+
+
+# -------------------------------------------------------------------------- the probe process
+def probe(tries: int, deadline: float) -> dict:
+    """``tries`` fresh participants, one after the other, in this process (run with the
+    configuration's environment). The first, untimed, waits until the graph is whole."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    import balance
+    nodes = set(balance.NODE_NAMES)
+
+    def one(timeout: float):
+        """(init s, names s, topics s, {node or topic: first seen s}); None: not seen."""
+        t0 = time.perf_counter()
+        ctx = Context()
+        rclpy.init(context=ctx)
+        try:
+            node = Node('bb_discovery_probe', context=ctx)
+            t_init = time.perf_counter() - t0
+            seen = {}
+            while len(seen) < len(nodes) + len(TOPICS):
+                now = time.perf_counter() - t0
+                if now > timeout:
+                    break
+                for name in nodes.intersection(node.get_node_names()).difference(seen):
+                    seen[name] = now
+                for topic in TOPICS:
+                    if topic not in seen and node.count_publishers(topic):
+                        seen[topic] = now
+                time.sleep(POLL)
+            node.destroy_node()
+            t_names = max(seen[n] for n in nodes) if nodes <= set(seen) else None
+            t_topics = max(seen[t] for t in TOPICS) if set(TOPICS) <= set(seen) else None
+            return t_init, t_names, t_topics, seen
+        finally:
+            ctx.try_shutdown()
+
+    _, n, t, _ = one(READY_TIMEOUT)
+    if n is None or t is None:
+        raise RuntimeError(f'the graph was not seen whole within {READY_TIMEOUT:g} s')
+    out = {'names': [], 'topics': [], 'init': [], 'seen': [],
+           'profile_file': os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE')}
+    for _ in range(tries):
+        i, n, t, seen = one(deadline)
+        out['seen'].append(seen)
+        out['init'].append(i)
+        out['names'].append(n)
+        out['topics'].append(t)
+    return out
+
+
+if __name__ == '__main__':
+    if len(sys.argv) == 4 and sys.argv[1] == '--probe':
+        print(json.dumps(probe(int(sys.argv[2]), float(sys.argv[3]))))
+    else:
+        sys.exit('usage: python -m bb_bench.discovery --probe TRIES DEADLINE '
+                 '(run by scripts/bench.py)')
