@@ -48,9 +48,14 @@ def _seconds(element) -> float:
 
 
 def _environ(pid: int) -> dict:
-    with open(f'/proc/{pid}/environ', 'rb') as f:
-        items = f.read().split(b'\0')
-    return dict(i.decode(errors='replace').split('=', 1) for i in items if b'=' in i)
+    """The environment of process ``pid``. Read once its exec is done: a vfork()ed child lets
+    its parent go on before the kernel has set up the new program's environment (read empty)."""
+    def read():
+        with open(f'/proc/{pid}/environ', 'rb') as f:
+            return f.read()
+    bbt.wait_for(lambda: bool(read()), 10.0, describe=lambda: f'/proc/{pid}/environ is empty')
+    return dict(i.decode(errors='replace').split('=', 1) for i in read().split(b'\0')
+                if b'=' in i)
 
 
 def test_profile_is_well_formed_and_sets_timings_only():
