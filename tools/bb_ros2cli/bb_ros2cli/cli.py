@@ -35,6 +35,7 @@ def _on_sigint(signum, frame):
 
 
 COMMANDS = (
+    ('daemon', 'Various daemon related sub-commands'),
     ('node', 'Various node related sub-commands'),
     ('param', 'Various param related sub-commands'),
     ('pkg', 'Various package related sub-commands'),
@@ -57,6 +58,9 @@ def _populate(name: str, command_parser) -> None:
     elif name == 'node':
         from bb_ros2cli import node
         _add_verbs(command_parser, name, node.add_arguments)
+    elif name == 'daemon':
+        from bb_ros2cli import daemon
+        _add_verbs(command_parser, name, daemon.add_arguments)
     elif name == 'param':
         from bb_ros2cli import param
         _add_verbs(command_parser, name, param.add_arguments)
@@ -66,8 +70,8 @@ def build_parser(argv=None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='ros2',
         description='ros2 is an extensible command-line tool for ROS 2.\n\n'
-                    "(balancebot's subset of ros2cli for pip installs: run, pkg, topic, node, "
-                    'param)',
+                    "(balancebot's subset of ros2cli for pip installs: daemon, run, pkg, topic, "
+                    'node, param)',
         formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(title='Commands', dest='_command', metavar='')
     words = sys.argv[1:] if argv is None else list(argv)

@@ -1,8 +1,17 @@
-"""The short-lived node every graph verb uses (ros2cli's ``DirectNode``), plus graph helpers.
+"""How a graph verb sees the graph: the daemon's cache, or a short-lived node of its own.
 
-There is no ros2 daemon here: each command creates its own hidden node (``_ros2cli_<pid>``),
-spins ``--spin-time`` seconds for discovery (ros2cli's default 0.5 s) and, where a verb names a
-target (a topic, a node), keeps spinning until the target shows up or ``wait`` seconds pass.
+:class:`NodeStrategy` is ros2cli's ``NodeStrategy``: graph queries go to the running ``ros2``
+daemon (:mod:`bb_ros2cli.daemon`) when there is one; otherwise (first use, ``--no-daemon``) the
+daemon is started for the next command and this one creates its own hidden node
+(:class:`DirectNode`, ros2cli's ``DirectNode``: ``_ros2cli_<pid>``), which is given
+``--spin-time`` (0.5 s) to discover the graph. Verbs that need a participant of their own
+(service calls, subscriptions) use :attr:`NodeStrategy.direct`.
+
+A participant that has just joined may not know the graph yet. A verb that names a target (a
+node, a topic) therefore gives a fresh participant up to :data:`DISCOVERY_WAIT`
+(``BB_ROS2CLI_DISCOVERY_WAIT``, 5 s) to see it: a direct node from its creation, the daemon
+from its start (with the wait of the command that started it); a daemon that has been up
+longer answers at once, so that a missing node or topic is reported without waiting.
 """
 
 from __future__ import annotations
@@ -16,21 +25,32 @@ from rclpy.expand_topic_name import expand_topic_name
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rclpy.validate_full_topic_name import validate_full_topic_name
 
+from bb_ros2cli import daemon
+
 HIDDEN_NODE_PREFIX = '_'
+NODE_NAME_PREFIX = '_ros2cli'
 DEFAULT_SPIN_TIME = 0.5
-# How long a verb that names a target (node, topic) waits for it to be discovered. Fast DDS
-# usually discovers a local participant within 0.1 s, but on a loaded machine it can take a
-# few seconds (its announcement period after the initial burst is 3 s).
-try:
-    DEFAULT_TARGET_WAIT = float(os.environ.get('BB_ROS2CLI_DISCOVERY_WAIT', '10'))
-except ValueError:
-    DEFAULT_TARGET_WAIT = 10.0
+# How long a fresh participant (a direct node) is given to discover a named target.
+DISCOVERY_WAIT = daemon.discovery_wait()
+POLL_PERIOD = 0.05
 
 
 def add_spin_time_argument(parser) -> None:
+    """``--spin-time`` of the verbs that always use a node of their own."""
     parser.add_argument(
         '--spin-time', type=float, default=DEFAULT_SPIN_TIME,
         help='Spin time in seconds to wait for discovery (default: %(default)s)')
+
+
+def add_strategy_arguments(parser) -> None:
+    """ros2cli's NodeStrategy options: ``--spin-time`` and ``--no-daemon``."""
+    parser.add_argument(
+        '--spin-time', type=float, default=DEFAULT_SPIN_TIME,
+        help='Spin time in seconds to wait for discovery (only applies when not using an '
+             'already running daemon)')
+    parser.add_argument(
+        '--no-daemon', action='store_true',
+        help='Do not spawn nor use an already running daemon')
 
 
 class NodeName(NamedTuple):
@@ -42,6 +62,8 @@ class NodeName(NamedTuple):
 class DirectNode:
     """rclpy initialised, one hidden node, discovery given time; everything undone on exit."""
 
+    started: float  # time.monotonic() when the node was created
+
     def __init__(self, args=None, *, node_name: str | None = None, discover: bool = True):
         self._args = args
         rclpy.init()
@@ -50,10 +72,11 @@ class DirectNode:
         if use_sim_time:
             from rclpy.parameter import Parameter
             overrides.append(Parameter('use_sim_time', Parameter.Type.BOOL, True))
-        name = node_name or f'{HIDDEN_NODE_PREFIX}ros2cli_{os.getpid()}'
+        name = node_name or f'{NODE_NAME_PREFIX}_{os.getpid()}'
         self.node = rclpy.create_node(
             name, start_parameter_services=False, parameter_overrides=overrides,
             automatically_declare_parameters_from_overrides=bool(overrides))
+        self.started = time.monotonic()
         if discover:
             self.spin_for(getattr(args, 'spin_time', DEFAULT_SPIN_TIME) or 0.0)
 
@@ -66,6 +89,13 @@ class DirectNode:
         except Exception:  # noqa: BLE001 - the context may already be shut down by Ctrl-C
             pass
         rclpy.try_shutdown()
+
+    def query(self, method: str, *args):
+        """A graph query by name, as the daemon answers it (rclpy Node or rclpy.action)."""
+        if method.startswith('get_action_'):
+            import rclpy.action
+            return getattr(rclpy.action, method)(self.node, *args)
+        return getattr(self.node, method)(*args)
 
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
@@ -84,10 +114,100 @@ class DirectNode:
         return False
 
 
-def expand_topic(node, topic_name: str) -> str:
+class NodeStrategy:
+    """Graph queries from the daemon if one runs, else from a :class:`DirectNode` (see above).
+
+    ``spawn=False``: never start a daemon (``ros2 daemon`` itself, verbs of ros2cli that use a
+    direct node only).
+    """
+
+    def __init__(self, args=None, *, spawn: bool = True):
+        self._args = args
+        self._direct: DirectNode | None = None
+        self.daemon: daemon.DaemonClient | None = None
+        self._daemon_started = 0.0
+        self._daemon_settle = 0.0
+        if not getattr(args, 'no_daemon', False):
+            self.daemon = daemon.connect()
+            if self.daemon is not None:
+                state = self.daemon.call('status')
+                self._daemon_started = time.monotonic() - state['age_s']
+                self._daemon_settle = state['settle_s']
+            elif spawn:
+                try:
+                    daemon.spawn()  # for the next command; this one discovers by itself
+                except (OSError, RuntimeError):
+                    pass
+
+    def __enter__(self) -> 'NodeStrategy':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.daemon is not None:
+            self.daemon.close()
+        if self._direct is not None:
+            self._direct.__exit__(*exc)
+
+    @property
+    def direct(self) -> DirectNode:
+        """A node of this command's own (created on first use, without the fixed spin)."""
+        if self._direct is None:
+            self._direct = DirectNode(self._args, discover=False)
+        return self._direct
+
+    @property
+    def uses_daemon(self) -> bool:
+        return self.daemon is not None
+
+    def query(self, method: str, *args):
+        if self.daemon is not None:
+            try:
+                return self.daemon.call(method, *args)
+            except ConnectionError:  # the daemon went away: carry on by ourselves
+                self.daemon.close()
+                self.daemon = None
+                self.direct.spin_for(self._spin_time())
+            except daemon.DaemonError as e:
+                raise RuntimeError(str(e))
+        return self.direct.query(method, *args)
+
+    def _spin_time(self) -> float:
+        return getattr(self._args, 'spin_time', DEFAULT_SPIN_TIME) or 0.0
+
+    def _participant_started(self) -> float:
+        return self._daemon_started if self.daemon is not None else self.direct.started
+
+    def _pause(self, seconds: float) -> None:
+        if self.daemon is not None:
+            time.sleep(max(0.0, seconds))
+        else:
+            self.direct.spin_for(seconds)
+
+    def discover(self) -> None:
+        """Give discovery ``--spin-time`` (counted from when the participant joined)."""
+        remaining = self._participant_started() + self._spin_time() - time.monotonic()
+        if remaining > 0:
+            self._pause(remaining)
+
+    def wait_until(self, predicate: Callable[[], bool]) -> bool:
+        """True once ``predicate()`` holds; False when it does not and the participant has had
+        its discovery time (a direct node :data:`DISCOVERY_WAIT`, the daemon its own)."""
+        if self.daemon is None:
+            self.direct  # noqa: B018 - joins the graph now (its discovery time starts)
+        while self.daemon is not None or rclpy.ok():
+            if predicate():
+                return True
+            settle = self._daemon_settle if self.daemon is not None else DISCOVERY_WAIT
+            if time.monotonic() >= self._participant_started() + settle:
+                return False
+            self._pause(POLL_PERIOD)
+        return False
+
+
+def expand_topic(topic_name: str) -> str:
     """Fully qualified topic name as ros2cli resolves it (RuntimeError if invalid)."""
     try:
-        expanded = expand_topic_name(topic_name, node.get_name(), node.get_namespace())
+        expanded = expand_topic_name(topic_name, NODE_NAME_PREFIX, '/')
     except ValueError as e:
         raise RuntimeError(e)
     try:
@@ -97,23 +217,26 @@ def expand_topic(node, topic_name: str) -> str:
     return expanded
 
 
-def get_topic_names_and_types(node, include_hidden_topics: bool = False):
-    names_and_types = node.get_topic_names_and_types()
+# The helpers below take a ``graph``: a NodeStrategy or a DirectNode (anything with query()).
+
+def get_topic_names_and_types(graph, include_hidden_topics: bool = False):
+    names_and_types = graph.query('get_topic_names_and_types')
     if not include_hidden_topics:
-        names_and_types = [(n, t) for (n, t) in names_and_types if not topic_or_service_is_hidden(n)]
+        names_and_types = [(n, t) for (n, t) in names_and_types
+                           if not topic_or_service_is_hidden(n)]
     return names_and_types
 
 
-def topic_types(node, topic_name: str) -> list[str] | None:
-    for name, types in node.get_topic_names_and_types():
+def topic_types(graph, topic_name: str) -> list[str] | None:
+    for name, types in graph.query('get_topic_names_and_types'):
         if name == topic_name:
             return list(types)
     return None
 
 
-def get_node_names(node, include_hidden_nodes: bool = False) -> list[NodeName]:
+def get_node_names(graph, include_hidden_nodes: bool = False) -> list[NodeName]:
     out = []
-    for name, namespace in node.get_node_names_and_namespaces():
+    for name, namespace in graph.query('get_node_names_and_namespaces'):
         full = namespace + name if namespace.endswith('/') else namespace + '/' + name
         out.append(NodeName(name, namespace, full))
     if not include_hidden_nodes:
@@ -133,7 +256,7 @@ def split_node_name(full_name: str) -> tuple[str, str]:
     return name, namespace or '/'
 
 
-def wait_for_node(direct: DirectNode, node_name: str, include_hidden: bool, timeout: float) -> bool:
-    return direct.spin_until(
-        lambda: node_name in {n.full_name for n in get_node_names(direct.node, include_hidden)},
-        timeout)
+def wait_for_node(strategy: NodeStrategy, node_name: str, include_hidden: bool) -> bool:
+    """True once ``node_name`` is in the graph; False when a settled participant lacks it."""
+    return strategy.wait_until(
+        lambda: node_name in {n.full_name for n in get_node_names(strategy, include_hidden)})

@@ -40,7 +40,7 @@ def add_arguments(subparsers) -> None:
                    help='Only list parameters with the provided prefixes')
     p.add_argument('--param-type', action='store_true',
                    help='Print parameter types with parameter names')
-    graph.add_spin_time_argument(p)
+    graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=list_main)
 
     p = subparsers.add_parser('get', help='Get parameter')
@@ -49,7 +49,7 @@ def add_arguments(subparsers) -> None:
                    help='Consider hidden nodes as well')
     p.add_argument('name', help='Name of the parameter')
     p.add_argument('--hide-type', action='store_true', help='Hide the type information')
-    graph.add_spin_time_argument(p)
+    graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=get_main)
 
     p = subparsers.add_parser('set', help='Set parameter')
@@ -58,7 +58,7 @@ def add_arguments(subparsers) -> None:
                    help='Consider hidden nodes as well')
     p.add_argument('parameter_name', help='Name of the parameter')
     p.add_argument('value', help='Value of the parameter')
-    graph.add_spin_time_argument(p)
+    graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=set_main)
 
     p = subparsers.add_parser(
@@ -67,7 +67,7 @@ def add_arguments(subparsers) -> None:
     p.add_argument('--include-hidden-nodes', action='store_true',
                    help='Consider hidden nodes as well')
     p.add_argument('parameter_names', nargs='+', help='Names of the parameters')
-    graph.add_spin_time_argument(p)
+    graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=describe_main)
 
 
@@ -87,22 +87,23 @@ def _call(node, srv_type, node_name: str, suffix: str, request):
         node.destroy_client(client)
 
 
-def _require_node(direct, node_name: str, include_hidden: bool) -> bool:
-    return graph.wait_for_node(direct, node_name, include_hidden, graph.DEFAULT_TARGET_WAIT)
+def _require_node(strategy, node_name: str, include_hidden: bool) -> bool:
+    return graph.wait_for_node(strategy, node_name, include_hidden)
 
 
 def list_main(args):
     # With a node named, waiting for that node replaces the fixed discovery time.
-    with graph.DirectNode(args, discover=not args.node_name) as direct:
-        node = direct.node
+    with graph.NodeStrategy(args) as strategy:
         target = graph.absolute_node_name(args.node_name)
         if target:
-            if not _require_node(direct, target, args.include_hidden_nodes):
+            if not _require_node(strategy, target, args.include_hidden_nodes):
                 return 'Node not found'
-            names = [n for n in graph.get_node_names(node, args.include_hidden_nodes)
+            names = [n for n in graph.get_node_names(strategy, args.include_hidden_nodes)
                      if n.full_name == target][:1]
         else:
-            names = graph.get_node_names(node, args.include_hidden_nodes)
+            strategy.discover()
+            names = graph.get_node_names(strategy, args.include_hidden_nodes)
+        node = strategy.direct.node
         regex = re.compile(args.filter[0]) if args.filter else None
         for entry in sorted(set(names), key=lambda n: n.full_name):
             request = ListParameters.Request()
@@ -146,10 +147,11 @@ _GET_LABELS = {
 
 
 def get_main(args):
-    with graph.DirectNode(args, discover=False) as direct:
+    with graph.NodeStrategy(args) as strategy:
         target = graph.absolute_node_name(args.node_name)
-        if not _require_node(direct, target, args.include_hidden_nodes):
+        if not _require_node(strategy, target, args.include_hidden_nodes):
             return 'Node not found'
+        direct = strategy.direct
         request = GetParameters.Request()
         request.names = [args.name]
         response = _call(direct.node, GetParameters, target, 'get_parameters', request)
@@ -173,10 +175,11 @@ def get_main(args):
 
 
 def set_main(args):
-    with graph.DirectNode(args, discover=False) as direct:
+    with graph.NodeStrategy(args) as strategy:
         target = graph.absolute_node_name(args.node_name)
-        if not _require_node(direct, target, args.include_hidden_nodes):
+        if not _require_node(strategy, target, args.include_hidden_nodes):
             return 'Node not found'
+        direct = strategy.direct
         parameter = Parameter()
         parameter.name = args.parameter_name
         parameter.value = get_parameter_value(string_value=args.value)
@@ -198,10 +201,11 @@ def set_main(args):
 
 
 def describe_main(args):
-    with graph.DirectNode(args, discover=False) as direct:
+    with graph.NodeStrategy(args) as strategy:
         target = graph.absolute_node_name(args.node_name)
-        if not _require_node(direct, target, args.include_hidden_nodes):
+        if not _require_node(strategy, target, args.include_hidden_nodes):
             return 'Node not found'
+        direct = strategy.direct
         request = DescribeParameters.Request()
         request.names = args.parameter_names
         response = _call(direct.node, DescribeParameters, target, 'describe_parameters', request)

@@ -16,8 +16,13 @@ from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSLivelinessPolic
                        QoSPresetProfiles, QoSReliabilityPolicy, qos_profile_sensor_data)
 
 from bb_ros2cli import graph
-from bb_ros2cli.msgconv import (get_message, message_to_csv, message_to_yaml,
-                                set_message_fields, _plain, _EchoDumper)
+
+
+def _msgconv():
+    """bb_ros2cli.msgconv, imported when a verb handles messages (it pulls in numpy, which
+    would slow every ``ros2 topic list``)."""
+    from bb_ros2cli import msgconv
+    return msgconv
 
 DEFAULT_TRUNCATE_LENGTH = 128
 DEFAULT_WINDOW_SIZE = 10000
@@ -154,10 +159,9 @@ def choose_qos(node, topic_name: str, args):
     return profile
 
 
-def _msg_class_of_topic(node, topic_name: str):
+def _msg_class_of_topic(graph_view, topic_name: str):
     """Message class of a discovered topic; None while it is unknown."""
-    expanded = graph.expand_topic(node, topic_name)
-    types = graph.topic_types(node, expanded)
+    types = graph.topic_types(graph_view, graph.expand_topic(topic_name))
     if not types:
         return None
     if len(types) > 1:
@@ -165,27 +169,42 @@ def _msg_class_of_topic(node, topic_name: str):
             "Cannot echo topic '%s', as it contains more than one type: [%s]"
             % (topic_name, ', '.join(types)))
     try:
-        return get_message(types[0])
+        return _msgconv().get_message(types[0])
     except (AttributeError, ModuleNotFoundError, ValueError):
         raise RuntimeError("The message type '%s' is invalid" % types[0])
 
 
-def wait_for_msg_class(direct: graph.DirectNode, topic_name: str):
-    """The topic's message class; prints ros2cli's warning and waits while it is unknown."""
-    msg_class = _msg_class_of_topic(direct.node, topic_name)
-    if msg_class is not None:
-        return msg_class
-    # No daemon: give discovery time (what ros2cli's daemon would already know) before
-    # declaring the topic absent.
-    direct.spin_until(lambda: _msg_class_of_topic(direct.node, topic_name) is not None,
-                      graph.DEFAULT_TARGET_WAIT)
-    msg_class = _msg_class_of_topic(direct.node, topic_name)
-    if msg_class is not None:
-        return msg_class
+def _warn_not_published(topic_name: str) -> None:
     print('WARNING: topic [%s] does not appear to be published yet' % topic_name, flush=True)
+
+
+def find_msg_class(strategy: graph.NodeStrategy, topic_name: str):
+    """The topic's message class, or None (after ros2cli's warning) if it is not in the graph.
+
+    As Jazzy's ``get_msg_class(blocking=False)``; a fresh participant is first given
+    ``graph.DISCOVERY_WAIT`` to discover the topic.
+    """
+    strategy.wait_until(lambda: _msg_class_of_topic(strategy, topic_name) is not None)
+    msg_class = _msg_class_of_topic(strategy, topic_name)
+    if msg_class is None:
+        _warn_not_published(topic_name)
+    return msg_class
+
+
+def wait_for_msg_class(direct: graph.DirectNode, topic_name: str):
+    """The topic's message class; prints ros2cli's warning and waits while it is unknown.
+
+    As Jazzy's ``get_msg_class(blocking=True)`` (``ros2 topic hz``).
+    """
+    direct.spin_until(lambda: _msg_class_of_topic(direct, topic_name) is not None,
+                      graph.DISCOVERY_WAIT)
+    msg_class = _msg_class_of_topic(direct, topic_name)
+    if msg_class is not None:
+        return msg_class
+    _warn_not_published(topic_name)
     while rclpy.ok():
         direct.spin_for(0.1)
-        msg_class = _msg_class_of_topic(direct.node, topic_name)
+        msg_class = _msg_class_of_topic(direct, topic_name)
         if msg_class is not None:
             return msg_class
     return None
@@ -205,7 +224,7 @@ def add_arguments(subparsers) -> None:
                    help='Consider hidden topics as well')
     p.add_argument('-v', '--verbose', action='store_true',
                    help='List full details about each topic')
-    graph.add_spin_time_argument(p)
+    graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=list_main)
 
     p = subparsers.add_parser('info', help='Print information about a topic')
@@ -214,7 +233,7 @@ def add_arguments(subparsers) -> None:
                    help='Prints detailed information like the node name, node namespace, '
                         'topic type, topic type hash, GUID, and QoS Profile of the '
                         'publishers and subscribers to this topic')
-    graph.add_spin_time_argument(p)
+    graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=info_main)
 
     p = subparsers.add_parser('echo', help='Output messages from a topic')
@@ -252,7 +271,7 @@ def add_arguments(subparsers) -> None:
     p.add_argument('--include-message-info', '-i', action='store_true',
                    help='Shows the associated message info.')
     p.add_argument('--use-sim-time', action='store_true', help='Enable ROS simulation time')
-    graph.add_spin_time_argument(p)
+    graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=echo_main)
 
     p = subparsers.add_parser('hz', help='Print the average receiving rate to screen')
@@ -299,14 +318,15 @@ def add_arguments(subparsers) -> None:
 
 
 def list_main(args):
-    with graph.DirectNode(args) as direct:
-        node = direct.node
-        topics = graph.get_topic_names_and_types(node, args.include_hidden_topics)
+    with graph.NodeStrategy(args) as strategy:
+        strategy.discover()
+        topics = graph.get_topic_names_and_types(strategy, args.include_hidden_topics)
         if args.count_topics:
             print(len(topics))
             return 0
         if args.verbose:
-            rows = [(n, t, node.count_publishers(n), node.count_subscribers(n)) for n, t in topics]
+            rows = [(n, t, strategy.query('count_publishers', n),
+                     strategy.query('count_subscribers', n)) for n, t in topics]
             print('Published topics:')
             for n, t, pubs, _ in rows:
                 if pubs:
@@ -329,31 +349,37 @@ def list_main(args):
 
 
 def info_main(args):
-    with graph.DirectNode(args, discover=False) as direct:
-        node = direct.node
-        topic_name = graph.expand_topic(node, args.topic_name)
-        direct.spin_until(lambda: graph.topic_types(node, topic_name) is not None,
-                          graph.DEFAULT_TARGET_WAIT)
-        types = graph.topic_types(node, topic_name)
+    topic_name = graph.expand_topic(args.topic_name)
+    with graph.NodeStrategy(args) as strategy:
+        strategy.wait_until(lambda: graph.topic_types(strategy, topic_name) is not None)
+        types = graph.topic_types(strategy, topic_name)
         if types is None:
             return "Unknown topic '%s'" % topic_name
-        if args.verbose:
-            # Endpoints can be discovered before their node's name: wait for the names.
-            def names_known():
-                infos = (node.get_publishers_info_by_topic(topic_name)
-                         + node.get_subscriptions_info_by_topic(topic_name))
-                return all(not i.node_name.startswith('_NODE_NAME_UNKNOWN') for i in infos)
-            direct.spin_until(names_known, graph.DEFAULT_TARGET_WAIT)
-        end = '\n\n' if args.verbose else '\n'
+        if not args.verbose:
+            print('Type: %s' % (types[0] if len(types) == 1 else types))
+            print('Publisher count: %d' % strategy.query('count_publishers', topic_name))
+            print('Subscription count: %d' % strategy.query('count_subscribers', topic_name))
+            return 0
+        # Endpoint details (QoS, GIDs) come from a node of our own, as in ros2cli.
+        direct = strategy.direct
+        node = direct.node
+        direct.spin_until(lambda: graph.topic_types(direct, topic_name) is not None,
+                          graph.DISCOVERY_WAIT)
+
+        # Endpoints can be discovered before their node's name: wait for the names.
+        def names_known():
+            infos = (node.get_publishers_info_by_topic(topic_name)
+                     + node.get_subscriptions_info_by_topic(topic_name))
+            return all(not i.node_name.startswith('_NODE_NAME_UNKNOWN') for i in infos)
+        direct.spin_until(names_known, graph.DISCOVERY_WAIT)
+        end = '\n\n'
         print('Type: %s' % (types[0] if len(types) == 1 else types), end=end)
         print('Publisher count: %d' % node.count_publishers(topic_name), end=end)
-        if args.verbose:
-            for info in node.get_publishers_info_by_topic(topic_name):
-                print(info, end=end)
+        for info in node.get_publishers_info_by_topic(topic_name):
+            print(info, end=end)
         print('Subscription count: %d' % node.count_subscribers(topic_name), end=end)
-        if args.verbose:
-            for info in node.get_subscriptions_info_by_topic(topic_name):
-                print(info, end=end)
+        for info in node.get_subscriptions_info_by_topic(topic_name):
+            print(info, end=end)
     return 0
 
 
@@ -400,23 +426,27 @@ class _Echo:
                 print('---Message data:---', file=out)
             if hasattr(sub, '__len__') and not isinstance(sub, (str, bytes)):
                 # A sequence field: YAML list items (ros2cli prints the Python repr here).
-                text = yaml.dump(_plain(sub, truncate_length=self.truncate), Dumper=_EchoDumper,
+                msgconv = _msgconv()
+                text = yaml.dump(msgconv._plain(sub, truncate_length=self.truncate),
+                                 Dumper=msgconv._EchoDumper,
                                  width=sys.maxsize, default_flow_style=self.args.flow_style)
                 print(text, end='---\n', file=out, flush=True)
             else:
                 print(sub, end='\n---\n', file=out, flush=True)
             return
         if self.args.csv:
-            text = message_to_csv(sub, truncate_length=self.truncate, no_arr=self.args.no_arr,
-                                  no_str=self.args.no_str)
+            text = _msgconv().message_to_csv(sub, truncate_length=self.truncate,
+                                             no_arr=self.args.no_arr,
+                                             no_str=self.args.no_str)
             if self.args.include_message_info and info is not None:
                 text = f"{','.join(str(x) for x in info.values())},{text}"
             print(text, file=out, flush=True)
             return
         if self.args.include_message_info and info is not None:
             print(yaml.dump(info), end='---\n', file=out)
-        print(message_to_yaml(sub, truncate_length=self.truncate, no_arr=self.args.no_arr,
-                              no_str=self.args.no_str, flow_style=self.args.flow_style),
+        print(_msgconv().message_to_yaml(sub, truncate_length=self.truncate,
+                                         no_arr=self.args.no_arr, no_str=self.args.no_str,
+                                         flow_style=self.args.flow_style),
               end='---\n', file=out, flush=True)
 
 
@@ -428,18 +458,20 @@ def _message_lost(status):
 
 def echo_main(args):
     echo = _Echo(args)
-    with graph.DirectNode(args, discover=False) as direct:
-        node = direct.node
-        topic = graph.expand_topic(node, args.topic_name)
+    topic = graph.expand_topic(args.topic_name)
+    with graph.NodeStrategy(args) as strategy:
         if args.message_type is None:
-            msg_class = wait_for_msg_class(direct, args.topic_name)
-            if msg_class is None:  # shut down (Ctrl-C) while waiting
-                return 0
+            msg_class = find_msg_class(strategy, args.topic_name)
+            if msg_class is None:
+                raise RuntimeError('Could not determine the type for the passed topic')
         else:
             try:
-                msg_class = get_message(args.message_type)
+                msg_class = _msgconv().get_message(args.message_type)
             except (AttributeError, ModuleNotFoundError, ValueError):
                 raise RuntimeError('The passed message type is invalid')
+        direct = strategy.direct
+        node = direct.node
+        if args.message_type is not None or strategy.uses_daemon:
             # Give discovery a moment so that the QoS can follow existing publishers.
             direct.spin_until(lambda: node.count_publishers(topic) > 0, 1.0)
         qos = choose_qos(node, topic, args)
@@ -554,7 +586,7 @@ def pub_main(args):
     wait_subs = (args.wait_matching_subscriptions if args.wait_matching_subscriptions is not None
                  else int(times != 0))
     try:
-        msg_class = get_message(args.message_type)
+        msg_class = _msgconv().get_message(args.message_type)
     except (AttributeError, ModuleNotFoundError, ValueError):
         raise RuntimeError('The passed message type is invalid')
     values = yaml.safe_load(args.values)
@@ -573,7 +605,8 @@ def pub_main(args):
             return 0
         msg = msg_class()
         try:
-            stamp_setters = set_message_fields(msg, values, expand_header_auto=True,
+            stamp_setters = _msgconv().set_message_fields(msg, values,
+                                                          expand_header_auto=True,
                                                expand_time_now=True)
         except Exception as e:  # noqa: BLE001 - reported as ros2cli does
             return 'Failed to populate field: {0}'.format(e)

@@ -4,6 +4,7 @@
     python bb_cli_fixture_node.py params
 
 ``talker`` publishes the same message (fields from YAML) at RATE_HZ from an rclpy timer.
+Both take ``--ros-args`` after their own arguments (e.g. ``-r __node:=other_name``).
 ``params`` is node ``bb_cli_param_node`` with parameters ``mode`` (string, 'lqr' or 'pid'; any
 other value is refused with a reason) and ``gain`` (double in [0, 10]).
 """
@@ -54,7 +55,8 @@ class ParamNode(Node):
 
 
 def main(argv):
-    rclpy.init()
+    rclpy.init(args=argv)
+    argv = rclpy.utilities.remove_ros_args(argv)
     if argv[1] == 'talker':
         reliability = argv[6] if len(argv) > 6 else 'reliable'
         node = Talker(argv[2], argv[3], argv[4], float(argv[5]), reliability)

@@ -49,3 +49,19 @@ def log_text(proc) -> str:
     """Everything a process printed (also after it was stopped)."""
     with open(proc.log_path, encoding='utf-8', errors='replace') as f:
         return f.read()
+
+
+def stop_daemon(env) -> None:
+    """Stop the ros2 daemon of ``env``'s graph if one runs; fail if its process survives."""
+    import signal
+
+    from bb_ros2cli import daemon
+    state = daemon.status(env)
+    if state is None:
+        return
+    try:
+        daemon.shutdown(env, timeout=15.0)
+    finally:
+        if daemon.process_alive(state['pid']):  # did not obey: do not leave it behind
+            os.kill(state['pid'], signal.SIGKILL)
+            raise AssertionError(f"the ros2 daemon (pid {state['pid']}) ignored its shutdown")

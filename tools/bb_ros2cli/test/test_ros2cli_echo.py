@@ -85,13 +85,12 @@ data:
     assert result.stdout == expected, cli.describe(result)
 
 
-def test_echo_waits_with_warning_until_topic_appears(ros_env):
-    quick = dict(ros_env, BB_ROS2CLI_DISCOVERY_WAIT='1.0')  # warn after 1 s, not 10 s
-    with cli.start_ros2(['topic', 'echo', '/bb_late', '--once'], quick) as echo:
-        bbt.wait_for(lambda: 'does not appear to be published yet' in echo.output(), 15.0,
-                     describe=lambda: echo.output(), processes=[echo])
+def test_echo_with_type_waits_until_topic_appears(ros_env):
+    # Given a type, echo subscribes at once and waits for a publisher (as ros2cli does);
+    # without one, an unknown topic is an error (test_ros2cli_daemon.py).
+    with cli.start_ros2(['topic', 'echo', '/bb_late', 'std_msgs/msg/Float64', '--once'],
+                        ros_env) as echo:
         with cli.start_talker(ros_env, '/bb_late', 'std_msgs/msg/Float64', '{data: -0.25}', 20):
-            bbt.wait_for(lambda: echo.poll() is not None, 15.0, describe=lambda: echo.output())
+            bbt.wait_for(lambda: echo.poll() is not None, 30.0, describe=lambda: echo.output())
         assert echo.proc.returncode == 0, cli.log_text(echo)
-        assert cli.log_text(echo) == ('WARNING: topic [/bb_late] does not appear to be published yet\n'
-                                 'data: -0.25\n---\n')
+        assert cli.log_text(echo) == 'data: -0.25\n---\n'

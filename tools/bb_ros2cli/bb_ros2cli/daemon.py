@@ -1,0 +1,434 @@
+"""The ``ros2`` daemon: a long-lived hidden participant whose graph cache the list verbs read.
+
+As ros2cli's daemon (``ros2cli.daemon``, an XML-RPC server on 127.0.0.1), one daemon serves one
+DDS graph. Here it listens on a Unix socket in a directory only its user can enter, named after
+everything that decides which graph a participant joins (:data:`DISCOVERY_ENVIRONMENT`): a
+command run with another ``ROS_DOMAIN_ID`` or another discovery set-up never reaches it.
+
+Protocol: one JSON object per line. A request ``{"method": NAME, "args": [...]}`` is answered
+by ``{"result": ...}`` or ``{"error": TEXT}``; a connection may carry many requests.
+The methods are rclpy's graph queries (:data:`GRAPH_METHODS`) plus ``status`` and ``shutdown``.
+
+    python -m bb_ros2cli.daemon --fd N --key KEY   # started by spawn(), not by hand
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import fcntl
+import hashlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import uuid
+
+# Everything that decides which DDS graph a participant joins (or how it discovers it).
+DISCOVERY_ENVIRONMENT = (
+    'ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY',
+    'RMW_IMPLEMENTATION', 'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE',
+    'RMW_FASTRTPS_USE_QOS_FROM_XML', 'ROS_DISCOVERY_SERVER', 'ROS_SUPER_CLIENT',
+    'FASTDDS_BUILTIN_TRANSPORTS', 'CYCLONEDDS_URI', 'ZENOH_ROUTER_CONFIG_URI',
+    'ZENOH_SESSION_CONFIG_URI', 'ROS_SECURITY_ENABLE', 'ROS_SECURITY_STRATEGY',
+    'ROS_SECURITY_KEYSTORE', 'ROS_SECURITY_ENCLAVE_OVERRIDE',
+)
+# How long a fresh participant is given to discover a named target (node, topic) before a
+# command says it is missing. Fast DDS usually discovers a local participant within 0.1 s, but
+# on a loaded machine it can take a few seconds (its announcement period after the initial
+# burst is 3 s).
+DEFAULT_DISCOVERY_WAIT = 5.0
+
+
+def discovery_wait(env=None) -> float:
+    """``BB_ROS2CLI_DISCOVERY_WAIT`` (seconds), else :data:`DEFAULT_DISCOVERY_WAIT`."""
+    env = os.environ if env is None else env
+    try:
+        return float(env.get('BB_ROS2CLI_DISCOVERY_WAIT', DEFAULT_DISCOVERY_WAIT))
+    except ValueError:
+        return DEFAULT_DISCOVERY_WAIT
+
+
+# ros2cli's daemon shuts down after two hours without a request.
+DEFAULT_IDLE_TIMEOUT = 2 * 60 * 60
+REQUEST_TIMEOUT = 10.0
+NODE_NAME_PREFIX = '_ros2cli_daemon'
+
+# rclpy Node methods (and rclpy.action functions) the daemon answers, as in ros2cli's daemon.
+GRAPH_METHODS = (
+    'get_node_names_and_namespaces', 'get_node_names_and_namespaces_with_enclaves',
+    'get_topic_names_and_types', 'get_service_names_and_types', 'get_action_names_and_types',
+    'get_publisher_names_and_types_by_node', 'get_subscriber_names_and_types_by_node',
+    'get_service_names_and_types_by_node', 'get_client_names_and_types_by_node',
+    'get_action_server_names_and_types_by_node', 'get_action_client_names_and_types_by_node',
+    'count_publishers', 'count_subscribers', 'count_clients', 'count_services',
+)
+
+
+# ---------------------------------------------------------------------------------------------
+# Which daemon: the key of a graph and the socket it is served on
+# ---------------------------------------------------------------------------------------------
+
+def domain_id(env=None) -> int:
+    env = os.environ if env is None else env
+    return int(env.get('ROS_DOMAIN_ID') or 0)
+
+
+def daemon_key(env=None) -> str:
+    """``d<domain>-<digest of the discovery environment>``: equal keys, same graph."""
+    env = os.environ if env is None else env
+    settings = {name: env.get(name, '') for name in DISCOVERY_ENVIRONMENT}
+    digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
+    return f'd{domain_id(env)}-{digest}'
+
+
+def runtime_dir(env=None) -> str:
+    """A directory of this user's only (mode 0700): ``$XDG_RUNTIME_DIR`` or the temp dir."""
+    env = os.environ if env is None else env
+    base = env.get('XDG_RUNTIME_DIR') or tempfile.gettempdir()
+    path = os.path.join(base, f'bb_ros2cli-{os.getuid()}')
+    os.makedirs(path, mode=0o700, exist_ok=True)
+    st = os.stat(path)
+    if st.st_uid != os.getuid() or st.st_mode & 0o077:
+        raise RuntimeError(f'{path} must belong to this user and be closed to others (0700)')
+    return path
+
+
+def socket_path(env=None) -> str:
+    return os.path.join(runtime_dir(env), f'daemon-{daemon_key(env)}.sock')
+
+
+# ---------------------------------------------------------------------------------------------
+# Client side
+# ---------------------------------------------------------------------------------------------
+
+class DaemonError(RuntimeError):
+    """The daemon answered a request with an error."""
+
+
+class DaemonClient:
+    """A connection to a running daemon; :meth:`call` runs one method there."""
+
+    def __init__(self, sock: socket.socket):
+        self._sock = sock
+        self._reader = sock.makefile('rb')
+
+    def call(self, method: str, *args):
+        line = json.dumps({'method': method, 'args': list(args)}).encode() + b'\n'
+        try:
+            self._sock.sendall(line)
+            reply = self._reader.readline()
+        except OSError as e:
+            raise ConnectionError(f'lost the ros2 daemon: {e}') from e
+        if not reply:
+            raise ConnectionError('the ros2 daemon closed the connection')
+        answer = json.loads(reply)
+        if 'error' in answer:
+            raise DaemonError(answer['error'])
+        return answer['result']
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self._reader.close()
+            self._sock.close()
+
+    def __enter__(self) -> 'DaemonClient':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def connect(env=None, timeout: float = REQUEST_TIMEOUT) -> DaemonClient | None:
+    """A client of the daemon of this environment's graph, or None when none is running."""
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    sock.settimeout(timeout)
+    try:
+        sock.connect(socket_path(env))
+        client = DaemonClient(sock)
+        client.call('status')  # also waits out a daemon that is still starting
+        return client
+    except (OSError, ValueError, DaemonError):
+        sock.close()
+        return None
+
+
+def status(env=None) -> dict | None:
+    """The daemon's status (pid, key, node, age_s, settle_s, requests), or None if not running."""
+    client = connect(env)
+    if client is None:
+        return None
+    with client:
+        return client.call('status')
+
+
+def is_running(env=None) -> bool:
+    return status(env) is not None
+
+
+@contextlib.contextmanager
+def _spawn_lock(env):
+    with open(socket_path(env) + '.lock', 'a+') as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def spawn(env=None, *, timeout: float | None = None, debug: bool = False,
+          idle_timeout: float | None = None) -> bool:
+    """Start the daemon of this environment's graph unless it runs: True if it was started.
+
+    The listening socket is bound here, under a lock, and handed to the daemon process, so two
+    commands starting at once make one daemon, and a client that connects before the daemon is
+    ready waits in the socket's backlog instead of finding nothing. ``timeout``: wait that long
+    for the daemon to answer (RuntimeError if it does not); None returns at once.
+    """
+    env = dict(os.environ if env is None else env)
+    path = socket_path(env)
+    with _spawn_lock(env):
+        if is_running(env):
+            return False
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)  # left by a daemon that was killed
+        listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        try:
+            listener.bind(path)
+            listener.listen(64)
+            cmd = [sys.executable, '-m', 'bb_ros2cli.daemon', '--fd', str(listener.fileno()),
+                   '--key', daemon_key(env), '--settle', str(discovery_wait(env))]
+            if idle_timeout is not None:
+                cmd += ['--timeout', str(idle_timeout)]
+            output = None if debug else subprocess.DEVNULL
+            process = subprocess.Popen(
+                cmd, env=env, stdin=subprocess.DEVNULL, stdout=output, stderr=output,
+                pass_fds=(listener.fileno(),), start_new_session=not debug, cwd='/')
+        finally:
+            listener.close()
+    if timeout is not None:
+        deadline = time.monotonic() + timeout
+        while not is_running(env):
+            if process.poll() is not None:
+                raise RuntimeError(f'Daemon process died with returncode {process.returncode}')
+            if time.monotonic() > deadline:
+                process.terminate()
+                raise RuntimeError('Timed out waiting for daemon to become ready')
+            time.sleep(0.05)
+    elif process.poll() is not None:
+        raise RuntimeError(f'Daemon process died with returncode {process.returncode}')
+    return True
+
+
+def shutdown(env=None, timeout: float = 10.0) -> bool:
+    """Stop the daemon of this environment's graph: True if one was running (and is gone)."""
+    client = connect(env)
+    if client is None:
+        return False
+    with client:
+        pid = client.call('status')['pid']
+        with contextlib.suppress(ConnectionError):
+            client.call('shutdown')
+    deadline = time.monotonic() + timeout
+    while process_alive(pid) or is_running(env):
+        if time.monotonic() > deadline:
+            raise RuntimeError('Timed out waiting for daemon to shutdown')
+        time.sleep(0.05)
+    return True
+
+
+def process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    # A zombie (our own child, not yet reaped) has exited.
+    with contextlib.suppress(OSError):
+        with open(f'/proc/{pid}/stat', encoding='ascii') as f:
+            return f.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    return True
+
+
+# ---------------------------------------------------------------------------------------------
+# ``ros2 daemon start|stop|status`` (ros2cli's texts)
+# ---------------------------------------------------------------------------------------------
+
+def add_arguments(subparsers) -> None:
+    p = subparsers.add_parser('start', help="Start the daemon if it isn't running")
+    p.add_argument('--debug', '-d', action='store_true', help='Print debug messages')
+    p.set_defaults(verb_main=start_main)
+    p = subparsers.add_parser('status', help='Output the status of the daemon')
+    p.set_defaults(verb_main=status_main)
+    p = subparsers.add_parser('stop', help='Stop the daemon if it is running')
+    p.set_defaults(verb_main=stop_main)
+
+
+def start_main(args):
+    if spawn(timeout=10.0, debug=args.debug):
+        print('The daemon has been started')
+    else:
+        print('The daemon is already running')
+    return 0
+
+
+def status_main(args):
+    print('The daemon is running' if is_running() else 'The daemon is not running')
+    return 0
+
+
+def stop_main(args):
+    print('The daemon has been stopped' if shutdown(timeout=10.0) else 'The daemon is not running')
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# Daemon side
+# ---------------------------------------------------------------------------------------------
+
+def _plain(value):
+    """JSON-friendly graph query results (tuples of names and type lists)."""
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+class GraphServer:
+    """Answers graph queries from one rclpy node over a listening Unix socket."""
+
+    def __init__(self, node, listener: socket.socket, key: str, idle_timeout: float,
+                 settle: float):
+        import rclpy.action
+        self._node = node
+        self._listener = listener
+        self._key = key
+        self._idle_timeout = idle_timeout
+        self._settle = settle
+        self._lock = threading.Lock()
+        self._started = time.monotonic()
+        self._last_request = self._started
+        self._requests = 0
+        self._stop = threading.Event()
+        self._methods = {name: getattr(node, name) for name in GRAPH_METHODS
+                         if hasattr(node, name)}
+        self._methods['get_action_names_and_types'] = (
+            lambda: rclpy.action.get_action_names_and_types(node))
+        self._methods['get_action_server_names_and_types_by_node'] = (
+            lambda name, ns: rclpy.action.get_action_server_names_and_types_by_node(
+                node, name, ns))
+        self._methods['get_action_client_names_and_types_by_node'] = (
+            lambda name, ns: rclpy.action.get_action_client_names_and_types_by_node(
+                node, name, ns))
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def _status(self) -> dict:
+        return {'pid': os.getpid(), 'key': self._key, 'node': self._node.get_name(),
+                'age_s': time.monotonic() - self._started, 'settle_s': self._settle,
+                'requests': self._requests}
+
+    def _answer(self, request: dict) -> dict:
+        method, args = request.get('method'), request.get('args', [])
+        if method == 'status':
+            return {'result': self._status()}
+        if method == 'shutdown':
+            self.stop()
+            return {'result': True}
+        fn = self._methods.get(method)
+        if fn is None:
+            return {'error': f'unknown method {method!r}'}
+        with self._lock:
+            self._requests += 1
+            self._last_request = time.monotonic()
+            try:
+                return {'result': _plain(fn(*args))}
+            except Exception as e:  # noqa: BLE001 - reported to the client
+                return {'error': f'{type(e).__name__}: {e}'}
+
+    def _serve_connection(self, conn: socket.socket) -> None:
+        with conn, conn.makefile('rb') as reader:
+            conn.settimeout(REQUEST_TIMEOUT)
+            try:
+                for line in reader:
+                    try:
+                        answer = self._answer(json.loads(line))
+                    except ValueError as e:
+                        answer = {'error': f'bad request: {e}'}
+                    conn.sendall(json.dumps(answer).encode() + b'\n')
+                    if self._stop.is_set():
+                        return
+            except OSError:
+                return
+
+    def serve_forever(self) -> None:
+        self._listener.settimeout(0.2)
+        while not self._stop.is_set():
+            if time.monotonic() - self._last_request > self._idle_timeout:
+                print('Shutdown due to timeout', flush=True)
+                break
+            try:
+                conn, _ = self._listener.accept()
+            except socket.timeout:
+                continue
+            except OSError:
+                if self._stop.is_set():
+                    break
+                raise
+            conn.setblocking(True)
+            threading.Thread(target=self._serve_connection, args=(conn,), daemon=True).start()
+
+
+def _unlink_if_ours(path: str, inode: int) -> None:
+    """Remove the socket file unless another daemon has bound a new one there since."""
+    with contextlib.suppress(OSError):
+        if os.stat(path).st_ino == inode:
+            os.unlink(path)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description='balancebot ros2 daemon (started by spawn())')
+    parser.add_argument('--fd', type=int, required=True, help='the bound listening socket')
+    parser.add_argument('--key', required=True, help='daemon_key() of the spawning command')
+    parser.add_argument('--settle', type=float, default=DEFAULT_DISCOVERY_WAIT,
+                        help='seconds after start after which the graph cache is trusted to be '
+                             'complete (a named target missing then is reported at once)')
+    parser.add_argument('--timeout', type=float, default=DEFAULT_IDLE_TIMEOUT,
+                        help='shut down after this many seconds without a request')
+    args = parser.parse_args(argv)
+    listener = socket.socket(fileno=args.fd)
+    path = listener.getsockname()
+    inode = os.stat(path).st_ino  # the file the spawner bound for us
+    if args.key != daemon_key():
+        print(f'environment mismatch: key {daemon_key()} != {args.key}', file=sys.stderr)
+        return 1
+
+    import rclpy
+    from rclpy.parameter import Parameter
+    rclpy.init(args=[])
+    node = rclpy.create_node(
+        f'{NODE_NAME_PREFIX}_{domain_id()}_{uuid.uuid4().hex}', start_parameter_services=False,
+        parameter_overrides=[Parameter('start_type_description_service', value=False)],
+        automatically_declare_parameters_from_overrides=True)
+    server = GraphServer(node, listener, args.key, args.timeout, args.settle)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: server.stop())
+    print(f'Serving on {path} (key {args.key}, pid {os.getpid()})', flush=True)
+    try:
+        server.serve_forever()
+    finally:
+        _unlink_if_ours(path, inode)
+        listener.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
