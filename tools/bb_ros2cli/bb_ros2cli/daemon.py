@@ -189,6 +189,8 @@ def spawn(env=None, *, timeout: float | None = None, debug: bool = False,
     commands starting at once make one daemon, and a client that connects before the daemon is
     ready waits in the socket's backlog instead of finding nothing. ``timeout``: wait that long
     for the daemon to answer (RuntimeError if it does not); None returns at once.
+    ``idle_timeout``: the daemon exits after that many seconds without a graph query (default
+    ``BB_ROS2CLI_DAEMON_TIMEOUT``, else two hours as ros2cli's).
     """
     env = dict(os.environ if env is None else env)
     path = socket_path(env)
@@ -203,6 +205,8 @@ def spawn(env=None, *, timeout: float | None = None, debug: bool = False,
             listener.listen(64)
             cmd = [sys.executable, '-m', 'bb_ros2cli.daemon', '--fd', str(listener.fileno()),
                    '--key', daemon_key(env), '--settle', str(discovery_wait(env))]
+            if idle_timeout is None and env.get('BB_ROS2CLI_DAEMON_TIMEOUT'):
+                idle_timeout = float(env['BB_ROS2CLI_DAEMON_TIMEOUT'])
             if idle_timeout is not None:
                 cmd += ['--timeout', str(idle_timeout)]
             output = None if debug else subprocess.DEVNULL

@@ -1,5 +1,6 @@
 """Helpers of the ros2 command's tests: run ``ros2`` as a subprocess, start fixture nodes."""
 
+import contextlib
 import os
 import shutil
 import subprocess
@@ -38,6 +39,32 @@ def start_talker(env, topic, type_name, values, rate_hz, reliability='reliable')
 
 def start_param_node(env):
     return bbt.start_process(bbt.python_command(FIXTURE, 'params'), env, name='param_node')
+
+
+# A graph like the robot's: five participants (one process each), four publishing.
+GRAPH_TALKERS = (
+    ('bb_cli_talker_a', '/bb_a', 'std_msgs/msg/Float64', '{data: 1.0}', 50, 'best_effort'),
+    ('bb_cli_talker_b', '/bb_b', 'std_msgs/msg/Float64', '{data: 2.0}', 20, 'reliable'),
+    ('bb_cli_talker_c', '/bb_c', 'sensor_msgs/msg/JointState', '{}', 50, 'best_effort'),
+    ('bb_cli_talker_d', '/bb_d', 'std_msgs/msg/Float64MultiArray', '{}', 20, 'reliable'))
+GRAPH_NODES = sorted(['/bb_cli_param_node'] + ['/' + t[0] for t in GRAPH_TALKERS])
+GRAPH_TOPICS = sorted(['/parameter_events', '/rosout'] + [t[1] for t in GRAPH_TALKERS])
+
+
+@contextlib.contextmanager
+def fixture_graph(env, load: bool = False):
+    """The five fixture nodes of GRAPH_NODES (each its own process); with ``load``, a process
+    that keeps one core busy. Yields the node processes."""
+    with contextlib.ExitStack() as stack:
+        if load:
+            stack.enter_context(bbt.start_process(
+                bbt.python_command('-c', 'while True: pass'), env, name='load'))
+        procs = [stack.enter_context(start_param_node(env))]
+        for name, topic, type_name, values, rate, reliability in GRAPH_TALKERS:
+            procs.append(stack.enter_context(bbt.start_process(bbt.python_command(
+                FIXTURE, 'talker', topic, type_name, values, str(rate), reliability,
+                '--ros-args', '-r', f'__node:={name}'), env, name=name)))
+        yield procs
 
 
 def describe(result: subprocess.CompletedProcess) -> str:

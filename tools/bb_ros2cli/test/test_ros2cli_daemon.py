@@ -4,7 +4,6 @@ Expected texts are ros2cli's (Jazzy: ``ros2cli/verb/daemon/{start,status,stop}.p
 ``ros2topic/verb/echo.py``, ``ros2node/verb/info.py``, ``ros2param/verb/get.py``).
 """
 
-import contextlib
 import os
 import sys
 
@@ -15,27 +14,6 @@ import bb_graph_testing as bbt  # noqa: E402
 from bb_ros2cli import daemon  # noqa: E402
 
 LIST_RUNS = 100
-# A graph like the robot's: five participants (one process each), four publishing.
-TALKERS = (('bb_cli_talker_a', '/bb_a', 'std_msgs/msg/Float64', '{data: 1.0}', 50, 'best_effort'),
-           ('bb_cli_talker_b', '/bb_b', 'std_msgs/msg/Float64', '{data: 2.0}', 20, 'reliable'),
-           ('bb_cli_talker_c', '/bb_c', 'sensor_msgs/msg/JointState', '{}', 50, 'best_effort'),
-           ('bb_cli_talker_d', '/bb_d', 'std_msgs/msg/Float64MultiArray', '{}', 20, 'reliable'))
-NODES = sorted(['/bb_cli_param_node'] + ['/' + t[0] for t in TALKERS])
-TOPICS = sorted(['/parameter_events', '/rosout'] + [t[1] for t in TALKERS])
-
-
-@contextlib.contextmanager
-def fixture_graph(env):
-    """Five fixture nodes, each in its own process, plus one core kept busy."""
-    with contextlib.ExitStack() as stack:
-        stack.enter_context(bbt.start_process(
-            bbt.python_command('-c', 'while True: pass'), env, name='load'))
-        procs = [stack.enter_context(cli.start_param_node(env))]
-        for name, topic, type_name, values, rate, reliability in TALKERS:
-            procs.append(stack.enter_context(bbt.start_process(bbt.python_command(
-                cli.FIXTURE, 'talker', topic, type_name, values, str(rate), reliability,
-                '--ros-args', '-r', f'__node:={name}'), env, name=name)))
-        yield procs
 
 
 def _listed(result):
@@ -95,12 +73,15 @@ def test_first_graph_verb_starts_daemon_and_no_daemon_bypasses_it(ros_env):
 
 
 def test_lists_complete_in_every_run_under_load(ros_env):
-    with fixture_graph(ros_env) as procs:
-        assert cli.run_ros2(['daemon', 'start'], ros_env).stdout == 'The daemon has been started\n'
+    with cli.fixture_graph(ros_env, load=True) as procs:
+        started = cli.run_ros2(['daemon', 'start'], ros_env)
+        assert started.stdout == 'The daemon has been started\n', cli.describe(started)
         # Once the daemon has seen the graph ...
-        bbt.wait_for(lambda: _listed(cli.run_ros2(['node', 'list'], ros_env)) == NODES
-                     and _listed(cli.run_ros2(['topic', 'list'], ros_env)) == TOPICS, 60.0,
-                     processes=procs, describe=lambda: cli.run_ros2(['node', 'list'], ros_env).stdout)
+        def seen_all():
+            return (_listed(cli.run_ros2(['node', 'list'], ros_env)) == cli.GRAPH_NODES
+                    and _listed(cli.run_ros2(['topic', 'list'], ros_env)) == cli.GRAPH_TOPICS)
+        bbt.wait_for(seen_all, 60.0, processes=procs,
+                     describe=lambda: cli.run_ros2(['node', 'list'], ros_env).stdout)
         # ... every list is complete (the two verbs run at the same time, one core busy).
         wrong = []
         for run in range(LIST_RUNS):
@@ -108,7 +89,7 @@ def test_lists_complete_in_every_run_under_load(ros_env):
                     cli.start_ros2(['node', 'list'], ros_env) as nodes:
                 codes = (topics.proc.wait(timeout=60), nodes.proc.wait(timeout=60))
             got = (cli.log_text(topics).splitlines(), cli.log_text(nodes).splitlines())
-            if codes != (0, 0) or got != (TOPICS, NODES):
+            if codes != (0, 0) or got != (cli.GRAPH_TOPICS, cli.GRAPH_NODES):
                 wrong.append((run, codes, got))
         assert all(p.poll() is None for p in procs)
     assert not wrong, f'{len(wrong)} of {LIST_RUNS} runs incomplete or failed: {wrong[:3]}'
@@ -166,3 +147,12 @@ def test_killed_daemon_is_replaced(ros_env):
     start = cli.run_ros2(['daemon', 'start'], ros_env)
     assert start.stdout == 'The daemon has been started\n', cli.describe(start)
     assert daemon.status(ros_env)['pid'] != pid
+
+
+def test_idle_daemon_exits_after_its_timeout(ros_env):
+    # As ros2cli's (two hours by default): BB_ROS2CLI_DAEMON_TIMEOUT shortens it.
+    idle = dict(ros_env, BB_ROS2CLI_DAEMON_TIMEOUT='1')
+    assert cli.run_ros2(['daemon', 'start'], idle).stdout == 'The daemon has been started\n'
+    pid = daemon.status(ros_env)['pid']
+    bbt.wait_for(lambda: not daemon.process_alive(pid), 30.0)
+    assert cli.run_ros2(['daemon', 'status'], ros_env).stdout == 'The daemon is not running\n'
