@@ -40,6 +40,7 @@ COMMANDS = (
     ('param', 'Various param related sub-commands'),
     ('pkg', 'Various package related sub-commands'),
     ('run', 'Run a package specific executable'),
+    ('service', 'Various service related sub-commands'),
     ('topic', 'Various topic related sub-commands'),
 )
 
@@ -61,6 +62,9 @@ def _populate(name: str, command_parser) -> None:
     elif name == 'daemon':
         from bb_ros2cli import daemon
         _add_verbs(command_parser, name, daemon.add_arguments)
+    elif name == 'service':
+        from bb_ros2cli import service
+        _add_verbs(command_parser, name, service.add_arguments)
     elif name == 'param':
         from bb_ros2cli import param
         _add_verbs(command_parser, name, param.add_arguments)
@@ -70,8 +74,8 @@ def build_parser(argv=None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='ros2',
         description='ros2 is an extensible command-line tool for ROS 2.\n\n'
-                    "(balancebot's subset of ros2cli for pip installs: daemon, run, pkg, topic, "
-                    'node, param)',
+                    "(balancebot's subset of ros2cli for pip installs: daemon, node, "
+                    'param, pkg, run, service, topic)',
         formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(title='Commands', dest='_command', metavar='')
     words = sys.argv[1:] if argv is None else list(argv)

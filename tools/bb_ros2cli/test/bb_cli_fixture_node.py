@@ -6,7 +6,9 @@
 ``talker`` publishes the same message (fields from YAML) at RATE_HZ from an rclpy timer.
 Both take ``--ros-args`` after their own arguments (e.g. ``-r __node:=other_name``).
 ``params`` is node ``bb_cli_param_node`` with parameters ``mode`` (string, 'lqr' or 'pid'; any
-other value is refused with a reason) and ``gain`` (double in [0, 10]).
+other value is refused with a reason), ``gain`` (double in [0, 10]) and ``limits.upper`` /
+``limits.lower`` (doubles), and a service ``/bb_cli_reset`` (std_srvs/srv/Trigger) answering
+``success: true, message: 'reset N'`` for its N-th call.
 """
 
 import sys
@@ -44,7 +46,18 @@ class ParamNode(Node):
         self.declare_parameter('gain', 0.785, ParameterDescriptor(
             description='a gain', floating_point_range=[
                 FloatingPointRange(from_value=0.0, to_value=10.0, step=0.0)]))
+        self.declare_parameter('limits.upper', 1.0)
+        self.declare_parameter('limits.lower', -1.0)
         self.add_on_set_parameters_callback(self._check)
+        from std_srvs.srv import Trigger
+        self.resets = 0
+        self.create_service(Trigger, '/bb_cli_reset', self._reset)
+
+    def _reset(self, request, response):
+        self.resets += 1
+        response.success = True
+        response.message = f'reset {self.resets}'
+        return response
 
     def _check(self, params):
         for p in params:

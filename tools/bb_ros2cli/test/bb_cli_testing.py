@@ -2,6 +2,7 @@
 
 import contextlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -22,9 +23,23 @@ def ros2_executable() -> str:
     return found
 
 
+# Fast DDS's own log lines (e.g. "RTPS_TRANSPORT_SHM Error ... open_and_lock_file failed" when
+# another process on this shared machine left a shared-memory port locked): middleware noise,
+# not the command's output, so the comparisons leave them out.
+_FASTDDS_LOG = re.compile(r'^(\x1b\[[0-9;]*m)*\d{4}-\d\d-\d\d \d\d:\d\d:\d\d\.\d+ '
+                          r'(\x1b\[[0-9;]*m)*\[(\x1b\[[0-9;]*m)*RTPS_.*\n?', re.MULTILINE)
+
+
+def without_middleware_log(text: str) -> str:
+    return _FASTDDS_LOG.sub('', text)
+
+
 def run_ros2(args, env, timeout=20.0) -> subprocess.CompletedProcess:
-    return subprocess.run([ros2_executable(), *args], env=env, capture_output=True, text=True,
-                          timeout=timeout, stdin=subprocess.DEVNULL)
+    result = subprocess.run([ros2_executable(), *args], env=env, capture_output=True,
+                            text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+    result.stdout = without_middleware_log(result.stdout)
+    result.stderr = without_middleware_log(result.stderr)
+    return result
 
 
 def start_ros2(args, env, name='ros2'):
@@ -75,7 +90,7 @@ def describe(result: subprocess.CompletedProcess) -> str:
 def log_text(proc) -> str:
     """Everything a process printed (also after it was stopped)."""
     with open(proc.log_path, encoding='utf-8', errors='replace') as f:
-        return f.read()
+        return without_middleware_log(f.read())
 
 
 def stop_daemon(env) -> None:

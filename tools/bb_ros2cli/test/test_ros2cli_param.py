@@ -45,7 +45,8 @@ def test_param_set_changes_live_node_and_refusal_prints_reason(ros_env, test_nod
         assert got.stdout == 'Double value is: 1.25\n', cli.describe(got)
 
         listed = cli.run_ros2(['param', 'list', NODE], ros_env)
-        assert listed.stdout.splitlines()[:2] == ['  gain', '  mode'], cli.describe(listed)
+        assert listed.stdout.splitlines()[:4] == [
+            '  gain', '  limits.lower', '  limits.upper', '  mode'], cli.describe(listed)
         described = cli.run_ros2(['param', 'describe', NODE, 'gain'], ros_env)
         assert described.stdout == ('Parameter name: gain\n  Type: double\n'
                                     '  Description: a gain\n  Constraints:\n'
