@@ -61,6 +61,8 @@ def add_arguments(subparsers) -> None:
     graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=set_main)
 
+    add_file_arguments(subparsers)
+
     p = subparsers.add_parser(
         'describe', help='Show descriptive information about declared parameters')
     p.add_argument('node_name', help='Name of the ROS node')
@@ -71,13 +73,44 @@ def add_arguments(subparsers) -> None:
     p.set_defaults(verb_main=describe_main)
 
 
+def add_file_arguments(subparsers) -> None:
+    """``param dump`` and ``param load`` (ros2param's options)."""
+    p = subparsers.add_parser(
+        'dump', help='Show all of the parameters of a node in a YAML file format')
+    p.add_argument('node_name', help='Name of the ROS node')
+    p.add_argument('--include-hidden-nodes', action='store_true',
+                   help='Consider hidden nodes as well')
+    p.add_argument('--timeout', metavar='N', type=int, default=1,
+                   help='Wait for N seconds until node becomes available (default %(default)s '
+                        'sec)')
+    graph.add_strategy_arguments(p)
+    p.set_defaults(verb_main=dump_main)
+
+    p = subparsers.add_parser('load', help='Load parameter file for a node')
+    p.add_argument('node_name', help='Name of the ROS node')
+    p.add_argument('--include-hidden-nodes', action='store_true',
+                   help='Consider hidden nodes as well')
+    p.add_argument('parameter_file', help='Parameter file')
+    p.add_argument('--no-use-wildcard', action='store_true',
+                   help="Do not load parameters in the '/**' namespace into the node")
+    p.add_argument('--timeout', metavar='N', type=int, default=1,
+                   help='Wait for N seconds until node becomes available (default %(default)s '
+                        'sec)')
+    graph.add_strategy_arguments(p)
+    p.set_defaults(verb_main=load_main)
+
+
 def _call(node, srv_type, node_name: str, suffix: str, request):
     client = node.create_client(srv_type, f'{node_name}/{suffix}')
     try:
         if not client.wait_for_service(timeout_sec=SERVICE_TIMEOUT):
             raise RuntimeError('Wait for service timed out')
         future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future)
+        # A node whose services exist but never answer (not spinning) must not hang the
+        # command (ros2cli would wait forever).
+        rclpy.spin_until_future_complete(node, future, timeout_sec=SERVICE_TIMEOUT)
+        if not future.done():
+            raise RuntimeError('Timed out waiting for the response')
         response = future.result()
         if response is None:
             raise RuntimeError(
@@ -226,4 +259,76 @@ def describe_main(args):
                     print('    Step:', r.step)
             if d.additional_constraints:
                 print('    Additional constraints:', d.additional_constraints)
+    return 0
+
+
+def _insert(dictionary: dict, key: str, value) -> None:
+    """``a.b.c: v`` as nested ``{a: {b: {c: v}}}`` (ros2param dump's layout)."""
+    head, sep, rest = key.partition('.')
+    if sep:
+        _insert(dictionary.setdefault(head, {}), rest, value)
+    else:
+        dictionary[key] = value
+
+
+def dump_main(args):
+    import yaml
+    from rclpy.parameter import parameter_value_to_python
+    with graph.NodeStrategy(args) as strategy:
+        target = graph.absolute_node_name(args.node_name)
+        if not _require_node(strategy, target, args.include_hidden_nodes):
+            return 'Node not found'
+        node = strategy.direct.node
+        try:
+            names = sorted(_call(node, ListParameters, target, 'list_parameters',
+                                 ListParameters.Request()).result.names)
+        except RuntimeError:
+            print('Wait for service timed out waiting for parameter services for node '
+                  f'{target}', file=sys.stderr)
+            return 0
+        response = _call(node, GetParameters, target, 'get_parameters',
+                         GetParameters.Request(names=names))
+        params: dict = {}
+        for name, value in zip(names, response.values):
+            _insert(params, name, parameter_value_to_python(value))
+        print(yaml.dump({target: {'ros__parameters': params}}, default_flow_style=False))
+    return 0
+
+
+def load_main(args):
+    import yaml
+    from rclpy.parameter import parameter_dict_from_yaml_file
+    from rclpy.parameter_client import AsyncParameterClient
+    target = graph.absolute_node_name(args.node_name)
+    use_wildcard = not args.no_use_wildcard
+    with graph.NodeStrategy(args) as strategy:
+        if not _require_node(strategy, target, args.include_hidden_nodes):
+            return 'Node not found'
+        # Read the whole file before anything is set: a bad file changes nothing. As ros2cli,
+        # every node's section (and '/**' unless --no-use-wildcard) is loaded.
+        try:
+            parameters = list(parameter_dict_from_yaml_file(
+                args.parameter_file, use_wildcard).values())
+        except (OSError, RuntimeError, yaml.YAMLError, AttributeError, TypeError) as e:
+            return str(e)
+        node = strategy.direct.node
+        client = AsyncParameterClient(node, target)
+        if not client.wait_for_services(timeout_sec=SERVICE_TIMEOUT):
+            return ('Wait for service timed out waiting for parameter services for node '
+                    f'{target}')
+        future = client.set_parameters(parameters)
+        rclpy.spin_until_future_complete(node, future)
+        response = future.result()
+        if response is None:
+            return f"Exception while calling service of node '{target}': {future.exception()}"
+        for parameter, result in zip(parameters, response.results):
+            if result.successful:
+                msg = f'Set parameter {parameter.name} successful'
+                out = sys.stdout
+            else:
+                msg = f'Set parameter {parameter.name} failed'
+                out = sys.stderr
+            if result.reason:
+                msg += ': ' + result.reason
+            print(msg, file=out)
     return 0

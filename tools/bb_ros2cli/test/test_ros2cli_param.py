@@ -57,3 +57,75 @@ def test_param_set_changes_live_node_and_refusal_prints_reason(ros_env, test_nod
     quick = dict(ros_env, BB_ROS2CLI_DISCOVERY_WAIT='1.0')
     missing = cli.run_ros2(['param', 'get', '/no_such_node', 'mode'], quick)
     assert (missing.returncode, missing.stderr) == (1, 'Node not found\n'), cli.describe(missing)
+
+
+DUMP = """\
+/bb_cli_param_node:
+  ros__parameters:
+    gain: 0.785
+    limits:
+      lower: -1.0
+      upper: 1.0
+    mode: lqr
+    start_type_description_service: true
+    use_sim_time: false
+
+"""
+
+
+def test_param_dump_load_and_list_of_all_nodes(ros_env, test_node, tmp_path):
+    with cli.start_param_node(ros_env) as proc:
+        dumped = cli.run_ros2(['param', 'dump', NODE], ros_env)
+        # ros2param's YAML: nested by '.', keys sorted, then the blank line of print().
+        assert (dumped.returncode, dumped.stdout) == (0, DUMP), cli.describe(dumped)
+
+        good = tmp_path / 'good.yaml'
+        good.write_text(DUMP.replace('gain: 0.785', 'gain: 2.5').replace('upper: 1.0',
+                                                                          'upper: 3.0'))
+        loaded = cli.run_ros2(['param', 'load', NODE, str(good)], ros_env)
+        assert loaded.returncode == 0, cli.describe(loaded)
+        assert loaded.stdout.splitlines() == [
+            'Set parameter gain successful', 'Set parameter limits.lower successful',
+            'Set parameter limits.upper successful', 'Set parameter mode successful',
+            'Set parameter use_sim_time successful'], cli.describe(loaded)
+        assert loaded.stderr == ('Set parameter start_type_description_service failed: '
+                                 'Trying to set a read-only parameter: '
+                                 'start_type_description_service.\n'), cli.describe(loaded)
+        assert _remote_value(test_node, 'gain').double_value == 2.5
+        assert _remote_value(test_node, 'limits.upper').double_value == 3.0
+
+        # A refused value is reported on stderr; the others are still set (as ros2cli).
+        refused = tmp_path / 'refused.yaml'
+        refused.write_text(f'{NODE}:\n  ros__parameters:\n    mode: bang\n    gain: 1.5\n')
+        partly = cli.run_ros2(['param', 'load', NODE, str(refused)], ros_env)
+        assert partly.stdout == 'Set parameter gain successful\n', cli.describe(partly)
+        assert partly.stderr == ("Set parameter mode failed: mode must be one of lqr, pid, "
+                                 "got 'bang'\n"), cli.describe(partly)
+        assert _remote_value(test_node, 'mode').string_value == 'lqr'
+
+        # Files that cannot be read change nothing: error on stderr, exit 1.
+        broken = tmp_path / 'broken.yaml'
+        broken.write_text(f'{NODE}:\n  gain: 9.0\n')
+        for path, error in ((tmp_path / 'missing.yaml', 'No such file or directory'),
+                            (broken, 'YAML file is not a valid ROS parameter file')):
+            bad = cli.run_ros2(['param', 'load', NODE, str(path)], ros_env)
+            assert (bad.returncode, bad.stdout) == (1, ''), cli.describe(bad)
+            assert error in bad.stderr, cli.describe(bad)
+        assert _remote_value(test_node, 'gain').double_value == 1.5
+
+        # Every node's parameters; this test's own probe node does not spin while the command
+        # runs, so its services time out (reported on stderr) and the list goes on.
+        everything = cli.run_ros2(['param', 'list'], ros_env, timeout=60)
+        assert everything.returncode == 0, cli.describe(everything)
+        assert "Exception while calling service of node '/bb_test_probe'" in \
+            everything.stderr, cli.describe(everything)
+        assert everything.stdout.splitlines() == [
+            f'{NODE}:', '  gain', '  limits.lower', '  limits.upper', '  mode',
+            '  start_type_description_service', '  use_sim_time'], cli.describe(everything)
+        assert proc.poll() is None, proc.output()
+
+    quick = dict(ros_env, BB_ROS2CLI_DISCOVERY_WAIT='1.0')
+    for verb in (['dump', '/no_such_node'], ['load', '/no_such_node', str(good)]):
+        missing = cli.run_ros2(['param', *verb], quick)
+        assert (missing.returncode, missing.stderr) == (1, 'Node not found\n'), \
+            cli.describe(missing)
