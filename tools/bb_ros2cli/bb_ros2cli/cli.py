@@ -36,6 +36,7 @@ def _on_sigint(signum, frame):
 
 COMMANDS = (
     ('daemon', 'Various daemon related sub-commands'),
+    ('interface', 'Show information about ROS interfaces'),
     ('node', 'Various node related sub-commands'),
     ('param', 'Various param related sub-commands'),
     ('pkg', 'Various package related sub-commands'),
@@ -62,6 +63,9 @@ def _populate(name: str, command_parser) -> None:
     elif name == 'daemon':
         from bb_ros2cli import daemon
         _add_verbs(command_parser, name, daemon.add_arguments)
+    elif name == 'interface':
+        from bb_ros2cli import interface
+        _add_verbs(command_parser, name, interface.add_arguments)
     elif name == 'service':
         from bb_ros2cli import service
         _add_verbs(command_parser, name, service.add_arguments)
@@ -74,8 +78,8 @@ def build_parser(argv=None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='ros2',
         description='ros2 is an extensible command-line tool for ROS 2.\n\n'
-                    "(balancebot's subset of ros2cli for pip installs: daemon, node, "
-                    'param, pkg, run, service, topic)',
+                    "(balancebot's subset of ros2cli for pip installs: daemon, interface, "
+                    'node, param, pkg, run, service, topic)',
         formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(title='Commands', dest='_command', metavar='')
     words = sys.argv[1:] if argv is None else list(argv)
