@@ -26,6 +26,7 @@ def _msgconv():
 
 DEFAULT_TRUNCATE_LENGTH = 128
 DEFAULT_WINDOW_SIZE = 10000
+DEFAULT_BW_WINDOW_SIZE = 100
 
 
 # ---------------------------------------------------------------------------------------------
@@ -236,6 +237,23 @@ def add_arguments(subparsers) -> None:
     graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=info_main)
 
+    p = subparsers.add_parser('type', help="Print a topic's type")
+    p.add_argument('topic_name', help="Name of the ROS topic to get type (e.g. '/chatter')")
+    p.add_argument('--include-hidden-topics', action='store_true',
+                   help='Consider hidden topics as well')
+    graph.add_strategy_arguments(p)
+    p.set_defaults(verb_main=type_main)
+
+    p = subparsers.add_parser('find', help='Output a list of available topics of a given type')
+    p.add_argument('topic_type',
+                   help="Name of the ROS topic type to filter for (e.g. 'std_msg/msg/String')")
+    p.add_argument('-c', '--count-topics', action='store_true',
+                   help='Only display the number of topics discovered')
+    p.add_argument('--include-hidden-topics', action='store_true',
+                   help='Consider hidden topics as well')
+    graph.add_strategy_arguments(p)
+    p.set_defaults(verb_main=find_main)
+
     p = subparsers.add_parser('echo', help='Output messages from a topic')
     p.add_argument('topic_name', help="Name of the ROS topic to listen to (e.g. '/chatter')")
     p.add_argument('message_type', nargs='?',
@@ -288,6 +306,16 @@ def add_arguments(subparsers) -> None:
     p.add_argument('--use-sim-time', action='store_true', help='Enable ROS simulation time')
     graph.add_spin_time_argument(p)
     p.set_defaults(verb_main=hz_main)
+
+    p = subparsers.add_parser('bw', help='Display bandwidth used by topic')
+    p.add_argument('topic', help='Topic name to monitor for bandwidth utilization')
+    p.add_argument('--window', '-w', type=positive_int, default=DEFAULT_BW_WINDOW_SIZE,
+                   metavar='WINDOW',
+                   help='maximum window size, in # of messages, for calculating rate '
+                        f'(default: {DEFAULT_BW_WINDOW_SIZE})')
+    p.add_argument('--use-sim-time', action='store_true', help='Enable ROS simulation time')
+    graph.add_spin_time_argument(p)
+    p.set_defaults(verb_main=bw_main)
 
     p = subparsers.add_parser('pub', help='Publish a message to a topic')
     p.add_argument('topic_name', help="Name of the ROS topic to publish to (e.g. '/chatter')")
@@ -345,6 +373,41 @@ def list_main(args):
                 print(f"{name} [{', '.join(types)}]")
             else:
                 print(name)
+    return 0
+
+
+def _types_of(names_and_types, topic_name):
+    for name, types in names_and_types:
+        if name == topic_name:
+            return types
+    return None
+
+
+def type_main(args):
+    # As ros2cli: the type(s) on stdout, or nothing and exit status 1 for an unknown topic.
+    with graph.NodeStrategy(args) as strategy:
+        def known():
+            return _types_of(graph.get_topic_names_and_types(
+                strategy, args.include_hidden_topics), args.topic_name)
+        strategy.wait_until(lambda: known() is not None)
+        types = known()
+    if types is None:
+        return 1
+    for topic_type in types:
+        print(topic_type)
+    return 0
+
+
+def find_main(args):
+    with graph.NodeStrategy(args) as strategy:
+        strategy.discover()
+        topics = graph.get_topic_names_and_types(strategy, args.include_hidden_topics)
+    found = [name for name, types in topics if args.topic_type in types]
+    if args.count_topics:
+        print(len(found))
+    else:
+        for name in found:
+            print(name)
     return 0
 
 
@@ -577,6 +640,71 @@ def hz_main(args):
         while rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.1)
             meter.print_hz()
+    return 0
+
+
+class BandwidthMeter:
+    """ros2topic bw's statistics: serialized sizes and reception times over a sliding window.
+
+    ``add(size_bytes, now_ns)`` per message; ``report(now_ns)`` is ros2cli's two lines, or None
+    with fewer than two messages (or after a time reset, as ros2cli, with a warning).
+    """
+
+    def __init__(self, window_size: int = DEFAULT_BW_WINDOW_SIZE):
+        self.window_size = window_size
+        self.lock = threading.Lock()
+        self.sizes: list[int] = []
+        self.times: list[int] = []
+
+    def add(self, size_bytes: int, now_ns: int) -> None:
+        with self.lock:
+            self.times.append(now_ns)
+            self.sizes.append(size_bytes)
+            if len(self.times) > self.window_size:
+                self.times.pop(0)
+                self.sizes.pop(0)
+
+    def report(self, now_ns: int) -> str | None:
+        with self.lock:
+            n = len(self.times)
+            if n < 2:
+                return None
+            if now_ns <= self.times[0]:
+                print('WARNING: time is reset!', file=sys.stderr)
+                self.times, self.sizes = [], []
+                return None
+            total = sum(self.sizes)
+            bytes_per_s = total / ((now_ns - self.times[0]) * 1e-9)
+            values = (bytes_per_s, total / n, min(self.sizes), max(self.sizes))
+        if bytes_per_s < 1000:
+            bw, mean, low, high = (f'{v:.0f} B' for v in values)
+        elif bytes_per_s < 1000000:
+            bw, mean, low, high = (f'{v / 1000:.2f} KB' for v in values)
+        else:
+            bw, mean, low, high = (f'{v / 1000 / 1000:.2f} MB' for v in values)
+        return f'{bw}/s from {n} messages\n\tMessage size mean: {mean} min: {low} max: {high}'
+
+
+def bw_main(args):
+    with graph.DirectNode(args) as direct:
+        node = direct.node
+        msg_class = wait_for_msg_class(direct, args.topic)
+        if msg_class is None:
+            return 0
+        meter = BandwidthMeter(args.window)
+        clock = node.get_clock()
+        node.create_subscription(
+            msg_class, args.topic, lambda data: meter.add(len(data), clock.now().nanoseconds),
+            qos_profile_sensor_data, raw=True)
+        print(f'Subscribed to [{args.topic}]', flush=True)
+
+        def print_bw():
+            text = meter.report(clock.now().nanoseconds)
+            if text is not None:
+                print(text, flush=True)
+        node.create_timer(1.0, print_bw)
+        while rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.1)
     return 0
 
 
