@@ -40,7 +40,7 @@ def add_arguments(subparsers) -> None:
                    help='Only list parameters with the provided prefixes')
     p.add_argument('--param-type', action='store_true',
                    help='Print parameter types with parameter names')
-    graph.add_spin_time_argument(p)
+    graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=list_main)
 
     p = subparsers.add_parser('get', help='Get parameter')
@@ -49,7 +49,7 @@ def add_arguments(subparsers) -> None:
                    help='Consider hidden nodes as well')
     p.add_argument('name', help='Name of the parameter')
     p.add_argument('--hide-type', action='store_true', help='Hide the type information')
-    graph.add_spin_time_argument(p)
+    graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=get_main)
 
     p = subparsers.add_parser('set', help='Set parameter')
@@ -58,8 +58,10 @@ def add_arguments(subparsers) -> None:
                    help='Consider hidden nodes as well')
     p.add_argument('parameter_name', help='Name of the parameter')
     p.add_argument('value', help='Value of the parameter')
-    graph.add_spin_time_argument(p)
+    graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=set_main)
+
+    add_file_arguments(subparsers)
 
     p = subparsers.add_parser(
         'describe', help='Show descriptive information about declared parameters')
@@ -67,8 +69,35 @@ def add_arguments(subparsers) -> None:
     p.add_argument('--include-hidden-nodes', action='store_true',
                    help='Consider hidden nodes as well')
     p.add_argument('parameter_names', nargs='+', help='Names of the parameters')
-    graph.add_spin_time_argument(p)
+    graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=describe_main)
+
+
+def add_file_arguments(subparsers) -> None:
+    """``param dump`` and ``param load`` (ros2param's options)."""
+    p = subparsers.add_parser(
+        'dump', help='Show all of the parameters of a node in a YAML file format')
+    p.add_argument('node_name', help='Name of the ROS node')
+    p.add_argument('--include-hidden-nodes', action='store_true',
+                   help='Consider hidden nodes as well')
+    p.add_argument('--timeout', metavar='N', type=int, default=1,
+                   help='Wait for N seconds until node becomes available (default %(default)s '
+                        'sec)')
+    graph.add_strategy_arguments(p)
+    p.set_defaults(verb_main=dump_main)
+
+    p = subparsers.add_parser('load', help='Load parameter file for a node')
+    p.add_argument('node_name', help='Name of the ROS node')
+    p.add_argument('--include-hidden-nodes', action='store_true',
+                   help='Consider hidden nodes as well')
+    p.add_argument('parameter_file', help='Parameter file')
+    p.add_argument('--no-use-wildcard', action='store_true',
+                   help="Do not load parameters in the '/**' namespace into the node")
+    p.add_argument('--timeout', metavar='N', type=int, default=1,
+                   help='Wait for N seconds until node becomes available (default %(default)s '
+                        'sec)')
+    graph.add_strategy_arguments(p)
+    p.set_defaults(verb_main=load_main)
 
 
 def _call(node, srv_type, node_name: str, suffix: str, request):
@@ -77,7 +106,11 @@ def _call(node, srv_type, node_name: str, suffix: str, request):
         if not client.wait_for_service(timeout_sec=SERVICE_TIMEOUT):
             raise RuntimeError('Wait for service timed out')
         future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future)
+        # A node whose services exist but never answer (not spinning) must not hang the
+        # command (ros2cli would wait forever).
+        rclpy.spin_until_future_complete(node, future, timeout_sec=SERVICE_TIMEOUT)
+        if not future.done():
+            raise RuntimeError('Timed out waiting for the response')
         response = future.result()
         if response is None:
             raise RuntimeError(
@@ -87,22 +120,23 @@ def _call(node, srv_type, node_name: str, suffix: str, request):
         node.destroy_client(client)
 
 
-def _require_node(direct, node_name: str, include_hidden: bool) -> bool:
-    return graph.wait_for_node(direct, node_name, include_hidden, graph.DEFAULT_TARGET_WAIT)
+def _require_node(strategy, node_name: str, include_hidden: bool) -> bool:
+    return graph.wait_for_node(strategy, node_name, include_hidden)
 
 
 def list_main(args):
     # With a node named, waiting for that node replaces the fixed discovery time.
-    with graph.DirectNode(args, discover=not args.node_name) as direct:
-        node = direct.node
+    with graph.NodeStrategy(args) as strategy:
         target = graph.absolute_node_name(args.node_name)
         if target:
-            if not _require_node(direct, target, args.include_hidden_nodes):
+            if not _require_node(strategy, target, args.include_hidden_nodes):
                 return 'Node not found'
-            names = [n for n in graph.get_node_names(node, args.include_hidden_nodes)
+            names = [n for n in graph.get_node_names(strategy, args.include_hidden_nodes)
                      if n.full_name == target][:1]
         else:
-            names = graph.get_node_names(node, args.include_hidden_nodes)
+            strategy.discover()
+            names = graph.get_node_names(strategy, args.include_hidden_nodes)
+        node = strategy.direct.node
         regex = re.compile(args.filter[0]) if args.filter else None
         for entry in sorted(set(names), key=lambda n: n.full_name):
             request = ListParameters.Request()
@@ -146,10 +180,11 @@ _GET_LABELS = {
 
 
 def get_main(args):
-    with graph.DirectNode(args, discover=False) as direct:
+    with graph.NodeStrategy(args) as strategy:
         target = graph.absolute_node_name(args.node_name)
-        if not _require_node(direct, target, args.include_hidden_nodes):
+        if not _require_node(strategy, target, args.include_hidden_nodes):
             return 'Node not found'
+        direct = strategy.direct
         request = GetParameters.Request()
         request.names = [args.name]
         response = _call(direct.node, GetParameters, target, 'get_parameters', request)
@@ -173,10 +208,11 @@ def get_main(args):
 
 
 def set_main(args):
-    with graph.DirectNode(args, discover=False) as direct:
+    with graph.NodeStrategy(args) as strategy:
         target = graph.absolute_node_name(args.node_name)
-        if not _require_node(direct, target, args.include_hidden_nodes):
+        if not _require_node(strategy, target, args.include_hidden_nodes):
             return 'Node not found'
+        direct = strategy.direct
         parameter = Parameter()
         parameter.name = args.parameter_name
         parameter.value = get_parameter_value(string_value=args.value)
@@ -198,10 +234,11 @@ def set_main(args):
 
 
 def describe_main(args):
-    with graph.DirectNode(args, discover=False) as direct:
+    with graph.NodeStrategy(args) as strategy:
         target = graph.absolute_node_name(args.node_name)
-        if not _require_node(direct, target, args.include_hidden_nodes):
+        if not _require_node(strategy, target, args.include_hidden_nodes):
             return 'Node not found'
+        direct = strategy.direct
         request = DescribeParameters.Request()
         request.names = args.parameter_names
         response = _call(direct.node, DescribeParameters, target, 'describe_parameters', request)
@@ -222,4 +259,76 @@ def describe_main(args):
                     print('    Step:', r.step)
             if d.additional_constraints:
                 print('    Additional constraints:', d.additional_constraints)
+    return 0
+
+
+def _insert(dictionary: dict, key: str, value) -> None:
+    """``a.b.c: v`` as nested ``{a: {b: {c: v}}}`` (ros2param dump's layout)."""
+    head, sep, rest = key.partition('.')
+    if sep:
+        _insert(dictionary.setdefault(head, {}), rest, value)
+    else:
+        dictionary[key] = value
+
+
+def dump_main(args):
+    import yaml
+    from rclpy.parameter import parameter_value_to_python
+    with graph.NodeStrategy(args) as strategy:
+        target = graph.absolute_node_name(args.node_name)
+        if not _require_node(strategy, target, args.include_hidden_nodes):
+            return 'Node not found'
+        node = strategy.direct.node
+        try:
+            names = sorted(_call(node, ListParameters, target, 'list_parameters',
+                                 ListParameters.Request()).result.names)
+        except RuntimeError:
+            print('Wait for service timed out waiting for parameter services for node '
+                  f'{target}', file=sys.stderr)
+            return 0
+        response = _call(node, GetParameters, target, 'get_parameters',
+                         GetParameters.Request(names=names))
+        params: dict = {}
+        for name, value in zip(names, response.values):
+            _insert(params, name, parameter_value_to_python(value))
+        print(yaml.dump({target: {'ros__parameters': params}}, default_flow_style=False))
+    return 0
+
+
+def load_main(args):
+    import yaml
+    from rclpy.parameter import parameter_dict_from_yaml_file
+    from rclpy.parameter_client import AsyncParameterClient
+    target = graph.absolute_node_name(args.node_name)
+    use_wildcard = not args.no_use_wildcard
+    with graph.NodeStrategy(args) as strategy:
+        if not _require_node(strategy, target, args.include_hidden_nodes):
+            return 'Node not found'
+        # Read the whole file before anything is set: a bad file changes nothing. As ros2cli,
+        # every node's section (and '/**' unless --no-use-wildcard) is loaded.
+        try:
+            parameters = list(parameter_dict_from_yaml_file(
+                args.parameter_file, use_wildcard).values())
+        except (OSError, RuntimeError, yaml.YAMLError, AttributeError, TypeError) as e:
+            return str(e)
+        node = strategy.direct.node
+        client = AsyncParameterClient(node, target)
+        if not client.wait_for_services(timeout_sec=SERVICE_TIMEOUT):
+            return ('Wait for service timed out waiting for parameter services for node '
+                    f'{target}')
+        future = client.set_parameters(parameters)
+        rclpy.spin_until_future_complete(node, future)
+        response = future.result()
+        if response is None:
+            return f"Exception while calling service of node '{target}': {future.exception()}"
+        for parameter, result in zip(parameters, response.results):
+            if result.successful:
+                msg = f'Set parameter {parameter.name} successful'
+                out = sys.stdout
+            else:
+                msg = f'Set parameter {parameter.name} failed'
+                out = sys.stderr
+            if result.reason:
+                msg += ': ' + result.reason
+            print(msg, file=out)
     return 0

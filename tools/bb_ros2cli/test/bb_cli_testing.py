@@ -1,6 +1,8 @@
 """Helpers of the ros2 command's tests: run ``ros2`` as a subprocess, start fixture nodes."""
 
+import contextlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -21,9 +23,23 @@ def ros2_executable() -> str:
     return found
 
 
+# Fast DDS's own log lines (e.g. "RTPS_TRANSPORT_SHM Error ... open_and_lock_file failed" when
+# another process on this shared machine left a shared-memory port locked): middleware noise,
+# not the command's output, so the comparisons leave them out.
+_FASTDDS_LOG = re.compile(r'^(\x1b\[[0-9;]*m)*\d{4}-\d\d-\d\d \d\d:\d\d:\d\d\.\d+ '
+                          r'(\x1b\[[0-9;]*m)*\[(\x1b\[[0-9;]*m)*RTPS_.*\n?', re.MULTILINE)
+
+
+def without_middleware_log(text: str) -> str:
+    return _FASTDDS_LOG.sub('', text)
+
+
 def run_ros2(args, env, timeout=20.0) -> subprocess.CompletedProcess:
-    return subprocess.run([ros2_executable(), *args], env=env, capture_output=True, text=True,
-                          timeout=timeout, stdin=subprocess.DEVNULL)
+    result = subprocess.run([ros2_executable(), *args], env=env, capture_output=True,
+                            text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+    result.stdout = without_middleware_log(result.stdout)
+    result.stderr = without_middleware_log(result.stderr)
+    return result
 
 
 def start_ros2(args, env, name='ros2'):
@@ -40,6 +56,32 @@ def start_param_node(env):
     return bbt.start_process(bbt.python_command(FIXTURE, 'params'), env, name='param_node')
 
 
+# A graph like the robot's: five participants (one process each), four publishing.
+GRAPH_TALKERS = (
+    ('bb_cli_talker_a', '/bb_a', 'std_msgs/msg/Float64', '{data: 1.0}', 50, 'best_effort'),
+    ('bb_cli_talker_b', '/bb_b', 'std_msgs/msg/Float64', '{data: 2.0}', 20, 'reliable'),
+    ('bb_cli_talker_c', '/bb_c', 'sensor_msgs/msg/JointState', '{}', 50, 'best_effort'),
+    ('bb_cli_talker_d', '/bb_d', 'std_msgs/msg/Float64MultiArray', '{}', 20, 'reliable'))
+GRAPH_NODES = sorted(['/bb_cli_param_node'] + ['/' + t[0] for t in GRAPH_TALKERS])
+GRAPH_TOPICS = sorted(['/parameter_events', '/rosout'] + [t[1] for t in GRAPH_TALKERS])
+
+
+@contextlib.contextmanager
+def fixture_graph(env, load: bool = False):
+    """The five fixture nodes of GRAPH_NODES (each its own process); with ``load``, a process
+    that keeps one core busy. Yields the node processes."""
+    with contextlib.ExitStack() as stack:
+        if load:
+            stack.enter_context(bbt.start_process(
+                bbt.python_command('-c', 'while True: pass'), env, name='load'))
+        procs = [stack.enter_context(start_param_node(env))]
+        for name, topic, type_name, values, rate, reliability in GRAPH_TALKERS:
+            procs.append(stack.enter_context(bbt.start_process(bbt.python_command(
+                FIXTURE, 'talker', topic, type_name, values, str(rate), reliability,
+                '--ros-args', '-r', f'__node:={name}'), env, name=name)))
+        yield procs
+
+
 def describe(result: subprocess.CompletedProcess) -> str:
     return (f'exit {result.returncode}\n--- stdout ---\n{result.stdout}\n'
             f'--- stderr ---\n{result.stderr}')
@@ -48,4 +90,20 @@ def describe(result: subprocess.CompletedProcess) -> str:
 def log_text(proc) -> str:
     """Everything a process printed (also after it was stopped)."""
     with open(proc.log_path, encoding='utf-8', errors='replace') as f:
-        return f.read()
+        return without_middleware_log(f.read())
+
+
+def stop_daemon(env) -> None:
+    """Stop the ros2 daemon of ``env``'s graph if one runs; fail if its process survives."""
+    import signal
+
+    from bb_ros2cli import daemon
+    state = daemon.status(env)
+    if state is None:
+        return
+    try:
+        daemon.shutdown(env, timeout=15.0)
+    finally:
+        if daemon.process_alive(state['pid']):  # did not obey: do not leave it behind
+            os.kill(state['pid'], signal.SIGKILL)
+            raise AssertionError(f"the ros2 daemon (pid {state['pid']}) ignored its shutdown")
