@@ -23,11 +23,16 @@ os.environ.update(bbt.dds_profile_env(os.environ))
 
 @pytest.fixture
 def ros_domain():
-    """An exclusive ROS_DOMAIN_ID for this test."""
+    """An exclusive ROS_DOMAIN_ID for this test (and no ``ros2`` daemon of it left after)."""
     lease = bbt.allocate_domain()
     try:
         yield lease.domain_id
     finally:
+        try:
+            from bb_ros2cli import daemon
+            daemon.shutdown(bbt.graph_env(lease.domain_id))
+        except ImportError:
+            pass
         lease.release()
 
 
