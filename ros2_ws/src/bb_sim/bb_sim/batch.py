@@ -135,6 +135,26 @@ class BatchConfig:
 
 
 @dataclasses.dataclass
+class Period:
+    """What one sensor period ``k`` gave (:meth:`BatchGraph.periods`), before the sim steps.
+
+    ``t_ns`` the sample's stamp; ``sample`` the plant's truth (:class:`bb_sim.plant.Sample`);
+    ``joints`` the encoders' ``(position, velocity)`` arrays (rad, rad/s; None before the
+    encoders' first sample); ``estimate`` ``(tilt, rate)`` the estimator published for this
+    sample (None if none); ``imu`` the MPU-6050 reading (None at the first sample, which
+    only starts its clock); ``answer`` the controller's ``(duty, cut)`` (None: no answer).
+    """
+
+    k: int
+    t_ns: int
+    sample: object
+    joints: tuple | None
+    estimate: tuple | None
+    imu: object
+    answer: tuple | None
+
+
+@dataclasses.dataclass
 class BatchResult:
     """Per-sample records (arrays of length n_samples) and counters of one run.
 
@@ -295,6 +315,17 @@ class ControllerShell:
         return out
 
 
+class _DetachedShell:
+    """No controller: nothing is answered (:meth:`BatchGraph.detach_controller`)."""
+
+    newest_est_ns = 0       # the loop's start-up race (lost_first_estimates) is over
+
+    def on_joint_states(self, *_):
+        return None
+
+    on_estimate = on_skipped = on_joint_states
+
+
 class BatchGraph:
     """Build the cores of one run from a :class:`BatchConfig`; :meth:`run` it once."""
 
@@ -329,6 +360,15 @@ class BatchGraph:
         self.controller = BalanceController(robot, mode=cfg.controller, limits=limits, **cp)
         self.shell = ControllerShell(self.controller, robot)
 
+    def detach_controller(self) -> None:
+        """Stop the balance controller (another publisher of ``/wheel_pwm`` takes over).
+
+        From the next period on the controller answers nothing: every period must then get
+        its duty by ``send`` (:meth:`periods`), or the sim's ``command_timeout`` cuts the
+        motors, as in the graph without a controller node.
+        """
+        self.shell = _DetachedShell()
+
     def close(self) -> None:
         if self._own_plant:
             self.plant.close()
@@ -354,6 +394,20 @@ class BatchGraph:
         return False
 
     def run(self) -> BatchResult:
+        """Run the episode with the controller's answers (the lockstep graph's run)."""
+        for _ in self.periods():
+            pass
+        return self.result
+
+    def periods(self):
+        """The episode one sensor period at a time: a generator of :class:`Period`.
+
+        Each period is yielded after the controller's answer and before the sim takes it;
+        ``send(duty)`` replaces the answer by ``duty`` (a ``/wheel_pwm`` of another publisher,
+        both wheels), ``next()`` or ``send(None)`` keeps it. When the generator ends (the
+        duration, or a fall with ``stop_when_fallen``) :attr:`result` holds the
+        :class:`BatchResult`; :meth:`run` is this loop with no duty sent.
+        """
         cfg, plant = self.cfg, self.plant
         n = int(round(cfg.duration * cfg.sensor_rate))
         gate = self.gate = ReleaseGate(
@@ -408,6 +462,7 @@ class BatchGraph:
             wheels[k] = s.wheel_angle
             answer = None
             estimate = None
+            smp = None
             skipped = False      # the estimator took the sample and gave no estimate
             joints = None
             if k >= first_enc:
@@ -468,6 +523,9 @@ class BatchGraph:
                 answer = a if answer is None else answer
             if skipped and answer is None:
                 answer = sh.on_skipped(t_ns)
+            duty_sent = yield Period(k, t_ns, s, joints, estimate, smp, answer)
+            if duty_sent is not None:
+                answer = (float(duty_sent), False)
             # sim: the first /wheel_pwm after the sample (or a lockstep timeout), then
             # _command(): the last valid command, zero once older than command_timeout
             if answer is None:
@@ -495,7 +553,7 @@ class BatchGraph:
         s = plant.sample()
         final = dict(t=s.t, tilt=s.tilt, tilt_rate=s.tilt_rate, x=s.x, x_dot=s.x_dot,
                      wheel_angle=tuple(s.wheel_angle), wheel_speed=tuple(s.wheel_speed))
-        return BatchResult(
+        self.result = BatchResult(
             t=rec['t'][:m], tilt=rec['tilt'][:m], tilt_rate=rec['tilt_rate'][:m],
             x=rec['x'][:m], estimate=rec['estimate'][:m], accel_angle=rec['accel_angle'][:m],
             gyro_y=rec['gyro_y'][:m], duty=rec['duty'][:m], answered=answered[:m],
