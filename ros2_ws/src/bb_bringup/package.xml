@@ -14,6 +14,10 @@
   <exec_depend>bb_imu</exec_depend>
   <exec_depend>bb_kalman</exec_depend>
   <exec_depend>bb_control</exec_depend>
+  <!-- pip (requirements.txt): gym_env (Gymnasium), sweep (Dask distributed, only with an address) -->
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-gymnasium</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -238,6 +238,19 @@ class Plant:
             m.reset(w)
         self.motors = motors
 
+    def save_state(self) -> int:
+        """Snapshot the PyBullet world (bodies and contact points); returns its id.
+
+        :meth:`reset` sets poses, speeds and the models, but Bullet keeps its contact cache
+        from the run before, so a reused plant repeats a run only to about 1e-10 rad; after
+        :meth:`restore_state` of a snapshot taken at construction it repeats it bit for bit.
+        """
+        return pb.saveState(physicsClientId=self._client)
+
+    def restore_state(self, state_id: int) -> None:
+        """Back to the PyBullet world of :meth:`save_state` (then :meth:`reset` as usual)."""
+        pb.restoreState(state_id, physicsClientId=self._client)
+
     def close(self) -> None:
         """Disconnect the physics client (idempotent)."""
         if self._client is not None and self._client >= 0:
