@@ -24,6 +24,8 @@ Sub-commands (figures and definitions: docs/benchmarks.md):
 - ``soak`` (not part of ``all``): one real-time run of the launcher (default 10 minutes of sim
   time, ``--duration``), the RSS of the launcher and of every node sampled over time (growth in
   MB per 100 s), the timeouts and drops from the nodes' status topics.
+- ``sweep``: the same sweep of batch runs (scripts/sweep.py) on 1 and on 2 local workers;
+- ``gym``: the Gymnasium environment (balancebot/Balance-v0, LQR policy) beside the batch path.
 
 Graph benchmarks take a ROS_DOMAIN_ID (``--domain``; default: a free one, leased machine-wide
 like the tests do) and keep DDS on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
@@ -46,7 +48,7 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 from bb_bench import common  # noqa: E402
 
-COMMANDS = ('latency', 'simspeed', 'cost', 'estimation', 'control')
+COMMANDS = ('latency', 'simspeed', 'cost', 'estimation', 'control', 'sweep', 'gym')
 EXTRA_COMMANDS = ('soak', 'live')   # run only when asked for by name
 SOAK_DURATION = 600.0        # s of sim time (real time: as many of wall time)
 RATES = (200.0, 1000.0)
@@ -277,6 +279,16 @@ def run_live(domain: int | None, runs: int, seconds: float, progress=print) -> d
             'report': live.report(counts, cli)}
 
 
+def run_sweep(quick: bool = False, progress=print) -> dict:
+    from bb_bench import sweep
+    return sweep.run(quick=quick, progress=progress)
+
+
+def run_gym(quick: bool = False, progress=print) -> dict:
+    from bb_bench import gymenv
+    return gymenv.run(quick=quick, progress=progress)
+
+
 def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates=RATES,
         seconds: float | None = None, executor: str = EXECUTOR, progress=print,
         runs: int = LIVE_RUNS, duration: float | None = None) -> dict:
@@ -313,6 +325,14 @@ def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates
                 r = run_soak(domain, duration or (10.0 if quick else SOAK_DURATION),
                              progress=progress)
                 reports[name] = soak.report(r)
+            elif name == 'sweep':
+                from bb_bench import sweep
+                r = run_sweep(quick, progress)
+                reports[name] = sweep.report(r)
+            elif name == 'gym':
+                from bb_bench import gymenv
+                r = run_gym(quick, progress)
+                reports[name] = gymenv.report(r)
             else:
                 raise ValueError(f'unknown benchmark {name!r}: one of '
                                  f'{COMMANDS + EXTRA_COMMANDS}')
