@@ -15,6 +15,19 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
 import bench  # noqa: E402
 
 
+@pytest.fixture(autouse=True, scope='module')
+def _no_process_left():
+    """Spawned pools and Dask start multiprocessing's resource tracker, a child of this process
+    that outlives them; stop it so that later tests find no child left behind."""
+    yield
+    from multiprocessing import resource_tracker
+    resource_tracker._resource_tracker._stop()
+    import psutil
+    left = [p for p in psutil.Process().children(recursive=True)
+            if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+    assert not left, f'processes left behind: {left}'
+
+
 def _quiet(*_args, **_kwargs):
     pass
 

@@ -22,6 +22,19 @@ sys.path.insert(0, os.path.join(ROOT, 'scripts'))
 POINTS = sweep.grid(initial_tilt=[0.05, 0.5], duration=[1.0])
 
 
+@pytest.fixture(autouse=True, scope='module')
+def _no_process_left():
+    """Spawned pools and Dask start multiprocessing's resource tracker, a child of this process
+    that outlives them; stop it so that later tests find no child left behind."""
+    yield
+    from multiprocessing import resource_tracker
+    resource_tracker._resource_tracker._stop()
+    import psutil
+    left = [p for p in psutil.Process().children(recursive=True)
+            if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+    assert not left, f'processes left behind: {left}'
+
+
 def _outcome(rows):
     """Rows without the wall time, NaN as None (NaN != NaN)."""
     return [{k: None if isinstance(v, float) and math.isnan(v) else v
