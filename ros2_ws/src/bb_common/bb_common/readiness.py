@@ -8,7 +8,11 @@ status, on a reliable, transient-local, keep-last-1 topic, each time its readine
 (the sim, ``ros2 topic echo``) gets the newest state at once.
 
 The sim holds the body until every topic it is told to wait for says ``OK``, then for
-``release_time`` more (see :class:`bb_sim.episode.ReleaseGate`). The same message is also sent
+``release_time`` more (see :class:`bb_sim.episode.ReleaseGate`). A node that follows the sim's
+episodes (:mod:`bb_common.episode`) adds the value ``episode``: the sim counts its readiness only
+for the episode it names, so a node still ready from before a reset cannot release the body.
+
+The same message is also sent
 on ``/diagnostics`` so that a diagnostics aggregator sees it.
 """
 
@@ -27,6 +31,7 @@ class Readiness:
     ready: bool
     stamp_ns: int
     message: str
+    episode: int | None = None      # the sim episode it is about (None: the node does not know)
 
 
 def ready_qos():
@@ -45,6 +50,8 @@ def to_message(name: str, state: Readiness):
     status = DiagnosticStatus(name=name, message=state.message,
                               level=bytes([OK if state.ready else WARN]))
     status.values = [KeyValue(key='ready', value=str(state.ready).lower())]
+    if state.episode is not None:
+        status.values.append(KeyValue(key='episode', value=str(state.episode)))
     msg = DiagnosticArray()
     to_stamp(state.stamp_ns, msg.header.stamp)
     msg.status = [status]
@@ -58,7 +65,14 @@ def from_message(msg) -> Readiness:
         return Readiness(False, stamp_ns(msg.header.stamp), 'no status')
     st = msg.status[0]
     level = st.level[0] if isinstance(st.level, (bytes, bytearray)) else int(st.level)
-    return Readiness(level == OK, stamp_ns(msg.header.stamp), st.message)
+    episode = None
+    for kv in st.values:
+        if kv.key == 'episode':
+            try:
+                episode = int(kv.value)
+            except ValueError:
+                pass
+    return Readiness(level == OK, stamp_ns(msg.header.stamp), st.message, episode)
 
 
 class ReadyPublisher:
@@ -70,13 +84,16 @@ class ReadyPublisher:
         self._pub = node.create_publisher(DiagnosticArray, f'~/{READY_SUFFIX}', ready_qos())
         self._diag = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.state: Readiness | None = None
+        self.episode: int | None = None   # set by the node when it hears a sim episode
 
     def update(self, ready: bool, stamp_ns: int, message: str) -> None:
-        """Say ``ready`` (or not, with ``message``) as of the sample ``stamp_ns``, if it changed."""
+        """Say ``ready`` (or not, with ``message``) as of the sample ``stamp_ns``, if it changed
+        (or the episode did)."""
         old = self.state
-        if old is not None and old.ready == ready and (ready or old.message == message):
+        if old is not None and old.ready == ready and (ready or old.message == message) \
+                and old.episode == self.episode:
             return
-        self.state = Readiness(ready, int(stamp_ns), message)
+        self.state = Readiness(ready, int(stamp_ns), message, self.episode)
         msg = to_message(self._node.get_fully_qualified_name(), self.state)
         self._pub.publish(msg)
         self._diag.publish(msg)

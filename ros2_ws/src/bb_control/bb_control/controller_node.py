@@ -33,8 +33,15 @@ Answering rules (each sample stamp is answered at most once, so lockstep is dete
   ``input_timeout`` (sim time): while joint states flow, their zero answers are the cut, and no
   extra message can be mistaken by a lockstep sim for the answer to a later sample.
 
-A sample stamp earlier than the newest one by more than one second is a sim reset: the
-controller restarts (not armed until upright).
+A new sim episode (``/sim/episode``, optional, :mod:`bb_common.episode`: a reset) restarts the
+controller as at its start: not ready, not armed, ``arm_delay`` again once ready; inputs stamped
+before the episode's start are dropped (counted). A sample stamp earlier than the newest one by
+more than one second (a sim restarted from 0, a replay) restarts it too.
+
+Every ``/wheel_pwm`` names its sender in ``layout.dim[0].label`` (the node's name): the sim
+takes commands only from the sender it is configured for (docs/simulator.md). A
+``/joint_states`` without both wheel joints, with lengths that disagree or non-finite values is
+dropped and counted by reason (``bad_joint_states_*`` in the status and on ``/diagnostics``).
 """
 
 from __future__ import annotations
@@ -50,8 +57,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64MultiArray, Header, String
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, String
 
+from bb_common import episode as episodes
+from bb_common.joint_states import joint_state_error
 from bb_common.node_runtime import run_node
 from bb_common.quaternion import pitch_from_quaternion
 from bb_common.readiness import ReadyPublisher
@@ -146,11 +156,16 @@ class BalanceControllerNode(Node):
         self._watchdog_cut = False
         self._warned = {}
         self.counters = collections.Counter()
+        self._bad_reported = 0                            # bad joint states on /diagnostics
 
         reliable1 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                reliability=ReliabilityPolicy.RELIABLE)
         self.pub = self.create_publisher(Float64MultiArray, '/wheel_pwm', reliable1)
+        self._label = [MultiArrayDimension(label=self.get_name(), size=2, stride=2)]
         self.status_pub = self.create_publisher(String, '/balance_controller/status', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.episode = episodes.EpisodeTracker()
+        episodes.subscribe(self, self._on_episode)
         self.create_subscription(Imu, '/imu/data', self._on_imu, qos_profile_sensor_data)
         self.create_subscription(JointState, '/joint_states', self._on_joints,
                                  qos_profile_sensor_data)
@@ -366,25 +381,55 @@ class BalanceControllerNode(Node):
 
     def _publish(self, duty: float) -> None:
         msg = Float64MultiArray()
+        msg.layout.dim = self._label          # the sender, for the sim's arbitration
         msg.data = [float(duty), float(duty)]
         self.pub.publish(msg)
         self._last_pub_sim_ns = self.get_clock().now().nanoseconds
         self.counters['published'] += 1
+
+    def _on_episode(self, ep) -> None:
+        number = self.episode.number
+        if not self.episode.heard(ep):
+            self._ready.episode = ep.number      # the first heard: no restart, say which
+            if number is None and self._ready.state is not None:
+                st = self._ready.state
+                self._ready.update(st.ready, st.stamp_ns, st.message)
+            return
+        self.get_logger().info(f'sim episode {ep.number} ({ep.reason}) from '
+                               f'{ep.start_ns * 1e-9:.3f} s: restarting')
+        self.counters['episodes'] += 1
+        self._restart()
+        self._ready.episode = ep.number
+        self._ready.update(False, ep.start_ns, f'new episode {ep.number}: waiting for estimates')
+
+    def _old(self, t_ns: int) -> bool:
+        """An input from before the current episode (in flight at a reset): dropped."""
+        if self.episode.is_old(t_ns):
+            self.counters['dropped_old_episode'] += 1
+            return True
+        return False
 
     def _check_reset(self, t_ns: int) -> None:
         newest = max(v for v in (self._newest_est_ns, self._newest_js_ns, -1) if v is not None)
         if newest >= 0 and t_ns < newest - RESET_JUMP_NS:
             self.get_logger().info('sample stamps jumped back in time: sim reset, restarting')
             self.counters['resets'] += 1
-            self._answered.clear()
-            self._answered_set.clear()
-            self._joints.clear()
-            self._newest_js_ns = None
-            self._newest_est_ns = None
-            self._newest_est = None
-            self._skipped.clear()
-            self._pending = None
-            self.ctrl.restart()
+            self._restart()
+
+    def _restart(self) -> None:
+        """Back to the state at start: nothing answered, no input, the core restarted."""
+        self._answered.clear()
+        self._answered_set.clear()
+        self._joints.clear()
+        self._newest_js_ns = None
+        self._newest_est_ns = None
+        self._newest_est = None
+        self._skipped.clear()
+        self._pending = None
+        self._blind = None
+        self._last_pub_sim_ns = None
+        self._watchdog_cut = False
+        self.ctrl.restart()
 
     def _compute(self, t_ns: int, theta: float, theta_dot: float, phi: float,
                  phi_dot: float) -> None:
@@ -397,6 +442,8 @@ class BalanceControllerNode(Node):
 
     def _on_imu(self, msg: Imu) -> None:
         t_ns = stamp_ns(msg.header.stamp)
+        if self._old(t_ns):
+            return
         self._check_reset(t_ns)
         self.counters['imu'] += 1
         # The estimate exists even when its stamp was already answered (by a zero while the
@@ -431,8 +478,19 @@ class BalanceControllerNode(Node):
 
     def _on_joints(self, msg: JointState) -> None:
         t_ns = stamp_ns(msg.header.stamp)
-        self._check_reset(t_ns)
         self.counters['joint_states'] += 1
+        bad = joint_state_error(msg.name, msg.position, msg.velocity)
+        if bad:
+            # dropped before it can answer a stamp: the sample is answered by the estimate
+            # with the newest good joint state, or by the watchdog if none come
+            self.counters['bad_joint_states_' + bad] += 1
+            self.counters['bad_joint_states'] += 1
+            self._warn('joint_states', f'dropped a /joint_states ({bad.replace("_", " ")}): '
+                                       f'{self.counters["bad_joint_states"]} so far')
+            return
+        if self._old(t_ns):
+            return
+        self._check_reset(t_ns)
         self._joints[t_ns] = wheel_mean(msg)
         while len(self._joints) > 64:
             self._joints.popitem(last=False)
@@ -462,6 +520,8 @@ class BalanceControllerNode(Node):
 
     def _on_skipped(self, msg: Header) -> None:
         t_ns = stamp_ns(msg.stamp)
+        if self._old(t_ns):
+            return
         self._check_reset(t_ns)
         self.counters['skipped'] += 1
         self._skipped[t_ns] = msg.frame_id
@@ -541,9 +601,33 @@ class BalanceControllerNode(Node):
         st['counters'].update(self.counters)
         st['newest_estimate_stamp'] = (None if self._newest_est_ns is None
                                        else self._newest_est_ns * 1e-9)
+        st['episode'] = self.episode.number
         msg = String()
         msg.data = json.dumps(st, sort_keys=True)
         self.status_pub.publish(msg)
+        self._publish_diagnostics(st)
+
+    def _publish_diagnostics(self, st: dict) -> None:
+        """The status's counters on /diagnostics (WARN while motors are off or inputs were bad)."""
+        counters = st['counters']
+        bad = counters.get('bad_joint_states', 0)
+        new_bad = bad - self._bad_reported
+        self._bad_reported = bad
+        status = DiagnosticStatus(name=self.get_fully_qualified_name())
+        status.level = DiagnosticStatus.WARN if st['motors_cut'] or new_bad else \
+            DiagnosticStatus.OK
+        status.message = ('balancing' if not st['motors_cut'] else
+                          f'motors off: {st["cut_reason"]}')
+        if new_bad:
+            status.message += f'; {new_bad} bad /joint_states dropped'
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in sorted(counters.items())]
+        status.values += [KeyValue(key='mode', value=st['mode']),
+                          KeyValue(key='armed', value=str(st['armed']).lower()),
+                          KeyValue(key='episode', value=str(st['episode']))]
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [status]
+        self.diag_pub.publish(msg)
 
 
 def main_lqr(args=None):

@@ -7,7 +7,9 @@ the counted angle [rad] and the estimated speed [rad/s], stamped with the source
 
 The first sample initialises the counters (speed 0); a sample with the same stamp as the
 previous one is dropped; a stamp that jumps back in time is a sim reset (the counters start
-again from that sample). A sample with non-finite angles or a bad length is dropped and counted.
+again from that sample); so does a new sim episode (``/sim/episode``, optional,
+:mod:`bb_common.episode`), whose earlier-stamped samples are dropped. A sample with non-finite
+angles or a bad length is dropped and counted.
 Changing a parameter at run time restarts the counters the same way.
 """
 
@@ -22,6 +24,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
+from bb_common import episode as episodes
 from bb_common.node_runtime import model_parameters_callback, run_node
 from bb_common.stamps import stamp_ns
 
@@ -53,6 +56,8 @@ class EncoderNode(Node):
         self.dropped_stale = 0
         self.resets = 0
         self.published = 0
+        self.episode = episodes.EpisodeTracker()
+        episodes.subscribe(self, self._on_episode)
 
         self.pub = self.create_publisher(JointState, '/joint_states', qos_profile_sensor_data)
         self.sub = self.create_subscription(JointState, '/sim/joint_states', self._on_joints,
@@ -89,6 +94,12 @@ class EncoderNode(Node):
         self.config = config
         self.model = None  # counters start again at the next sample
 
+    def _on_episode(self, ep) -> None:
+        if self.episode.heard(ep):
+            self.resets += 1
+            self.model = None      # the episode's first sample starts the counters (speed 0)
+            self.get_logger().info(f'sim episode {ep.number} ({ep.reason}): counters restart')
+
     def _on_joints(self, msg: JointState) -> None:
         names = list(msg.name)
         angles = list(msg.position)
@@ -107,6 +118,9 @@ class EncoderNode(Node):
                 f'{self.dropped_invalid})', throttle_duration_sec=WARN_PERIOD)
             return
         t = stamp_ns(msg.header.stamp)
+        if self.episode.is_old(t):
+            self.dropped_stale += 1
+            return
         dt = None
         if self.model is None or names != self.names:
             if self.names is not None and names != self.names:

@@ -9,7 +9,10 @@ with the stamp of the sample it came from and frame ``imu_link``.
 Time: ``dt`` comes from the stamps. The first sample only starts the clock (nothing is
 published for it); a sample with the same stamp as the previous one is dropped; a stamp that
 jumps back in time is a sim reset: the model starts again exactly as at start-up (same seed,
-same sequences) and that sample restarts the clock. Non-finite samples are dropped and counted.
+same sequences) and that sample restarts the clock. A new sim episode (``/sim/episode``, optional,
+:mod:`bb_common.episode`: a reset, while sim time runs on) restarts the model the same way; its
+first sample is published, and samples stamped before the episode are dropped (counted).
+Non-finite samples are dropped and counted.
 Changing a model parameter at run time rebuilds the model the same way.
 """
 
@@ -25,6 +28,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 
+from bb_common import episode as episodes
 from bb_common.node_runtime import model_parameters_callback, run_node
 from bb_common.stamps import stamp_ns
 
@@ -66,6 +70,9 @@ class ImuNode(Node):
         self.saturated = 0
         self.published = 0
         self._last_ns: int | None = None
+        self._period_ns: int | None = None    # the newest sample spacing
+        self.episode = episodes.EpisodeTracker()
+        episodes.subscribe(self, self._on_episode)
 
         self.pub = self.create_publisher(Imu, '/imu/data_raw', qos_profile_sensor_data)
         self.sub = self.create_subscription(Imu, '/sim/imu', self._on_sim_imu,
@@ -123,6 +130,16 @@ class ImuNode(Node):
         self.model = Mpu6050(config)
         self._last_ns = None  # the next sample starts the clock again
 
+    def _on_episode(self, ep) -> None:
+        if not self.episode.heard(ep):
+            return
+        self.resets += 1
+        self.model.reset()
+        # the episode's first sample is published, one usual period after a virtual last one
+        self._last_ns = None if self._period_ns is None else ep.start_ns - self._period_ns
+        self.get_logger().info(f'sim episode {ep.number} ({ep.reason}): IMU model restarted '
+                               f'(resets: {self.resets})')
+
     def _on_sim_imu(self, msg: Imu) -> None:
         f = (msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z)
         w = (msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z)
@@ -133,6 +150,9 @@ class ImuNode(Node):
                 f'{self.dropped_nonfinite})', throttle_duration_sec=WARN_PERIOD)
             return
         t = stamp_ns(msg.header.stamp)
+        if self.episode.is_old(t):
+            self.dropped_stale += 1
+            return
         if self._last_ns is None:
             self._last_ns = t  # the first sample only starts the clock
             return
@@ -151,6 +171,7 @@ class ImuNode(Node):
                 f'/sim/imu stamp went back in time ({t * 1e-9:.6f} s): sim reset, IMU model '
                 f'restarted (resets: {self.resets})')
             return
+        self._period_ns = t - self._last_ns
         dt = (t - self._last_ns) * 1e-9
         self._last_ns = t
         sample = self.model.sample(f, w, dt)

@@ -10,8 +10,9 @@ which is right in every quadrant and needs no value of g (only the direction of 
 
 A sample is refused before it reaches a filter when one of its six values is not finite (NaN,
 inf) or sits at the sensor's full-scale limit (a saturated axis carries no information about the
-true value, only a bound). The limits come from the configured ranges; the MPU-6050 defaults of
-the seed are +-2 g and +-1000 deg/s.
+true value, only a bound), or when the specific force is (nearly) zero: a frame of zeros from a
+failed read, or free fall, where the accelerometer says nothing about the tilt. The limits come
+from the configured ranges; the MPU-6050 defaults of the seed are +-2 g and +-1000 deg/s.
 """
 
 from __future__ import annotations
@@ -36,6 +37,11 @@ A 16-bit sensor clips at +32767/-32768 LSB, i.e. just below (or at) full scale; 
 
 REASON_NONFINITE = 'nonfinite'
 REASON_SATURATED = 'saturated'
+REASON_FREEFALL = 'freefall'
+
+FREE_FALL_G = 0.1
+"""Specific force [g] below which a sample is free fall (or a frame of zeros): at rest it is 1 g,
+and a balancing or falling body pivoting on its wheels stays far above 0.1 g."""
 
 
 def accel_pitch(ax: float, az: float) -> float:
@@ -73,7 +79,8 @@ def check_sample(gyro, accel, gyro_lim: float, accel_lim: float) -> str | None:
     -------
     str or None
         :data:`REASON_NONFINITE` if any value is NaN or infinite, :data:`REASON_SATURATED` if any
-        axis is at its full-scale limit, else ``None``.
+        axis is at its full-scale limit, :data:`REASON_FREEFALL` if the specific force is below
+        :data:`FREE_FALL_G`, else ``None``.
     """
     gx, gy, gz = gyro
     ax, ay, az = accel
@@ -84,4 +91,6 @@ def check_sample(gyro, accel, gyro_lim: float, accel_lim: float) -> str | None:
     if (abs(gx) >= gyro_lim or abs(gy) >= gyro_lim or abs(gz) >= gyro_lim
             or abs(ax) >= accel_lim or abs(ay) >= accel_lim or abs(az) >= accel_lim):
         return REASON_SATURATED
+    if ax * ax + ay * ay + az * az < (FREE_FALL_G * STANDARD_GRAVITY) ** 2:
+        return REASON_FREEFALL
     return None

@@ -241,6 +241,7 @@ EV_OUTPUT = 'output'            # an estimate for this sample
 EV_INIT = 'initialising'        # taken as a start-up sample, no estimate yet
 EV_NONFINITE = 'nonfinite'      # dropped: NaN / inf value
 EV_SATURATED = 'saturated'      # dropped: an axis at full scale
+EV_FREEFALL = 'freefall'        # dropped: specific force ~0 (free fall, a frame of zeros)
 EV_STALE = 'stale_stamp'        # dropped: stamp not newer than the last accepted one
 EV_BAD_STAMP = 'bad_stamp'      # dropped: stamp disagrees with the receiver's clock
 EV_GAP = 'gap'                  # stamp gap > max_gap after the start-up: coasted over it
@@ -248,6 +249,7 @@ EV_REINIT_GAP = 'reinit_gap'    # stamp gap > max_gap during the start-up: start
 EV_REINIT_BACK = 'reinit_back'  # time jumped back (clock too: a replay loop): re-initialised
 
 COUNTER_NAMES = ('received', 'estimated', 'dropped_nonfinite', 'dropped_saturated',
+                 'dropped_freefall',
                  'dropped_stale_stamp', 'dropped_bad_stamp', 'gaps', 'reinit_gap',
                  'reinit_back')
 
@@ -343,7 +345,7 @@ class EstimatorRunner:
         c['received'] += 1
         reason = check_sample(gyro, accel, self._gyro_lim, self._accel_lim)
         if reason is not None:
-            self.last_event = EV_NONFINITE if reason == 'nonfinite' else EV_SATURATED
+            self.last_event = reason                  # EV_NONFINITE, EV_SATURATED, EV_FREEFALL
             c['dropped_' + reason] += 1
             return False
         event = None

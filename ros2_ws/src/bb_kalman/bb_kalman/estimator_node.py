@@ -17,6 +17,10 @@ driven through :class:`bb_kalman.estimator.EstimatorRunner`:
 - publishes a ``diagnostic_msgs/DiagnosticArray`` on ``/diagnostics`` once a second (status name
   = the node's full name): counters of received, dropped and re-initialised samples, bias, state.
 
+- subscribes ``/sim/episode`` (optional, :mod:`bb_common.episode`): a new sim episode (a
+  reset) restarts the start-up as at the node's start, says not-ready with the episode number,
+  and drops the samples stamped before the episode's start (``dropped_old_episode``).
+
 Nothing is published on the data topics before the start-up is over. Topic names are relative
 and the bias topic is private, so two estimators run side by side with remaps, e.g.
 ``-r __node:=tilt_cf -r /tilt:=/tilt_cf -r /imu/data:=/imu/data_cf``.
@@ -38,16 +42,19 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray, Header
 
+from bb_common import episode as episodes
+from bb_common.joint_states import REASONS as JOINT_STATE_REASONS
+from bb_common.joint_states import joint_state_error, wheel_means
 from bb_common.quaternion import quaternion_from_pitch
 from bb_common.readiness import ReadyPublisher
 from bb_common.stamps import stamp_ns
 
 from bb_kalman.complementary import ComplementaryTilt
 from bb_kalman.estimator import (
-    COUNTER_NAMES, EV_BAD_STAMP, EV_GAP, EV_NONFINITE, EV_OUTPUT, EV_REINIT_BACK, EV_REINIT_GAP,
-    EV_SATURATED, EV_STALE, EstimatorRunner)
+    COUNTER_NAMES, EV_BAD_STAMP, EV_FREEFALL, EV_GAP, EV_NONFINITE, EV_OUTPUT, EV_REINIT_BACK,
+    EV_REINIT_GAP, EV_SATURATED, EV_STALE, EstimatorRunner)
 from bb_kalman.model_kalman import COUNTER_NAMES as MODEL_COUNTERS
-from bb_kalman.model_kalman import ModelKalman, ModelKalmanNoise, mean_duty, mean_wheel_angle
+from bb_kalman.model_kalman import ModelKalman, ModelKalmanNoise, mean_duty
 from bb_kalman.settings import NODE_NAME, PARAMS, ParamSpec, validate
 from bb_kalman.tilt_kalman import TiltKalman
 
@@ -145,6 +152,7 @@ class EstimatorNode(Node):
         self._newest_joint_ns = None
         self._pending = None              # (msg, wall time) waiting for its joint state
         self._bad_joint_states = 0
+        self._bad_joint_reasons = dict.fromkeys(JOINT_STATE_REASONS, 0)
         self._bad_commands = 0
         if self._model:
             # what a real robot has besides the IMU: the encoders and the command it sent
@@ -159,6 +167,8 @@ class EstimatorNode(Node):
                 0.005, self._on_pending_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._was_initialised = False
         self._drops_since_report = 0
+        self._episode = episodes.EpisodeTracker()
+        episodes.subscribe(self, self._on_episode)
         self.get_logger().info(
             f'{kind} tilt estimator: waiting for {values["init_samples"]} stationary samples '
             f'on {self._sub.topic_name}')
@@ -203,15 +213,18 @@ class EstimatorNode(Node):
 
     # -- data -------------------------------------------------------------------------------
     def _on_joint_states(self, msg: JointState) -> None:
-        pos = msg.position
-        if len(pos) < 2 or not (math.isfinite(pos[0]) and math.isfinite(pos[1])):
+        bad = joint_state_error(msg.name, msg.position, msg.velocity, need_velocity=False)
+        if bad:
             self._bad_joint_states += 1
+            self._bad_joint_reasons[bad] += 1
             self.get_logger().warning(
-                f'ignored a /joint_states sample without 2 finite positions '
-                f'({self._bad_joint_states} so far)', throttle_duration_sec=WARN_THROTTLE)
+                f'ignored a /joint_states sample ({bad.replace("_", " ")}; '
+                f'{self._bad_joint_states} so far)', throttle_duration_sec=WARN_THROTTLE)
             return
         t = stamp_ns(msg.header.stamp)
-        self._joints[t] = mean_wheel_angle(pos)
+        if self._episode.is_old(t):
+            return
+        self._joints[t] = wheel_means(msg.name, msg.position)[0]
         while len(self._joints) > 64:
             del self._joints[next(iter(self._joints))]
         if self._newest_joint_ns is None or t > self._newest_joint_ns or \
@@ -242,7 +255,26 @@ class EstimatorNode(Node):
         self._pending = None
         self._estimate(msg)
 
+    def _on_episode(self, ep) -> None:
+        """A sim episode: the first heard is adopted, a new one (a reset) restarts the start-up."""
+        restart = self._episode.heard(ep)
+        self._ready.episode = ep.number
+        if not restart:
+            st = self._ready.state                 # say which episode it is in
+            self._ready.update(st.ready, st.stamp_ns, st.message)
+            return
+        self.get_logger().info(f'sim episode {ep.number} ({ep.reason}) from '
+                               f'{ep.start_ns * 1e-9:.3f} s: start-up again')
+        self._runner.reset()
+        self._was_initialised = False
+        self._joints.clear()
+        self._newest_joint_ns = None
+        self._pending = None
+        self._ready.update(False, ep.start_ns, f'new episode {ep.number}: calibrating')
+
     def _on_imu(self, msg: Imu) -> None:
+        if self._episode.is_old(stamp_ns(msg.header.stamp)):
+            return                          # in flight at a reset: from the episode before
         if not self._model:
             self._estimate(msg)
             return
@@ -327,7 +359,7 @@ class EstimatorNode(Node):
         log = self.get_logger()
         c = self._runner.counters
         t = stamp.sec + stamp.nanosec * 1e-9
-        if event in (EV_NONFINITE, EV_SATURATED, EV_STALE, EV_BAD_STAMP):
+        if event in (EV_NONFINITE, EV_SATURATED, EV_FREEFALL, EV_STALE, EV_BAD_STAMP):
             self._drops_since_report += 1
             log.warning(f'dropped a {event} sample at t={t:.4f} s '
                         f'({c["dropped_" + event]} so far)',
@@ -357,8 +389,13 @@ class EstimatorNode(Node):
         values = [('filter', self._kind), ('initialised', str(f.initialised).lower())]
         values += [(k, str(runner.counters[k])) for k in COUNTER_NAMES]
         values.append(('init_restarts', str(f.init_restarts)))
+        values += [('episode', str(self._episode.number)),
+                   ('episode_restarts', str(self._episode.restarts)),
+                   ('dropped_old_episode', str(self._episode.old_samples))]
         if self._model:
             values += [(k, str(f.counters[k])) for k in MODEL_COUNTERS]
+            values += [('ignored_joint_states_' + k, str(v))
+                       for k, v in self._bad_joint_reasons.items()]
             values += [('ignored_joint_states', str(self._bad_joint_states)),
                        ('ignored_commands', str(self._bad_commands)),
                        ('voltage', f'{f.voltage:.4g}')]

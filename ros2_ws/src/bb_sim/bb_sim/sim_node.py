@@ -55,6 +55,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
+from bb_common import episode as episodes
 from bb_common.node_runtime import run_node
 from bb_common.robot_ros import declare_robot_params
 from bb_common.readiness import from_message, ready_qos
@@ -114,7 +115,24 @@ PARAMETERS = {
                  (0.0, 1.0e9), False),
     'status_period': (1.0, 'sim seconds between /sim/status messages', (0.01, 1.0e6), False),
     'ground_friction': (1.0, 'tyre-ground Coulomb friction coefficient', (0.01, 10.0), True),
+    'fall_angle': (0.785, 'balance mode: a released body tilted beyond this [rad] has fallen '
+                   '(counted in /sim/status falls)', (0.05, 1.5), False),
+    'auto_reset': (False, 'balance mode: /sim/reset by itself once the body has lain beyond '
+                   'fall_angle for auto_reset_delay (counted in auto_resets)', None, False),
+    'auto_reset_delay': (1.0, 'sim seconds a fallen body lies before an auto-reset [s]',
+                         (0.0, 1.0e6), False),
+    'command_source': ('balance_controller', 'the one sender whose /wheel_pwm drives the motors: '
+                       'a command labelled layout.dim[0].label == this is taken; one labelled '
+                       'otherwise is foreign (refused, counted); an unlabelled one is taken only '
+                       'while it is the only publisher on the topic; empty: every valid command '
+                       'is taken (no arbitration)', None, True),
 }
+
+#: Depth of the /wheel_pwm subscription: a flood of refused commands (10 kHz) must not push the
+#: valid ones out of the queue before the executor takes them (keep last 1 did: the robot fell).
+COMMAND_QUEUE = 1000
+RESET_ACK_WAIT = 5.0   # lockstep: wall s to wait for the ready topics to hear a new episode
+RESET_SETTLE = 0.1     # lockstep: wall s more, for the nodes without a ready topic (sensors)
 
 #: What the release waits for: the estimator's and the controller's readiness.
 DEFAULT_READY_TOPICS = ['/tilt_estimator/ready', '/balance_controller/ready']
@@ -145,6 +163,8 @@ def check_parameter(name: str, value) -> str | None:
     if isinstance(default, bool):
         return None if isinstance(value, bool) else f'{name} must be a bool, got {value!r}'
     if isinstance(default, str):
+        if limits is None:
+            return None if isinstance(value, str) else f'{name} must be a string, got {value!r}'
         if value not in limits:
             return f'{name} must be one of {", ".join(limits)}, got {value!r}'
         return None
@@ -157,6 +177,25 @@ def check_parameter(name: str, value) -> str | None:
     if limits is not None and not limits[0] <= value <= limits[1]:
         return f'{name} must be in [{limits[0]}, {limits[1]}], got {value!r}'
     return None
+
+
+def command_source_error(label: str, source: str, publishers: int) -> str | None:
+    """Why a /wheel_pwm labelled ``label`` is not from the configured ``source`` (None: it is).
+
+    The arbitration rule (rclpy does not tell a subscriber which publisher sent a message, so
+    the command names its sender in ``layout.dim[0].label``, as ``balance_controller`` does):
+    ``source`` empty takes every command; a command labelled ``source`` is taken; one labelled
+    otherwise is foreign; an unlabelled one is taken only while ``publishers`` <= 1 nodes
+    publish on the topic (nothing to arbitrate: a bridge, a test, ``ros2 topic pub`` alone).
+    """
+    if not source or label == source:
+        return None
+    if label:
+        return f'sent by {label!r}, not by the command_source {source!r}'
+    if publishers <= 1:
+        return None
+    return (f'unlabelled, and {publishers} nodes publish on the topic: only the command_source '
+            f'{source!r} is taken')
 
 
 def stamp_ns(step_count: int, physics_rate: float, offset_ns: int) -> int:
@@ -223,7 +262,7 @@ class SimNode(Node):
 
         clock_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                history=HistoryPolicy.KEEP_LAST)
-        command_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+        command_qos = QoSProfile(depth=COMMAND_QUEUE, reliability=ReliabilityPolicy.RELIABLE,
                                  history=HistoryPolicy.KEEP_LAST)
         self._clock_pub = self.create_publisher(Clock, '/clock', clock_qos)
         self._imu_pub = self.create_publisher(Imu, '/sim/imu', qos_profile_sensor_data)
@@ -231,8 +270,10 @@ class SimNode(Node):
                                                 qos_profile_sensor_data)
         self._tilt_pub = self.create_publisher(Float64, '/sim/tilt', qos_profile_sensor_data)
         self._status_pub = self.create_publisher(String, '/sim/status', 10)
-        self._cmd_sub = self.create_subscription(Float64MultiArray, '/wheel_pwm', self._on_wheel_pwm,
-                                 command_qos)
+        self._cmd_sub = self.create_subscription(Float64MultiArray, '/wheel_pwm',
+                                                 self._on_wheel_pwm, command_qos)
+        self._episode_pub = self.create_publisher(DiagnosticArray, episodes.TOPIC,
+                                                  episodes.episode_qos())
         self._ready_subs = [
             self.create_subscription(DiagnosticArray, topic,
                                      lambda msg, topic=topic: self._on_ready(topic, msg),
@@ -252,8 +293,16 @@ class SimNode(Node):
         self._push_requested = False
         self._motors_dirty = False
         self.counters = {'lockstep_timeouts': 0, 'lockstep_startup_timeouts': 0,
-                         'refused_commands': 0, 'command_timeouts': 0, 'commands': 0,
-                         'resets': 0, 'pushes': 0}
+                         'refused_commands': 0, 'invalid_commands': 0, 'foreign_commands': 0,
+                         'command_timeouts': 0, 'commands': 0,
+                         'resets': 0, 'auto_resets': 0, 'falls': 0, 'reset_ack_timeouts': 0,
+                         'pushes': 0}
+        self._cmd_publishers = (-1, 0)   # (matched /wheel_pwm publishers, nodes among them)
+        self._episode = -1               # number of the current episode (0 at the start)
+        self._reset_reason = 'reset'
+        self._tilt = 0.0                 # true tilt of the newest sample [rad]
+        self._fallen_since = None        # episode time the released body fell [s]
+        self._fell = False               # this episode's fall was counted
         self._answered_once = False
 
         self._offset_ns = 0
@@ -292,14 +341,26 @@ class SimNode(Node):
 
     # -- callbacks (executor thread) -------------------------------------------------------------
     def _on_wheel_pwm(self, msg: Float64MultiArray) -> None:
+        label = msg.layout.dim[0].label if msg.layout.dim else ''
+        source = command_source_error(label, self.cfg['command_source'],
+                                      self._command_publisher_nodes())
+        if source:
+            # not an answer either: a foreign flood must not step a lockstep sim
+            self.counters['refused_commands'] += 1
+            self.counters['foreign_commands'] += 1
+            self.get_logger().warn(
+                f'/wheel_pwm refused ({source}); {self.counters["foreign_commands"]} foreign '
+                f'so far', throttle_duration_sec=1.0)
+            return
         self.timing.answered(time.monotonic_ns())
         data = msg.data
         reason = wheel_command_error(data)
         if reason:
             self.counters['refused_commands'] += 1
+            self.counters['invalid_commands'] += 1
             self.get_logger().warn(
                 f'/wheel_pwm refused ({reason}); '
-                f'{self.counters["refused_commands"]} refused so far, keeping the last valid '
+                f'{self.counters["invalid_commands"]} invalid so far, keeping the last valid '
                 f'command', throttle_duration_sec=1.0)
         else:
             self._duty = (float(data[0]), float(data[1]))
@@ -309,12 +370,29 @@ class SimNode(Node):
         self._answered_once = True
         self._wake.set()
 
+    def _command_publisher_nodes(self) -> int:
+        """How many nodes publish /wheel_pwm (the graph is asked again only when the number
+        of matched publishers changes: a flood costs no graph query per message)."""
+        count = self._cmd_sub.get_publisher_count()
+        if count != self._cmd_publishers[0]:
+            nodes = {(i.node_namespace, i.node_name)
+                     for i in self.get_publishers_info_by_topic(self._cmd_sub.topic_name)}
+            self._cmd_publishers = (count, len(nodes))
+        return self._cmd_publishers[1]
+
     def _on_ready(self, topic: str, msg: DiagnosticArray) -> None:
         state = from_message(msg)
         with self._gate_lock:
             self._ready_states[topic] = state
-            self._gate.update(topic, state.ready, (state.stamp_ns - self._offset_ns) * 1e-9,
-                              state.message)
+            self._update_gate(topic, state)
+
+    def _update_gate(self, topic: str, state) -> None:
+        """One party's readiness into the gate: only for this episode when it names one."""
+        if state.episode is not None and state.episode != self._episode:
+            self._gate.update(topic, False, 0.0, f'not heard episode {self._episode} yet')
+            return
+        self._gate.update(topic, state.ready, (state.stamp_ns - self._offset_ns) * 1e-9,
+                          state.message)
 
     def _on_reset(self, request, response):
         self._reset_done.clear()
@@ -357,8 +435,16 @@ class SimNode(Node):
             gate = self._gate
             gate.release_time = self.cfg['release_time']
             gate.reset()
-            for topic, st in self._ready_states.items():   # what is known counts from now
-                gate.update(topic, st.ready, (st.stamp_ns - self._offset_ns) * 1e-9, st.message)
+            self._episode += 1
+            for topic, st in self._ready_states.items():
+                # a party that follows the episodes must say ready again, in this one; what
+                # one that does not (no episode value) said counts from now
+                self._update_gate(topic, st)
+        reason = 'start' if self._episode == 0 else self._reset_reason
+        self._episode_pub.publish(episodes.to_message(
+            episodes.Episode(self._episode, self._offset_ns, reason)))
+        self._fallen_since = None
+        self._fell = False
         if self.cfg['mode'] != 'rig':
             plant.hold(gate.holds)
         self._pushed = False
@@ -374,7 +460,10 @@ class SimNode(Node):
             self._reset_requested.clear()
             self.counters['resets'] += 1
             self._start_episode()
+            self._reset_reason = 'reset'
             self._reset_done.set()
+            if cfg['lockstep']:
+                self._wait_for_episode_heard()
         if self._motors_dirty:
             self._motors_dirty = False
             plant.configure_motors(cfg['motor_dead_zone'], cfg['gear_backlash'],
@@ -389,6 +478,8 @@ class SimNode(Node):
                 f'released at episode time {plant.t:.3f} s (sim time '
                 f'{self._now_ns * 1e-9:.3f} s), {self._gate.release_time:g} s after the graph '
                 f'was ready')
+        elif cfg['mode'] != 'rig' and not plant.held and self._gate.released_at is not None:
+            self._check_fall()
         push_time = cfg['push_time']
         scheduled = (not self._pushed and push_time >= 0.0
                      and plant.t >= push_time - 0.5 * plant.dt)
@@ -401,6 +492,53 @@ class SimNode(Node):
                 self.get_logger().info(
                     f'push {cfg["push_impulse"]:g} N s at {cfg["push_height"]:g} m, '
                     f'sim time {self._now_ns * 1e-9:.3f} s')
+
+    def _check_fall(self) -> None:
+        """A released body beyond fall_angle has fallen (counted once per episode); with
+        auto_reset it is reset once it has lain there auto_reset_delay."""
+        cfg = self.cfg
+        t = self.plant.t
+        if abs(self._tilt) <= cfg['fall_angle']:
+            self._fallen_since = None
+            return
+        if self._fallen_since is None:
+            self._fallen_since = t
+            if not self._fell:
+                self._fell = True
+                self.counters['falls'] += 1
+                self.get_logger().warn(
+                    f'fell: tilt {self._tilt:.3f} rad at episode time {t:.3f} s (sim time '
+                    f'{self._now_ns * 1e-9:.3f} s); falls so far: {self.counters["falls"]}')
+        if cfg['auto_reset'] and t - self._fallen_since >= cfg['auto_reset_delay'] - 0.5 * \
+                self.plant.dt and not self._reset_requested.is_set():
+            self.counters['auto_resets'] += 1
+            self.get_logger().info(f'auto-reset {self.counters["auto_resets"]} after the fall')
+            self._reset_reason = 'auto_reset'
+            self._reset_requested.set()
+
+    def _wait_for_episode_heard(self) -> None:
+        """Lockstep, after a reset: wait until every ready topic that follows the episodes
+        (its last message named one) names this one, then RESET_SETTLE s more for the nodes
+        without a ready topic, so that every node hears the new episode before its first
+        sample (what keeps two lockstep runs with resets identical)."""
+        deadline = time.monotonic() + RESET_ACK_WAIT
+        while not self._stop:
+            with self._gate_lock:
+                behind = [t for t, st in self._ready_states.items()
+                          if st.episode is not None and st.episode != self._episode]
+            if not behind:
+                break
+            if time.monotonic() > deadline:
+                self.counters['reset_ack_timeouts'] += 1
+                self.get_logger().warn(f'lockstep: {", ".join(behind)} did not hear episode '
+                                       f'{self._episode} within {RESET_ACK_WAIT:g} s')
+                break
+            time.sleep(0.002)
+        end = time.monotonic() + RESET_SETTLE
+        while not self._stop and time.monotonic() < end:
+            time.sleep(0.005)
+        self._duty = (0.0, 0.0)          # an answer to the last sample before the reset, late
+        self._last_command_ns = None
 
     def _release_due(self) -> bool:
         plant = self.plant
@@ -450,6 +588,7 @@ class SimNode(Node):
         js.velocity = list(s.wheel_speed)
         js.effort = list(s.wheel_torque)
         self._joint_pub.publish(js)
+        self._tilt = s.tilt
         self._tilt_msg.data = s.tilt
         self._tilt_pub.publish(self._tilt_msg)
         self._last_sample_ns = ns
@@ -459,6 +598,7 @@ class SimNode(Node):
         status.update(sim_time=round(self._now_ns * 1e-9, 6),
                       episode_time=round(self.plant.t, 6),
                       real_time_factor=round(rtf, 3), held=self.plant.held,
+                      episode=self._episode, auto_reset=self.cfg['auto_reset'],
                       release=self._gate.describe(), released_at=self._released_sim_time(),
                       mode=self.cfg['mode'], lockstep=self.cfg['lockstep'],
                       loop=self.timing.window())

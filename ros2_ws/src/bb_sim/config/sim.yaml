@@ -29,3 +29,7 @@ sim:
     duration: 0.0              # s (sim) then exit 0; 0: run forever
     status_period: 1.0         # s (sim) between /sim/status messages
     ground_friction: 1.0       # tyre-ground Coulomb friction coefficient
+    fall_angle: 0.785          # rad: a released body tilted beyond this has fallen (counted)
+    auto_reset: false          # reset by itself after a fall (counted in auto_resets)
+    auto_reset_delay: 1.0      # s (sim) a fallen body lies before the auto-reset
+    command_source: balance_controller   # the sender of the /wheel_pwm that is taken (layout.dim[0].label); '' = any
