@@ -17,6 +17,7 @@ Prints one line per trial and a summary; exits 0 only when every trial recovered
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -137,11 +138,10 @@ def _standing(probe: Probe, episode: int, settle: float, band: float):
     return st['sim_time'] >= rel + settle, peak
 
 
-def run(trials: int = TRIALS, lockstep: bool = False, estimator: str = 'kalman', seed: int = 0,
-        while_balancing: bool = False, settle: float = SETTLE, band: float = BAND,
-        domain_id: int | None = None, sim_params: dict | None = None,
-        quiet: bool = False) -> Result:
-    """Run ``trials`` reset trials (see the module docstring); the per-trial figures."""
+@contextlib.contextmanager
+def running_graph(lockstep: bool = False, estimator: str = 'kalman', seed: int = 0,
+                  domain_id: int | None = None, sim_params: dict | None = None):
+    """The five nodes and the script's :class:`Probe`, for a ``with`` block: (probe, graph)."""
     import rclpy
     from rclpy.context import Context
     env = dict(os.environ)
@@ -149,66 +149,89 @@ def run(trials: int = TRIALS, lockstep: bool = False, estimator: str = 'kalman',
         env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     env['PYTHONUNBUFFERED'] = '1'
-    result = Result()
-    say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(env.get('ROS_DOMAIN_ID', '0')))
-    log_dir = tempfile.mkdtemp(prefix='bb-reset-trials-')
     probe = Probe(ctx)
     try:
-        with NodeGraph(env, log_dir) as graph:
+        with NodeGraph(env, tempfile.mkdtemp(prefix='bb-reset-trials-')) as graph:
             for spec in node_specs(lockstep, estimator, seed, sim_params or {}):
                 graph.start(spec)
-            episode = 0
-            reset_wall = time.monotonic()
-            for i in range(trials + 1):
-                probe.falls_before = probe.status.get('falls', 0)
-                probe.tilt.clear()
-                ok = probe.spin_until(lambda: _standing(probe, episode, settle, band)[0],
-                                      TRIAL_TIMEOUT)
-                dead = graph.unexpected_exits()
-                if dead:
-                    raise RuntimeError(f'{dead[0].name} exited: {dead[0].log_tail()}')
-                _, peak = _standing(probe, episode, settle, band)
-                st = probe.status
-                released = st.get('released_at') is not None and st.get('episode') == episode
-                recovered = ok and peak <= band and st.get('falls', 0) == probe.falls_before
-                note = '' if ok else f'timeout: {st.get("release")}'
-                if i > 0:
-                    release_wall = probe.release_wall if released else math.nan
-                    result.trials.append(Trial(episode, recovered, release_wall, peak, note))
-                    say(f'trial {i:3d}: episode {episode} {"recovered" if recovered else "FAILED"}'
-                        f', released {release_wall:.2f} s (wall) after the reset, max |tilt| '
-                        f'{math.degrees(peak):.2f} deg {note}')
-                elif not recovered:
-                    raise RuntimeError(f'the first episode did not balance: {st}')
-                if i == trials:
-                    break
-                if not while_balancing:
-                    falls = st.get('falls', 0)
-                    probe.call(probe.push_client)
-                    if not probe.spin_until(lambda: probe.status.get('falls', 0) > falls, 30.0):
-                        raise RuntimeError(f'the push did not knock the robot over: '
-                                           f'{probe.status}')
-                    # let it lie a moment, as a fallen robot does
-                    t_fell = probe.status.get('sim_time', 0.0)
-                    probe.spin_until(lambda: probe.status.get('sim_time', 0.0) >= t_fell + 0.5,
-                                     30.0)
-                reset_wall = time.monotonic()
-                if not probe.call(probe.reset_client):
-                    raise RuntimeError('/sim/reset failed')
-                episode += 1
-                probe.spin_until(lambda: probe.status.get('episode') == episode
-                                 and probe.status.get('released_at') is not None, TRIAL_TIMEOUT)
-                probe.release_wall = time.monotonic() - reset_wall
-            result.status = dict(probe.status)
-            result.controller = dict(probe.controller)
+            yield probe, graph
     finally:
         probe.close()
         ctx.try_shutdown()
+
+
+def wait_standing(probe: Probe, graph, episode: int, settle: float = SETTLE,
+                  band: float = BAND) -> tuple[bool, float, str]:
+    """Wait until episode ``episode`` was released and stood ``settle`` s within ``band`` (or
+    fell): (recovered, max |tilt| [rad], note)."""
+    probe.falls_before = probe.status.get('falls', 0)
+    probe.tilt.clear()
+    ok = probe.spin_until(lambda: _standing(probe, episode, settle, band)[0], TRIAL_TIMEOUT)
+    dead = graph.unexpected_exits()
+    if dead:
+        raise RuntimeError(f'{dead[0].name} exited: {dead[0].log_tail()}')
+    _, peak = _standing(probe, episode, settle, band)
+    recovered = ok and peak <= band and probe.status.get('falls', 0) == probe.falls_before
+    return recovered, peak, '' if ok else f'timeout: {probe.status.get("release")}'
+
+
+def knock_over(probe: Probe) -> None:
+    """/sim/push (``push_impulse``) and wait until the sim counted the fall, then 0.5 s more."""
+    falls = probe.status.get('falls', 0)
+    probe.call(probe.push_client)
+    if not probe.spin_until(lambda: probe.status.get('falls', 0) > falls, 30.0):
+        raise RuntimeError(f'the push did not knock the robot over: {probe.status}')
+    t_fell = probe.status.get('sim_time', 0.0)
+    probe.spin_until(lambda: probe.status.get('sim_time', 0.0) >= t_fell + 0.5, 30.0)
+
+
+def run(trials: int = TRIALS, lockstep: bool = False, estimator: str = 'kalman', seed: int = 0,
+        while_balancing: bool = False, settle: float = SETTLE, band: float = BAND,
+        domain_id: int | None = None, sim_params: dict | None = None,
+        auto_reset: bool = False, quiet: bool = False) -> Result:
+    """Run ``trials`` reset trials (see the module docstring); the per-trial figures.
+
+    ``auto_reset``: the sim resets by itself after the fall (its ``auto_reset`` parameter)
+    instead of the script calling /sim/reset.
+    """
+    result = Result()
+    say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
+    params = dict(sim_params or {})
+    if auto_reset:
+        params.update(auto_reset=True, auto_reset_delay=0.5)
+    with running_graph(lockstep, estimator, seed, domain_id, params) as (probe, graph):
+        episode = 0
+        for i in range(trials + 1):
+            recovered, peak, note = wait_standing(probe, graph, episode, settle, band)
+            st = probe.status
+            if i > 0:
+                released = st.get('released_at') is not None and st.get('episode') == episode
+                release_wall = probe.release_wall if released else math.nan
+                result.trials.append(Trial(episode, recovered, release_wall, peak, note))
+                say(f'trial {i:3d}: episode {episode} {"recovered" if recovered else "FAILED"}'
+                    f', released {release_wall:.2f} s (wall) after the reset, max |tilt| '
+                    f'{math.degrees(peak):.2f} deg {note}')
+            elif not recovered:
+                raise RuntimeError(f'the first episode did not balance: {st}')
+            if i == trials:
+                break
+            if not while_balancing:
+                knock_over(probe)
+            reset_wall = time.monotonic()
+            if not auto_reset and not probe.call(probe.reset_client):
+                raise RuntimeError('/sim/reset failed')
+            episode += 1
+            probe.spin_until(lambda: probe.status.get('episode') == episode
+                             and probe.status.get('released_at') is not None, TRIAL_TIMEOUT)
+            probe.release_wall = time.monotonic() - reset_wall
+        result.status = dict(probe.status)
+        result.controller = dict(probe.controller)
     say(f'recovered {result.recovered} of {len(result.trials)} '
         f'({"lockstep" if lockstep else "real time"}, {estimator}, '
-        f'{"while balancing" if while_balancing else "after a fall"})')
+        f'{"while balancing" if while_balancing else "after a fall"}'
+        f'{", auto-reset" if auto_reset else ""})')
     return result
 
 
@@ -221,8 +244,11 @@ def main(argv=None) -> int:
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--while-balancing', action='store_true',
                    help='reset a balancing robot instead of a fallen one')
+    p.add_argument('--auto-reset', action='store_true',
+                   help='let the sim reset by itself after the fall (its auto_reset parameter)')
     a = p.parse_args(argv)
-    result = run(a.trials, a.lockstep, a.estimator, a.seed, a.while_balancing)
+    result = run(a.trials, a.lockstep, a.estimator, a.seed, a.while_balancing,
+                 auto_reset=a.auto_reset)
     return 0 if result.recovered == len(result.trials) else 1
 
 

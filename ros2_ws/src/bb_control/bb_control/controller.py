@@ -122,6 +122,30 @@ class StepResult:
     saturated: bool
 
 
+def gain_problem(robot, K, control_period: float = DEFAULT_CONTROL_PERIOD) -> str | None:
+    """Why the LQR gain ``K`` (V per m, m/s, rad, rad/s, ``u = -K x``) is dangerous, or None.
+
+    It must stabilise the linear model, discrete at ``control_period``, both as the lockstep
+    graph runs it (the command of sample k applied over period k) and with one period of
+    delay (real time: the command arrives up to a period late): every closed-loop eigenvalue
+    strictly inside the unit circle. The seed's gain fails (its x sign, |pole| 1.016) and so
+    does any gain far too large (the designed one x 1e6: |pole| 7.8e4).
+    """
+    ad, bd = linearized_model(robot).discretize(control_period)
+    k = np.asarray(K, dtype=float).reshape(1, 4)
+    nominal = float(np.max(np.abs(np.linalg.eigvals(ad - bd @ k))))
+    # delayed: x_{k+1} = Ad x_k + Bd u_{k-1}, u_k = -K x_k  (state [x; u_{k-1}])
+    delayed_a = np.block([[ad, bd], [-k, np.zeros((1, 1))]])
+    delayed = float(np.max(np.abs(np.linalg.eigvals(delayed_a))))
+    if nominal >= 1.0:
+        return (f'the gain {k.ravel().tolist()} does not stabilise the model (largest closed-loop '
+                f'|pole| {nominal:.4g} >= 1 at {control_period:g} s)')
+    if delayed >= 1.0:
+        return (f'the gain {k.ravel().tolist()} does not stabilise the model with one period of '
+                f'command delay (largest |pole| {delayed:.4g} >= 1)')
+    return None
+
+
 class BalanceController:
     """The controller core (see the module docstring).
 
@@ -226,9 +250,7 @@ class BalanceController:
     def lqr_gain_stable(self) -> bool:
         """Whether the gain in use stabilises the linear model (discrete at the control
         period: all closed-loop eigenvalues inside the unit circle)."""
-        ad, bd = linearized_model(self.robot).discretize(self.control_period)
-        poles = np.linalg.eigvals(ad - bd @ self._lqr.K.reshape(1, 4))
-        return bool(np.all(np.abs(poles) < 1.0))
+        return gain_problem(self.robot, self._lqr.K, self.control_period) is None
 
     @property
     def K(self) -> np.ndarray:

@@ -134,7 +134,8 @@ class BalanceControllerNode(Node):
             lqr_discrete=values['lqr.discrete'], blend_time=values['blend_time'],
             speed_source=values['speed_source'])
         gain = self.get_parameter('lqr_gain').value
-        problem = self._gain_problem(gain)
+        problem = self._gain_problem(gain) or self._gain_danger(
+            self._gain_list(gain), self.get_parameter('allow_unstable_gain').value)
         if problem:
             raise ValueError(f'balance_controller: {problem}')
         self.ctrl.set_lqr_gain(self._gain_list(gain))
@@ -252,6 +253,10 @@ class BalanceControllerNode(Node):
                         '[m, m/s, rad, rad/s], 4 numbers (e.g. the seed\'s [1.0, 0.1129, '
                         '-37.7177, -1.4959]); empty (default) = designed from lqr.q_diag/lqr.r',
             additional_constraints='empty, or 4 finite numbers'))
+        self.declare_parameter('allow_unstable_gain', False, ParameterDescriptor(
+            description='accept an lqr_gain that does not stabilise the model (closed loop, '
+                        'also with one period of delay); false: such a gain is refused with '
+                        'the reason'))
         self.declare_parameter('lqr.discrete', d['lqr.discrete'], ParameterDescriptor(
             description='true: discrete LQR at control_period (ZOH); false: continuous LQR',
             read_only=True))
@@ -326,12 +331,32 @@ class BalanceControllerNode(Node):
             return f'lqr_gain must be empty or 4 finite numbers, got {vals!r}'
         return None
 
+    def _gain_danger(self, gain: list, allowed: bool) -> str | None:
+        """Why a given gain is refused as dangerous (None: it is safe, or allowed)."""
+        if not gain:
+            return None
+        problem = core.gain_problem(self.robot, gain, self.ctrl.control_period)
+        if problem is None:
+            return None
+        if allowed:
+            self.get_logger().warning(f'{problem}: accepted (allow_unstable_gain)')
+            return None
+        return f'{problem}; set allow_unstable_gain true to run it anyway'
+
     def _on_set_parameters(self, params) -> SetParametersResult:
         new = dict(self.values)
         gain = None
+        allowed = self.get_parameter('allow_unstable_gain').value
+        for p in params:
+            if p.name == 'allow_unstable_gain':
+                if not isinstance(p.value, bool):
+                    return SetParametersResult(successful=False,
+                                               reason='allow_unstable_gain must be a bool')
+                allowed = p.value
         for p in params:
             if p.name == 'lqr_gain':
-                problem = self._gain_problem(p.value)
+                problem = self._gain_problem(p.value) or self._gain_danger(
+                    self._gain_list(p.value), allowed)
                 if problem:
                     return SetParametersResult(successful=False, reason=problem)
                 gain = self._gain_list(p.value)

@@ -339,8 +339,13 @@ def test_lqr_gain_parameter_runs_a_given_gain(rig):
             t += PERIOD_NS
 
     run(5)
-    res = rig.set_params(lqr_gain=seed)
-    assert res[0].successful, res[0].reason
+    res = rig.set_params(lqr_gain=seed)           # unstable on the model: refused, with why
+    assert not res[0].successful and 'does not stabilise' in res[0].reason, res[0].reason
+    res = rig.set_params(lqr_gain=[k * 1e6 for k in designed])
+    assert not res[0].successful and 'does not stabilise' in res[0].reason, res[0].reason
+    run(1)                                        # still the designed gain
+    res = rig.set_params(allow_unstable_gain=True, lqr_gain=seed)    # the explicit override
+    assert res[0].successful and res[1].successful, (res[0].reason, res[1].reason)
     ref.set_lqr_gain(seed)
     run(5)
     rig.wait(lambda: rig.status and rig.status[-1]['lqr_gain'] == seed

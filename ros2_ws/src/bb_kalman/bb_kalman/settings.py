@@ -46,7 +46,9 @@ COMMON = (
     ParamSpec('max_gap', DEFAULT_MAX_GAP,
               'stamp gap [s] beyond which the filter coasts over a gap in the samples (one step '
               'of max_gap, covariance grown) or, during the start-up, restarts it; time jumping '
-              'back by more than this re-initialises', 0.0, 3600.0),
+              'back by more than this re-initialises; at least 0.01 s (two periods of the '
+              '200 Hz loop: a smaller one makes every sample a gap, the start-up never ends)',
+              0.01, 3600.0),
     ParamSpec('stamp_tolerance', DEFAULT_STAMP_TOLERANCE,
               'a sample whose stamp moved more than this [s] away from the node\'s clock since '
               'the last accepted one is dropped and counted (a stamp is a claim)', 0.0, 3600.0),

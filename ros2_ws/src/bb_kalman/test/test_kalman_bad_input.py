@@ -34,3 +34,12 @@ def test_zero_frames_while_estimating_are_dropped_counted_and_the_estimate_kept(
     t += PERIOD_NS
     assert r.process(t, (0.0, 0.001, 0.0), (-G * math.sin(0.05), 0.0, G * math.cos(0.05)))
     assert r.last_event == EV_OUTPUT and abs(r.estimator.angle - 0.05) < 0.01
+
+
+def test_a_tiny_max_gap_is_refused_with_the_reason():
+    from bb_kalman.settings import PARAMS, validate
+    spec = {s.name: s for s in PARAMS['kalman']}['max_gap']
+    assert validate(spec, 0.1) is None
+    reason = validate(spec, 1e-9)
+    assert reason and '0.01' in reason
+    assert 'every sample a gap' in spec.description

@@ -121,6 +121,9 @@ PARAMETERS = {
                    'fall_angle for auto_reset_delay (counted in auto_resets)', None, False),
     'auto_reset_delay': (1.0, 'sim seconds a fallen body lies before an auto-reset [s]',
                          (0.0, 1.0e6), False),
+    'allow_unsafe': (False, 'accept settings that are valid but make the robot fall: '
+                     'motor_dead_zone above SAFE_DEAD_ZONE, a rate_factor beyond what the graph '
+                     'answers in time (measured); false: refused with the reason', None, False),
     'command_source': ('balance_controller', 'the one sender whose /wheel_pwm drives the motors: '
                        'a command labelled layout.dim[0].label == this is taken; one labelled '
                        'otherwise is foreign (refused, counted); an unlabelled one is taken only '
@@ -136,6 +139,13 @@ RESET_SETTLE = 0.1     # lockstep: wall s more, for the nodes without a ready to
 
 #: What the release waits for: the estimator's and the controller's readiness.
 DEFAULT_READY_TOPICS = ['/tilt_estimator/ready', '/balance_controller/ready']
+
+#: A dead zone above this leaves no duty for the small corrections that keep the robot up (the
+#: controller's duty for a 1 deg tilt is about 0.08): refused without allow_unsafe.
+SAFE_DEAD_ZONE = 0.5
+#: A rate_factor above 1 is taken only while the graph's p99 answer latency fits this share of
+#: a sample's wall time at that pace (the loop timing of /sim/status).
+RATE_MARGIN = 0.8
 
 MOTOR_PARAMETERS = ('motor_dead_zone', 'gear_backlash', 'motor_inertia', 'pwm_bits')
 STARTUP_WAIT = 20.0   # lockstep: wall s to wait for a connected graph before stepping anyway
@@ -198,6 +208,23 @@ def command_source_error(label: str, source: str, publishers: int) -> str | None
             f'{source!r} is taken')
 
 
+def danger(name: str, value, sensor_rate: float, p99_latency_ms: float | None) -> str | None:
+    """Why a valid ``value`` of ``name`` is dangerous (None: it is not), refused unless
+    ``allow_unsafe``: a dead zone above :data:`SAFE_DEAD_ZONE`; a ``rate_factor`` above 1 at
+    which a sample lasts less wall time than the graph's measured p99 answer latency (over
+    :data:`RATE_MARGIN`), so the answers come late and the loop runs blind."""
+    if name == 'motor_dead_zone' and value > SAFE_DEAD_ZONE:
+        return (f'motor_dead_zone {value:g} > {SAFE_DEAD_ZONE:g}: duties below it give no '
+                f'voltage, the controller cannot make small corrections')
+    if name == 'rate_factor' and value > 1.0 and p99_latency_ms is not None:
+        most = RATE_MARGIN * 1000.0 / sensor_rate / p99_latency_ms
+        if value > max(1.0, most):
+            return (f'rate_factor {value:g}: the graph answers a sample in {p99_latency_ms:.2f} ms '
+                    f'(p99, measured), a sample would last {1000.0 / sensor_rate / value:.3f} '
+                    f'ms of wall time; this machine holds at most x{max(1.0, most):.2f}')
+    return None
+
+
 def stamp_ns(step_count: int, physics_rate: float, offset_ns: int) -> int:
     """Sim time [ns] after ``step_count`` physics steps of an episode starting at ``offset_ns``."""
     return offset_ns + int(round(step_count * 1.0e9 / physics_rate))
@@ -220,6 +247,10 @@ class SimNode(Node):
             if reason:
                 raise ValueError(reason)
             self.cfg[name] = value
+        for name in ('motor_dead_zone',):     # rate_factor: no latency measured before the run
+            reason = danger(name, self.cfg[name], self.cfg['sensor_rate'], None)
+            if reason and not self.cfg['allow_unsafe']:
+                raise ValueError(f'{reason}; set allow_unsafe true to run it anyway')
         self._startup_nodes = [n for n in self.declare_parameter(
             'startup_nodes', '', ParameterDescriptor(
                 description='lockstep: comma-separated names of nodes that must be in the graph '
@@ -297,6 +328,7 @@ class SimNode(Node):
                          'command_timeouts': 0, 'commands': 0,
                          'resets': 0, 'auto_resets': 0, 'falls': 0, 'reset_ack_timeouts': 0,
                          'pushes': 0}
+        self._last_p99_ms = None         # the newest p99 answer latency of the loop [ms]
         self._cmd_publishers = (-1, 0)   # (matched /wheel_pwm publishers, nodes among them)
         self._episode = -1               # number of the current episode (0 at the start)
         self._reset_reason = 'reset'
@@ -334,6 +366,16 @@ class SimNode(Node):
             if reason:
                 return SetParametersResult(successful=False, reason=reason)
             updates[p.name] = p.value
+        allowed = updates.get('allow_unsafe', self.cfg['allow_unsafe'])
+        p99 = self._last_p99_ms
+        for name, value in updates.items():
+            reason = danger(name, value, self.cfg['sensor_rate'], p99)
+            if reason and not allowed:
+                return SetParametersResult(successful=False,
+                                           reason=f'{reason}; set allow_unsafe true to run it '
+                                                  f'anyway')
+            if reason:
+                self.get_logger().warn(f'{reason}: accepted (allow_unsafe)')
         self.cfg.update(updates)
         if any(name in MOTOR_PARAMETERS for name in updates):
             self._motors_dirty = True
@@ -594,6 +636,9 @@ class SimNode(Node):
         self._last_sample_ns = ns
 
     def _publish_status(self, rtf: float) -> None:
+        loop = self.timing.window()
+        if loop['p99_ms'] is not None:
+            self._last_p99_ms = loop['p99_ms']     # what a rate_factor request is judged by
         status = dict(self.counters)
         status.update(sim_time=round(self._now_ns * 1e-9, 6),
                       episode_time=round(self.plant.t, 6),
@@ -601,7 +646,7 @@ class SimNode(Node):
                       episode=self._episode, auto_reset=self.cfg['auto_reset'],
                       release=self._gate.describe(), released_at=self._released_sim_time(),
                       mode=self.cfg['mode'], lockstep=self.cfg['lockstep'],
-                      loop=self.timing.window())
+                      loop=loop)
         self._status_pub.publish(String(data=json.dumps(status, sort_keys=True)))
 
     def _released_sim_time(self) -> float | None:

@@ -33,3 +33,4 @@ sim:
     auto_reset: false          # reset by itself after a fall (counted in auto_resets)
     auto_reset_delay: 1.0      # s (sim) a fallen body lies before the auto-reset
     command_source: balance_controller   # the sender of the /wheel_pwm that is taken (layout.dim[0].label); '' = any
+    allow_unsafe: false        # accept a dead zone > 0.5 or a rate_factor the graph cannot hold
