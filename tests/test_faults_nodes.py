@@ -104,15 +104,15 @@ def test_malformed_joint_states_are_dropped_counted_and_the_robot_stays_up(ros_d
         t_end = probe.status.get('sim_time', 0.0)
         probe.tilt.clear()
         probe.spin_until(lambda: probe.status.get('sim_time', 0.0) >= t_end + 1.0
-                         and probe.controller.get('counters', {}).get('bad_joint_states', 0)
+                         and probe.controller.get('counters', {}).get('malformed_joint_states', 0)
                          >= 200, 60.0)
         counters = probe.controller['counters']
         st = probe.status
         peak = max((abs(th) for _, th in probe.tilt), default=math.inf)
     assert st['falls'] == 0 and peak < 0.15, (math.degrees(peak), st)
-    assert counters['bad_joint_states'] >= 200, counters       # best effort: most arrive
+    assert counters['malformed_joint_states'] >= 200, counters       # best effort: most arrive
     for reason in ('length_mismatch', 'unknown_names', 'nonfinite'):
-        assert counters[f'bad_joint_states_{reason}'] > 0, counters
+        assert counters[f'malformed_joint_states_{reason}'] > 0, counters
 
 
 def test_destructive_parameters_are_refused_with_the_reason(ros_domain):

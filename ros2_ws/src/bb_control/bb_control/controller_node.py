@@ -41,7 +41,7 @@ more than one second (a sim restarted from 0, a replay) restarts it too.
 Every ``/wheel_pwm`` names its sender in ``layout.dim[0].label`` (the node's name): the sim
 takes commands only from the sender it is configured for (docs/simulator.md). A
 ``/joint_states`` without both wheel joints, with lengths that disagree or non-finite values is
-dropped and counted by reason (``bad_joint_states_*`` in the status and on ``/diagnostics``).
+dropped and counted by reason (``malformed_joint_states_*`` in the status and on ``/diagnostics``).
 """
 
 from __future__ import annotations
@@ -508,10 +508,10 @@ class BalanceControllerNode(Node):
         if bad:
             # dropped before it can answer a stamp: the sample is answered by the estimate
             # with the newest good joint state, or by the watchdog if none come
-            self.counters['bad_joint_states_' + bad] += 1
-            self.counters['bad_joint_states'] += 1
+            self.counters['malformed_joint_states_' + bad] += 1
+            self.counters['malformed_joint_states'] += 1
             self._warn('joint_states', f'dropped a /joint_states ({bad.replace("_", " ")}): '
-                                       f'{self.counters["bad_joint_states"]} so far')
+                                       f'{self.counters["malformed_joint_states"]} so far')
             return
         if self._old(t_ns):
             return
@@ -635,7 +635,7 @@ class BalanceControllerNode(Node):
     def _publish_diagnostics(self, st: dict) -> None:
         """The status's counters on /diagnostics (WARN while motors are off or inputs were bad)."""
         counters = st['counters']
-        bad = counters.get('bad_joint_states', 0)
+        bad = counters.get('malformed_joint_states', 0)
         new_bad = bad - self._bad_reported
         self._bad_reported = bad
         status = DiagnosticStatus(name=self.get_fully_qualified_name())

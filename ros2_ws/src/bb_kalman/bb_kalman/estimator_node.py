@@ -151,7 +151,7 @@ class EstimatorNode(Node):
         self._joints = {}                 # stamp [ns] -> mean wheel angle
         self._newest_joint_ns = None
         self._pending = None              # (msg, wall time) waiting for its joint state
-        self._bad_joint_states = 0
+        self._malformed_joint_states = 0
         self._bad_joint_reasons = dict.fromkeys(JOINT_STATE_REASONS, 0)
         self._bad_commands = 0
         if self._model:
@@ -215,11 +215,11 @@ class EstimatorNode(Node):
     def _on_joint_states(self, msg: JointState) -> None:
         bad = joint_state_error(msg.name, msg.position, msg.velocity, need_velocity=False)
         if bad:
-            self._bad_joint_states += 1
+            self._malformed_joint_states += 1
             self._bad_joint_reasons[bad] += 1
             self.get_logger().warning(
                 f'ignored a /joint_states sample ({bad.replace("_", " ")}; '
-                f'{self._bad_joint_states} so far)', throttle_duration_sec=WARN_THROTTLE)
+                f'{self._malformed_joint_states} so far)', throttle_duration_sec=WARN_THROTTLE)
             return
         t = stamp_ns(msg.header.stamp)
         if self._episode.is_old(t):
@@ -396,7 +396,7 @@ class EstimatorNode(Node):
             values += [(k, str(f.counters[k])) for k in MODEL_COUNTERS]
             values += [('ignored_joint_states_' + k, str(v))
                        for k, v in self._bad_joint_reasons.items()]
-            values += [('ignored_joint_states', str(self._bad_joint_states)),
+            values += [('ignored_joint_states', str(self._malformed_joint_states)),
                        ('ignored_commands', str(self._bad_commands)),
                        ('voltage', f'{f.voltage:.4g}')]
         if f.initialised:
