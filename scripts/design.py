@@ -24,7 +24,7 @@ import numpy as np
 from bb_description.robot_params import load_robot_params
 
 from bb_control import lqr as lqr_mod
-from bb_control import model as model_mod
+from bb_description import linear_model as model_mod
 
 DEFAULT_PERIOD = 0.005          # s, the seed's 200 Hz loop
 DEFAULT_THETA0 = 0.15           # rad, the seed's Simulink case

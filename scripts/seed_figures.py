@@ -18,7 +18,7 @@ seed report at run time; its reported numbers are the ``SEED_*`` constants below
   rig run has the gyro at the +-250 deg/s the seed's register write actually selected;
 - Figure 16, Kalman vs complementary filter on the same rig samples;
 - Figures 28 and 29, the LQR states and voltage from 0.15 rad: on the linear models
-  (``bb_control.model``) with the seed's gain and with the project's, and in the PyBullet
+  (``bb_description.linear_model``) with the seed's gain and with the project's, and in the PyBullet
   simulation on the batch path (the graph's cores in lockstep);
 - Figure 30, PID (and LQR) with a motor dead zone and gear backlash, in the PyBullet simulation.
 
@@ -598,7 +598,7 @@ def _loop_metrics(t, theta, u, x, t0: float = 0.0) -> dict:
 
 def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) -> list:
     from bb_control import lqr as lqr_mod
-    from bb_control import model as model_mod
+    from bb_description import linear_model as model_mod
     from bb_sim.batch import BatchConfig
     rows = []
     robot = _robot()

@@ -59,6 +59,17 @@ def test_robot_side_packages_do_not_depend_on_the_simulator(pkg):
     assert not sources, f'{pkg} imports the simulator: {sources}'
 
 
+@pytest.mark.parametrize('pkg', PACKAGES)
+def test_every_workspace_package_a_package_imports_is_declared(pkg):
+    """An undeclared import is a dependency colcon does not know (and a cycle it would refuse)."""
+    root = ET.parse(os.path.join(SRC, pkg, 'package.xml')).getroot()
+    declared = {d.text for d in root.findall('exec_depend')} | {pkg}
+    found = subprocess.run(['grep', '-rhoE', r'^\s*(from|import) bb_[a-z_]+', os.path.join(SRC, pkg, pkg)],
+                           capture_output=True, text=True).stdout
+    imported = {line.split()[1] for line in found.splitlines() if line.strip()}
+    assert imported <= declared, f'{pkg} imports {sorted(imported - declared)} without declaring it'
+
+
 def test_env_script_keeps_discovery_on_localhost_unless_chosen():
     script = os.path.join(ROOT, 'scripts', 'env.sh')
     env = {k: v for k, v in os.environ.items() if k != 'ROS_AUTOMATIC_DISCOVERY_RANGE'}

@@ -1,6 +1,6 @@
 """The largest initial tilt ANY controller could recover from under the supply-voltage limit.
 
-Method (stated in docs/benchmarks.md): on the nonlinear model of ``bb_control.model``
+Method (stated in docs/benchmarks.md): on the nonlinear model of ``bb_description.linear_model``
 (:func:`rk4_step`, voltage clamped to +-supply), the robot starts at rest at tilt ``theta0 > 0``
 and gets the full supply voltage forward (the direction that catches a forward lean) from t = 0
 on, bang-bang, with no delay. It *recovers* if theta comes back to 0 before |theta| reaches
@@ -19,7 +19,7 @@ import math
 def recovers_bang_bang(theta0: float, robot, dt: float = 1e-3, t_max: float = 3.0,
                        fall_angle: float = math.pi / 2, dead_zone_volts: float = 0.0) -> bool:
     """True if full forward voltage brings the body from rest at ``theta0`` back to 0."""
-    from bb_control.model import rk4_step
+    from bb_description.linear_model import rk4_step
     v = robot.supply_voltage if theta0 >= 0 else -robot.supply_voltage
     if abs(v) < dead_zone_volts:
         v = 0.0

@@ -63,7 +63,7 @@ def _cases(robot, rate: float, physics_rate: float):
         missing['complementary'] = str(exc)
     try:
         from bb_control.lqr import LqrController, design_discrete
-        from bb_control.model import linearized_model
+        from bb_description.linear_model import linearized_model
         K = design_discrete(linearized_model(robot), dt).K
         lqr = LqrController(K, robot.supply_voltage)
         states = rng.normal(0.0, 0.05, (1024, 4))

@@ -42,7 +42,7 @@ import math
 import numpy as np
 
 from bb_control import lqr as lqr_mod
-from bb_control.model import linearized_model
+from bb_description.linear_model import linearized_model
 from bb_control.observer import StateObserver
 from bb_control.pid import PidGains, TiltPid
 

@@ -15,7 +15,7 @@ import math
 import numpy as np
 import scipy.linalg
 
-from bb_control.model import LinearModel
+from bb_description.linear_model import LinearModel
 
 DEFAULT_Q_DIAG = (1.0, 1.0, 1.0, 1.0)
 DEFAULT_R = 1.0

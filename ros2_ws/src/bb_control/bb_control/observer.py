@@ -37,7 +37,7 @@ import math
 import numpy as np
 import scipy.linalg
 
-from bb_control.model import LinearModel
+from bb_description.linear_model import LinearModel
 
 N_STATES = 6   # x, x_dot, theta, theta_dot, e_th (tilt offset), e_r (rate offset)
 

@@ -7,7 +7,7 @@ import pytest
 
 from bb_description.robot_params import load_robot_params
 
-from bb_control import model
+from bb_description import linear_model as model
 from bb_control.controller import BalanceController, SafetyLimits, lqr_gain
 
 PERIOD = 0.005

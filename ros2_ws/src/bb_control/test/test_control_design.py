@@ -10,7 +10,7 @@ import pytest
 from bb_description.robot_params import load_robot_params
 
 from bb_control import lqr
-from bb_control.model import linearized_model
+from bb_description.linear_model import linearized_model
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..', '..', '..'))
 

@@ -9,7 +9,7 @@ import pytest
 from bb_description.robot_params import load_robot_params
 
 from bb_control import lqr
-from bb_control.model import linearized_model
+from bb_description.linear_model import linearized_model
 
 
 @pytest.mark.parametrize('q,r', [(1.0, 1.0), (4.0, 1.0), (1.0, 9.0), (2.5, 0.1)])

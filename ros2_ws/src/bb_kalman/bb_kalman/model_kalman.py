@@ -7,8 +7,8 @@ right only when gravity is the only specific force. On a balancing robot the IMU
     f_x = a cos(theta) + h theta_dd - g sin(theta)
     f_z = a sin(theta) + g cos(theta) - h theta_d^2           (a = x_dd, the axle's acceleration)
 
-This filter estimates the whole state of the derived model (``bb_control.model``, docs/model.md)
-plus the gyro bias, and predicts ``f_x, f_z`` from it and the command:
+This filter estimates the whole state of the derived model (``bb_description.linear_model``,
+docs/model.md) plus the gyro bias, and predicts ``f_x, f_z`` from it and the command:
 
     s = [x, x_dot, theta, theta_dot, b]                       (m, m/s, rad, rad/s, rad/s)
     s_dot = A s + B V + w                                     (A, B: the linear model; b constant)
@@ -44,6 +44,7 @@ import math
 import numpy as np
 import scipy.linalg
 
+from bb_description.linear_model import linearized_model
 from bb_kalman.estimator import (
     DEFAULT_INIT_MAX_RATE_STD, DEFAULT_INIT_SAMPLES, StationaryStats, TiltEstimator, _positive)
 
@@ -150,7 +151,6 @@ def mean_duty(duties) -> float:
 
 def _model_matrices(robot):
     """Continuous ``A`` (5x5), ``B`` (5,), disturbance-force map ``G`` (5,) of the filter."""
-    from bb_control.model import linearized_model
     lin = linearized_model(robot)
     A = np.zeros((5, 5))
     A[:4, :4] = lin.A

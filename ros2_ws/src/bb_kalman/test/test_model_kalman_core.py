@@ -1,7 +1,7 @@
 """Unit tests of the full-state model Kalman filter (bb_kalman.model_kalman): no ROS graph.
 
 The plant here is the model's own physics written independently: the nonlinear equations of
-``bb_control.model`` (RK4) and the exact specific force of a point at the IMU's height, with
+``bb_description.linear_model`` (RK4) and the exact specific force of a point at the IMU's height, with
 seeded white sensor noise, so that the filter is checked against a second formulation.
 """
 
@@ -12,7 +12,7 @@ import pytest
 import scipy.integrate
 import scipy.linalg
 
-from bb_control.model import linearized_model, nonlinear_derivatives, rk4_step
+from bb_description.linear_model import linearized_model, nonlinear_derivatives, rk4_step
 from bb_kalman.estimator import EstimatorRunner
 from bb_kalman.model_kalman import (
     ModelKalman, ModelKalmanNoise, _model_matrices, discretise, mean_duty, mean_wheel_angle)

@@ -1,4 +1,4 @@
-"""The PyBullet plant against the linear model (bb_control.model) and against closed forms."""
+"""The PyBullet plant against the linear model (bb_description.linear_model) and against closed forms."""
 
 import math
 
@@ -7,7 +7,7 @@ import pytest
 
 from bb_description.robot_params import load_robot_params
 
-from bb_control.model import linearized_model
+from bb_description.linear_model import linearized_model
 from bb_sim.plant import Plant, check_rates, rig_tilt
 
 

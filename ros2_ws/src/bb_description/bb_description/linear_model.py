@@ -23,7 +23,7 @@ Equations of motion (total motor torque ``tau = 2 tau_1``)::
 
 The module also implements the seed report's equations 49-53 (:func:`seed_report_model`) and
 its Appendix 1 MATLAB script (:func:`seed_matlab_model`) literally, so that the differences can
-be shown by numbers (``docs/model.md``, ``test_control_model.py``).
+be shown by numbers (``docs/model.md``, ``bb_description/test/test_linear_model.py``).
 """
 
 from __future__ import annotations
