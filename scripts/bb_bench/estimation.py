@@ -22,13 +22,22 @@ bias = their mean rate, then ``theta += (rate - bias) dt``). Both filters at the
 tunings: the Kalman filter the seed's, the complementary filter the time constant of the same
 bandwidth (``bb_kalman.complementary.DEFAULT_TIME_CONSTANT``).
 
-Errors are taken over two windows: from the release (0.3 s) on, and the steady part from
-``STEADY_FROM`` on (after the release transient). The Kalman filter's bias estimate is compared
+Errors are taken over two windows: from the release on (the sim holds the body until the
+estimator and the controller are ready, then ``release_time`` more: about 0.55 s in lockstep;
+the run's own ``released_at``), and the steady part from ``STEADY_FROM`` on (after the release
+transient). The Kalman filter's bias estimate is compared
 with the simulated bias over the steady window, beside the start-up bias (the complementary
 filter's, which never changes).
 
 ``drift_sweep`` repeats the balancing run (steady window) for several drift densities: where the
 Kalman filter's bias tracking starts to pay.
+
+The model Kalman filter (``bb_kalman.model_kalman``) is replayed like the other two; it also
+reads the encoders and the command, which the batch result records per sample
+(``encoder_angle``, ``command``). :func:`run_targets` measures issue 14's targets with *each
+filter in the loop* (its own runs, the same seeds): 3a (the default scenario, LQR from 0.15 rad,
+20 s, and the balancing-upright one, both windows), 3b (IMU heights, LQR and PID), and target 2
+(the model filter's gyro bias against the simulated one, the default run and one with a push).
 """
 
 from __future__ import annotations
@@ -50,25 +59,49 @@ SEED_DRIFT_WALK = math.radians(math.sqrt(0.01))
 SWEEP_WALKS = (1.0e-4, SEED_DRIFT_WALK, 3.0e-3, 1.0e-2)   # rad/s/sqrt(s); 1e-4 = IMU default
 SWEEP_SEEDS = (0, 1, 2)
 LOOP_ESTIMATOR = ('kalman', {})
-ESTIMATORS = ('kalman', 'complementary', 'accelerometer only', 'gyro integrated')
+FILTERS = ('kalman', 'complementary', 'model')
+ESTIMATORS = FILTERS + ('accelerometer only', 'gyro integrated')
+# issue 14's targets
+DEFAULT_TILT = 0.15          # rad: the default scenario (LQR from 0.15 rad)
+DEFAULT_DURATION = 20.0      # s
+TARGET_SEEDS = BALANCE_SEEDS
+TARGET_RATIO_COMPLEMENTARY = 0.6
+TARGET_RATIO_KALMAN = 0.5
+IMU_HEIGHTS = (0.001, 0.05, 0.102, 0.15, 0.20)
+"""m above the axle (3b); 0.0 runs at 0.001 m: ``RobotParams`` refuses an IMU height of 0."""
+HEIGHT_STEADY_FROM = 10.0    # s: 3b's steady window
+HEIGHT_TARGET_DEG = 0.5
+BIAS_TARGET = 0.05           # rad/s (target 2)
+PUSH = (1.5, 0.3, 0.15)      # t [s], impulse [N s], height [m] (target 2's push)
 
 
-def _replay(kind: str, stamps, gyro, accel, params=None):
-    """``(tilt, bias)`` per sample (NaN where none) of estimator ``kind`` over raw samples."""
-    from bb_kalman.complementary import ComplementaryTilt
-    from bb_kalman.estimator import EstimatorRunner
-    from bb_kalman.tilt_kalman import TiltKalman
-    params = params or {}
-    f = TiltKalman(**params) if kind == 'kalman' else ComplementaryTilt(**params)
-    runner = EstimatorRunner(f)
+def _replay(kind: str, res, params=None, robot=None):
+    """``(tilt, bias)`` per sample (NaN where none) of estimator ``kind`` over a run's samples.
+
+    Built as the batch path builds its estimator (``bb_sim.batch.make_estimator``) and fed as
+    the loop feeds it: the raw IMU sample, and for the model filter the encoder angle of the
+    sample before it and the command that answered it after it.
+    """
+    from bb_description.robot_params import load_robot_params
+    from bb_sim import batch
+    f, runner = batch.make_estimator(
+        batch.BatchConfig(estimator=kind, estimator_params=dict(params or {})),
+        robot or load_robot_params())
+    feeds = hasattr(f, 'set_wheel_angle')
+    stamps, gyro, accel = res.stamp_ns, res.raw_gyro, res.raw_accel
     tilt = np.full(len(stamps), np.nan)
     bias = np.full(len(stamps), np.nan)
+    started = False
     for k in range(len(stamps)):
-        if np.isnan(gyro[k, 0]):
-            continue
-        if runner.process(int(stamps[k]), tuple(gyro[k]), tuple(accel[k])):
-            tilt[k] = f.angle
-            bias[k] = f.bias
+        if not np.isnan(gyro[k, 0]):
+            started = True
+            if feeds and not np.isnan(res.encoder_angle[k]):
+                f.set_wheel_angle(res.encoder_angle[k])
+            if runner.process(int(stamps[k]), tuple(gyro[k]), tuple(accel[k])):
+                tilt[k] = f.angle
+                bias[k] = f.bias
+        if feeds and started and not np.isnan(res.command[k]):
+            f.set_command(res.command[k])
     return tilt, bias
 
 
@@ -89,20 +122,21 @@ def _gyro_integrated(stamps, gyro, accel, init_samples: int):
     return out
 
 
-def estimates(res, loop=LOOP_ESTIMATOR) -> dict:
+def estimates(res, loop=LOOP_ESTIMATOR, robot=None, filters=FILTERS) -> dict:
     """Every estimator over one batch result: ``{'tilt': {name: array}, 'bias': {...},
-    'replay_equals_loop': bool}``."""
+    'replay_equals_loop': bool}``; ``loop`` = ``(kind, params)`` of the estimator in the loop,
+    ``filters`` those replayed (the loop's one is always)."""
     from bb_kalman.estimator import DEFAULT_INIT_SAMPLES
     tilt, bias = {}, {}
-    for kind in ('kalman', 'complementary'):
-        tilt[kind], bias[kind] = _replay(kind, res.stamp_ns, res.raw_gyro, res.raw_accel)
+    for kind in dict.fromkeys(tuple(filters) + (loop[0],)):
+        tilt[kind], bias[kind] = _replay(kind, res, robot=robot)
     tilt['accelerometer only'] = np.arctan2(-res.raw_accel[:, 0], res.raw_accel[:, 2])
     tilt['gyro integrated'] = _gyro_integrated(res.stamp_ns, res.raw_gyro, res.raw_accel,
                                                DEFAULT_INIT_SAMPLES)
     kind, params = loop
     replay = tilt[kind]
     if params:
-        replay, _ = _replay(kind, res.stamp_ns, res.raw_gyro, res.raw_accel, params)
+        replay, _ = _replay(kind, res, params, robot)
         label = kind + ' ' + ', '.join(f'{k}={v:g}' for k, v in params.items()) + ' (loop)'
         tilt[label] = replay
     both = ~np.isnan(res.estimate) & ~np.isnan(replay)
@@ -111,8 +145,8 @@ def estimates(res, loop=LOOP_ESTIMATOR) -> dict:
 
 
 def _window(res, est, t_from: float):
-    """Samples from ``t_from`` on where the Kalman filter gives an estimate, before a fall."""
-    m = ~np.isnan(est['tilt']['kalman']) & (res.t >= t_from)
+    """Samples from ``t_from`` on where the loop's filter gives an estimate, before a fall."""
+    m = ~np.isnan(res.estimate) & (res.t >= t_from)
     fallen = np.nonzero(np.abs(res.tilt) > 0.785)[0]
     if len(fallen):
         m[fallen[0]:] = False
@@ -136,19 +170,39 @@ def bias_tracking(res, est, t_from: float) -> dict:
 
     ``rms_kalman``: RMS of (Kalman bias - true bias); ``rms_startup``: RMS of (start-up bias -
     true bias), the error the complementary filter keeps; ``drift``: the true bias's change over
-    the whole run after the start-up; ``final_error``: Kalman minus true at the last sample.
+    the whole run after the start-up; ``final_error``: Kalman minus true at the last sample;
+    ``rms_model``, ``final_error_model``: the same for the model filter's bias.
     """
     m = _window(res, est, t_from)
-    b = est['bias']['kalman']
+    b = est['bias'].get('kalman')
+    if b is None:
+        return {}
     true = res.gyro_bias_true
     started = np.nonzero(~np.isnan(b))[0]
     if not m.any() or not len(started):
         return {}
-    return {'rms_kalman': float(np.sqrt(np.mean((b[m] - true[m]) ** 2))),
-            'rms_startup': float(np.sqrt(np.mean((res.init_bias - true[m]) ** 2))),
-            'drift': float(true[m][-1] - true[started[0]]),
-            'final_error': float(b[m][-1] - true[m][-1]),
-            'true_final': float(true[m][-1])}
+    out = {'rms_kalman': float(np.sqrt(np.mean((b[m] - true[m]) ** 2))),
+           'rms_startup': float(np.sqrt(np.mean((res.init_bias - true[m]) ** 2))),
+           'drift': float(true[m][-1] - true[started[0]]),
+           'final_error': float(b[m][-1] - true[m][-1]),
+           'true_final': float(true[m][-1])}
+    bm = est['bias'].get('model')
+    if bm is not None and not np.isnan(bm[m]).any():
+        out['rms_model'] = float(np.sqrt(np.mean((bm[m] - true[m]) ** 2)))
+        out['final_error_model'] = float(bm[m][-1] - true[m][-1])
+    return out
+
+
+def max_bias_error(res, est, name: str = 'model') -> float:
+    """Largest |bias estimate - simulated bias| of ``name`` from its first estimate on [rad/s]."""
+    b = est['bias'].get(name)
+    if b is None:
+        return math.nan
+    m = ~np.isnan(b)
+    fallen = np.nonzero(np.abs(res.tilt) > 0.785)[0]
+    if len(fallen):
+        m[fallen[0]:] = False
+    return float(np.max(np.abs(b[m] - res.gyro_bias_true[m]))) if m.any() else math.nan
 
 
 def rig_config(duration: float = RIG_DURATION, seed: int = SEED):
@@ -158,24 +212,44 @@ def rig_config(duration: float = RIG_DURATION, seed: int = SEED):
 
 
 def balance_config(duration: float = BALANCE_DURATION, seed: int = SEED,
-                   walk: float = SEED_DRIFT_WALK):
+                   walk: float = SEED_DRIFT_WALK, estimator: str = LOOP_ESTIMATOR[0]):
+    """The balancing-upright scenario (``estimator`` in the loop; default the seed's filter)."""
     from bb_sim import batch
+    params = LOOP_ESTIMATOR[1] if estimator == LOOP_ESTIMATOR[0] else {}
     return batch.BatchConfig(duration=duration, initial_tilt=BALANCE_TILT, seed=seed,
                              imu_seed=seed, imu=dict(gyro_bias_random_walk=walk),
-                             estimator=LOOP_ESTIMATOR[0], estimator_params=LOOP_ESTIMATOR[1])
+                             estimator=estimator, estimator_params=dict(params))
 
 
-def run_scenario(cfg, steady_from: float | None = None) -> dict:
-    """One batch run: errors after the release (and from ``steady_from``), bias tracking."""
+def default_config(estimator: str, seed: int = SEED, duration: float = DEFAULT_DURATION,
+                   controller: str = 'lqr', pushes=()):
+    """The default scenario: ``controller`` on ``estimator`` from 0.15 rad, the IMU defaults."""
     from bb_sim import batch
-    res = batch.run(cfg)
-    est = estimates(res)
-    out = {'after release': errors(res, est, cfg.release_time),
+    return batch.BatchConfig(duration=duration, initial_tilt=DEFAULT_TILT, seed=seed,
+                             imu_seed=seed, estimator=estimator, controller=controller,
+                             pushes=list(pushes))
+
+
+def run_scenario(cfg, steady_from: float | None = None, robot=None, filters=FILTERS) -> dict:
+    """One batch run: errors after the release (and from ``steady_from``), bias tracking.
+
+    ``loop``: the loop estimator's own errors (``'after release'`` / ``'steady'`` entries of
+    ``cfg.estimator``); ``max_bias_error_model``: :func:`max_bias_error` of the model filter.
+    """
+    from bb_sim import batch
+    res = batch.run(cfg, robot)
+    est = estimates(res, (cfg.estimator, cfg.estimator_params), robot, filters)
+    release = res.released_at if res.released_at is not None else cfg.release_time
+    out = {'after release': errors(res, est, release), 'released_at': res.released_at,
            'replay_equals_loop': est['replay_equals_loop'], 'fell': res.fell,
-           'fall_time': res.fall_time, 'duration': cfg.duration, 'seed': cfg.seed}
+           'fall_time': res.fall_time, 'duration': cfg.duration, 'seed': cfg.seed,
+           'loop': cfg.estimator, 'max_bias_error_model': max_bias_error(res, est)}
     if steady_from is not None:
         out['steady'] = errors(res, est, steady_from)
         out['bias'] = bias_tracking(res, est, steady_from)
+        m = (res.t >= steady_from) & ~np.isnan(res.tilt)
+        out['steady_rms_tilt'] = float(np.sqrt(np.mean(res.tilt[m] ** 2))) if m.any() \
+            else math.nan
     return out
 
 
@@ -185,9 +259,127 @@ def mean_rms(runs: list[dict], window: str) -> dict:
     return {n: float(np.mean([r[window][n][0] for r in runs])) for n in names}
 
 
+def run_targets(seeds=TARGET_SEEDS, default_duration: float = DEFAULT_DURATION,
+                balance_duration: float = BALANCE_DURATION, heights=IMU_HEIGHTS,
+                height_duration: float = DEFAULT_DURATION, filters=FILTERS,
+                progress=print) -> dict:
+    """Issue 14's targets 2, 3a and 3b, each filter in the loop (its own runs, the same seeds).
+
+    ``'3a'``: ``{scenario: {filter: [run_scenario, ...]}}`` for ``'default'`` and
+    ``'upright'``; ``'3b'``: ``{(height, controller, filter): run_scenario}`` (seed 0, steady
+    window from ``HEIGHT_STEADY_FROM``); ``'bias'``: ``{'default' | 'push': max |model bias -
+    simulated bias|}`` with the model filter in the loop, seed 0.
+    """
+    from bb_description.robot_params import load_robot_params
+    from bb_sim.batch import Push
+    steady_from = min(STEADY_FROM, 0.5 * default_duration)
+    out = {'3a': {'default': {}, 'upright': {}}, '3b': {}, 'bias': {}, 'seeds': list(seeds),
+           'steady_from': steady_from, 'height_steady_from':
+               min(HEIGHT_STEADY_FROM, 0.5 * height_duration)}
+    for f in filters:
+        progress(f'  3a default: LQR on {f} from {DEFAULT_TILT} rad, {default_duration} s, '
+                 f'seeds {list(seeds)} ...')
+        out['3a']['default'][f] = [run_scenario(default_config(f, s, default_duration),
+                                                steady_from, filters=()) for s in seeds]
+        progress(f'  3a upright: LQR on {f}, {balance_duration} s, seeds {list(seeds)} ...')
+        out['3a']['upright'][f] = [run_scenario(balance_config(balance_duration, s, estimator=f),
+                                                min(STEADY_FROM, 0.5 * balance_duration),
+                                                filters=()) for s in seeds]
+    if 'model' in filters:
+        out['bias']['default'] = out['3a']['default']['model'][0]['max_bias_error_model']
+        t, j, h = PUSH
+        r = run_scenario(default_config('model', seeds[0], default_duration,
+                                        pushes=[Push(t, j, h)]), filters=())
+        out['bias']['push'] = r['max_bias_error_model']
+        out['bias']['push_fell'] = r['fell']
+    base = load_robot_params()
+    for h in heights:
+        robot = base.replace(imu_height=h)
+        progress(f'  3b IMU at {h} m: LQR and PID on {list(filters)} ...')
+        for c in ('lqr', 'pid'):
+            for f in filters:
+                out['3b'][(h, c, f)] = run_scenario(
+                    default_config(f, seeds[0], height_duration, controller=c),
+                    out['height_steady_from'], robot, filters=())
+    return out
+
+
+def _ratio(a: float, b: float) -> float:
+    return a / b if b > 0 else math.nan
+
+
+def report_targets(res: dict) -> str:
+    """Issue 14's targets side by side (deg), each with its verdict."""
+    from bb_bench.common import fmt, table
+    lines = []
+    fl = [f for f in FILTERS if f in res['3a']['default']]
+    rows = []
+    verdicts = []
+    for scen, label in (('default', 'default (LQR from 0.15 rad)'), ('upright', 'upright')):
+        for window, wl in (('after release', 'from the release'), ('steady', 'steady')):
+            m = {f: float(np.mean([r[window][f][0] for r in res['3a'][scen][f]])) for f in fl}
+            fell = {f: any(r['fell'] for r in res['3a'][scen][f]) for f in fl}
+            row = [f'{label}, {wl}'] + [fmt(math.degrees(m[f]), 3) + (' FELL' if fell[f] else '')
+                                        for f in fl]
+            if 'model' in m:
+                rc = _ratio(m['model'], m.get('complementary', math.nan))
+                rk = _ratio(m['model'], m.get('kalman', math.nan))
+                ok = rc <= TARGET_RATIO_COMPLEMENTARY and rk <= TARGET_RATIO_KALMAN \
+                    and not fell['model']
+                verdicts.append(ok)
+                row += [fmt(rc, 2), fmt(rk, 2), 'met' if ok else 'MISSED']
+                row.append(', '.join(fmt(math.degrees(r[window]['model'][0]), 3)
+                                     for r in res['3a'][scen]['model']))
+            rows.append(row)
+    head = ['3a: RMS error deg, in the loop (mean of seeds)'] + fl
+    if 'model' in fl:
+        head += ['model/compl. (<= 0.6)', 'model/Kalman (<= 0.5)', 'verdict', 'model per seed']
+    lines.append(table(rows, head))
+    rel = [r['released_at'] for runs in res['3a']['default'].values() for r in runs]
+    lines.append(f'(seeds {res["seeds"]}; steady = from {res["steady_from"]:g} s; released at '
+                 f'{min(rel):.3f}-{max(rel):.3f} s; every replay of the loop filter == its '
+                 f'/tilt: ' + str(all(r['replay_equals_loop'] for sc in res['3a'].values()
+                                      for runs in sc.values() for r in runs)) + ')')
+    if res['3b']:
+        heights = sorted({h for h, _, _ in res['3b']})
+        rows = []
+        for h in heights:
+            row = [f'{h:g}']
+            for c in ('lqr', 'pid'):
+                for f in fl:
+                    r = res['3b'][(h, c, f)]
+                    row.append(f'falls {r["fall_time"]:.2f} s' if r['fell'] else
+                               f'{math.degrees(r["steady_rms_tilt"]):.3f} / '
+                               f'{math.degrees(r["after release"][f][0]):.2f}')
+            rows.append(row)
+        lines.append(f'3b: IMU height, from 0.15 rad, seed {res["seeds"][0]}: steady RMS tilt '
+                     f'from {res["height_steady_from"]:g} s / RMS estimation error from the '
+                     f'release [deg]; target: the model filter stays up, steady < '
+                     f'{HEIGHT_TARGET_DEG} deg')
+        lines.append(table(rows, ['IMU height m'] + [f'{c} {f}' for c in ('lqr', 'pid')
+                                                      for f in fl]))
+        if 'model' in fl:
+            ok = all(not res['3b'][(h, c, 'model')]['fell'] and
+                     math.degrees(res['3b'][(h, c, 'model')]['steady_rms_tilt'])
+                     < HEIGHT_TARGET_DEG for h in heights for c in ('lqr', 'pid'))
+            verdicts.append(ok)
+            lines.append(f'{"MET   " if ok else "MISSED"} 3b')
+    if res['bias']:
+        b = res['bias']
+        ok = max(b['default'], b['push']) < BIAS_TARGET
+        verdicts.append(ok)
+        lines.append(f'{"MET   " if ok else "MISSED"} target 2: model filter in the loop, largest '
+                     f'|bias estimate - simulated bias| {b["default"]:.4f} rad/s (default), '
+                     f'{b["push"]:.4f} rad/s ({PUSH[1]} N s push at {PUSH[0]} s, {PUSH[2]} m up'
+                     + (', FELL' if b['push_fell'] else '') + f'); target < {BIAS_TARGET}')
+    return '\n'.join(lines)
+
+
 def run(rig_duration: float = RIG_DURATION, balance_duration: float = BALANCE_DURATION,
         seeds=BALANCE_SEEDS, sweep_walks=SWEEP_WALKS, sweep_seeds=SWEEP_SEEDS,
-        progress=print) -> dict:
+        targets: dict | None = None, progress=print) -> dict:
+    """The evidence (replays over the seed filter's loop) and, unless ``targets`` is None, the
+    targets of :func:`run_targets` (its keyword arguments)."""
     scenarios = {}
     progress(f'  rig square wave +-{RIG_AMPLITUDE} rad, period {RIG_PERIOD} s, '
              f'{rig_duration} s ...')
@@ -203,7 +395,10 @@ def run(rig_duration: float = RIG_DURATION, balance_duration: float = BALANCE_DU
         runs = [run_scenario(balance_config(balance_duration, s, walk), steady_from)
                 for s in sweep_seeds]
         sweep.append({'walk': walk, 'runs': runs})
-    return {'scenarios': scenarios, 'sweep': sweep, 'steady_from': steady_from}
+    out = {'scenarios': scenarios, 'sweep': sweep, 'steady_from': steady_from}
+    if targets is not None:
+        out['targets'] = run_targets(progress=progress, **targets)
+    return out
 
 
 def report(res: dict) -> str:
@@ -238,6 +433,11 @@ def report(res: dict) -> str:
                  'bias')
     lines.append(table(rows, ['seed', 'true drift', 'RMS start-up bias err',
                               'RMS Kalman bias err', 'Kalman err at end']))
+    if all('rms_model' in r['bias'] for r in runs):
+        lines.append('model filter bias [rad/s], steady window: RMS err '
+                     + ', '.join(f'{r["bias"]["rms_model"]:.4f}' for r in runs)
+                     + '; at the end ' + ', '.join(f'{r["bias"]["final_error_model"]:+.4f}'
+                                                   for r in runs))
     if res.get('sweep'):
         lines.append('drift sweep (steady window, mean RMS over seeds, deg)')
         rows = []
@@ -252,4 +452,14 @@ def report(res: dict) -> str:
                          f'{math.degrees(m["gyro integrated"]):.3f}'])
         lines.append(table(rows, ['walk rad/s/rt(s)', 'mean |drift| rad/s', 'kalman',
                                   'complementary', 'K/C', 'accel only', 'gyro int.']))
+        rows = []
+        for s in res['sweep']:
+            m = mean_rms(s['runs'], 'steady')
+            rows.append([f'{s["walk"]:.3g}', f'{math.degrees(m["model"]):.3f}',
+                         f'{m["model"] / m["complementary"]:.2f}',
+                         f'{m["model"] / m["kalman"]:.2f}'])
+        lines.append(table(rows, ['walk rad/s/rt(s)', 'model', 'model/compl.', 'model/Kalman']))
+    if res.get('targets'):
+        lines.append('issue 14 targets (each filter in the loop)')
+        lines.append(report_targets(res['targets']))
     return '\n'.join(lines)

@@ -143,6 +143,10 @@ class BatchResult:
     the raw IMU sample (NaN at sample 0, which the IMU does not publish); ``gyro_y`` raw gyro
     rate (NaN at 0); ``duty`` the command applied after sample k; ``answered`` whether the
     controller answered sample k; ``cut`` whether that answer was a motor cut.
+    For a replay of an estimator that reads the encoders and the command (the model filter):
+    ``encoder_angle`` the mean ``/joint_states`` wheel angle of sample k [rad] (NaN where the
+    encoders gave none), ``command`` the ``/wheel_pwm`` duty (mean of both wheels) answering
+    sample k (NaN where none).
     """
 
     t: np.ndarray
@@ -160,6 +164,8 @@ class BatchResult:
     raw_gyro: np.ndarray
     raw_accel: np.ndarray
     stamp_ns: np.ndarray
+    encoder_angle: np.ndarray
+    command: np.ndarray
     init_bias: float
     fell: bool
     fall_time: float | None
@@ -173,7 +179,8 @@ class BatchResult:
         return self.estimate[~np.isnan(self.estimate)]
 
 
-def _make_estimator(cfg: BatchConfig, robot: RobotParams):
+def make_estimator(cfg: BatchConfig, robot: RobotParams):
+    """``(filter, runner)``: the estimator core of ``cfg`` behind its ``EstimatorRunner``."""
     from bb_kalman.complementary import ComplementaryTilt
     from bb_kalman.estimator import EstimatorRunner
     from bb_kalman.model_kalman import ModelKalman
@@ -317,11 +324,10 @@ class BatchGraph:
         self.plant = plant
         self.imu = Mpu6050(Mpu6050Config(seed=cfg.imu_seed, **cfg.imu))
         self.encoders = EncoderModel(EncoderConfig(**cfg.encoder))
-        self.filter, self.runner = _make_estimator(cfg, robot)
+        self.filter, self.runner = make_estimator(cfg, robot)
         self._feeds = hasattr(self.filter, 'set_wheel_angle')   # /joint_states, /wheel_pwm
-        if self._feeds:
-            from bb_kalman.model_kalman import mean_wheel_angle
-            self._mean_wheel_angle = mean_wheel_angle
+        from bb_kalman.model_kalman import mean_wheel_angle
+        self._mean_wheel_angle = mean_wheel_angle
         cp = {'arm_delay': DEFAULT_ARM_DELAY, **cfg.controller_params}   # the node's default
         limits = SafetyLimits(**{k: cp.pop(k) for k in ('fall_angle', 'rearm_angle',
                                                          'input_timeout', 'arm_time', 'arm_delay')
@@ -362,7 +368,8 @@ class BatchGraph:
         pushes = sorted(cfg.pushes, key=lambda p: p.t)
         push_i = 0
         rec = {k: np.full(n, np.nan) for k in ('t', 'tilt', 'tilt_rate', 'x', 'estimate',
-                                               'accel_angle', 'gyro_y', 'duty', 'bias')}
+                                               'accel_angle', 'gyro_y', 'duty', 'bias',
+                                               'encoder_angle', 'command')}
         wheels = np.full((n, 2), np.nan)
         raw_g = np.full((n, 3), np.nan)
         raw_a = np.full((n, 3), np.nan)
@@ -415,6 +422,7 @@ class BatchGraph:
                 dt_enc = None if enc_last_ns is None else (t_ns - enc_last_ns) * 1e-9
                 enc_last_ns = t_ns
                 joints = self.encoders.update(s.wheel_angle, dt_enc)
+                rec['encoder_angle'][k] = self._mean_wheel_angle(joints[0])
             if k >= first_imu:
                 # imu (/sim/imu -> /imu/data_raw) -> estimator (/imu/data, /tilt)
                 if imu_last_ns is None:
@@ -475,6 +483,7 @@ class BatchGraph:
             else:
                 gate.update('controller', self.controller.ready, s.t)
                 command = answer[0]
+                rec['command'][k] = command
                 last_command_ns = t_ns
                 if self._feeds and k >= first_est:
                     self.filter.set_command(command)
@@ -501,7 +510,8 @@ class BatchGraph:
             gyro_y=rec['gyro_y'][:m], duty=rec['duty'][:m], answered=answered[:m],
             cut=cut[:m], gyro_bias_true=rec['bias'][:m], wheel_angle=wheels[:m],
             raw_gyro=raw_g[:m],
-            raw_accel=raw_a[:m], stamp_ns=stamps[:m], init_bias=init_bias, fell=fell,
+            raw_accel=raw_a[:m], stamp_ns=stamps[:m], encoder_angle=rec['encoder_angle'][:m],
+            command=rec['command'][:m], init_bias=init_bias, fell=fell,
             fall_time=fall_time, released_at=gate.released_at, unanswered=unanswered,
             final_state=final)
 
