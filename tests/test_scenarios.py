@@ -74,6 +74,8 @@ def alive(procs) -> list[str]:
     ('lqr', 'complementary', 2.0, 1.5),
     ('pid', 'kalman', 3.0, 3.0),
     ('pid', 'complementary', 3.0, 3.0),
+    ('lqr', 'model', 2.0, 1.5),
+    ('pid', 'model', 3.0, 3.0),
 ])
 def test_balances_from_0_15_rad(ros_domain, controller, estimator, band_deg, after):
     duration = 5.0
@@ -89,6 +91,25 @@ def test_balances_from_0_15_rad(ros_domain, controller, estimator, band_deg, aft
         assert f['rms_tilt_tail_deg'] < 0.5, describe(r)
     # A sanity bound only (the estimators' own tests own their accuracy).
     assert f['rms_estimation_error_deg'] is not None and f['rms_estimation_error_deg'] < 5.0, \
+        describe(r)
+
+
+def test_model_estimator_balances_with_the_imu_0_15_m_above_the_axle(ros_domain, tmp_path):
+    """Issue 14, 3b in the graph: with the IMU at 0.15 m (beyond the centre of mass, where the
+    seed filter falls within a second, docs/imu_placement.md) the LQR on the model filter stays
+    up and the estimate follows the truth. Batch path, seed 0, 20 s: steady RMS tilt 0.25 deg
+    (docs/estimation.md)."""
+    high = tmp_path / 'imu_0_15.yaml'
+    high.write_text('/**:\n  ros__parameters:\n    robot:\n      imu_height: 0.15\n')
+    r = run(ros_domain, controller='lqr', estimator='model', initial_tilt=0.15, duration=5.0,
+            params_files=[str(high)])
+    f = r.figures
+    assert r.exit_code == 0 and f['stayed_up'], describe(r)
+    worst = max_abs_after(r.series, RELEASE + 1.5)
+    assert worst < math.radians(2.0), \
+        f'|theta| reached {math.degrees(worst):.2f} deg 1.5 s after the release' + describe(r)
+    assert f['rms_tilt_tail_deg'] < 0.5, describe(r)
+    assert f['rms_estimation_error_deg'] is not None and f['rms_estimation_error_deg'] < 1.0, \
         describe(r)
 
 
