@@ -37,7 +37,7 @@ def rms(errors: dict, name: str) -> float:
 
 @pytest.fixture(scope='module')
 def rig():
-    return ev.run_scenario(ev.rig_config())
+    return ev.run_scenario(ev.rig_config(), filters=ev.RIG_FILTERS)
 
 
 @pytest.fixture(scope='module')
@@ -47,8 +47,8 @@ def balancing():
 
 @pytest.fixture(scope='module')
 def large_drift():
-    return [ev.run_scenario(ev.balance_config(seed=s, walk=1.0e-2), ev.STEADY_FROM)
-            for s in ev.SWEEP_SEEDS]
+    return [ev.run_scenario(ev.balance_config(seed=s, walk=1.0e-2), ev.STEADY_FROM,
+                            filters=ev.RIG_FILTERS) for s in ev.SWEEP_SEEDS]
 
 
 def test_rig_kalman_beats_accelerometer_and_gyro(rig):
@@ -96,6 +96,26 @@ def test_large_drift_kalman_beats_complementary(large_drift):
         assert rms(e, 'kalman') < rms(e, 'complementary'), f'seed {r["seed"]}' + table(e)
         # and the Kalman filter follows it (measured 0.21-0.41 of the start-up bias's error)
         assert b['rms_kalman'] < 0.5 * b['rms_startup'], b
+
+
+@pytest.mark.parametrize('window', ['after release', 'steady'])
+def test_balancing_model_filter_beats_every_other_estimator(balancing, window):
+    """Issue 14, item 4: the model Kalman filter (replayed over the same samples, encoder
+    angles and commands as the others) ranks first on every CI seed, in both windows: below the
+    seed filter, the complementary filter, the accelerometer-only and the gyro-integrated angle
+    (docs/estimation.md, "The model Kalman filter")."""
+    for r in balancing:
+        e = r[window]
+        for other in ('kalman', 'complementary', 'accelerometer only', 'gyro integrated'):
+            assert rms(e, 'model') < rms(e, other), f'{window}, seed {r["seed"]}' + table(e)
+
+
+def test_balancing_model_filter_bias_stays_near_the_simulated_bias(balancing):
+    """Issue 14, target 2: the model filter's bias stays within 0.05 rad/s of the simulated
+    (drifting) bias throughout. It tracks it less closely than the seed filter's 2-state bias
+    loop (RMS over the steady window 3.3 against 2.2 mrad/s on seed 0, docs/estimation.md)."""
+    for r in balancing:
+        assert r['max_bias_error_model'] < ev.BIAS_TARGET, f'seed {r["seed"]}: {r["bias"]}'
 
 
 @pytest.mark.xfail(strict=True, reason=(

@@ -61,6 +61,9 @@ SWEEP_SEEDS = (0, 1, 2)
 LOOP_ESTIMATOR = ('kalman', {})
 FILTERS = ('kalman', 'complementary', 'model')
 ESTIMATORS = FILTERS + ('accelerometer only', 'gyro integrated')
+RIG_FILTERS = ('kalman', 'complementary')
+"""The rig turns the body about a fixed axle in the air: not the robot on its wheels whose model
+the model filter runs, so it is not replayed there."""
 # issue 14's targets
 DEFAULT_TILT = 0.15          # rad: the default scenario (LQR from 0.15 rad)
 DEFAULT_DURATION = 20.0      # s
@@ -383,7 +386,7 @@ def run(rig_duration: float = RIG_DURATION, balance_duration: float = BALANCE_DU
     scenarios = {}
     progress(f'  rig square wave +-{RIG_AMPLITUDE} rad, period {RIG_PERIOD} s, '
              f'{rig_duration} s ...')
-    scenarios['rig square'] = run_scenario(rig_config(rig_duration))
+    scenarios['rig square'] = run_scenario(rig_config(rig_duration), filters=RIG_FILTERS)
     steady_from = min(STEADY_FROM, 0.5 * balance_duration)
     progress(f'  balancing (LQR on the Kalman filter) released upright, gyro bias walk '
              f'{SEED_DRIFT_WALK:.3g} rad/s/sqrt(s), {balance_duration} s, seeds {list(seeds)} ...')
