@@ -280,7 +280,7 @@ def run_control(quick: bool = False, progress=print) -> dict:
     from bb_bench import control
     if quick:
         return control.run(quick=True, controllers=('lqr',), estimators=('kalman',),
-                           progress=progress)
+                           drive_train_duration=1.5, progress=progress)
     return control.run(progress=progress)
 
 

@@ -73,13 +73,24 @@ def test_estimation_smoke():
         for window in ('after release', 'steady'):
             if window not in r:
                 continue
-            assert set(estimation.ESTIMATORS) <= set(r[window]), window
+            expected = set(estimation.ESTIMATORS) - set(estimation.FILTERS) | set(
+                estimation.RIG_FILTERS if r is runs[0] else estimation.FILTERS)
+            assert expected <= set(r[window]), (window, sorted(r[window]))
             for est, (rms, mx, n) in r[window].items():
                 assert n > 0 and 0.0 <= rms <= mx and math.isfinite(mx), (window, est, rms, mx, n)
     for r in res['scenarios']['balancing']:
         assert r['bias']['rms_kalman'] >= 0.0 and math.isfinite(r['bias']['drift']), r['bias']
+    t = res['targets']
+    for scen in ('default', 'upright'):
+        assert set(t['3a'][scen]) == set(estimation.FILTERS), t['3a'][scen].keys()
+        for f, runs in t['3a'][scen].items():
+            assert all(r['replay_equals_loop'] and f in r['steady'] for r in runs), (scen, f)
+    assert {(h, c, f) for h, c, f in t['3b']} == {
+        (0.15, c, f) for c in ('lqr', 'pid') for f in estimation.FILTERS}, t['3b'].keys()
+    assert 0.0 <= t['bias']['default'] < 1.0 and 0.0 <= t['bias']['push'] < 1.0, t['bias']
     text = estimation.report(res)
     assert 'gyro integrated' in text and 'drift sweep' in text and 'Kalman bias' in text, text
+    assert '3a: RMS error' in text and '3b: IMU height' in text and 'target 2' in text, text
 
 
 def test_control_smoke():
@@ -93,7 +104,12 @@ def test_control_smoke():
                      'steady_rms_tilt', 'steady_rms_duty'):
             assert name in r, (key, name)
         assert r['steady_rms_duty'] >= 0.0
-    assert 'bound' in control.report(res)
+    assert set(res['drive_train']) == {(e, m) for e in control.DRIVE_ESTIMATORS
+                                       for m in control.CONTROLLER_MEASURES}, res['drive_train']
+    for r in res['drive_train'].values():
+        assert math.isfinite(r['rms_tilt']) and r['rms_duty'] >= 0.0, r
+    text = control.report(res)
+    assert 'bound' in text and '3d: LQR' in text, text
 
 
 @pytest.mark.timeout(240)

@@ -38,7 +38,20 @@ CONTROLLERS = ('lqr', 'pid')
 #: Estimators in the loop: the default (the seed-tuned Kalman filter) and a complementary filter
 #: with a slower accelerometer correction, with which the robot balances (docs/benchmarks.md).
 ESTIMATORS = {'kalman': ('kalman', {}),
-              'compl. 0.5 s': ('complementary', {'time_constant': 0.5})}
+              'compl. 0.5 s': ('complementary', {'time_constant': 0.5}),
+              'model': ('model', {})}
+# issue 14, 3d: the default controller (LQR) on each estimator with the seed drive train, from
+# 0.15 rad, 30 s: stays up with RMS tilt under 1.5 deg; beside it the controller-side measures
+DRIVE_TILT = 0.15
+DRIVE_DURATION = 30.0
+DRIVE_TARGET_DEG = 1.5
+DRIVE_ESTIMATORS = ('kalman', 'complementary', 'model')
+CONTROLLER_MEASURES = {
+    'defaults': {},
+    # the state's speed from the encoders instead of the observer: the observer predicts the
+    # speed from the voltage it commands, which a dead zone and backlash do not deliver
+    'speed_source encoder': {'speed_source': 'encoder'},
+}
 SETTLE_TILT = 0.15
 SETTLE_BAND = 0.0175      # rad (1 degree)
 SETTLE_DURATION = 6.0
@@ -69,8 +82,11 @@ def recovered(res) -> bool:
     return bool(np.max(np.abs(res.tilt[last])) < RECOVER_BAND)
 
 
-def settle_time(res, release: float = 0.3) -> float:
-    """Time after the release until |tilt| stays below SETTLE_BAND (NaN if never / fell)."""
+def settle_time(res, release: float | None = None) -> float:
+    """Time after the release (the run's own) until |tilt| stays below SETTLE_BAND (NaN if
+    never / fell)."""
+    if release is None:
+        release = res.released_at if res.released_at is not None else 0.3
     if res.fell:
         return math.nan
     outside = np.nonzero(np.abs(res.tilt) >= SETTLE_BAND)[0]
@@ -97,14 +113,53 @@ def bisect(ok, lo: float, hi: float, tol: float) -> float:
     return lo
 
 
+def drive_train(estimators=DRIVE_ESTIMATORS, measures=tuple(CONTROLLER_MEASURES),
+                duration: float = DRIVE_DURATION, seed: int = 0, progress=print) -> dict:
+    """3d: ``{(estimator, measure): {'fell', 'fall_time', 'rms_tilt', 'rms_tilt_10',
+    'rms_duty'}}``: LQR from ``DRIVE_TILT`` on the seed drive train; RMS of the true tilt from
+    the release (``rms_tilt``) and from 10 s (``rms_tilt_10``) [rad]."""
+    from bb_sim import batch
+    out = {}
+    for est in estimators:
+        for m in measures:
+            progress(f'  3d: LQR on {est}, seed drive train, {m}, {duration} s ...')
+            res = batch.run(batch.BatchConfig(
+                controller='lqr', estimator=est, seed=seed, imu_seed=seed,
+                initial_tilt=DRIVE_TILT, duration=duration, **DRIVES['seed'],
+                controller_params=dict(CONTROLLER_MEASURES[m])))
+            rel = res.released_at if res.released_at is not None else 0.0
+            a = res.t >= rel
+            b = res.t >= min(10.0, 0.5 * duration)
+            out[(est, m)] = dict(fell=res.fell, fall_time=res.fall_time,
+                                 rms_tilt=float(np.sqrt(np.mean(res.tilt[a] ** 2))),
+                                 rms_tilt_10=float(np.sqrt(np.mean(res.tilt[b] ** 2))),
+                                 rms_duty=float(np.sqrt(np.mean(res.duty[a] ** 2))))
+    return out
+
+
+def report_drive_train(res: dict) -> str:
+    from bb_bench.common import table
+    rows = []
+    for (est, m), r in res.items():
+        ok = not r['fell'] and math.degrees(r['rms_tilt']) < DRIVE_TARGET_DEG
+        rows.append([est, m, f'falls {r["fall_time"]:.2f} s' if r['fell'] else 'stays up',
+                     f'{math.degrees(r["rms_tilt"]):.3f}', f'{math.degrees(r["rms_tilt_10"]):.3f}',
+                     f'{r["rms_duty"]:.3f}', 'met' if ok else 'MISSED'])
+    return ('3d: LQR from 0.15 rad, 30 s, the seed drive train (dead zone 10/255, backlash '
+            '0.05 rad); RMS true tilt from the release; target: stays up, < 1.5 deg\n'
+            + table(rows, ['estimator', 'controller', 'outcome', 'RMS tilt deg',
+                           'RMS tilt from 10 s deg', 'RMS duty', 'verdict']))
+
+
 def run(controllers=CONTROLLERS, drives=tuple(DRIVES), estimators=tuple(ESTIMATORS),
-        seed: int = 0, quick: bool = False, progress=print) -> dict:
+        seed: int = 0, quick: bool = False, drive_train_duration: float | None = DRIVE_DURATION,
+        progress=print) -> dict:
     """All control figures; ``quick`` shortens every run (smoke test), figures then rough."""
     from bb_description.robot_params import load_robot_params
     from bb_bench.capture import largest_recoverable_tilt
     scale = 0.25 if quick else 1.0
     tol = 0.05 if quick else 1.0
-    rec_dur = max(1.5, RECOVER_DURATION * scale)
+    rec_dur = max(2.5, RECOVER_DURATION * scale)    # the release is at about 0.55 s
     robot = load_robot_params()
     bound = largest_recoverable_tilt(robot, tol=1e-3 if quick else 1e-4)
     out = {'bound_bang_bang': bound, 'results': {}}
@@ -117,6 +172,9 @@ def run(controllers=CONTROLLERS, drives=tuple(DRIVES), estimators=tuple(ESTIMATO
                 out['results'][(c, drive, est)] = _one(c, drive, est, seed, scale, tol, rec_dur,
                                                        bound, quick, runs)
     out['runs'] = runs[0]
+    if drive_train_duration:
+        out['drive_train'] = drive_train(duration=drive_train_duration, seed=seed,
+                                         progress=progress)
     return out
 
 
@@ -178,4 +236,16 @@ def report(res: dict) -> str:
     ok = not math.isnan(lqr_best) and lqr_best >= 0.9 * b
     s += (f'\n{"MET   " if ok else "MISSED"} LQR recovers from {fmt(lqr_best, 4)} rad at best '
           f'(rearm wide) = {fmt(100 * lqr_best / b, 0)} % of the bound, target 90 %')
+    m = res['results'].get(('lqr', 'ideal', 'model'))
+    c = res['results'].get(('lqr', 'ideal', 'compl. 0.5 s'))
+    if m is not None:
+        ok = m['max_tilt_rearm_wide'] >= 0.9 * b and (
+            c is None or m['max_push'] >= c['max_push'])
+        s += (f'\n{"MET   " if ok else "MISSED"} 3c: LQR on the model filter recovers from '
+              f'{fmt(m["max_tilt_rearm_wide"], 4)} rad = '
+              f'{fmt(100 * m["max_tilt_rearm_wide"] / b, 0)} % of the bound (target 90 %), '
+              f'survives {fmt(m["max_push"], 3)} N s'
+              + (f' (complementary 0.5 s: {fmt(c["max_push"], 3)} N s)' if c else ''))
+    if res.get('drive_train'):
+        s += '\n' + report_drive_train(res['drive_train'])
     return s
