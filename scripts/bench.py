@@ -347,7 +347,7 @@ def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates
 
 def _jsonable(x):
     if isinstance(x, dict):
-        return {(', '.join(k) if isinstance(k, tuple) else str(k)): _jsonable(v)
+        return {(', '.join(str(e) for e in k) if isinstance(k, tuple) else str(k)): _jsonable(v)
                 for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [_jsonable(v) for v in x]
