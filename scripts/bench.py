@@ -272,15 +272,18 @@ def run_estimation(quick: bool = False, progress=print) -> dict:
     if quick:
         return estimation.run(rig_duration=2.0, balance_duration=1.5, seeds=(0,),
                               sweep_walks=(estimation.SEED_DRIFT_WALK,), sweep_seeds=(0,),
+                              targets=dict(seeds=(0,), default_duration=1.5,
+                                           balance_duration=1.5, heights=(0.15,),
+                                           height_duration=1.5),
                               progress=progress)
-    return estimation.run(progress=progress)
+    return estimation.run(targets={}, progress=progress)
 
 
 def run_control(quick: bool = False, progress=print) -> dict:
     from bb_bench import control
     if quick:
         return control.run(quick=True, controllers=('lqr',), estimators=('kalman',),
-                           progress=progress)
+                           drive_train_duration=1.5, progress=progress)
     return control.run(progress=progress)
 
 
@@ -365,7 +368,7 @@ def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates
 
 def _jsonable(x):
     if isinstance(x, dict):
-        return {(', '.join(k) if isinstance(k, tuple) else str(k)): _jsonable(v)
+        return {(', '.join(str(e) for e in k) if isinstance(k, tuple) else str(k)): _jsonable(v)
                 for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [_jsonable(v) for v in x]
