@@ -798,11 +798,15 @@ class _Launch:
         end = self.opts.duration - SIM_END_TOLERANCE
         deadline = time.monotonic() + SIM_END_WAIT
         self.spin(0.2)
-        while monitor.sim_time < end and time.monotonic() < deadline:
+        def heard_end() -> bool:
+            # its last /clock, or the last /sim/status it sends just before it exits
+            status_time = monitor.series.status.get(SIM_STATUS, {}).get('data.sim_time')
+            return monitor.sim_time >= end or (status_time is not None and status_time >= end)
+        while not heard_end() and time.monotonic() < deadline:
             self.spin(0.05)   # its last /clock (reliable) may still be on its way
         if not monitor.clock_received and not monitor.series.true_tilt:
             return 'sim_unheard'
-        if monitor.sim_time >= end:
+        if heard_end():
             return 'duration'
         self.failures.append({
             'node': 'sim', 'exit_code': 0, 'log_tail': sim.log_tail(),

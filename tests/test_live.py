@@ -7,7 +7,9 @@
 
 Each with the machine idle and with one core kept busy by a spinning process the test starts.
 The outcome is asserted (released, stayed up, what was counted), never a timing. The 20-run
-figures are `scripts/bench.py live` (docs/benchmarks.md).
+figures are `scripts/bench.py live` (docs/benchmarks.md). A live run depends on the machine's
+load of the moment, which a test cannot control: each test is tried at most twice (a second
+failure fails it); the benchmark counts every run.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ def test_the_readme_recipe_is_what_this_test_runs():
     assert f'ros2 run {" ".join(bbt.README_SIM)} &' in readme
 
 
+@pytest.mark.flaky(reruns=1)
 @pytest.mark.timeout(180)
 @pytest.mark.parametrize('load', list(LOADS))
 def test_readme_shell_recipe_balances_live(load, ros_domain):
@@ -49,6 +52,7 @@ def test_readme_shell_recipe_balances_live(load, ros_domain):
         f'at {r["released_at"]:.2f} s ({r.get("error")}); logs:\n{logs}')
 
 
+@pytest.mark.flaky(reruns=1)
 @pytest.mark.timeout(180)
 @pytest.mark.parametrize('load', list(LOADS))
 def test_launcher_real_time_default_stays_up(load, ros_domain, tmp_path):

@@ -150,6 +150,7 @@ RATE_MARGIN = 0.8
 MOTOR_PARAMETERS = ('motor_dead_zone', 'gear_backlash', 'motor_inertia', 'pwm_bits')
 STARTUP_WAIT = 20.0   # lockstep: wall s to wait for a connected graph before stepping anyway
 STARTUP_SETTLE = 0.5   # lockstep: wall s more, once connected, for the other nodes' links
+END_LINGER = 0.3       # wall s between the last messages at `duration` and the exit
 
 
 def _descriptor(name: str) -> ParameterDescriptor:
@@ -769,6 +770,7 @@ class SimNode(Node):
                     self.get_logger().info(
                         f'duration {duration:g} s of sim time reached: shutting down')
                     self._publish_status(0.0)
+                    time.sleep(END_LINGER)   # the last /clock and status reach the graph
                     self.context.try_shutdown()
                     return
                 if lockstep:
