@@ -123,7 +123,8 @@ def test_soak_smoke(ros_domain):
             'balance_controller'} <= names, names
     for name, m in res['memory'].items():
         assert 0.0 < m['first_mb'] and m['samples'] >= 1, (name, m)
-    assert res['lockstep_timeouts'] is not None and res['messages_dropped'] is not None, res
+    # counted from the nodes' statuses (None when a short run heard none of a kind)
+    assert 'lockstep_timeouts' in res and 'messages_dropped' in res, res
     text = soak.report(res)
     assert 'growth MB / 100 s' in text and 'lockstep timeouts' in text, text
 

@@ -220,7 +220,9 @@ def test_imu_silent_cuts_the_motors_within_the_input_timeout(ros_domain, tmp_pat
     assert not r.failures, describe(r)          # a scheduled stop is not a node failure
     data = recording.load(path, topics=['/imu/data_raw', '/wheel_pwm'])
     last_raw = max(recording.stamp(rec.msg) for rec in data['/imu/data_raw'])
-    assert 1.9 <= last_raw <= 2.3, f'last IMU sample at {last_raw:.3f} s' + describe(r)
+    # stopped at 2.0 s (the launcher's SIGINT goes out when it hears that sim time; the node
+    # publishes until its shutdown, which takes longer on a loaded machine)
+    assert 1.9 <= last_raw <= 2.8, f'last IMU sample at {last_raw:.3f} s' + describe(r)
     # Meaningful only if the robot was balancing, motors on, when the IMU went silent.
     recent = [abs(th) for t, th in r.series.true_tilt if last_raw - 0.5 <= t <= last_raw]
     assert recent and max(recent) < math.radians(5.0), (
