@@ -531,9 +531,10 @@ class _Launch:
         self.log_dir = (tempfile.mkdtemp(prefix='balancebot-run-') if self.own_log_dir
                         else opts.log_dir)
         os.makedirs(self.log_dir, exist_ok=True)
-        self.recording = opts.record
-        if opts.plot and not self.recording:
-            self.recording = os.path.join(self.log_dir, 'run.mcap')
+        from bb_launch.recorder import bag_location
+        record = opts.record or (os.path.join(self.log_dir, 'run.mcap') if opts.plot else None)
+        self.record = record                                     # as given (--record)
+        self.recording = bag_location(record)[0] if record else None   # the bag folder
         for path in (self.recording, opts.plot, opts.summary_json, opts.summary_text):
             if path and os.path.dirname(os.path.abspath(path)):
                 os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
@@ -560,11 +561,10 @@ class _Launch:
         from rclpy.signals import SignalHandlerOptions
 
         from bb_launch.monitor import Monitor
-        from bb_launch.recorder import McapRecorder
+        from bb_launch.recorder import open_bag
         opts = self.opts
         stack.enter_context(catch_signals(self.flag))
-        recorder = (stack.enter_context(McapRecorder(self.recording)) if self.recording
-                    else None)
+        recorder = stack.enter_context(open_bag(self.record)) if self.record else None
         ctx = Context()
         rclpy.init(context=ctx, domain_id=self.domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
@@ -903,7 +903,7 @@ class _Launch:
     def plot(self) -> str | None:
         """The plot of the recording (--plot), or None; a failed plot is a NOT DONE line."""
         opts = self.opts
-        if not (opts.plot and self.recording and os.path.isfile(self.recording)):
+        if not (opts.plot and self.recording and os.path.isdir(self.recording)):
             return None
         try:
             import plot as plot_mod
@@ -1012,7 +1012,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--lockstep', action='store_true',
                    help='step the sim only when the controller answered (deterministic)')
     p.add_argument('--seed', type=int, default=SEED, help=f'random seed (default {SEED})')
-    p.add_argument('--record', metavar='FILE.mcap', help='record every topic to MCAP')
+    p.add_argument('--record', metavar='FILE.mcap',
+                   help='record every topic to a rosbag2 bag folder (MCAP): out/run.mcap '
+                        'writes out/run/run.mcap and out/run/metadata.yaml')
     p.add_argument('--plot', metavar='FILE.png', help='plot the run to a PNG at the end')
     p.add_argument('--summary-json', metavar='FILE', help='write the figures as JSON')
     p.add_argument('--summary-text', metavar='FILE', help='write the printed summary to FILE')

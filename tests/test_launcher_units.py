@@ -11,7 +11,8 @@ SCRIPTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 sys.path.insert(0, SCRIPTS)
 
 import balance  # noqa: E402
-from bb_launch import msgdefs, summary  # noqa: E402
+from bb_launch import summary  # noqa: E402
+from bb_ros2cli import msgdefs  # noqa: E402
 from bb_launch.monitor import Series, stamp_reader  # noqa: E402
 from bb_launch.recorder import McapRecorder  # noqa: E402
 

@@ -30,7 +30,8 @@ from rclpy.serialization import deserialize_message
 
 from bb_common.quaternion import pitch_from_quaternion
 
-from bb_launch.msgdefs import full_name, import_message
+from bb_ros2cli.bagfile import qos_dict
+from bb_ros2cli.msgdefs import full_name, import_message
 
 # Contract topics, subscribed from the start: name -> (type, reliable?)
 CONTRACT_TOPICS = {
@@ -54,13 +55,6 @@ REVIVE_AFTER = 2.0    # s wall of silence on a matched contract topic before re-
 HISTORY_DEPTH = 500   # deep queues: the monitor never drops what it could not read yet
 STAMP_TOLERANCE = 1.0  # s: a header stamp further than this from sim time is strange (counted)
 MAX_TIME_NS = 2 ** 64 - 1   # MCAP times are uint64 ns
-
-QOS_YAML = ('- history: 3\n  depth: 0\n  reliability: {rel}\n  durability: 2\n'
-            '  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n'
-            '  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n'
-            '  liveliness: 1\n  liveliness_lease_duration:\n'
-            '    sec: 2147483647\n    nsec: 4294967295\n'
-            '  avoid_ros_namespace_conventions: false\n')
 
 
 def stamp_reader(cls):
@@ -230,8 +224,7 @@ class Monitor:
         self.counts[topic] = 0
         self._created[topic] = _monotonic()
         if self.recorder is not None:
-            self.recorder.add_topic(topic, type_name,
-                                    QOS_YAML.format(rel=1 if reliable else 2))
+            self.recorder.add_topic(topic, type_name, [qos_dict(reliable=reliable)])
         handler = self._handler(topic, cls)
         self._specs[topic] = (cls, handler, qos)
         self._subs[topic] = self.node.create_subscription(cls, topic, handler, qos, raw=True)
@@ -434,7 +427,7 @@ class Monitor:
         if not types:
             return False
         if self._push_client is None:
-            from bb_launch.msgdefs import split_type
+            from bb_ros2cli.msgdefs import split_type
             pkg, name = split_type(types[0].replace('/srv/', '/msg/'))
             import importlib
             srv = getattr(importlib.import_module(f'{pkg}.srv'), name)

@@ -1,5 +1,9 @@
 """Reading a balancebot recording back (for plots, tests and your own analysis).
 
+A recording is a bag folder (``--record out/run.mcap`` writes ``out/run/``, see
+:mod:`bb_launch.recorder`); every function here takes the folder, the MCAP file in it, or the
+path given to ``--record`` (:func:`resolve`).
+
 Uses ``mcap_ros2.reader`` (mcap-ros2-support), a reader independent of the writer, which decodes
 each message from the ``ros2msg`` schema stored in the file.
 """
@@ -8,6 +12,22 @@ from __future__ import annotations
 
 from collections import defaultdict
 from dataclasses import dataclass
+
+
+def resolve(path: str) -> str:
+    """The MCAP file of a recording named by its bag folder, its MCAP file, or the path that
+    was given to ``--record``."""
+    import os
+    from bb_launch.recorder import mcap_path
+    from bb_ros2cli.bagfile import mcap_files
+    if os.path.isdir(path):
+        files = mcap_files(path)
+        if not files:
+            raise FileNotFoundError(f'{path}: a folder without an MCAP file')
+        return files[0]
+    if not os.path.exists(path) and os.path.exists(mcap_path(path)):
+        return mcap_path(path)
+    return path
 
 
 @dataclass
@@ -25,6 +45,7 @@ def load(path: str, topics=None) -> dict[str, list[Record]]:
     """
     from mcap.exceptions import McapError
     from mcap_ros2.reader import read_ros2_messages
+    path = resolve(path)
     out: dict[str, list[Record]] = defaultdict(list)
     try:
         for m in read_ros2_messages(path, topics=topics):
@@ -42,7 +63,7 @@ def load_unfinished(path: str, topics=None) -> dict[str, list[Record]]:
     from mcap.reader import NonSeekingReader
     from mcap_ros2.decoder import DecoderFactory
     out: dict[str, list[Record]] = defaultdict(list)
-    with open(path, 'rb') as f:
+    with open(resolve(path), 'rb') as f:
         reader = NonSeekingReader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
         try:
             for _schema, channel, message, msg in reader.iter_decoded_messages(
@@ -61,7 +82,7 @@ def is_finished(path: str) -> bool:
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
     try:
-        with open(path, 'rb') as f:
+        with open(resolve(path), 'rb') as f:
             return make_reader(f).get_summary() is not None
     except (McapError, EOFError, ValueError):
         return False
@@ -70,7 +91,7 @@ def is_finished(path: str) -> bool:
 def channel_types(path: str) -> dict[str, str]:
     """{topic: schema name} of every channel in the file."""
     from mcap.reader import make_reader
-    with open(path, 'rb') as f:
+    with open(resolve(path), 'rb') as f:
         summary = make_reader(f).get_summary()
     return {ch.topic: summary.schemas[ch.schema_id].name for ch in summary.channels.values()}
 

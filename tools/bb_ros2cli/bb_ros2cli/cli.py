@@ -35,6 +35,7 @@ def _on_sigint(signum, frame):
 
 
 COMMANDS = (
+    ('bag', 'Various rosbag related sub-commands'),
     ('daemon', 'Various daemon related sub-commands'),
     ('interface', 'Show information about ROS interfaces'),
     ('node', 'Various node related sub-commands'),
@@ -48,7 +49,10 @@ COMMANDS = (
 
 def _populate(name: str, command_parser) -> None:
     """Add the verbs of one command (imported only when that command runs: rclpy is slow)."""
-    if name == 'run':
+    if name == 'bag':
+        from bb_ros2cli import bag
+        _add_verbs(command_parser, name, bag.add_arguments)
+    elif name == 'run':
         from bb_ros2cli import pkg
         pkg.add_run_arguments(command_parser)
     elif name == 'pkg':
@@ -78,7 +82,7 @@ def build_parser(argv=None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='ros2',
         description='ros2 is an extensible command-line tool for ROS 2.\n\n'
-                    "(balancebot's subset of ros2cli for pip installs: daemon, interface, "
+                    "(balancebot's subset of ros2cli for pip installs: bag, daemon, interface, "
                     'node, param, pkg, run, service, topic)',
         formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(title='Commands', dest='_command', metavar='')

@@ -1,5 +1,7 @@
 """ROS 2 message classes and their full text definitions, as rosbag2 stores them in MCAP.
 
+Shared by ``ros2 bag`` and the launcher's recorder (``scripts/bb_launch``).
+
 A ``ros2msg`` schema is the message's own ``.msg`` text followed by the text of every message it
 depends on (recursively, each once, in order of first use), each dependency introduced by a line
 of 80 ``=`` and a line ``MSG: pkg/Name``. The ``.msg`` files come from the ament index
@@ -97,3 +99,19 @@ def full_definition(type_name: str) -> str:
         text = msg_file_text(dpkg, dname)
         parts.append(f'{SEPARATOR}\nMSG: {dpkg}/{dname}\n{text}')
     return '\n'.join(parts)
+
+
+@functools.lru_cache(maxsize=None)
+def type_hash(type_name: str) -> str:
+    """The type's ``RIHS01_...`` hash (rosidl's ``share/<pkg>/msg/<Name>.json``), or ``''``."""
+    import json
+    pkg, name = split_type(type_name)
+    for prefix in _prefixes():
+        path = os.path.join(prefix, 'share', pkg, 'msg', f'{name}.json')
+        if os.path.isfile(path):
+            with open(path, encoding='utf-8') as f:
+                hashes = json.load(f).get('type_hashes', [])
+            for entry in hashes:
+                if entry.get('type_name') == f'{pkg}/msg/{name}':
+                    return entry.get('hash_string', '')
+    return ''
