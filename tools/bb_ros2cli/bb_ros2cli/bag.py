@@ -71,6 +71,11 @@ def add_arguments(subparsers) -> None:
                    help='Sleep duration before play (each loop), in seconds.')
     p.add_argument('--start-offset', type=_non_negative_float, default=0.0,
                    help='Start the playback player this many seconds into the bag file.')
+    p.add_argument('--wait-for-subscribers', type=_non_negative_float, nargs='?', const=10.0,
+                   default=0.0, metavar='SECONDS',
+                   help='(balancebot, not in rosbag2) before playing, wait up to SECONDS '
+                        '(default 10) until the subscribers in the graph of the played topics '
+                        'are matched (at least one), so that no message is lost to discovery')
     p.set_defaults(verb_main=play_main)
 
     p = subparsers.add_parser('record', help='Record ROS data to a bag')
@@ -316,11 +321,25 @@ def play_main(args):
         if args.clock:
             from rosgraph_msgs.msg import Clock
             clock_pub = node.create_publisher(Clock, '/clock', 10)
+        if args.wait_for_subscribers:
+            if not direct.spin_until(lambda: subscribers_matched(node, pubs),
+                                     args.wait_for_subscribers):
+                node.get_logger().warning(
+                    f'not every subscriber matched after {args.wait_for_subscribers} s: '
+                    'playing anyway')
         while rclpy.ok():
             _play_once(args, meta, pubs, clock_pub)
             if not args.loop:
                 break
     return 0
+
+
+def subscribers_matched(node, pubs) -> bool:
+    """Every played topic's publisher is matched with every subscription the graph shows,
+    and at least one topic has one."""
+    matched = [p.get_subscription_count() for p in pubs.values()]
+    known = [node.count_subscribers(p.topic_name) for p in pubs.values()]
+    return sum(matched) > 0 and all(m >= k for m, k in zip(matched, known))
 
 
 def _play_once(args, meta, pubs, clock_pub) -> None:
