@@ -2,7 +2,7 @@
 # The main job of balancebot: set up (first time only), then balance the robot once, headless.
 #   scripts/demo.sh [OUT_DIR] [extra balance.py options]
 # Default scenario: LQR + Kalman filter, released at 0.15 rad, 10 s of sim time in lockstep.
-# Leaves in OUT_DIR (default out/): run.mcap (the recording), run.png (the plot),
+# Leaves in OUT_DIR (default out/): run/ (the recording: a bag folder, run/run.mcap + metadata.yaml), run.png (the plot),
 # summary.txt and summary.json (the figures). Exit status: that of scripts/balance.py.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -21,5 +21,5 @@ python "$ROOT/scripts/balance.py" \
   --summary-text "$OUT/summary.txt" --log-dir "$OUT/logs" "$@"
 status=$?
 set -e
-echo "demo: recording $OUT/run.mcap, plot $OUT/run.png, summary $OUT/summary.txt (exit status $status)"
+echo "demo: recording $OUT/run/ (ros2 bag info $OUT/run), plot $OUT/run.png, summary $OUT/summary.txt (exit status $status)"
 exit "$status"

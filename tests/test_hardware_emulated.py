@@ -28,7 +28,7 @@ def test_balances_on_emulated_hardware_in_lockstep(ros_domain, tmp_path):
     assert r.exit_code == 0 and f['stayed_up'], r.summary
     assert f['rms_tilt_tail_deg'] < 0.5, r.summary
     assert f['rms_estimation_error_deg'] < 5.0, r.summary
-    assert os.path.getsize(tmp_path / 'run.mcap') > 0 and os.path.isfile(tmp_path / 'run.png')
+    assert os.path.getsize(tmp_path / 'run' / 'run.mcap') > 0 and os.path.isfile(tmp_path / 'run.png')
     logs = {name: open(tmp_path / 'logs' / f'{name}.log').read()
             for name in ('imu', 'encoders', 'motor_driver')}
     assert 'GYRO_CONFIG 0x10' in logs['imu'] and 'emulated' in logs['imu']

@@ -114,11 +114,14 @@ def test_model_estimator_balances_with_the_imu_0_15_m_above_the_axle(ros_domain,
 
 
 def test_recording_is_complete_and_readable_by_rosbags(ros_domain, tmp_path):
-    """Every contract topic in the file, as many messages as the launcher heard, real values."""
+    """Every contract topic in the bag folder (--record run.mcap writes run/), as many messages
+    as the launcher heard, real values."""
     from rosbags.highlevel import AnyReader
-    path = tmp_path / 'run.mcap'
-    r = run(ros_domain, duration=2.0, record=str(path), plot=str(tmp_path / 'run.png'))
+    r = run(ros_domain, duration=2.0, record=str(tmp_path / 'run.mcap'),
+            plot=str(tmp_path / 'run.png'))
     assert r.exit_code == 0, describe(r)
+    path = tmp_path / 'run'    # the bag folder: metadata.yaml and run.mcap
+    assert sorted(os.listdir(path)) == ['metadata.yaml', 'run.mcap']
     counts, sim_tilt, raw_imu, pwm = {}, [], [], []
     with AnyReader([path]) as reader:
         types = {c.topic: c.msgtype for c in reader.connections}
