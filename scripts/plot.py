@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Plot a balancebot recording (MCAP from ``scripts/balance.py --record``) to one PNG.
 
-    scripts/plot.py out/run.mcap out/run.png
+    scripts/plot.py out/run out/run.png       # the bag folder of --record out/run.mcap
 
 Panels, against sim time: true tilt (/sim/tilt), every estimate in the recording (/tilt and any
 other ``*tilt`` Float64 topic) and the accelerometer angle atan2(-ax, az) of /imu/data_raw; the
@@ -204,7 +204,8 @@ def _truthy(value) -> bool:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description='Plot a balancebot MCAP recording to a PNG.')
-    p.add_argument('recording', help='MCAP file written by scripts/balance.py --record')
+    p.add_argument('recording',
+                   help='recording of scripts/balance.py --record (its bag folder or MCAP file)')
     p.add_argument('output_png', help='PNG to write')
     p.add_argument('--title', help='figure title (default: the recording file name)')
     args = p.parse_args(argv)

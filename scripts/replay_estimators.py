@@ -160,7 +160,7 @@ def run(bag: str, estimators=tuple(ESTIMATORS), out_dir: str | None = None, rate
         out_bag = replay_one(bag, name, out_dir, rate, env)
         results[name] = dict(compare(truth, estimates_of(out_bag), skip), bag=out_bag)
     if not quiet:
-        print(f"\n| estimator | estimates | RMS error (deg) | peak error (deg) |\n|---|---|---|---|")
+        print('\n| estimator | estimates | RMS error (deg) | peak error (deg) |\n|---|---|---|---|')
         for name, r in results.items():
             print(f"| {name} | {r['estimates']} | {r['rms_error_deg']:.3f} | "
                   f"{r['peak_error_deg']:.3f} |")

@@ -59,7 +59,8 @@ class _Dumper(yaml.SafeDumper):
         return super().increase_indent(flow, False)
 
 
-_Dumper.add_representer(type(None), lambda d, _: d.represent_scalar('tag:yaml.org,2002:null', '~'))
+_Dumper.add_representer(type(None),
+                        lambda d, _: d.represent_scalar('tag:yaml.org,2002:null', '~'))
 _Dumper.add_representer(str, lambda d, s: d.represent_scalar(
     'tag:yaml.org,2002:str', s, style='"' if s == '' else None))
 
@@ -325,6 +326,7 @@ def format_info(info: dict, size: int) -> str:
                                              t['topic_metadata']['type'])]
     services = [t for t in info.get('topics_with_message_count', []) if t not in topics]
     files = info.get('relative_file_paths', [])
+    service_events = sum(s['message_count'] for s in services)
     lines = ['', 'Files:             ' + ('\n' + indent).join(files),
              f'Bag size:          {format_file_size(size)}',
              f"Storage id:        {info.get('storage_identifier', '')}",
@@ -332,7 +334,7 @@ def format_info(info: dict, size: int) -> str:
              f'Duration:          {_time_in_sec(duration)}s',
              f'Start:             {format_time_point(start)}',
              f'End:               {format_time_point(start + duration)}',
-             f"Messages:          {info['message_count'] - sum(s['message_count'] for s in services)}"]
+             f"Messages:          {info['message_count'] - service_events}"]
     rows = [f"Topic: {t['topic_metadata']['name']} | Type: {t['topic_metadata']['type']} | "
             f"Count: {t['message_count']} | Serialization Format: "
             f"{t['topic_metadata']['serialization_format']}" for t in topics]
