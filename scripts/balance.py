@@ -312,6 +312,11 @@ class Options:
         self.params_files = [os.path.abspath(f) for f in self.params_files]
         for path in self.params_files:
             check_params_file(path)
+        if self.record:
+            from bb_launch.recorder import refusal
+            reason = refusal(self.record)
+            if reason:
+                raise UsageError(f'--record: {reason}')
         return self
 
 

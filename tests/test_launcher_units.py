@@ -282,3 +282,21 @@ def test_shm_clean_removes_only_file_sets_nobody_holds(tmp_path):
                                      'fastrtps_fedcba9876543210_el', 'other_file']
     assert shm.base_name('/dev/shm/fastrtps_port7411_el') == 'fastrtps_port7411'
     assert shm.base_name('sem.fastrtps_port7411_mutex') is None
+
+
+def test_record_path_rule_and_what_is_never_overwritten(tmp_path):
+    from bb_launch import recorder
+    assert recorder.bag_location('out/run.mcap') == ('out/run', 'run.mcap')
+    assert recorder.bag_location('out/run') == ('out/run', None)
+    assert recorder.mcap_path('out/run') == os.path.join('out/run', 'run_0.mcap')
+    with recorder.open_bag(str(tmp_path / 'run.mcap')) as bag:
+        bag.add_topic('/tilt', 'std_msgs/msg/Float64')
+    assert sorted(os.listdir(tmp_path / 'run')) == ['metadata.yaml', 'run.mcap']
+    assert recorder.refusal(str(tmp_path / 'run.mcap')) is None      # a bag: replaced
+    recorder.open_bag(str(tmp_path / 'run.mcap')).close()
+    (tmp_path / 'mine').mkdir()
+    (tmp_path / 'mine' / 'notes.txt').write_text('keep')
+    assert 'not a bag' in recorder.refusal(str(tmp_path / 'mine'))
+    with pytest.raises(balance.UsageError, match='not a bag'):
+        balance.Options(record=str(tmp_path / 'mine')).validate()
+    assert (tmp_path / 'mine' / 'notes.txt').read_text() == 'keep'

@@ -35,6 +35,12 @@ def mcap_path(record: str) -> str:
     return os.path.join(folder, name or f'{os.path.basename(os.path.abspath(folder))}_0.mcap')
 
 
+def refusal(record: str) -> str | None:
+    """Why ``--record record`` cannot be written (a folder that is not a bag), or None."""
+    from bb_ros2cli.bagfile import refusal as folder_refusal
+    return folder_refusal(bag_location(record)[0], overwrite=True)
+
+
 def open_bag(record: str) -> BagWriter:
     """The launcher's recorder for ``--record record`` (see the module docstring)."""
     folder, name = bag_location(record)

@@ -181,18 +181,29 @@ def prepare_folder(folder: str, overwrite: bool = False) -> None:
     """Create ``folder`` for a new bag. An existing one is refused (:class:`BagExists`) unless
     ``overwrite``, and then only if it holds nothing but a bag (metadata.yaml, ``*.mcap``):
     overwriting never deletes anything else."""
+    reason = refusal(folder, overwrite)
+    if reason:
+        raise BagExists(reason)
     if os.path.isdir(folder):
-        if not overwrite:
-            raise BagExists(f"Output folder '{folder}' already exists.")
-        others = [n for n in os.listdir(folder) if n != METADATA_FILE and not n.endswith('.mcap')]
-        if others:
-            raise BagExists(f"Output folder '{folder}' already exists and is not a bag "
-                            f"(it holds {others[0]!r}); not overwritten.")
         for name in os.listdir(folder):
             os.remove(os.path.join(folder, name))
-    elif os.path.exists(folder):
-        raise BagExists(f"Output folder '{folder}' already exists.")
     os.makedirs(folder, exist_ok=True)
+
+
+def refusal(folder: str, overwrite: bool = False) -> str | None:
+    """Why ``folder`` cannot become a new bag (see :func:`prepare_folder`), or None."""
+    if os.path.isdir(folder):
+        if not overwrite:
+            return f"Output folder '{folder}' already exists."
+        others = [n for n in os.listdir(folder)
+                  if n != METADATA_FILE and not (n.endswith('.mcap') or n.endswith('.tmp'))
+                  or not os.path.isfile(os.path.join(folder, n))]
+        if others:
+            return (f"Output folder '{folder}' already exists and is not a bag "
+                    f"(it holds {others[0]!r}); not overwritten.")
+    elif os.path.exists(folder):
+        return f"Output folder '{folder}' already exists."
+    return None
 
 
 class BagWriter(McapWriter):
