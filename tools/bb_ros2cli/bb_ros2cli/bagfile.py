@@ -10,9 +10,9 @@ A bag is a folder holding one MCAP file and rosbag2's ``metadata.yaml`` (version
   in progress is written out at least every ``flush_period`` seconds (wall time), so a process
   killed outright leaves a file readable up to its last flushed chunk.
 - :class:`BagWriter`: the folder: refuses one that exists (unless ``overwrite``), writes
-  ``metadata.yaml`` at every flush and on close, so a recording cut by Ctrl-C or SIGTERM
-  (closed by its context manager) or even killed is a bag that ``ros2 bag info``, ``rosbags``
-  and ``mcap_ros2.reader`` read.
+  ``metadata.yaml`` at the start, every ``METADATA_PERIOD`` s and on close, so a recording cut
+  by Ctrl-C or SIGTERM (closed by its context manager) is a finished bag, and even a killed
+  one is a bag that ``ros2 bag info`` reads (its counts up to the last rewrite).
 - :func:`read_metadata`, :func:`format_info`: ``ros2 bag info``'s text (rosbag2_py's
   ``format_bag_metadata.cpp``).
 
@@ -33,6 +33,7 @@ METADATA_FILE = 'metadata.yaml'
 METADATA_VERSION = 9          # rosbag2 Jazzy
 STORAGE_ID = 'mcap'
 ROS_DISTRO = 'jazzy'
+METADATA_PERIOD = 5.0         # s between rewrites of metadata.yaml while recording
 INFINITE = {'sec': 9223372036, 'nsec': 854775807}   # rosbag2 v9's "infinite" duration
 
 
@@ -208,18 +209,22 @@ def refusal(folder: str, overwrite: bool = False) -> str | None:
 
 class BagWriter(McapWriter):
     """A bag folder: ``folder/<file_name>`` (default ``<folder name>_0.mcap``, as rosbag2) and
-    ``folder/metadata.yaml``, rewritten at every flush and on close."""
+    ``folder/metadata.yaml``, written at the start, rewritten at the first flush after every
+    ``metadata_period`` seconds (PyYAML costs ~18 ms for 16 topics here) and on close."""
 
     def __init__(self, folder: str, file_name: str | None = None, overwrite: bool = False,
-                 compression: str = 'zstd', flush_period: float = 1.0):
+                 compression: str = 'zstd', flush_period: float = 1.0,
+                 metadata_period: float = METADATA_PERIOD):
         folder = os.path.normpath(folder)
         prepare_folder(folder, overwrite)
         self.folder = folder
         self.file_name = file_name or f'{os.path.basename(os.path.abspath(folder))}_0.mcap'
         super().__init__(os.path.join(folder, self.file_name), compression, flush_period)
+        self.metadata_period = metadata_period
         self.write_metadata()
 
     def write_metadata(self) -> None:
+        self._metadata_at = time.monotonic()
         text = to_yaml(metadata([self.file_name], self.types, self.qos, self.counts,
                                 self.first_ns, self.last_ns))
         tmp = os.path.join(self.folder, METADATA_FILE + '.tmp')
@@ -230,7 +235,8 @@ class BagWriter(McapWriter):
     def flush(self) -> None:
         if not self._closed:
             super().flush()
-            self.write_metadata()
+            if time.monotonic() - self._metadata_at >= self.metadata_period:
+                self.write_metadata()
 
     def close(self) -> None:
         if not self._closed:

@@ -99,7 +99,7 @@ def test_a_killed_writer_leaves_metadata_up_to_its_last_flush(tmp_path):
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
     folder, copy = str(tmp_path / 'b'), str(tmp_path / 'killed')
-    with bagfile.BagWriter(folder, flush_period=1e9) as w:
+    with bagfile.BagWriter(folder, flush_period=1e9, metadata_period=0.0) as w:
         w.add_topic('/x', 'std_msgs/msg/Float64', [bagfile.qos_dict()])
         for i in range(30):
             w.write('/x', serialize_message(Float64(data=float(i))), i * 1000 + 1, i * 1000 + 1)
@@ -192,7 +192,7 @@ def test_record_of_a_live_talker_cut_by_a_signal_is_a_readable_bag(tmp_path, ros
 
 
 def _count(folder, topic=None):
-    """Messages in a bag being recorded, as its metadata.yaml (rewritten each second) says."""
+    """Messages in a bag being recorded, as its metadata.yaml (rewritten every 5 s) says."""
     try:
         info = bagfile.read_metadata(folder)
     except (ValueError, OSError, KeyError):
