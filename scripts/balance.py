@@ -84,6 +84,8 @@ EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 CONTROLLER_STATUS = '/balance_controller/status'
 SIM_STATUS = '/sim/status'
 SIM_STATUS_PERIOD = 0.1      # s of sim time between /sim/status (its counters feed the summary)
+FOXGLOVE_PORT = 8765               # --foxglove without a port
+FOXGLOVE_ADDRESS = '127.0.0.1'
 NODE_NAMES = ('sim', 'imu', 'encoders', 'tilt_estimator', 'balance_controller')
 
 
@@ -264,6 +266,8 @@ class Options:
     quiet: bool = False                             # no summary printed
     commands: dict | None = None                    # {node: argv} instead of the real nodes
     hardware: str | None = None                     # None (simulated sensors), 'emulated', 'real'
+    foxglove: int | None = None                     # live view: Foxglove WebSocket port
+    foxglove_address: str = FOXGLOVE_ADDRESS        # ... bound to this address only
 
     def validate(self) -> 'Options':
         if self.controller not in CONTROLLERS:
@@ -274,6 +278,8 @@ class Options:
             raise UsageError('a real robot has no simulator: run scripts/robot.py')
         if self.hardware not in (None, *hardware_mod.MODES):
             raise UsageError(f'hardware must be one of {hardware_mod.MODES}')
+        if self.foxglove is not None and not 0 <= int(self.foxglove) <= 65535:
+            raise UsageError(f'foxglove port must be in [0, 65535], got {self.foxglove}')
         self.initial_tilt = _check_finite('initial_tilt', self.initial_tilt, -1.5, 1.5)
         self.duration = _check_finite('duration', self.duration, 0.0)
         if self.duration <= 0.0:
@@ -403,6 +409,10 @@ def node_specs(opts: Options, params_file: str) -> list[NodeSpec]:
             path = find_executable(pkg, exe)
         specs.append(NodeSpec(name, [path, '--ros-args', *base,
                                      *hardware_mod.node_arguments(name, opts.hardware)]))
+    if opts.foxglove is not None:   # one more supervised process, started before the sim
+        specs.insert(-1, NodeSpec('foxglove_bridge', [
+            find_executable('bb_bringup', 'foxglove_bridge'), '--ros-args', *base,
+            '-p', f'port:={int(opts.foxglove)}', '-p', f'address:={opts.foxglove_address}']))
     return specs
 
 
@@ -1061,6 +1071,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--hardware', choices=hardware_mod.MODES, default=None,
                    help='emulated: the bb_hardware driver nodes on emulated devices bridged to '
                         'the sim (docs/hardware.md); real: see scripts/robot.py')
+    p.add_argument('--foxglove', nargs='?', type=int, const=FOXGLOVE_PORT, default=None,
+                   metavar='PORT', help='serve the live graph to Foxglove over WebSocket '
+                   f'(default port {FOXGLOVE_PORT}; docs/foxglove.md)')
+    p.add_argument('--foxglove-address', default=FOXGLOVE_ADDRESS, metavar='ADDR',
+                   help=f'address the Foxglove server binds to (default {FOXGLOVE_ADDRESS}: '
+                        'this machine only)')
     return p
 
 

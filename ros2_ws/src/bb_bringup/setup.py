@@ -20,5 +20,7 @@ setup(
     description='How the balancebot graph is started: the launcher library, the graph definition, the batch path.',
     license='Apache-2.0',
     tests_require=['pytest'],
-    entry_points={'console_scripts': []},
+    entry_points={'console_scripts': [
+        'foxglove_bridge = bb_bringup.foxglove_bridge:main',
+    ]},
 )
