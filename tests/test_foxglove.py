@@ -1,0 +1,222 @@
+"""The live view (issue 16.3): the bridge's pose maths, the layout file, the launcher option, and
+a Foxglove WebSocket client (loopback) that subscribes to the running graph through
+``scripts/balance.py --foxglove PORT`` and decodes ``/tilt`` against ``/sim/tilt`` (in lockstep,
+so that a loaded machine changes the pace of the run, not its outcome)."""
+
+import bisect
+import json
+import math
+import os
+import socket
+import statistics
+import struct
+import sys
+import time
+
+import psutil
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, os.path.join(ROOT, 'scripts'))
+
+import balance  # noqa: E402
+import bb_graph_testing as bbt  # noqa: E402
+from bb_bringup import live_view  # noqa: E402
+from bb_bringup.msgdefs import full_definition  # noqa: E402
+from bb_description.robot_params import load_robot_params  # noqa: E402
+
+LAYOUT = os.path.join(ROOT, 'docs', 'foxglove', 'balancebot.json')
+SUBPROTOCOL = 'foxglove.sdk.v1'   # what foxglove-sdk 0.30 accepts
+MESSAGE_DATA = 0x01               # server binary opcode: op, u32 subscription, u64 log time, data
+
+
+def _rotate(q, v):
+    """v rotated by the unit quaternion q = (x, y, z, w)."""
+    x, y, z, w = q
+    # t = 2 (q_vec x v); v' = v + w t + q_vec x t
+    t = (2 * (y * v[2] - z * v[1]), 2 * (z * v[0] - x * v[2]), 2 * (x * v[1] - y * v[0]))
+    return (v[0] + w * t[0] + y * t[2] - z * t[1],
+            v[1] + w * t[1] + z * t[0] - x * t[2],
+            v[2] + w * t[2] + x * t[1] - y * t[0])
+
+
+# -- the core ------------------------------------------------------------------------------------
+def test_upright_robot_at_rest_stands_on_its_wheels():
+    p = load_robot_params()
+    base, left, right = live_view.robot_transforms(p, 0.0, 0.0, 0.0)
+    assert (base.parent, base.child) == ('world', 'base_link')
+    assert base.translation == pytest.approx((0.0, 0.0, p.wheel_radius))
+    assert base.rotation == pytest.approx((0.0, 0.0, 0.0, 1.0))
+    assert (left.child, right.child) == ('left_wheel', 'right_wheel')
+    assert left.translation == pytest.approx((0.0, p.wheel_separation / 2, 0.0))
+    assert right.translation == pytest.approx((0.0, -p.wheel_separation / 2, 0.0))
+
+
+def test_positive_tilt_leans_the_top_forward_and_travel_is_r_phi_plus_theta():
+    p = load_robot_params()
+    theta, phi = 0.2, 3.0
+    base, left, right = live_view.robot_transforms(p, theta, phi, phi)
+    top = _rotate(base.rotation, (0.0, 0.0, 1.0))
+    assert top[0] == pytest.approx(math.sin(theta)) and top[2] == pytest.approx(math.cos(theta))
+    assert base.translation[0] == pytest.approx(p.wheel_radius * (phi + theta))
+    # a wheel's joint angle turns it about +y, the rolling-forward direction
+    assert _rotate(left.rotation, (0.0, 0.0, 1.0))[0] == pytest.approx(math.sin(phi))
+    # the two wheels average: turning on the spot does not travel
+    assert live_view.robot_transforms(p, 0.0, 1.0, -1.0)[0].translation[0] == pytest.approx(0.0)
+
+
+def test_wheel_angles_by_joint_name_and_a_missing_wheel_is_an_error():
+    assert live_view.wheel_angles(['right_wheel_joint', 'left_wheel_joint'], [2.0, 1.0]) == (1.0, 2.0)
+    with pytest.raises(ValueError, match='right_wheel_joint'):
+        live_view.wheel_angles(['left_wheel_joint'], [1.0])
+
+
+def test_primitives_are_the_urdf_shapes_in_the_link_frames():
+    p = load_robot_params()
+    shapes = live_view.robot_primitives(p)
+    body = [s for s in shapes if s.frame == 'base_link']
+    assert len(body) == 1 and body[0].size == pytest.approx(
+        (p.body_depth, p.body_width, p.body_height))
+    assert body[0].position[2] == pytest.approx(p.com_height)
+    wheels = [s for s in shapes if s.kind == 'cylinder']
+    assert sorted(s.frame for s in wheels) == ['left_wheel', 'right_wheel']
+    for s in wheels:   # the cylinder's axis (its z) lies along y
+        assert abs(_rotate(s.orientation, (0.0, 0.0, 1.0))[1]) == pytest.approx(1.0)
+        assert s.size == pytest.approx((2 * p.wheel_radius, 2 * p.wheel_radius, p.wheel_width))
+
+
+# -- the layout and the launcher option ---------------------------------------------------------
+def _layout_topics(obj):
+    """Every topic a layout's panels name (message paths start with a topic)."""
+    found = set()
+    if isinstance(obj, dict):
+        for key, value in obj.items():
+            if key in ('value', 'topic', 'topicPath', 'path') and isinstance(value, str) \
+                    and value.startswith('/'):
+                found.add(value.split('.', 1)[0])
+            else:
+                found |= _layout_topics(value)
+    elif isinstance(obj, list):
+        for value in obj:
+            found |= _layout_topics(value)
+    return found
+
+
+def test_layout_plots_tilt_duty_travel_and_mode_from_served_topics():
+    with open(LAYOUT, encoding='utf-8') as f:
+        layout = json.load(f)
+    topics = _layout_topics(layout['configById'])
+    for needed in ('/sim/tilt', '/tilt', '/live/accel_tilt', '/wheel_pwm', '/live/wheel_travel',
+                   '/live/controller'):
+        assert needed in topics, f'the layout shows no {needed}: {sorted(topics)}'
+    kinds = {key.split('!')[0] for key in layout['configById']}
+    assert {'Plot', '3D'} <= kinds, kinds
+
+
+def test_foxglove_option_adds_a_supervised_bridge_before_the_sim(tmp_path):
+    opts = balance.Options(foxglove=9001).validate()
+    specs = balance.node_specs(opts, str(tmp_path / 'params.yaml'))
+    assert [s.name for s in specs][-2:] == ['foxglove_bridge', 'sim']
+    cmd = specs[-2].cmd
+    assert 'port:=9001' in cmd and 'address:=127.0.0.1' in cmd, cmd
+    other = balance.Options(foxglove=9001, foxglove_address='0.0.0.0').validate()
+    assert 'address:=0.0.0.0' in balance.node_specs(other, 'p.yaml')[-2].cmd
+    assert 'foxglove_bridge' not in [s.name for s in balance.node_specs(
+        balance.Options().validate(), 'p.yaml')]
+    args = balance.build_parser().parse_args(['--foxglove'])
+    assert (args.foxglove, args.foxglove_address) == (balance.FOXGLOVE_PORT, '127.0.0.1')
+    with pytest.raises(balance.UsageError):
+        balance.Options(foxglove=70000).validate()
+
+
+# -- over the wire --------------------------------------------------------------------------------
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def _connect(port: int, proc, timeout: float):
+    from websockets.sync.client import connect
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL],
+                           max_size=None, open_timeout=5)
+        except OSError:
+            assert proc.poll() is None, f'the launcher ended:\n{proc.output()[-3000:]}'
+            assert time.monotonic() < deadline, f'no server on port {port} in {timeout} s'
+            time.sleep(0.2)
+
+
+def _listening_addresses(port: int) -> set[str]:
+    return {c.laddr.ip for c in psutil.net_connections(kind='tcp')
+            if c.status == psutil.CONN_LISTEN and c.laddr.port == port}
+
+
+@pytest.mark.timeout(240)
+def test_a_websocket_client_decodes_tilt_against_the_true_tilt(ros_domain, tmp_path):
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64
+
+    port = _free_port()
+    cmd = bbt.python_command(os.path.join(ROOT, 'scripts', 'balance.py'), '--duration', '12', '--lockstep',
+                             '--initial-tilt', '0.15', '--foxglove', str(port),
+                             '--domain-id', str(ros_domain), '--log-dir', str(tmp_path / 'logs'))
+    with bbt.start_process(cmd, bbt.graph_env(ros_domain), name='balance') as proc:
+        with _connect(port, proc, timeout=90) as ws:
+            assert _listening_addresses(port) == {'127.0.0.1'}, _listening_addresses(port)
+            channels, subscribed = {}, {}
+            samples = {'/tilt': [], '/sim/tilt': []}
+            deadline = time.monotonic() + 90
+            while min(len(v) for v in samples.values()) < 400:
+                assert time.monotonic() < deadline, (
+                    f'samples {[(k, len(v)) for k, v in samples.items()]}, channels '
+                    f'{sorted(c["topic"] for c in channels.values())}\n{proc.output()[-2000:]}')
+                frame = ws.recv(timeout=30)
+                if isinstance(frame, str):
+                    msg = json.loads(frame)
+                    if msg['op'] != 'advertise':
+                        continue
+                    for ch in msg['channels']:
+                        channels[ch['id']] = ch
+                        if ch['topic'] in samples and ch['id'] not in subscribed:
+                            subscribed[ch['id']] = ch['topic']
+                            ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+                                {'id': ch['id'], 'channelId': ch['id']}]}))
+                elif frame[0] == MESSAGE_DATA:
+                    sub, log_time = struct.unpack_from('<IQ', frame, 1)
+                    value = deserialize_message(frame[13:], Float64).data
+                    samples[subscribed[sub]].append((log_time, value))
+        topics = {ch['topic']: ch for ch in channels.values()}
+    for topic in ('/tilt', '/sim/tilt'):
+        ch = topics[topic]
+        assert (ch['encoding'], ch['schemaEncoding'], ch['schemaName']) == (
+            'cdr', 'ros2msg', 'std_msgs/msg/Float64'), ch
+        assert ch['schema'] == full_definition('std_msgs/msg/Float64')
+    imu = topics['/imu/data_raw']
+    assert imu['schemaName'] == 'sensor_msgs/msg/Imu'
+    assert imu['schema'] == full_definition('sensor_msgs/msg/Imu')
+    for topic, schema in (('/live/tf', 'foxglove.FrameTransforms'),
+                          ('/live/robot', 'foxglove.SceneUpdate'),
+                          ('/robot_description', 'std_msgs/msg/String')):
+        assert topics[topic]['schemaName'] == schema, topics.get(topic)
+
+    # Each estimate against the truth nearest in (sim) log time.
+    truth = sorted(samples['/sim/tilt'])
+    times = [t for t, _ in truth]
+    errors = []
+    for t, est in samples['/tilt']:
+        i = bisect.bisect_left(times, t)
+        near = min((j for j in (i - 1, i) if 0 <= j < len(truth)), key=lambda j: abs(times[j] - t))
+        errors.append(abs(est - truth[near][1]))
+    span = max(v for _, v in truth) - min(v for _, v in truth)
+    median = math.degrees(statistics.median(errors))
+    print(f'{len(errors)} estimates, median |/tilt - /sim/tilt| {median:.3f} deg, '
+          f'truth spans {math.degrees(span):.2f} deg')
+    assert math.degrees(span) > 2.0, f'the true tilt hardly moved: {math.degrees(span):.2f} deg'
+    assert median < 1.0, (f'median |/tilt - /sim/tilt| {median:.2f} deg over {len(errors)} '
+                          f'pairs (truth spans {math.degrees(span):.1f} deg)')
+    arrived = [t for t, _ in samples['/sim/tilt']]
+    assert all(b >= a for a, b in zip(arrived, arrived[1:])), 'sim log times go back'
