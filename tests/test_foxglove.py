@@ -220,3 +220,27 @@ def test_a_websocket_client_decodes_tilt_against_the_true_tilt(ros_domain, tmp_p
                           f'pairs (truth spans {math.degrees(span):.1f} deg)')
     arrived = [t for t, _ in samples['/sim/tilt']]
     assert all(b >= a for a, b in zip(arrived, arrived[1:])), 'sim log times go back'
+
+
+@pytest.mark.timeout(120)
+def test_the_standalone_bridge_serves_and_a_port_in_use_is_refused(ros_domain):
+    port = _free_port()
+    env = bbt.graph_env(ros_domain)
+    cmd = bbt.node_command('bb_bringup', 'foxglove_bridge', params={'port': port})
+    with bbt.start_process(cmd, env, name='bridge') as bridge:
+        with _connect(port, bridge, timeout=60) as ws:
+            topics = set()
+            deadline = time.monotonic() + 30
+            while not {'/live/tf', '/robot_description', '/rosout'} <= topics:
+                assert time.monotonic() < deadline, sorted(topics)
+                frame = ws.recv(timeout=30)
+                if isinstance(frame, str) and json.loads(frame)['op'] == 'advertise':
+                    topics |= {c['topic'] for c in json.loads(frame)['channels']}
+        with bbt.start_process(cmd, env, name='second') as second:
+            deadline = time.monotonic() + 60
+            while second.poll() is None:
+                assert time.monotonic() < deadline, 'a second bridge on the same port kept running'
+                time.sleep(0.1)
+            assert second.poll() == 2, second.output()
+            assert f'cannot serve Foxglove on 127.0.0.1:{port}' in second.output()
+        assert bridge.poll() is None, 'the first bridge died'
