@@ -23,7 +23,7 @@ sys.path.insert(0, os.path.join(ROOT, 'scripts'))
 import balance  # noqa: E402
 import bb_graph_testing as bbt  # noqa: E402
 from bb_bringup import live_view  # noqa: E402
-from bb_bringup.msgdefs import full_definition  # noqa: E402
+from bb_ros2cli.msgdefs import full_definition  # noqa: E402
 from bb_description.robot_params import load_robot_params  # noqa: E402
 
 LAYOUT = os.path.join(ROOT, 'docs', 'foxglove', 'balancebot.json')
