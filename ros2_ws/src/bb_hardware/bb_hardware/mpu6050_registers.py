@@ -24,6 +24,7 @@ axle, pointing left; the sketch takes the tilt rate from gyro X, see docs/hardwa
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import struct
 
@@ -213,9 +214,16 @@ def axis_map(axes) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Parse ``axes`` (see module docstring) -> (index (3,), sign (3,), normalised names).
 
     ``link[i] = sign[i] * chip[index[i]]``. Refuses anything but a signed permutation of x, y,
-    z forming a right-handed frame.
+    z forming a right-handed frame. Parsed once per distinct ``axes`` (it runs for every sample:
+    uncached it was half the emulated chip's CPU per sample); the arrays are read-only.
     """
-    names = [str(a).strip().lower() for a in axes]
+    index, sign, norm = _axis_map(tuple(str(a) for a in axes))
+    return index, sign, list(norm)
+
+
+@functools.lru_cache(maxsize=64)
+def _axis_map(axes: tuple) -> tuple[np.ndarray, np.ndarray, tuple]:
+    names = [a.strip().lower() for a in axes]
     if len(names) != 3:
         raise ValueError(f'axes must name 3 chip axes (for imu_link x, y, z), got {list(axes)}')
     index, sign = [], []
@@ -234,7 +242,9 @@ def axis_map(axes) -> tuple[np.ndarray, np.ndarray, list[str]]:
     if np.linalg.det(m) < 0:
         raise ValueError(f'axes {names} form a left-handed frame (a mirror, not a mounting)')
     norm = [('-' if s < 0 else '') + AXES[j] for j, s in zip(index, sign)]
-    return np.array(index), np.array(sign), norm
+    index, sign = np.array(index), np.array(sign)
+    index.flags.writeable = sign.flags.writeable = False
+    return index, sign, tuple(norm)
 
 
 def chip_to_link(vector, axes) -> np.ndarray:
