@@ -1082,6 +1082,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    if args.hardware == 'real':   # a real robot: scripts/robot.py and its own options
+        import robot
+        return robot.main(robot.without_hardware_option(sys.argv[1:] if argv is None else argv))
     options = vars(args)
     options['pushes'] = options.pop('push')
     options['switches'] = options.pop('switch')

@@ -10,7 +10,7 @@ imu:
     accel_range_g: 2
     gyro_range_dps: 1000
     dlpf: 2                     # 94/98 Hz
-    axes: [x, y, z]             # chip axis along imu_link x, y, z
+    axes: ['x', 'y', 'z']       # (quoted: rcl reads a bare y as a bool) chip axis along imu_link x, y, z
     i2c_retries: 2
     fail_after: 0.5             # s of failed reads before the node exits (status 3)
 motor_driver:
