@@ -36,6 +36,26 @@ def test_balances_on_emulated_hardware_in_lockstep(ros_domain, tmp_path):
     assert 'emulated (mock pins)' in logs['motor_driver']
 
 
+#: Real time (free-running: the sim steps on the wall clock and never waits for an answer) at
+#: half speed, 10 ms of wall time per 5 ms sample: on this shared 2-core machine (load 7 to 12
+#: while several suites run) the x1 graph misses 20-37 % of its samples and fell in 8 of 8
+#: emulated and 3 of 4 simulated runs; at 0.5 it stayed up in 3 of 3 (docs/hardware.md).
+REAL_TIME_RATE = 0.5
+
+
+def test_balances_on_emulated_hardware_in_real_time(ros_domain, tmp_path):
+    r = balance.run(domain_id=ros_domain, hardware='emulated', lockstep=False, quiet=True,
+                    duration=5.0, initial_tilt=0.15, rate_factor=REAL_TIME_RATE,
+                    log_dir=str(tmp_path / 'logs'))
+    f = r.figures
+    assert r.exit_code == 0 and f['stayed_up'] and f['released_at'] is not None, r.summary
+    motors = f['status']['/motor_driver/status']
+    assert motors['data.commands'] > 0 and motors['data.refused_commands'] == 0, motors
+    sim = f['status']['/sim/status']
+    assert sim['data.refused_commands'] == 0 and sim['data.loop.total.answered'] > 0, sim
+    assert f['estimates'] > 0 and f['message_counts'].get('/emulated/wheel_pwm', 0) > 0
+
+
 def test_real_hardware_is_refused_by_the_simulation_launcher():
     with pytest.raises(balance.UsageError, match='robot.py'):
         balance.run(hardware='real')
