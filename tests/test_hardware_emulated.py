@@ -38,8 +38,8 @@ def test_balances_on_emulated_hardware_in_lockstep(ros_domain, tmp_path):
 
 #: Real time (free-running: the sim steps on the wall clock and never waits for an answer) at
 #: half speed, 10 ms of wall time per 5 ms sample: on this shared 2-core machine (load 7 to 12
-#: while several suites run) the x1 graph misses 20-37 % of its samples and fell in 8 of 8
-#: emulated and 3 of 4 simulated runs; at 0.5 it stayed up in 3 of 3 (docs/hardware.md).
+#: while several suites run) the x1 graph missed 16-37 % of its samples and fell in 5 of 5
+#: emulated and 3 of 5 simulated-sensor runs; at 0.5 it stayed up in 3 of 3 (docs/hardware.md).
 REAL_TIME_RATE = 0.5
 
 
