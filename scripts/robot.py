@@ -135,8 +135,12 @@ def run_preflight(opts: Options):
     except (ValueError, TypeError, DeviceError) as exc:
         return PreflightReport([Check('config', False, str(exc))]), params
     kw = {'sleep': opts.preflight_sleep} if opts.preflight_sleep is not None else {}
-    return preflight(cfg, bus_opener=opts.bus_opener or open_bus, pin_factory=factory,
-                     **kw), params
+    try:
+        return preflight(cfg, bus_opener=opts.bus_opener or open_bus, pin_factory=factory,
+                         **kw), params
+    finally:   # our own factory (gpiochip handles) closed: the nodes open theirs
+        if opts.pin_factory is None and factory is not None:
+            factory.close()
 
 
 # -- the run --------------------------------------------------------------------------------

@@ -80,7 +80,8 @@ def test_the_check_uses_the_parameters_the_nodes_will_get(tmp_path):
     r = robot.run(preflight_only=True, quiet=True, params_files=[str(params)], **devices())
     assert r.exit_code == robot.EXIT_PREFLIGHT and 'address 0x69' in r.summary
     r = robot.run(preflight_only=True, quiet=True, param_overrides=['imu:i2c_bus:=4'],
-                  bus_opener=open_bus, pin_factory=make_factory('mock'), preflight_sleep=lambda s: None)
+                  bus_opener=open_bus, pin_factory=make_factory('mock'),
+                  preflight_sleep=lambda s: None)
     assert r.exit_code == robot.EXIT_PREFLIGHT and '/dev/i2c-4' in r.summary
     r = robot.run(preflight_only=True, quiet=True,
                   param_overrides=['motor_driver:left_pins:=[5, 27, 12]'], **devices())
