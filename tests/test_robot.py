@@ -145,3 +145,16 @@ def test_a_node_that_cannot_open_its_device_ends_the_run_naming_it(ros_domain, t
         if node in failed:
             assert device in failed[node], r.summary
     assert os.path.getsize(tmp_path / 'run.mcap') > 0
+
+
+@pytest.mark.skipif(os.path.exists('/dev/i2c-1'), reason='this machine has an I2C bus 1')
+def test_robot_py_needs_neither_pybullet_nor_bb_sim():
+    """On the robot the simulator is not installed: robot.py must still run (the check
+    refuses here for lack of the devices, not for an import)."""
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.path.join(HERE, 'no_pybullet') + os.pathsep + env.get('PYTHONPATH', '')
+    out = subprocess.run([sys.executable, ROBOT, '--preflight-only'], capture_output=True,
+                         text=True, timeout=60, env=env)
+    assert out.returncode == robot.EXIT_PREFLIGHT, out.stdout + out.stderr
+    assert 'Traceback' not in out.stderr and 'ImportError' not in out.stderr, out.stderr
+    assert 'no node was started' in out.stderr
