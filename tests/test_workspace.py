@@ -64,9 +64,10 @@ def test_every_workspace_package_a_package_imports_is_declared(pkg):
     """An undeclared import is a dependency colcon does not know (and a cycle it would refuse)."""
     root = ET.parse(os.path.join(SRC, pkg, 'package.xml')).getroot()
     declared = {d.text for d in root.findall('exec_depend')} | {pkg}
-    found = subprocess.run(['grep', '-rhoE', r'^\s*(from|import) bb_[a-z_]+', os.path.join(SRC, pkg, pkg)],
-                           capture_output=True, text=True).stdout
-    imported = {line.split()[1] for line in found.splitlines() if line.strip()}
+    found = subprocess.run(['grep', '-rhoE', r'^\s*(from|import) bb_[a-z0-9_]+',
+                            os.path.join(SRC, pkg, pkg)], capture_output=True, text=True).stdout
+    # workspace packages only (the pip-installed ros2 tool, bb_ros2cli, is not one)
+    imported = {line.split()[1] for line in found.splitlines() if line.strip()} & set(PACKAGES)
     assert imported <= declared, f'{pkg} imports {sorted(imported - declared)} without declaring it'
 
 

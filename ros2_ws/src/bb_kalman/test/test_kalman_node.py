@@ -71,7 +71,10 @@ def test_kalman_node_over_dds(ros_env, test_node):
         imu = probe.imu[t]
         w = imu.angular_velocity
         assert abs(w.x - 0.1) < 1e-9 and abs(w.z + 0.2) < 1e-9, w
-        assert abs(w.y - 0.5) < 1e-3, f'corrected rate y {w.y} (raw - bias 0.5)'
+        # 2e-3: if the loaded machine lost start-up samples in transport (sensor QoS), this one
+        # comes more than max_gap (0.05 s here) after the last one taken and the filter coasts
+        # over the gap in one step of max_gap, which moves the bias by K1 y (measured 1.25e-3)
+        assert abs(w.y - 0.5) < 2e-3, f'corrected rate y {w.y} (raw - bias 0.5)'
         assert imu.linear_acceleration.y == 0.3
         assert imu.angular_velocity_covariance[4] > 1e-6, 'bias variance not added to the rate'
         assert 0.0 < imu.orientation_covariance[4] < DEFAULT_P0
