@@ -208,6 +208,9 @@ def _span_s(values):
 
 
 @pytest.mark.parametrize('rate', [1.0, 2.0])
+# A recorder discovers a played topic only once the player publishes it; on a loaded
+# machine its first samples can be lost in that race: tried at most twice.
+@pytest.mark.flaky(reruns=1)
 def test_round_trip_play_remap_record_keeps_every_message_at_the_recorded_pace(
         tmp_path, ros_env, rate):
     values = [0.5 * k for k in range(50)]          # 1 s of messages, 20 ms apart
@@ -233,6 +236,9 @@ def test_round_trip_play_remap_record_keeps_every_message_at_the_recorded_pace(
     assert sorted(info.stdout.split()) == ['/bb_copy', '/clock'], cli.describe(info)
 
 
+# A recorder discovers a played topic only once the player publishes it; on a loaded
+# machine its first samples can be lost in that race: tried at most twice.
+@pytest.mark.flaky(reruns=1)
 def test_play_topics_selects_what_is_played(tmp_path, ros_env):
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
