@@ -287,10 +287,11 @@ def run_control(quick: bool = False, progress=print) -> dict:
     return control.run(progress=progress)
 
 
-def run_live(domain: int | None, runs: int, seconds: float, progress=print) -> dict:
+def run_live(domain: int | None, runs: int, seconds: float, progress=print,
+             loads=(0, 1)) -> dict:
     from bb_bench import live
     with common.Domain(domain) as dom:
-        counts = live.run_counts(dom.domain_id, runs, progress)
+        counts = live.run_counts(dom.domain_id, runs, progress, loads)
         cli = live.run_cli(dom.domain_id, seconds, progress)
     return {'counts': {f'{k} {load}': v for (k, load), v in counts.items()}, 'cli': cli,
             'report': live.report(counts, cli)}
@@ -309,7 +310,7 @@ def run_gym(quick: bool = False, progress=print) -> dict:
 def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates=RATES,
         seconds: float | None = None, executor: str = EXECUTOR, progress=print,
         runs: int = LIVE_RUNS, duration: float | None = None,
-        tries: int | None = None) -> dict:
+        tries: int | None = None, loads=(0, 1)) -> dict:
     """Run the chosen benchmarks; returns ``{'machine': ..., name: figures, 'errors': ...}``."""
     from bb_bench import control, cost, discovery, estimation
     results = {'machine': common.machine(), 'errors': {}}
@@ -336,7 +337,7 @@ def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates
                 reports[name] = control.report(r)
             elif name == 'live':
                 r = run_live(domain, runs, seconds or (5.0 if quick else LIVE_CLI_SECONDS),
-                             progress)
+                             progress, loads)
                 reports[name] = r.pop('report')
             elif name == 'soak':
                 from bb_bench import soak
@@ -387,6 +388,8 @@ def main(argv=None) -> int:
                    help='which benchmark (all: every one but soak and live)')
     p.add_argument('--runs', type=int, default=LIVE_RUNS,
                    help=f'live: runs of each kind and load (default {LIVE_RUNS})')
+    p.add_argument('--loads', type=int, nargs='+', choices=(0, 1), default=[0, 1],
+                   help='live: 0 idle, 1 one core kept busy (default both)')
     p.add_argument('--quick', action='store_true', help='tiny budget (seconds), rough figures')
     p.add_argument('--domain', type=int, default=None,
                    help='ROS_DOMAIN_ID for graph benchmarks (default: a free one, leased)')
@@ -410,7 +413,7 @@ def main(argv=None) -> int:
     if a.tries is not None and a.tries < 1:
         p.error('--tries must be at least 1')
     res = run(commands, a.quick, a.domain, a.rates, a.seconds, a.executor, runs=a.runs,
-              duration=a.duration, tries=a.tries)
+              duration=a.duration, tries=a.tries, loads=tuple(a.loads))
     print()
     for name in commands:
         print(f'== {name} ' + '=' * (70 - len(name)))

@@ -52,11 +52,11 @@ def _counter(figures: dict, name: str) -> int:
     return int(st.get(f'data.counters.{name}', 0) or 0)
 
 
-def run_counts(domain_id: int, runs: int, progress=print) -> dict:
-    """Stayed-up counts of the recipe and the launcher default, idle and one core busy."""
+def run_counts(domain_id: int, runs: int, progress=print, loads=(0, 1)) -> dict:
+    """Stayed-up counts of the recipe and the launcher default, idle (load 0) and one core busy."""
     import bb_graph_testing as bbt
     out = {}
-    for load in (0, 1):
+    for load in loads:
         for kind in ('recipe', 'launcher'):
             ok = 0
             for i in range(runs):
@@ -112,7 +112,8 @@ def report(counts: dict, cli: dict) -> str:
     lines = ['| run | idle | one core busy |', '|---|---|---|']
     for kind, label in (('recipe', 'README shell recipe, stayed up'),
                         ('launcher', 'launcher real-time default, exit 0')):
-        cells = [f'{counts[(kind, load)][0]} / {counts[(kind, load)][1]}' for load in (0, 1)]
+        cells = [f'{counts[(kind, load)][0]} / {counts[(kind, load)][1]}'
+                 if (kind, load) in counts else 'not run' for load in (0, 1)]
         lines.append(f'| {label} | {cells[0]} | {cells[1]} |')
     lines += ['', '| live run | stayed up | stale-estimate cuts | watchdog cuts | CLI commands |',
               '|---|---|---|---|---|']
