@@ -7,13 +7,10 @@ its participants use the workspace's Fast DDS profile as the node processes do (
 """
 
 import os
-import sys
 
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), 'tests'))
-
-import bb_graph_testing as bbt  # noqa: E402
+from bb_common import testing as bbt
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)

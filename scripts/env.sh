@@ -21,14 +21,14 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 # Fast DDS discovery timings for one machine (docs/discovery.md), unless you chose a profile file
 # yourself or switched it off with BB_DDS_PROFILE=off. The same rule as the launcher's and the
-# tests' (scripts/bb_launch/processes.py: dds_profile_env).
+# tests' (bb_common.graph_env.dds_profile_env).
 if [ "${BB_DDS_PROFILE:-on}" = off ]; then
   case "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" in
-    */bb_bringup/config/fastdds.xml) unset FASTRTPS_DEFAULT_PROFILES_FILE ;;
+    */bb_common/config/fastdds.xml) unset FASTRTPS_DEFAULT_PROFILES_FILE ;;
   esac
 elif [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ]; then
-  _bb_profile="$_bb_root/ros2_ws/install/bb_bringup/share/bb_bringup/config/fastdds.xml"
-  [ -f "$_bb_profile" ] || _bb_profile="$_bb_root/ros2_ws/src/bb_bringup/config/fastdds.xml"
+  _bb_profile="$_bb_root/ros2_ws/install/bb_common/share/bb_common/config/fastdds.xml"
+  [ -f "$_bb_profile" ] || _bb_profile="$_bb_root/ros2_ws/src/bb_common/config/fastdds.xml"
   export FASTRTPS_DEFAULT_PROFILES_FILE="$_bb_profile"
   unset _bb_profile
 fi

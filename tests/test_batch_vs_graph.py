@@ -1,4 +1,4 @@
-"""The batch path (bb_sim.batch) agrees with the node graph on one lockstep scenario.
+"""The batch path (bb_bringup.batch) agrees with the node graph on one lockstep scenario.
 
 The same scenario (seed 0, Kalman + LQR, 0.05 rad initial tilt, 200 Hz samples, 1 kHz
 physics, lockstep) runs as the real graph (five processes over DDS) and on the batch path
@@ -18,13 +18,10 @@ the data flow, and the assertion says where it starts.
 from __future__ import annotations
 
 import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                                'scripts'))
 
 DURATION = 2.0
 INITIAL_TILT = 0.05
@@ -58,8 +55,8 @@ def unclean_start(g: dict, period_ns: int) -> str | None:
 
 @pytest.mark.timeout(240)
 def test_batch_path_reproduces_the_lockstep_graph(ros_domain):
-    from bb_bench import graph
-    from bb_sim import batch
+    from bb_bringup.bench import graph
+    from bb_bringup import batch
 
     period_ns = int(round(1e9 / RATE))
     attempts = []
@@ -144,7 +141,7 @@ def start_up_of(g: dict, period_ns: int) -> dict:
       (the noise sequence depends on how many samples the model has drawn);
     - the estimator's first raw sample: 49 before its first estimate (50 start-up samples).
     """
-    from bb_sim import batch
+    from bb_bringup import batch
     base = dict(duration=DURATION, initial_tilt=INITIAL_TILT, seed=SEED, imu_seed=SEED,
                 sensor_rate=RATE)
     first_enc = int(g['status']['/sim/status']['lockstep_startup_timeouts'])

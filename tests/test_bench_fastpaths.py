@@ -4,15 +4,11 @@ figures (no timed assertion: the machine is shared)."""
 from __future__ import annotations
 
 import math
-import os
-import sys
 
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                                'scripts'))
 
-import bench  # noqa: E402
+from bb_bringup.bench import cli as bench
 
 
 @pytest.fixture(autouse=True, scope='module')
@@ -34,7 +30,7 @@ def _quiet(*_args, **_kwargs):
 
 @pytest.mark.timeout(240)
 def test_sweep_smoke():
-    from bb_bench import sweep
+    from bb_bringup.bench import sweep
     res = bench.run_sweep(quick=True, progress=_quiet)
     assert [v['workers'] for v in res['variants']] == [1, 2]
     assert res['same_rows'], 'one and two workers gave different rows'
@@ -44,7 +40,7 @@ def test_sweep_smoke():
 
 @pytest.mark.timeout(240)
 def test_gym_smoke():
-    from bb_bench import gymenv
+    from bb_bringup.bench import gymenv
     res = bench.run_gym(quick=True, progress=_quiet)
     for k in ('gym', 'batch'):
         assert res[k]['sim_s'] > 2.0 and res[k]['realtime_factor'] > 0.0, res

@@ -12,10 +12,8 @@ import sys
 
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                                'scripts'))
 
-import bench  # noqa: E402
+from bb_bringup.bench import cli as bench
 
 
 def _quiet(*_args, **_kwargs):
@@ -63,7 +61,7 @@ def test_cost_smoke():
 
 
 def test_estimation_smoke():
-    from bb_bench import estimation
+    from bb_bringup.bench import estimation
     res = bench.run_estimation(quick=True, progress=_quiet)
     assert set(res['scenarios']) == {'rig square', 'balancing'}
     runs = [res['scenarios']['rig square']] + res['scenarios']['balancing']
@@ -94,7 +92,7 @@ def test_estimation_smoke():
 
 
 def test_control_smoke():
-    from bb_bench import control
+    from bb_bringup.bench import control
     res = bench.run_control(quick=True, progress=_quiet)
     # the full-voltage bound: between the small-angle and the lying-down extremes
     assert 0.1 < res['bound_bang_bang'] < math.pi / 2, res['bound_bang_bang']
@@ -114,7 +112,7 @@ def test_control_smoke():
 
 @pytest.mark.timeout(240)
 def test_soak_smoke(ros_domain):
-    from bb_bench import soak
+    from bb_bringup.bench import soak
     res = bench.run_soak(ros_domain, duration=5.0, period=1.0, progress=_quiet)
     assert res['exit_code'] in (0, 1), res['summary']   # ran (a fall is a figure, not an error)
     assert res['sim_time'] and res['sim_time'] > 0.3, res

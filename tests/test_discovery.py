@@ -16,17 +16,13 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-import bb_graph_testing as bbt
+from bb_bringup import graph_testing as bbt
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SCRIPTS = os.path.join(ROOT, 'scripts')
-if SCRIPTS not in sys.path:
-    sys.path.insert(0, SCRIPTS)
+from bb_bringup.bench import discovery
+from bb_bringup.launcher.processes import DDS_PROFILE_VARIABLE, NodeGraph, NodeSpec
 
-from bb_bench import discovery  # noqa: E402
-from bb_launch.processes import DDS_PROFILE_VARIABLE, NodeGraph, NodeSpec  # noqa: E402
-
-PROFILE = os.path.join(ROOT, 'ros2_ws', 'src', 'bb_bringup', 'config', 'fastdds.xml')
+PROFILE = os.path.join(ROOT, 'ros2_ws', 'src', 'bb_common', 'config', 'fastdds.xml')
 NS = '{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}'
 ENV_SH = os.path.join(ROOT, 'scripts', 'env.sh')
 #: What would change where DDS talks (transports, locators, peers, discovery protocol, domain):
@@ -106,7 +102,7 @@ def _env_sh(*lines: str, **env) -> str:
 def test_env_sh_sets_the_profile_unless_chosen_or_switched_off(tmp_path):
     echo = f'echo "${{{DDS_PROFILE_VARIABLE}:-}}"'
     path = _env_sh(f'source {ENV_SH}', echo)
-    assert os.path.isfile(path) and path.endswith('bb_bringup/config/fastdds.xml'), path
+    assert os.path.isfile(path) and path.endswith('bb_common/config/fastdds.xml'), path
     assert filecmp.cmp(path, PROFILE, shallow=False), f'{path} is not the workspace profile'
     own = str(tmp_path / 'mine.xml')
     assert _env_sh(f'source {ENV_SH}', echo, **{DDS_PROFILE_VARIABLE: own}) == own
@@ -121,7 +117,7 @@ def test_env_sh_sets_the_profile_unless_chosen_or_switched_off(tmp_path):
 def test_launcher_and_test_nodes_see_the_profile(ros_domain, tmp_path):
     """A node started by the launcher's NodeGraph (from the launcher's environment, with and
     without the switch) and by the tests' graph_env has the profile in its environment."""
-    import balance
+    from bb_bringup.launcher import balance
     node = [bbt.find_executable('bb_imu', 'imu_node')]
     env = {k: v for k, v in balance.graph_environment(ros_domain).items()
            if k not in (DDS_PROFILE_VARIABLE, 'BB_DDS_PROFILE')}
@@ -151,7 +147,7 @@ def test_a_fresh_participant_sees_the_five_nodes_and_their_topics(ros_domain, tm
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
-    import balance
+    from bb_bringup.launcher import balance
     env = bbt.graph_env(ros_domain)
     with discovery.start_graph(env, str(tmp_path)) as graph:
         for p in graph.processes:

@@ -1,6 +1,6 @@
 """Issue 4's evidence: the estimators against the true tilt, on the rig and while balancing.
 
-The scenarios of ``scripts/bb_bench/estimation.py`` (the batch path: the graph's cores in
+The scenarios of ``ros2_ws/src/bb_bringup/bb_bringup/bench/estimation.py`` (the batch path: the graph's cores in
 lockstep, equal to the graph bit for bit, see ``test_batch_vs_graph.py``), each estimator at its
 stated tuning: the seed's for the Kalman filter, the same bandwidth for the complementary
 filter. Every assertion message carries the measured figures; docs/estimation.md ("Evidence")
@@ -11,14 +11,11 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                                'scripts'))
 
-from bb_bench import estimation as ev  # noqa: E402
+from bb_bringup.bench import estimation as ev
 
 pytestmark = pytest.mark.timeout(300)
 

@@ -17,16 +17,14 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 
 import numpy as np
 import pytest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(os.path.dirname(HERE), 'scripts'))
 
-import balance  # noqa: E402
-from bb_launch import recording  # noqa: E402
+from bb_bringup.launcher import balance
+from bb_bringup.launcher import recording
 
 pytestmark = pytest.mark.timeout(240)
 

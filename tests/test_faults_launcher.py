@@ -21,10 +21,9 @@ import pytest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SCRIPTS = os.path.join(os.path.dirname(HERE), 'scripts')
-sys.path.insert(0, SCRIPTS)
 
-import balance  # noqa: E402
-from bb_launch import recording, shm  # noqa: E402
+from bb_bringup.launcher import balance
+from bb_bringup.launcher import recording, shm
 
 FAKE = [sys.executable, os.path.join(HERE, 'launcher_fake_node.py')]
 SAMPLE = 0.005    # s, the stand-in sim's period

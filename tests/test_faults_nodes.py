@@ -9,15 +9,13 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 import time
 
 import pytest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(os.path.dirname(HERE), 'scripts'))
 
-import reset_trials as rt  # noqa: E402
+from bb_bringup import reset_trials as rt
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -116,7 +114,7 @@ def test_malformed_joint_states_are_dropped_counted_and_the_robot_stays_up(ros_d
 
 
 def test_destructive_parameters_are_refused_with_the_reason(ros_domain):
-    import bb_graph_testing as bbt
+    from bb_bringup import graph_testing as bbt
     with rt.running_graph(lockstep=True, domain_id=ros_domain) as (probe, graph):
         up, peak, note = rt.wait_standing(probe, graph, 0, settle=0.5)
         assert up, (peak, note)

@@ -10,7 +10,6 @@ import os
 import socket
 import statistics
 import struct
-import sys
 import time
 
 import psutil
@@ -18,13 +17,12 @@ import pytest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-sys.path.insert(0, os.path.join(ROOT, 'scripts'))
 
-import balance  # noqa: E402
-import bb_graph_testing as bbt  # noqa: E402
-from bb_bringup import live_view  # noqa: E402
-from bb_ros2cli.msgdefs import full_definition  # noqa: E402
-from bb_description.robot_params import load_robot_params  # noqa: E402
+from bb_bringup.launcher import balance
+from bb_bringup import graph_testing as bbt
+from bb_bringup import live_view
+from bb_ros2cli.msgdefs import full_definition
+from bb_description.robot_params import load_robot_params
 
 LAYOUT = os.path.join(ROOT, 'docs', 'foxglove', 'balancebot.json')
 SUBPROTOCOL = 'foxglove.sdk.v1'   # what foxglove-sdk 0.30 accepts

@@ -8,14 +8,12 @@ estimator and the controller are the usual nodes. The robot must balance as in a
 from __future__ import annotations
 
 import os
-import sys
 
 import pytest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(os.path.dirname(HERE), 'scripts'))
 
-import balance  # noqa: E402
+from bb_bringup.launcher import balance
 
 pytestmark = pytest.mark.timeout(240)
 

@@ -8,10 +8,9 @@ import sys
 import psutil
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(os.path.dirname(HERE), 'scripts'))
 
-import balance  # noqa: E402
-from bb_launch import recording  # noqa: E402
+from bb_bringup.launcher import balance
+from bb_bringup.launcher import recording
 
 FAKE = [sys.executable, os.path.join(HERE, 'launcher_fake_node.py')]
 

@@ -7,14 +7,12 @@ import sys
 
 import pytest
 
-SCRIPTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'scripts')
-sys.path.insert(0, SCRIPTS)
 
-import balance  # noqa: E402
-from bb_launch import summary  # noqa: E402
-from bb_ros2cli import msgdefs  # noqa: E402
-from bb_launch.monitor import Series, stamp_reader  # noqa: E402
-from bb_launch.recorder import McapRecorder  # noqa: E402
+from bb_bringup.launcher import balance
+from bb_bringup.launcher import summary
+from bb_ros2cli import msgdefs
+from bb_bringup.launcher.monitor import Series, stamp_reader
+from bb_bringup.launcher.recorder import McapRecorder
 
 
 def _imu(t_ns, ax):
@@ -202,7 +200,7 @@ def test_figures_of_a_fall():
 
 
 def test_samples_read_like_a_list_of_tuples():
-    from bb_launch.monitor import Samples
+    from bb_bringup.launcher.monitor import Samples
     s = Samples(2)
     assert len(s) == 0 and list(s) == []
     for i in range(5):
@@ -243,7 +241,7 @@ def test_an_unfinished_recording_is_read_up_to_its_last_flushed_chunk(tmp_path):
     import shutil
     from std_msgs.msg import Float64
     from rclpy.serialization import serialize_message
-    from bb_launch import recording
+    from bb_bringup.launcher import recording
     path, copy = str(tmp_path / 'a.mcap'), str(tmp_path / 'killed.mcap')
     with McapRecorder(path, flush_period=1e9) as rec:
         rec.add_topic('/tilt', 'std_msgs/msg/Float64')
@@ -260,7 +258,7 @@ def test_an_unfinished_recording_is_read_up_to_its_last_flushed_chunk(tmp_path):
 
 def test_shm_clean_removes_only_file_sets_nobody_holds(tmp_path):
     import fcntl
-    from bb_launch import shm
+    from bb_bringup.launcher import shm
     d = str(tmp_path)
     for base in ('fastrtps_0123456789abcdef', 'fastrtps_fedcba9876543210', 'fastrtps_port7411'):
         for suffix in ('', '_el'):
@@ -285,7 +283,7 @@ def test_shm_clean_removes_only_file_sets_nobody_holds(tmp_path):
 
 
 def test_record_path_rule_and_what_is_never_overwritten(tmp_path):
-    from bb_launch import recorder
+    from bb_bringup.launcher import recorder
     assert recorder.bag_location('out/run.mcap') == ('out/run', 'run.mcap')
     assert recorder.bag_location('out/run') == ('out/run', None)
     assert recorder.mcap_path('out/run') == os.path.join('out/run', 'run_0.mcap')

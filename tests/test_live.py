@@ -22,7 +22,7 @@ import sys
 
 import pytest
 
-import bb_graph_testing as bbt
+from bb_bringup import graph_testing as bbt
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BALANCE = os.path.join(ROOT, 'scripts', 'balance.py')

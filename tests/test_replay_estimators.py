@@ -3,15 +3,13 @@ recorded truth (the docs/bags.md example)."""
 
 import math
 import os
-import sys
 
 import pytest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(os.path.dirname(HERE), 'scripts'))
 
-import balance  # noqa: E402
-import replay_estimators as replay  # noqa: E402
+from bb_bringup.launcher import balance
+from bb_bringup import replay_estimators as replay
 
 pytestmark = pytest.mark.timeout(400)
 

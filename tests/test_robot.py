@@ -16,13 +16,12 @@ import sys
 import pytest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(os.path.dirname(HERE), 'scripts'))
 
-import balance  # noqa: E402
-import robot  # noqa: E402
-from bb_hardware.emulated_mpu6050 import EmulatedMpu6050Bus  # noqa: E402
-from bb_hardware.gpio import make_factory  # noqa: E402
-from bb_hardware.mpu6050_driver import open_bus  # noqa: E402
+from bb_bringup.launcher import balance
+from bb_bringup.launcher import robot
+from bb_hardware.emulated_mpu6050 import EmulatedMpu6050Bus
+from bb_hardware.gpio import make_factory
+from bb_hardware.mpu6050_driver import open_bus
 
 ROBOT = os.path.join(os.path.dirname(HERE), 'scripts', 'robot.py')
 

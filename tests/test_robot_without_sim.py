@@ -14,7 +14,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
-import bb_graph_testing as bbt
+from bb_bringup import graph_testing as bbt
 
 BLOCKER = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'no_pybullet')
 PERIOD_NS = 5_000_000

@@ -20,11 +20,10 @@ import pytest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SCRIPTS = os.path.join(os.path.dirname(HERE), 'scripts')
-sys.path.insert(0, SCRIPTS)
 
-import balance  # noqa: E402
-import bb_graph_testing as bbt  # noqa: E402
-from bb_launch import recording  # noqa: E402
+from bb_bringup.launcher import balance
+from bb_bringup import graph_testing as bbt
+from bb_bringup.launcher import recording
 
 RELEASE = balance.RELEASE_TIME
 DEG = math.radians(1.0)

@@ -13,10 +13,8 @@ import sys
 
 import pytest
 
-SCRIPTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'scripts')
-sys.path.insert(0, SCRIPTS)
 
-import seed_figures  # noqa: E402
+from bb_bringup import seed_figures
 
 PNGS = ('seed_fig03_gyro_drift.png', 'seed_fig05_accel_noise.png', 'seed_fig08_p0_case1.png',
         'seed_fig09_p0_case2.png', 'seed_fig10_high_r.png', 'seed_fig11_low_r.png',

@@ -14,6 +14,8 @@
   <exec_depend>bb_imu</exec_depend>
   <exec_depend>bb_kalman</exec_depend>
   <exec_depend>bb_control</exec_depend>
+  <exec_depend>bb_hardware</exec_depend>
+  <!-- tools/bb_ros2cli (pip, scripts/setup.sh): message definitions and the bag writer -->
   <!-- pip (requirements.txt): gym_env (Gymnasium), sweep (Dask distributed, only with an address) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-gymnasium</exec_depend>

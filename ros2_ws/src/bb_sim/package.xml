@@ -21,9 +21,6 @@
   <exec_depend>python3-pybullet</exec_depend>
   <exec_depend>bb_common</exec_depend>
   <exec_depend>bb_description</exec_depend>
-  <exec_depend>bb_imu</exec_depend>
-  <exec_depend>bb_kalman</exec_depend>
-  <exec_depend>bb_control</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -1,6 +1,6 @@
 """rosbag2's MCAP bag layout: writing and reading a bag folder (``metadata.yaml`` + ``.mcap``).
 
-Shared by ``ros2 bag record/info/play`` and the launcher's ``--record`` (``scripts/bb_launch``).
+Shared by ``ros2 bag record/info/play`` and the launcher's ``--record`` (``ros2_ws/src/bb_bringup/bb_bringup/launcher``).
 A bag is a folder holding one MCAP file and rosbag2's ``metadata.yaml`` (version 9, Jazzy).
 
 - :class:`McapWriter`: one MCAP file with ROS 2 (cdr) message encoding, as rosbag2's MCAP

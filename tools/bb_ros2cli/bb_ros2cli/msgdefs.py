@@ -1,6 +1,6 @@
 """ROS 2 message classes and their full text definitions, as rosbag2 stores them in MCAP.
 
-Shared by ``ros2 bag`` and the launcher's recorder (``scripts/bb_launch``).
+Shared by ``ros2 bag`` and the launcher's recorder (``ros2_ws/src/bb_bringup/bb_bringup/launcher``).
 
 A ``ros2msg`` schema is the message's own ``.msg`` text followed by the text of every message it
 depends on (recursively, each once, in order of first use), each dependency introduced by a line

@@ -7,7 +7,7 @@ import shutil
 import subprocess
 import sys
 
-import bb_graph_testing as bbt
+from bb_common import testing as bbt
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 FIXTURE = os.path.join(HERE, 'bb_cli_fixture_node.py')

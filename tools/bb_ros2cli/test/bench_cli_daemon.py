@@ -20,7 +20,7 @@ sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.join(HERE, '..', '..', '..', 'tests'))
 
 import bb_cli_testing as cli  # noqa: E402
-import bb_graph_testing as bbt  # noqa: E402
+from bb_common import testing as bbt  # noqa: E402
 
 DEFAULT_RUNS = 50
 

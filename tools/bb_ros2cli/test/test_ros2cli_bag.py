@@ -16,7 +16,7 @@ import yaml
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bb_cli_testing as cli  # noqa: E402
-import bb_graph_testing as bbt  # noqa: E402
+from bb_common import testing as bbt  # noqa: E402
 
 from bb_ros2cli import bagfile  # noqa: E402
 

@@ -11,7 +11,7 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bb_cli_testing as cli  # noqa: E402
-import bb_graph_testing as bbt  # noqa: E402
+from bb_common import testing as bbt  # noqa: E402
 
 JOINT_STATE_YAML = ('{header: {stamp: {sec: 12, nanosec: 500}, frame_id: base_link}, '
                     'name: [left_wheel_joint, right_wheel_joint], position: [1.5, -2.0], '

@@ -7,7 +7,7 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bb_cli_testing as cli  # noqa: E402
-import bb_graph_testing as bbt  # noqa: E402
+from bb_common import testing as bbt  # noqa: E402
 
 REPORT = re.compile(r'average rate: (\d+\.\d{3})\n'
                     r'\tmin: (\d+\.\d{3})s max: (\d+\.\d{3})s std dev: (\d+\.\d{5})s '

@@ -6,7 +6,7 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bb_cli_testing as cli  # noqa: E402
-import bb_graph_testing as bbt  # noqa: E402
+from bb_common import testing as bbt  # noqa: E402
 
 NODE = '/bb_cli_param_node'
 

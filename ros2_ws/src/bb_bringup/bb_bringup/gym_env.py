@@ -1,8 +1,8 @@
 """A Gymnasium environment on the batch path: balance the simulated robot (``balancebot/Balance-v0``).
 
-:class:`BalanceEnv` steps :class:`bb_sim.batch.BatchGraph` (the graph's cores in one process,
+:class:`BalanceEnv` steps :class:`bb_bringup.batch.BatchGraph` (the graph's cores in one process,
 bit-identical with the lockstep graph) one sensor period at a time through its
-:meth:`~bb_sim.batch.BatchGraph.periods` generator, with the agent in the balance controller's
+:meth:`~bb_bringup.batch.BatchGraph.periods` generator, with the agent in the balance controller's
 place: the action is the ``/wheel_pwm`` duty, both wheels. Nothing of the episode is written
 again here: the hold until the estimator and the controller are ready and the release
 (:class:`bb_sim.episode.ReleaseGate`), the pushes, the sensors and the estimator are the batch
@@ -51,7 +51,7 @@ from gymnasium import spaces
 
 from bb_control.controller import DEFAULT_FALL_ANGLE, BalanceController, SafetyLimits
 from bb_description.robot_params import RobotParams, load_robot_params
-from bb_sim.batch import BatchConfig, BatchGraph, Push, estimate_pitch
+from bb_bringup.batch import BatchConfig, BatchGraph, Push, estimate_pitch
 from bb_sim.plant import Plant
 
 from bb_bringup.envs import ENV_ID  # noqa: E402,F401  (registers the id too)
@@ -101,7 +101,7 @@ class BalanceEnv(gymnasium.Env):
         Reward weights.
     robot : RobotParams, optional
     config : dict, optional
-        Further :class:`bb_sim.batch.BatchConfig` fields (``imu``, ``encoder``,
+        Further :class:`bb_bringup.batch.BatchConfig` fields (``imu``, ``encoder``,
         ``estimator_params``, ``release_time``, ``pwm_bits``, ...).
     """
 

@@ -1,7 +1,7 @@
 """Sweeps of batch runs: a grid or a Monte-Carlo of scenarios, on a process pool or a Dask cluster.
 
 A *point* is a dict of axis values (:data:`AXES`); :func:`run_point` turns it into one
-:class:`bb_sim.batch.BatchConfig` (the graph's cores in one process, lockstep) and returns the
+:class:`bb_bringup.batch.BatchConfig` (the graph's cores in one process, lockstep) and returns the
 point with its outcome (:data:`METRICS`). :func:`grid` and :func:`monte_carlo` make the points;
 :func:`run_sweep` runs them on
 
@@ -102,7 +102,7 @@ def batch_config(point: dict):
     """``(BatchConfig, RobotParams)`` of one point."""
     from bb_control.controller import DEFAULT_LQR_Q_DIAG, DEFAULT_LQR_R, DEFAULT_PID
     from bb_description.robot_params import load_robot_params
-    from bb_sim.batch import BatchConfig, Push
+    from bb_bringup.batch import BatchConfig, Push
     p = _point(point)
     robot = load_robot_params()
     if not math.isnan(p['imu_height']):
@@ -128,7 +128,7 @@ def batch_config(point: dict):
 
 def run_point(point: dict) -> dict:
     """One batch run; the point's axes and :data:`METRICS` as one row."""
-    from bb_sim.batch import run
+    from bb_bringup.batch import run
     t0 = time.perf_counter()
     cfg, robot = batch_config(point)
     res = run(cfg, robot)

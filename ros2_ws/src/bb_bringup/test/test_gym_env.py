@@ -16,7 +16,7 @@ from gymnasium.utils.env_checker import check_env
 
 import bb_bringup.envs  # noqa: F401  (registers the id)
 from bb_bringup.gym_env import BalanceEnv, LqrPolicy, RandomPolicy, evaluate
-from bb_sim import batch
+from bb_bringup import batch
 
 
 @pytest.fixture

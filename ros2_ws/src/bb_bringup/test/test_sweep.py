@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 
 import pytest
 
@@ -17,7 +16,6 @@ from bb_bringup import sweep
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__))))))
-sys.path.insert(0, os.path.join(ROOT, 'scripts'))
 
 POINTS = sweep.grid(initial_tilt=[0.05, 0.5], duration=[1.0])
 
@@ -92,7 +90,7 @@ def test_dask_cluster_gives_the_same_rows(in_process):
 
 
 def test_script_writes_table_and_plot(tmp_path, in_process, monkeypatch):
-    import sweep as script
+    from bb_bringup import sweep_cli as script
     monkeypatch.setattr(sweep, 'run_sweep', lambda points, **_: in_process)
     out, png = str(tmp_path / 's.csv'), str(tmp_path / 's.png')
     axes = script.parse_axes(['initial_tilt=0.05,0.5', 'duration=1'], random=False)

@@ -16,7 +16,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, String
 
-import bb_graph_testing as bbt
+from bb_common import testing as bbt
 from bb_description.robot_params import load_robot_params
 
 from bb_control.controller import BalanceController

@@ -16,7 +16,7 @@ from std_msgs.msg import Header
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-import bb_graph_testing as bbt  # noqa: E402
+from bb_common import testing as bbt  # noqa: E402
 from bb_description.robot_params import load_robot_params  # noqa: E402
 
 from bb_control.controller import BalanceController  # noqa: E402

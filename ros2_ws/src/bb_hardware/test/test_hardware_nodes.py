@@ -12,7 +12,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
-from bb_graph_testing import start_node, wait_for
+from bb_common.testing import start_node, wait_for
 from bb_imu.encoder import EncoderConfig, EncoderModel
 from bb_imu.mpu6050 import Mpu6050, Mpu6050Config
 

@@ -10,7 +10,7 @@ import pytest
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
-from bb_graph_testing import set_parameter, start_node, wait_for
+from bb_common.testing import set_parameter, start_node, wait_for
 from bb_imu.encoder import EncoderConfig, EncoderModel
 
 NAMES = ['left_wheel_joint', 'right_wheel_joint']

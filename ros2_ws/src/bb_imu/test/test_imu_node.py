@@ -11,7 +11,7 @@ import pytest
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 
-from bb_graph_testing import set_parameter, start_node, wait_for
+from bb_common.testing import set_parameter, start_node, wait_for
 from bb_imu.mpu6050 import Mpu6050, Mpu6050Config
 
 G = 9.81

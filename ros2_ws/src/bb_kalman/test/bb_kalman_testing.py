@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import time
 
-import bb_graph_testing as bbt
+from bb_common import testing as bbt
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu

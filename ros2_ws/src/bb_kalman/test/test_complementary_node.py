@@ -7,7 +7,7 @@ default names.
 
 import math
 
-import bb_graph_testing as bbt
+from bb_common import testing as bbt
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 

@@ -6,7 +6,7 @@ parameters, a jump back in time) to keep the run short.
 
 import math
 
-import bb_graph_testing as bbt
+from bb_common import testing as bbt
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 

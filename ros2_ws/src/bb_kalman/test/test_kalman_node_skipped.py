@@ -6,7 +6,7 @@ the start-up, and for a dropped sample, the graph stays in step with the estimat
 
 import math
 
-import bb_graph_testing as bbt
+from bb_common import testing as bbt
 from rclpy.qos import qos_profile_sensor_data
 from std_msgs.msg import Header
 

@@ -8,7 +8,7 @@ IMU sample, run-time tuning and refusals, a jump back in time) to keep the run s
 
 import math
 
-import bb_graph_testing as bbt
+from bb_common import testing as bbt
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data

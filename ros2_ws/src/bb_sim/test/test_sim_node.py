@@ -9,7 +9,7 @@ import time
 
 import pytest
 import yaml
-from bb_graph_testing import node_command, start_node, start_process, wait_for
+from bb_common.testing import node_command, start_node, start_process, wait_for
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data

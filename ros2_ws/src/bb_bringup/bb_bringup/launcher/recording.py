@@ -1,7 +1,7 @@
 """Reading a balancebot recording back (for plots, tests and your own analysis).
 
 A recording is a bag folder (``--record out/run.mcap`` writes ``out/run/``, see
-:mod:`bb_launch.recorder`); every function here takes the folder, the MCAP file in it, or the
+:mod:`bb_bringup.launcher.recorder`); every function here takes the folder, the MCAP file in it, or the
 path given to ``--record`` (:func:`resolve`).
 
 Uses ``mcap_ros2.reader`` (mcap-ros2-support), a reader independent of the writer, which decodes
@@ -18,7 +18,7 @@ def resolve(path: str) -> str:
     """The MCAP file of a recording named by its bag folder, its MCAP file, or the path that
     was given to ``--record``."""
     import os
-    from bb_launch.recorder import mcap_path
+    from bb_bringup.launcher.recorder import mcap_path
     from bb_ros2cli.bagfile import mcap_files
     if os.path.isdir(path):
         files = mcap_files(path)

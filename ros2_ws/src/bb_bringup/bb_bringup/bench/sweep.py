@@ -41,7 +41,7 @@ def run(quick: bool = False, progress=print) -> dict:
 
 
 def report(res: dict) -> str:
-    from bb_bench.common import table
+    from bb_bringup.bench.common import table
     rows = [[str(v['workers']), f"{v['wall_s']:.1f}", f"{v['run_wall_s']:.1f}",
              f"{v['sim_s']:.1f}", f"{v['realtime_factor']:.1f}"] for v in res['variants']]
     s = table(rows, ['workers', 'wall s', 'sum of runs s', 'sim s', 'sim s / wall s'])

@@ -1,4 +1,4 @@
-"""Unit tests of the batch path (bb_sim.batch): the node graph's data flow in one process.
+"""Unit tests of the batch path (bb_bringup.batch): the node graph's data flow in one process.
 
 The comparison with the real graph over DDS is tests/test_batch_vs_graph.py; these tests hold
 the pieces to the rules of the nodes they replicate, without DDS.
@@ -13,7 +13,7 @@ import pytest
 
 from bb_description.robot_params import load_robot_params
 
-from bb_sim import batch
+from bb_bringup import batch
 from bb_sim.plant import rig_tilt
 
 

@@ -1,4 +1,4 @@
-"""Closed loop on the batch path (bb_sim.batch: the graph's cores in lockstep, bit-identical to
+"""Closed loop on the batch path (bb_bringup.batch: the graph's cores in lockstep, bit-identical to
 the node graph): the issue's figures with every node's default parameters.
 
 From 0.15 rad (held until the release at 0.3 s), 30 s sim time, the seed's Kalman filter:
@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from bb_sim import batch
+from bb_bringup import batch
 
 RELEASE = 0.3
 DURATION = 30.0

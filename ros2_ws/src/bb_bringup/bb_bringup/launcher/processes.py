@@ -11,7 +11,7 @@ set in the child between fork and exec), SIGTERM by default, which rclpy nodes a
 clean shutdown (their DDS participant removes its shared-memory files).
 
 The graph notes the Fast DDS shared-memory files its nodes map (:meth:`NodeGraph.note_shm`) and,
-once they are all gone, removes those their dead owners left behind (:mod:`bb_launch.shm`).
+once they are all gone, removes those their dead owners left behind (:mod:`bb_bringup.launcher.shm`).
 """
 
 from __future__ import annotations
@@ -27,7 +27,9 @@ import time
 from dataclasses import dataclass, field
 from typing import Sequence
 
-from bb_launch import shm
+from bb_bringup.launcher import shm
+from bb_common.graph_env import (  # noqa: F401 - the launcher's names for them
+    DDS_PROFILE, DDS_PROFILE_VARIABLE, dds_profile_env, find_executable)
 
 
 PDEATHSIG = signal.SIGTERM   # what a node gets when the launcher dies without stopping it
@@ -47,43 +49,6 @@ def _die_with_parent(parent_pid: int, sig: int) -> None:
         _prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
         if os.getppid() != parent_pid:
             os._exit(1)
-
-
-def find_executable(package: str, executable: str) -> str:
-    """``<prefix>/lib/<package>/<executable>`` from AMENT_PREFIX_PATH, as ros2run finds it."""
-    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-        if not prefix:
-            continue
-        path = os.path.join(prefix, 'lib', package, executable)
-        if os.path.isfile(path) and os.access(path, os.X_OK):
-            return path
-    raise FileNotFoundError(
-        f'executable {package}/{executable} not found in AMENT_PREFIX_PATH; '
-        f'run scripts/setup.sh and source scripts/env.sh')
-
-
-#: The workspace's Fast DDS profile (docs/discovery.md), below a share folder, and the variable
-#: that names it (Fast DDS 2.14, Jazzy).
-DDS_PROFILE = os.path.join('bb_bringup', 'config', 'fastdds.xml')
-DDS_PROFILE_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
-
-
-def dds_profile_env(env: dict) -> dict:
-    """``env`` with the workspace's Fast DDS profile (installed, else the source tree's), unless
-    the user named a profile file or switched it off (``BB_DDS_PROFILE=off``). The same rule as
-    scripts/env.sh."""
-    env = dict(env)
-    if env.get('BB_DDS_PROFILE', 'on') == 'off':
-        if env.get(DDS_PROFILE_VARIABLE, '').endswith(DDS_PROFILE):   # ours, set before
-            del env[DDS_PROFILE_VARIABLE]
-    elif not env.get(DDS_PROFILE_VARIABLE):
-        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-        shares = [os.path.join(p, 'share') for p in env.get('AMENT_PREFIX_PATH', '').split(
-            os.pathsep) if p] + [os.path.join(root, 'ros2_ws', 'src')]
-        env[DDS_PROFILE_VARIABLE] = next(
-            (path for path in (os.path.join(s, DDS_PROFILE) for s in shares)
-             if os.path.isfile(path)), os.path.join(shares[-1], DDS_PROFILE))
-    return env
 
 
 def tail(path: str, lines: int = 15) -> str:

@@ -1,8 +1,6 @@
-"""scripts/design.py: the report's figures, and what the seed's gain does to the model."""
+"""scripts/design.py (bb_bringup.design): the report's figures, and what the seed's gain does to the model."""
 
-import importlib.util
 import io
-import os
 
 import numpy as np
 import pytest
@@ -12,15 +10,10 @@ from bb_description.robot_params import load_robot_params
 from bb_control import lqr
 from bb_description.linear_model import linearized_model
 
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..', '..', '..'))
-
 
 @pytest.fixture(scope='module')
 def design():
-    spec = importlib.util.spec_from_file_location('bb_design_script',
-                                                  os.path.join(ROOT, 'scripts', 'design.py'))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    from bb_bringup import design as mod
     return mod
 
 

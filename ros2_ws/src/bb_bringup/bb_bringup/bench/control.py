@@ -15,7 +15,7 @@ Definitions (sim time; the body is held at the initial tilt until 0.3 s, then re
   *recovered*, with the controller's default parameters (its ``rearm_angle`` = 0.175 rad keeps
   the motors off beyond that until the body comes back within it) and with
   ``rearm_angle`` raised to ``fall_angle - 0.01`` (the control law's own reach); beside it the
-  bound of :mod:`bb_bench.capture` (full voltage, nonlinear model);
+  bound of :mod:`bb_bringup.bench.capture` (full voltage, nonlinear model);
 - *largest push survived*: balanced from 0 rad, an impulse at ``PUSH_TIME`` at ``PUSH_HEIGHT``
   above the axle; bisection (to ``PUSH_TOL``) on the impulse of *recovered* (run to
   ``PUSH_TIME + 3 s``);
@@ -68,7 +68,7 @@ STEADY_DURATION = 10.0
 
 
 def _run(controller: str, drive: str, estimator: str = 'kalman', seed: int = 0, **kw):
-    from bb_sim import batch
+    from bb_bringup import batch
     kind, params = ESTIMATORS[estimator]
     cfg = batch.BatchConfig(controller=controller, seed=seed, imu_seed=seed, estimator=kind,
                             estimator_params=dict(params), **DRIVES[drive], **kw)
@@ -118,7 +118,7 @@ def drive_train(estimators=DRIVE_ESTIMATORS, measures=tuple(CONTROLLER_MEASURES)
     """3d: ``{(estimator, measure): {'fell', 'fall_time', 'rms_tilt', 'rms_tilt_10',
     'rms_duty'}}``: LQR from ``DRIVE_TILT`` on the seed drive train; RMS of the true tilt from
     the release (``rms_tilt``) and from 10 s (``rms_tilt_10``) [rad]."""
-    from bb_sim import batch
+    from bb_bringup import batch
     out = {}
     for est in estimators:
         for m in measures:
@@ -138,7 +138,7 @@ def drive_train(estimators=DRIVE_ESTIMATORS, measures=tuple(CONTROLLER_MEASURES)
 
 
 def report_drive_train(res: dict) -> str:
-    from bb_bench.common import table
+    from bb_bringup.bench.common import table
     rows = []
     for (est, m), r in res.items():
         ok = not r['fell'] and math.degrees(r['rms_tilt']) < DRIVE_TARGET_DEG
@@ -156,7 +156,7 @@ def run(controllers=CONTROLLERS, drives=tuple(DRIVES), estimators=tuple(ESTIMATO
         progress=print) -> dict:
     """All control figures; ``quick`` shortens every run (smoke test), figures then rough."""
     from bb_description.robot_params import load_robot_params
-    from bb_bench.capture import largest_recoverable_tilt
+    from bb_bringup.bench.capture import largest_recoverable_tilt
     scale = 0.25 if quick else 1.0
     tol = 0.05 if quick else 1.0
     rec_dur = max(2.5, RECOVER_DURATION * scale)    # the release is at about 0.55 s
@@ -181,7 +181,7 @@ def run(controllers=CONTROLLERS, drives=tuple(DRIVES), estimators=tuple(ESTIMATO
 def _one(c, drive, est, seed, scale, tol, rec_dur, bound, quick, runs) -> dict:
     """Every figure of one (controller, drive train, estimator)."""
     from bb_control.controller import DEFAULT_FALL_ANGLE
-    from bb_sim.batch import Push
+    from bb_bringup.batch import Push
 
     def go(**kw):
         runs[0] += 1
@@ -212,7 +212,7 @@ def _one(c, drive, est, seed, scale, tol, rec_dur, bound, quick, runs) -> dict:
 
 
 def report(res: dict) -> str:
-    from bb_bench.common import fmt, table
+    from bb_bringup.bench.common import fmt, table
     b = res['bound_bang_bang']
     lqr_best = max((r['max_tilt_rearm_wide'] for (c, _, _), r in res['results'].items()
                     if c == 'lqr' and not math.isnan(r['max_tilt_rearm_wide'])), default=math.nan)

@@ -111,9 +111,9 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
     import json
     import rclpy
     from rclpy.context import Context
-    import bb_graph_testing as bbt
+    from bb_bringup import graph_testing as bbt
     from bb_description.robot_params import default_path
-    from bb_bench.latency import ESTIMATORS, CONTROLLERS, _find_encoder_package
+    from bb_bringup.bench.latency import ESTIMATORS, CONTROLLERS, _find_encoder_package
 
     env = bbt.graph_env(domain_id, {'BB_EXECUTOR': executor})
     robot = default_path()

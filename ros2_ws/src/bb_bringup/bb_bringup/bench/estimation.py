@@ -1,7 +1,7 @@
 """Estimation quality: tilt error against the truth, per estimator, on fixed scenarios.
 
 The evidence of issue 4 (docs/estimation.md, "Evidence"). Every scenario runs on the batch path
-(``bb_sim.batch``: the plant, MPU-6050 and encoder models, estimator and controller cores of the
+(``bb_bringup.batch``: the plant, MPU-6050 and encoder models, estimator and controller cores of the
 graph, in lockstep; ``tests/test_batch_vs_graph.py`` holds it to the graph bit for bit):
 
 - ``rig square``: the sim's rig mode, the axle held in the air and the body tilted
@@ -81,12 +81,12 @@ PUSH = (1.5, 0.3, 0.15)      # t [s], impulse [N s], height [m] (target 2's push
 def _replay(kind: str, res, params=None, robot=None):
     """``(tilt, bias)`` per sample (NaN where none) of estimator ``kind`` over a run's samples.
 
-    Built as the batch path builds its estimator (``bb_sim.batch.make_estimator``) and fed as
+    Built as the batch path builds its estimator (``bb_bringup.batch.make_estimator``) and fed as
     the loop feeds it: the raw IMU sample, and for the model filter the encoder angle of the
     sample before it and the command that answered it after it.
     """
     from bb_description.robot_params import load_robot_params
-    from bb_sim import batch
+    from bb_bringup import batch
     f, runner = batch.make_estimator(
         batch.BatchConfig(estimator=kind, estimator_params=dict(params or {})),
         robot or load_robot_params())
@@ -209,7 +209,7 @@ def max_bias_error(res, est, name: str = 'model') -> float:
 
 
 def rig_config(duration: float = RIG_DURATION, seed: int = SEED):
-    from bb_sim import batch
+    from bb_bringup import batch
     return batch.BatchConfig(duration=duration, rig=('square', RIG_AMPLITUDE, RIG_PERIOD),
                              rig_hold=True, seed=seed, imu_seed=seed)
 
@@ -217,7 +217,7 @@ def rig_config(duration: float = RIG_DURATION, seed: int = SEED):
 def balance_config(duration: float = BALANCE_DURATION, seed: int = SEED,
                    walk: float = SEED_DRIFT_WALK, estimator: str = LOOP_ESTIMATOR[0]):
     """The balancing-upright scenario (``estimator`` in the loop; default the seed's filter)."""
-    from bb_sim import batch
+    from bb_bringup import batch
     params = LOOP_ESTIMATOR[1] if estimator == LOOP_ESTIMATOR[0] else {}
     return batch.BatchConfig(duration=duration, initial_tilt=BALANCE_TILT, seed=seed,
                              imu_seed=seed, imu=dict(gyro_bias_random_walk=walk),
@@ -227,7 +227,7 @@ def balance_config(duration: float = BALANCE_DURATION, seed: int = SEED,
 def default_config(estimator: str, seed: int = SEED, duration: float = DEFAULT_DURATION,
                    controller: str = 'lqr', pushes=()):
     """The default scenario: ``controller`` on ``estimator`` from 0.15 rad, the IMU defaults."""
-    from bb_sim import batch
+    from bb_bringup import batch
     return batch.BatchConfig(duration=duration, initial_tilt=DEFAULT_TILT, seed=seed,
                              imu_seed=seed, estimator=estimator, controller=controller,
                              pushes=list(pushes))
@@ -239,7 +239,7 @@ def run_scenario(cfg, steady_from: float | None = None, robot=None, filters=FILT
     ``loop``: the loop estimator's own errors (``'after release'`` / ``'steady'`` entries of
     ``cfg.estimator``); ``max_bias_error_model``: :func:`max_bias_error` of the model filter.
     """
-    from bb_sim import batch
+    from bb_bringup import batch
     res = batch.run(cfg, robot)
     est = estimates(res, (cfg.estimator, cfg.estimator_params), robot, filters)
     release = res.released_at if res.released_at is not None else cfg.release_time
@@ -274,7 +274,7 @@ def run_targets(seeds=TARGET_SEEDS, default_duration: float = DEFAULT_DURATION,
     simulated bias|}`` with the model filter in the loop, seed 0.
     """
     from bb_description.robot_params import load_robot_params
-    from bb_sim.batch import Push
+    from bb_bringup.batch import Push
     steady_from = min(STEADY_FROM, 0.5 * default_duration)
     out = {'3a': {'default': {}, 'upright': {}}, '3b': {}, 'bias': {}, 'seeds': list(seeds),
            'steady_from': steady_from, 'height_steady_from':
@@ -313,7 +313,7 @@ def _ratio(a: float, b: float) -> float:
 
 def report_targets(res: dict) -> str:
     """Issue 14's targets side by side (deg), each with its verdict."""
-    from bb_bench.common import fmt, table
+    from bb_bringup.bench.common import fmt, table
     lines = []
     fl = [f for f in FILTERS if f in res['3a']['default']]
     rows = []
@@ -405,7 +405,7 @@ def run(rig_duration: float = RIG_DURATION, balance_duration: float = BALANCE_DU
 
 
 def report(res: dict) -> str:
-    from bb_bench.common import table
+    from bb_bringup.bench.common import table
     lines = []
     rig = res['scenarios']['rig square']
     lines.append(f'rig square ({rig["duration"]:.0f} s after the release; in-loop /tilt == '

@@ -10,9 +10,9 @@ from just before ``rclpy.init`` (participant creation included):
 - ``seen``: when each node name and each topic was first seen (which one was late).
 
 Each configuration (``baseline``: Fast DDS defaults, no XML profile, as before the profile;
-``profile``: the workspace's profile, ``bb_launch.processes.dds_profile_env``) runs in its own
+``profile``: the workspace's profile, ``bb_bringup.launcher.processes.dds_profile_env``) runs in its own
 graph and its own probe process (Fast DDS reads its XML profile once per process), in
-alternating blocks, idle and with one core kept busy (``bb_graph_testing.busy_core``).
+alternating blocks, idle and with one core kept busy (``bb_bringup.graph_testing.busy_core``).
 A try that has not seen everything after ``deadline`` counts as a miss (its time as > deadline).
 """
 
@@ -27,7 +27,7 @@ import sys
 import tempfile
 import time
 
-from bb_bench import common
+from bb_bringup.bench import common
 
 TRIES = 50
 DEADLINE = 10.0          # s: a try that has not seen everything by then is a miss
@@ -43,8 +43,8 @@ TOPICS = ('/clock', '/sim/imu', '/sim/joint_states', '/sim/tilt', '/imu/data_raw
           '/joint_states', '/tilt', '/imu/data', '/wheel_pwm')
 def environment(config: str, domain_id: int) -> dict:
     """The environment of the graph and the probe for ``config`` (the launcher's, on a domain)."""
-    import balance
-    from bb_launch.processes import DDS_PROFILE_VARIABLE, dds_profile_env
+    from bb_bringup.launcher import balance
+    from bb_bringup.launcher.processes import DDS_PROFILE_VARIABLE, dds_profile_env
     env = balance.graph_environment(domain_id)
     for name in (DDS_PROFILE_VARIABLE, 'BB_DDS_PROFILE'):
         env.pop(name, None)
@@ -60,8 +60,8 @@ def environment(config: str, domain_id: int) -> dict:
 @contextlib.contextmanager
 def start_graph(env: dict, log_dir: str):
     """The launcher's five nodes (real time, robot upright, the sim running "forever")."""
-    import balance
-    from bb_launch.processes import NodeGraph
+    from bb_bringup.launcher import balance
+    from bb_bringup.launcher.processes import NodeGraph
     opts = balance.Options(duration=1.0e6, initial_tilt=0.0).validate()
     params = balance.write_params_file(balance.run_parameters(opts), log_dir)
     with NodeGraph(env, log_dir) as graph:
@@ -71,8 +71,8 @@ def start_graph(env: dict, log_dir: str):
 
 
 def probe_command(tries: int, deadline: float) -> list[str]:
-    """The probe process (run in ``common.SCRIPTS``)."""
-    return [sys.executable, '-m', 'bb_bench.discovery', '--probe', str(tries), str(deadline)]
+    """The probe process."""
+    return [sys.executable, '-m', 'bb_bringup.bench.discovery', '--probe', str(tries), str(deadline)]
 
 
 def measure(config: str, load: str, tries: int, domain_id: int,
@@ -81,7 +81,7 @@ def measure(config: str, load: str, tries: int, domain_id: int,
     env = environment(config, domain_id)
     with tempfile.TemporaryDirectory(prefix='bb-discovery-') as log_dir, \
             start_graph(env, log_dir) as graph:
-        proc = subprocess.run(probe_command(tries, deadline), env=env, cwd=common.SCRIPTS,
+        proc = subprocess.run(probe_command(tries, deadline), env=env,
                               capture_output=True, text=True,
                               timeout=READY_TIMEOUT + tries * (deadline + 5.0))
         dead = [p.name for p in graph.unexpected_exits()]
@@ -98,7 +98,7 @@ def measure(config: str, load: str, tries: int, domain_id: int,
 def run(tries: int = TRIES, loads=LOADS, configs=CONFIGS, blocks: int = BLOCKS,
         domain: int | None = None, deadline: float = DEADLINE, progress=print) -> dict:
     """Every configuration under every load, in alternating blocks; the merged tries."""
-    import bb_graph_testing as bbt      # the tests' load generator (one core kept busy)
+    from bb_bringup import graph_testing as bbt      # the tests' load generator (one core kept busy)
     blocks = max(1, min(blocks, tries // 5))
     sizes = [tries // blocks + (1 if i < tries % blocks else 0) for i in range(blocks)]
     results = {}
@@ -131,7 +131,7 @@ def figures(r: dict, deadline: float) -> dict:
 
 
 def report(res: dict) -> str:
-    from bb_bench.common import table
+    from bb_bringup.bench.common import table
     rows = []
     by = {}
     for r in res['runs']:
@@ -167,7 +167,7 @@ def probe(tries: int, deadline: float) -> dict:
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
-    import balance
+    from bb_bringup.launcher import balance
     nodes = set(balance.NODE_NAMES)
 
     def one(timeout: float):
@@ -214,5 +214,5 @@ if __name__ == '__main__':
     if len(sys.argv) == 4 and sys.argv[1] == '--probe':
         print(json.dumps(probe(int(sys.argv[2]), float(sys.argv[3]))))
     else:
-        sys.exit('usage: python -m bb_bench.discovery --probe TRIES DEADLINE '
+        sys.exit('usage: python -m bb_bringup.bench.discovery --probe TRIES DEADLINE '
                  '(run by scripts/bench.py)')

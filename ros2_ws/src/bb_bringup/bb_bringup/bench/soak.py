@@ -17,7 +17,7 @@ import sys
 import tempfile
 import time
 
-from bb_bench.common import SCRIPTS, table
+from bb_bringup.bench.common import BALANCE, table
 
 NODES = {'sim_node': 'sim', 'imu_node': 'imu', 'encoder_node': 'encoders',
          'kalman_node': 'tilt_estimator', 'complementary_node': 'tilt_estimator',
@@ -56,7 +56,7 @@ def run(domain: int, duration: float = 600.0, period: float = 5.0, warmup: float
     import psutil
     out_dir = tempfile.mkdtemp(prefix='bb-soak-')
     summary_path = os.path.join(out_dir, 'summary.json')
-    cmd = [sys.executable, os.path.join(SCRIPTS, 'balance.py'), '--duration', f'{duration:g}',
+    cmd = [sys.executable, *BALANCE, '--duration', f'{duration:g}',
            '--domain-id', str(domain), '--summary-json', summary_path, '--arm-time', '0.3',
            '--no-stop-on-fall', *(['--lockstep'] if lockstep else []), *extra_args]
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')

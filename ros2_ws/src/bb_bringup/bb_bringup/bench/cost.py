@@ -120,7 +120,7 @@ def _cases(robot, rate: float, physics_rate: float):
     except ImportError as exc:
         missing['encoder'] = str(exc)
     try:
-        from bb_bench.plant_adapter import make_core_plant
+        from bb_bringup.bench.plant_adapter import make_core_plant
         plant, step, per_period = make_core_plant(robot, rate, physics_rate)
         cases[f'plant physics step (PyBullet, {physics_rate:.0f} Hz)'] = step
         cases['plant sensor period (steps + sample)'] = per_period
@@ -148,7 +148,7 @@ def run(number: int = 2000, repeat: int = 7, rate: float = 200.0, physics_rate: 
 
 
 def report(res: dict) -> str:
-    from bb_bench.common import table
+    from bb_bringup.bench.common import table
     rows = []
     for name, us in res['cores'].items():
         seed = res['seed_us'].get(name)

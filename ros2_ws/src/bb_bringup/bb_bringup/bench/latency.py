@@ -11,7 +11,7 @@ one sensor period with the newest duty (a zero-order hold, like lockstep), so th
 the physics load as well.
 
 The same stand-in drives either the real nodes (imu_node, encoder_node, an estimator node, a
-controller node, one process each) or the bare relays of :mod:`bb_bench.relay` (same topology,
+controller node, one process each) or the bare relays of :mod:`bb_bringup.bench.relay` (same topology,
 QoS, executor, use_sim_time); CPU per process is taken with psutil over the measured window.
 """
 
@@ -23,7 +23,7 @@ import os
 import time
 from dataclasses import dataclass, field
 
-from bb_bench.common import summary
+from bb_bringup.bench.common import summary
 
 GRAPH_NODES = {
     # role: (package, executable)
@@ -67,7 +67,7 @@ class RestPlant:
 def make_plant(sensor_rate: float, seed: int = 0):
     """bb_sim's PyBullet plant behind the :class:`RestPlant` interface, else a RestPlant."""
     try:
-        from bb_bench.plant_adapter import PlantAdapter
+        from bb_bringup.bench.plant_adapter import PlantAdapter
         return PlantAdapter(sensor_rate=sensor_rate, seed=seed)
     except ImportError:
         return RestPlant(sensor_rate)
@@ -285,7 +285,7 @@ def _cpu_seconds(proc) -> float:
 
 
 def _find_encoder_package() -> str:
-    import bb_graph_testing as bbt
+    from bb_bringup import graph_testing as bbt
     for pkg in ('bb_imu', 'bb_sim'):
         with contextlib.suppress(FileNotFoundError):
             bbt.find_executable(pkg, 'encoder_node')
@@ -297,7 +297,7 @@ def node_commands(kind: str, estimator: str = 'kalman', controller: str = 'lqr',
                   seed: int = 0) -> dict:
     """{role: argv} of the processes of one variant: ``graph`` (real nodes) or ``relay``."""
     import sys
-    import bb_graph_testing as bbt
+    from bb_bringup import graph_testing as bbt
     from bb_description.robot_params import default_path
     if kind == 'relay':
         relay = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'relay.py')
@@ -327,7 +327,7 @@ def measure(kind: str, rate: float, seconds: float, domain_id: int, executor: st
     import psutil
     import rclpy
     from rclpy.context import Context
-    import bb_graph_testing as bbt
+    from bb_bringup import graph_testing as bbt
 
     env = bbt.graph_env(domain_id, {'BB_EXECUTOR': executor})
     old_exec = os.environ.get('BB_EXECUTOR')
@@ -415,7 +415,7 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
     from rclpy.context import Context
     from rclpy.node import Node
     from std_msgs.msg import String
-    import bb_graph_testing as bbt
+    from bb_bringup import graph_testing as bbt
     from bb_sim.loop_timing import latencies_ms, read_log
     from bb_description.robot_params import default_path
     from bb_common.node_runtime import make_executor

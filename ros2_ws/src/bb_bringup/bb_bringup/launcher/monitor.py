@@ -17,7 +17,6 @@ Nothing here blocks: the launcher spins the node's executor in its own loop.
 
 from __future__ import annotations
 
-import math
 import struct
 from array import array
 from time import monotonic as _monotonic

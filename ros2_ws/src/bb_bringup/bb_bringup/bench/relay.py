@@ -81,7 +81,7 @@ class Relay(Node):
         if t > self._answered and self._joint_stamp >= t:
             self._answered = t
             # A third element (the stamp, ns) lets the bench attribute each answer exactly;
-            # the real controller's answers carry no stamp (see bb_bench.latency).
+            # the real controller's answers carry no stamp (see bb_bringup.bench.latency).
             self._pwm_pub.publish(Float64MultiArray(data=[0.0, 0.0, float(t)]))
 
 

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 from bb_sim.plant import Plant  # noqa: F401  (ImportError here = plant not available)
 
-from bb_bench.latency import Frame
+from bb_bringup.bench.latency import Frame
 
 RELEASE_TIME = 0.3
 
 
 class PlantAdapter:
-    """A :class:`bb_sim.plant.Plant` with the RestPlant interface of :mod:`bb_bench.latency`."""
+    """A :class:`bb_sim.plant.Plant` with the RestPlant interface of :mod:`bb_bringup.bench.latency`."""
 
     def __init__(self, sensor_rate: float, seed: int = 0, physics_rate: float | None = None,
                  release_time: float = RELEASE_TIME, robot=None):

@@ -20,7 +20,7 @@ def run(quick: bool = False, progress=print) -> dict:
 
     import bb_bringup.envs  # noqa: F401
     from bb_bringup.gym_env import LqrPolicy, evaluate
-    from bb_sim import batch
+    from bb_bringup import batch
     seconds = 2.0 if quick else EPISODE_SECONDS
     episodes = 1 if quick else EPISODES
     env = gymnasium.make('balancebot/Balance-v0', episode_seconds=seconds)
@@ -56,7 +56,7 @@ def run(quick: bool = False, progress=print) -> dict:
 
 
 def report(res: dict) -> str:
-    from bb_bench.common import table
+    from bb_bringup.bench.common import table
     g, b = res['gym'], res['batch']
     rows = [['gym env + LQR policy', f"{g['sim_s']:.1f}", f"{g['wall_s']:.2f}",
              f"{g['realtime_factor']:.1f}"],

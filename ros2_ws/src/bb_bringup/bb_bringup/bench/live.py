@@ -1,6 +1,6 @@
 """Live operation, counted: what a user runs by hand, many times, idle and with a core busy.
 
-- ``recipe``: the README's shell recipe (``bb_graph_testing.run_readme_recipe``), stayed up;
+- ``recipe``: the README's shell recipe (``bb_bringup.graph_testing.run_readme_recipe``), stayed up;
 - ``launcher``: ``scripts/balance.py`` with its real-time defaults, exit 0;
 - ``cli``: the launcher in real time for a while with ``ros2`` commands run against the graph
   all along (``param get``/``set``, ``node info``, ``topic echo --once``): the controller's
@@ -20,8 +20,8 @@ import tempfile
 import threading
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-BALANCE = os.path.join(ROOT, 'scripts', 'balance.py')
+from bb_bringup.bench import common
+
 CLI_COMMANDS = (
     ['param', 'get', '/balance_controller', 'mode'],
     ['param', 'set', '/balance_controller', 'fall_angle', '0.785'],
@@ -32,10 +32,10 @@ CLI_COMMANDS = (
 
 
 def _launcher(domain_id: int, duration: float, extra=()) -> dict:
-    import bb_graph_testing as bbt
+    from bb_bringup import graph_testing as bbt
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, 'summary.json')
-        out = subprocess.run([sys.executable, BALANCE, '--duration', f'{duration:g}',
+        out = subprocess.run([sys.executable, *common.BALANCE, '--duration', f'{duration:g}',
                               '--domain-id', str(domain_id), '--summary-json', path, *extra],
                              env=bbt.graph_env(domain_id), capture_output=True, text=True,
                              timeout=duration * 5 + 120)
@@ -54,7 +54,7 @@ def _counter(figures: dict, name: str) -> int:
 
 def run_counts(domain_id: int, runs: int, progress=print, loads=(0, 1)) -> dict:
     """Stayed-up counts of the recipe and the launcher default, idle (load 0) and one core busy."""
-    import bb_graph_testing as bbt
+    from bb_bringup import graph_testing as bbt
     out = {}
     for load in loads:
         for kind in ('recipe', 'launcher'):
@@ -73,7 +73,7 @@ def run_counts(domain_id: int, runs: int, progress=print, loads=(0, 1)) -> dict:
 
 
 def _cli_loop(domain_id: int, stop: threading.Event, counts: dict) -> None:
-    import bb_graph_testing as bbt
+    from bb_bringup import graph_testing as bbt
     ros2 = shutil.which('ros2')
     env = bbt.graph_env(domain_id)
     while not stop.is_set():

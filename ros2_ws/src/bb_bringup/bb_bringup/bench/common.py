@@ -6,15 +6,10 @@ import datetime
 import math
 import os
 import platform
-import sys
 from typing import Iterable, Sequence
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-SCRIPTS = os.path.dirname(HERE)
-ROOT = os.path.dirname(SCRIPTS)
-TESTS = os.path.join(ROOT, 'tests')
-if TESTS not in sys.path:
-    sys.path.insert(0, TESTS)
+#: The launcher, as ``scripts/balance.py`` runs it (the module, so no source tree is needed).
+BALANCE = ('-m', 'bb_bringup.launcher.balance')
 
 
 def percentile(values: Sequence[float], q: float) -> float:
@@ -70,7 +65,7 @@ class Domain:
     def __init__(self, domain_id: int | None = None):
         self._lease = None
         if domain_id is None:
-            import bb_graph_testing as bbt
+            from bb_bringup import graph_testing as bbt
             self._lease = bbt.allocate_domain()
             domain_id = self._lease.domain_id
         self.domain_id = int(domain_id)
