@@ -3,6 +3,13 @@
 If the real ros2cli is importable, it runs and this module does nothing else. Otherwise the
 subset in this package runs, with ros2cli's conventions: a verb returns 0, or a message that is
 printed on stderr with exit status 1; argparse errors exit with 2; Ctrl-C ends quietly with 0.
+
+Introspection commands run at a lower CPU priority than the graph (``nice`` +10, the daemon they
+start inherits it; ``BB_ROS2_NICE=0`` turns it off): on a small machine a command's start-up (an
+interpreter, rclpy, a DDS participant) otherwise takes CPU from the nodes' real-time loops, which
+showed as stale-estimate motor cuts while commands ran against the live graph
+(docs/benchmarks.md, "Live operation"). ``ros2 run`` and ``ros2 bag`` keep the shell's priority:
+they start nodes, play or record the graph's data.
 """
 
 from __future__ import annotations
@@ -26,6 +33,32 @@ def _real_ros2cli_main():
         return None
     from ros2cli.cli import main as real_main
     return real_main
+
+
+#: Commands that only look at or poke the graph: they yield the CPU to the nodes.
+LOW_PRIORITY_COMMANDS = ('daemon', 'interface', 'node', 'param', 'pkg', 'service', 'topic')
+NICE = 10
+
+
+def lower_priority(argv=None, env=None) -> int:
+    """Raise this process's nice value by ``BB_ROS2_NICE`` (default 10) for the commands of
+    :data:`LOW_PRIORITY_COMMANDS`; returns the increment applied (0 when none)."""
+    env = os.environ if env is None else env
+    words = sys.argv[1:] if argv is None else list(argv)
+    command = next((w for w in words if not w.startswith('-')), None)
+    if command not in LOW_PRIORITY_COMMANDS:
+        return 0
+    try:
+        increment = int(env.get('BB_ROS2_NICE', NICE))
+    except ValueError:
+        increment = NICE
+    if increment <= 0:
+        return 0
+    try:
+        os.nice(increment)
+    except OSError:
+        return 0
+    return increment
 
 
 def _on_sigint(signum, frame):
@@ -120,6 +153,7 @@ def _run(argv) -> int:
 
 
 def main(argv=None) -> int:
+    lower_priority(argv)
     real = _real_ros2cli_main()
     if real is not None:
         return real(argv=argv) if argv is not None else real()
