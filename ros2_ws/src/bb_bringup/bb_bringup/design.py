@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Controller design from the robot's parameters: what the seed's MATLAB script printed, and more.
+"""Controller design from the robot's parameters: what the report's MATLAB script printed, and more.
 
 Prints the linearised model (A, B), its open-loop poles and the zeros of theta/V and x/V, the
 LQR gain K (continuous and discrete at the control period) with the closed-loop poles, and
@@ -9,9 +9,9 @@ loop, zero-order hold at the control period).
 
     source scripts/env.sh
     python scripts/design.py                                   # the derived model, Q = I, R = 1
-    python scripts/design.py --gain 1.0 0.1129 -37.7177 -1.4959 # the seed's K (eq. 59)
-    python scripts/design.py --gain 1.0 0.1129 -37.7177 -1.4959 --seed-sketch-units
-    python scripts/design.py --model seed-matlab                # the seed's MATLAB model
+    python scripts/design.py --gain 1.0 0.1129 -37.7177 -1.4959 # the report's K (eq. 59)
+    python scripts/design.py --gain 1.0 0.1129 -37.7177 -1.4959 --report-sketch-units
+    python scripts/design.py --model report-matlab                # the report's MATLAB model
 """
 
 from __future__ import annotations
@@ -26,22 +26,22 @@ from bb_description.robot_params import load_robot_params
 from bb_control import lqr as lqr_mod
 from bb_description import linear_model as model_mod
 
-DEFAULT_PERIOD = 0.005          # s, the seed's 200 Hz loop
-DEFAULT_THETA0 = 0.15           # rad, the seed's Simulink case
+DEFAULT_PERIOD = 0.005          # s, the report's 200 Hz loop
+DEFAULT_THETA0 = 0.15           # rad, the report's Simulink case
 DEFAULT_Q = (1.0, 1.0, 1.0, 1.0)
 DEFAULT_R = 1.0
 DEFAULT_DURATION = 3.0          # s of simulated closed loop
 MODELS = {
     'derived': model_mod.linearized_model,
-    'seed-report': model_mod.seed_report_model,
-    'seed-matlab': model_mod.seed_matlab_model,
+    'report-equations': model_mod.report_equations_model,
+    'report-matlab': model_mod.report_matlab_model,
 }
-SEED_K = (1.0000, 0.1129, -37.7177, -1.4959)
+REPORT_K = (1.0000, 0.1129, -37.7177, -1.4959)
 
 
-def seed_sketch_effective_gain(K, robot, counts_per_rev: float = 562.0,
+def report_sketch_effective_gain(K, robot, counts_per_rev: float = 562.0,
                                speed_window: float = 0.05) -> np.ndarray:
-    """The gain in SI units (V per m, m/s, rad, rad/s) that the seed's Appendix 4 sketch applies.
+    """The gain in SI units (V per m, m/s, rad, rad/s) that the report's Appendix 4 sketch applies.
 
     The sketch computes ``pwm = -(K1 x1 + K2 x2 + K3 x3 + K4 x4) * (255/12)`` (integer
     division in C: 21) with ``x1 = counts 2 pi 0.04 / 562`` [m], ``x2 = dcounts 2 pi / 0.05``
@@ -96,7 +96,7 @@ def _fmt(a) -> str:
 
 
 def run(model: str = 'derived', q=DEFAULT_Q, r: float = DEFAULT_R,
-        period: float = DEFAULT_PERIOD, gain=None, seed_sketch_units: bool = False,
+        period: float = DEFAULT_PERIOD, gain=None, report_sketch_units: bool = False,
         theta0: float = DEFAULT_THETA0, duration: float = DEFAULT_DURATION,
         robot_file: str | None = None, out=None) -> dict:
     """Print the design report; return its figures (for tests)."""
@@ -141,9 +141,9 @@ def run(model: str = 'derived', q=DEFAULT_Q, r: float = DEFAULT_R,
         K = np.asarray(gain, dtype=float)
         if K.shape != (4,):
             raise ValueError(f'--gain needs 4 numbers, got {K.tolist()}')
-        if seed_sketch_units:
-            K = seed_sketch_effective_gain(K, robot)
-            p(f'\n== gain {_fmt(np.asarray(gain))} as the seed\'s sketch applies it, in SI: '
+        if report_sketch_units:
+            K = report_sketch_effective_gain(K, robot)
+            p(f'\n== gain {_fmt(np.asarray(gain))} as the report\'s sketch applies it, in SI: '
               f'{_fmt(K)}')
         else:
             p(f'\n== gain {_fmt(K)} (u = -K x, volts per SI unit)')
@@ -170,8 +170,8 @@ def main(argv=None) -> int:
                     help=f'control period, s (default {DEFAULT_PERIOD})')
     ap.add_argument('--gain', type=float, nargs=4, metavar='K',
                     help='evaluate this gain (u = -K x) against the model')
-    ap.add_argument('--seed-sketch-units', action='store_true',
-                    help='read --gain as the seed\'s Arduino sketch applies it (its units)')
+    ap.add_argument('--report-sketch-units', action='store_true',
+                    help='read --gain as the report\'s Arduino sketch applies it (its units)')
     ap.add_argument('--theta0', type=float, default=DEFAULT_THETA0,
                     help=f'initial tilt for the peak voltage, rad (default {DEFAULT_THETA0})')
     ap.add_argument('--duration', type=float, default=DEFAULT_DURATION,
@@ -180,7 +180,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     try:
         run(model=a.model, q=a.q, r=a.r, period=a.period, gain=a.gain,
-            seed_sketch_units=a.seed_sketch_units, theta0=a.theta0, duration=a.duration,
+            report_sketch_units=a.report_sketch_units, theta0=a.theta0, duration=a.duration,
             robot_file=a.robot_file)
     except ValueError as exc:
         print(f'error: {exc}', file=sys.stderr)

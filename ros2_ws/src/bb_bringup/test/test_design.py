@@ -1,4 +1,4 @@
-"""scripts/design.py (bb_bringup.design): the report's figures, and what the seed's gain does to the model."""
+"""scripts/design.py (bb_bringup.design): the report's figures, and what the report's gain does to the model."""
 
 import io
 
@@ -30,13 +30,13 @@ def test_report_prints_model_and_gains(design):
     assert np.all(np.abs(res['poles_discrete']) < 1)
 
 
-def test_seed_matlab_model_gives_the_seed_gain(design):
-    res = design.run(model='seed-matlab', out=io.StringIO())
-    assert np.allclose(res['K_continuous'], design.SEED_K, atol=1e-4), res['K_continuous']
+def test_report_matlab_model_gives_the_report_gain(design):
+    res = design.run(model='report-matlab', out=io.StringIO())
+    assert np.allclose(res['K_continuous'], design.REPORT_K, atol=1e-4), res['K_continuous']
 
 
-def test_seed_gain_on_the_derived_model(design):
-    res = design.run(gain=design.SEED_K, out=io.StringIO())
+def test_report_gain_on_the_derived_model(design):
+    res = design.run(gain=design.REPORT_K, out=io.StringIO())
     ev = res['evaluation']
     assert not ev['stable_continuous'], ev['poles_continuous']
     assert not ev['stable_discrete'], ev['poles_discrete']
@@ -46,11 +46,11 @@ def test_seed_gain_on_the_derived_model(design):
     assert own['stable_discrete'] and own['peak_voltage'] < 12.0, own
 
 
-def test_seed_gain_in_the_sketch_units(design):
+def test_report_gain_in_the_sketch_units(design):
     robot = load_robot_params()
-    K = design.seed_sketch_effective_gain(design.SEED_K, robot)
+    K = design.report_sketch_effective_gain(design.REPORT_K, robot)
     assert K[3] == pytest.approx(-1.4959 * 57.29578 ** 2 * 21 / 21.25, rel=1e-4), K
-    res = design.run(gain=design.SEED_K, seed_sketch_units=True, out=io.StringIO())
+    res = design.run(gain=design.REPORT_K, report_sketch_units=True, out=io.StringIO())
     assert np.max(np.abs(res['evaluation']['poles_discrete'])) > 100
 
 

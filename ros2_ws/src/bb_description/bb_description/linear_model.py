@@ -21,8 +21,8 @@ Equations of motion (total motor torque ``tau = 2 tau_1``)::
     (M_b + 2 M_w + 2 J_w / r^2) x_dd + M_b L cos(theta) theta_dd - M_b L sin(theta) theta_d^2 = tau / r
     M_b L cos(theta) x_dd + (J_b + M_b L^2) theta_dd - M_b g L sin(theta)               = -tau
 
-The module also implements the seed report's equations 49-53 (:func:`seed_report_model`) and
-its Appendix 1 MATLAB script (:func:`seed_matlab_model`) literally, so that the differences can
+The module also implements the report's equations 49-53 (:func:`report_equations_model`) and
+its Appendix 1 MATLAB script (:func:`report_matlab_model`) literally, so that the differences can
 be shown by numbers (``docs/model.md``, ``bb_description/test/test_linear_model.py``).
 """
 
@@ -50,11 +50,11 @@ class LinearModel:
     B : ndarray, shape (4, 1)
         Input matrix, input = voltage on both motors [V].
     C : ndarray, shape (4, 4)
-        Output matrix (identity: every state is measured, as in the seed's eq. 57).
+        Output matrix (identity: every state is measured, as in the report's eq. 57).
     D : ndarray, shape (4, 1)
         Feed-through (zero).
     name : str
-        Where the model comes from (``'derived'``, ``'seed eq. 49-53'``, ``'seed MATLAB'``).
+        Where the model comes from (``'derived'``, ``'report eq. 49-53'``, ``'report MATLAB'``).
     """
 
     A: np.ndarray
@@ -186,8 +186,8 @@ def linearized_model(robot) -> LinearModel:
 def closed_form_coefficients(robot) -> dict:
     """The entries of A and B of :func:`linearized_model` written out as closed forms.
 
-    Same structure as the seed's eq. 45/46 (``A[1] = [0, a, beta, -r a]``,
-    ``A[3] = [0, c, delta, -r c]``, ``B = [0, a eps, 0, c eps]``) with the seed's names:
+    Same structure as the report's eq. 45/46 (``A[1] = [0, a, beta, -r a]``,
+    ``A[3] = [0, c, delta, -r c]``, ``B = [0, a eps, 0, c eps]``) with the report's names:
     ``alpha, beta, gamma, delta, epsilon``. Used by the tests as a second, hand-expanded
     formulation of the same physics.
     """
@@ -196,7 +196,7 @@ def closed_form_coefficients(robot) -> dict:
     km, ke, res, b = robot.motor_km, robot.motor_ke, robot.motor_resistance, robot.motor_friction
     den = 2 * (jb * jw + jw * L ** 2 * mb + jb * mw * r ** 2 + L ** 2 * mb * mw * r ** 2) \
         + jb * mb * r ** 2                            # = r^2 det(M)
-    damping = -(res * b + ke * km)                    # the seed writes (R b - K_e K_m)
+    damping = -(res * b + ke * km)                    # the report writes (R b - K_e K_m)
     alpha = 2 * damping * (mb * L ** 2 + mb * r * L + jb) / (res * den)
     beta = -L ** 2 * mb ** 2 * g * r ** 2 / den
     gamma = -2 * damping * (2 * jw + mb * r ** 2 + 2 * mw * r ** 2 + L * mb * r) / (res * r * den)
@@ -214,8 +214,8 @@ def _structured(alpha, beta, gamma, delta, b2, b4, r, a44, name):
     return LinearModel(A=A, B=B, C=np.eye(4), D=np.zeros((4, 1)), name=name)
 
 
-def seed_report_model(robot) -> LinearModel:
-    """The seed report's eq. 45-53, implemented literally (including eq. 52's repeated term).
+def report_equations_model(robot) -> LinearModel:
+    """The report's eq. 45-53, implemented literally (including eq. 52's repeated term).
 
     ``A = [[0,1,0,0],[0,a,b,-r a],[0,0,0,1],[0,g,d,-r g]]``, ``B = [0, a e, 0, g e]``.
     """
@@ -235,11 +235,11 @@ def seed_report_model(robot) -> LinearModel:
         + 2 * jb * mw * r ** 2 + 2 * L ** 2 * mb * mw * r ** 2)                           # eq. 52
     epsilon = km * r / (R * b - ke * km)                                                  # eq. 53
     return _structured(alpha, beta, gamma, delta, alpha * epsilon, gamma * epsilon, r,
-                       -r * gamma, 'seed eq. 49-53')
+                       -r * gamma, 'report eq. 49-53')
 
 
-def seed_matlab_model(robot) -> LinearModel:
-    """The seed's Appendix 1 MATLAB script, implemented literally (MATLAB precedence).
+def report_matlab_model(robot) -> LinearModel:
+    """The report's Appendix 1 MATLAB script, implemented literally (MATLAB precedence).
 
     ``alp = (...)/ R*(...)`` divides by R and then MULTIPLIES by the denominator; ``gam`` has a
     leading minus that eq. 51 lacks; ``A(4,4) = -r*alp``.
@@ -259,7 +259,7 @@ def seed_matlab_model(robot) -> LinearModel:
         2 * jb * jw + 2 * jw * l * l * mb + jb * mb * r * r + 2 * jb * mw * r * r
         + 2 * l * l * mb * mw * r * r)
     chi = (km * r) / (R * b - ke * km)
-    return _structured(alp, bet, gam, delt, alp * chi, gam * chi, r, -r * alp, 'seed MATLAB')
+    return _structured(alp, bet, gam, delt, alp * chi, gam * chi, r, -r * alp, 'report MATLAB')
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""The derived model against independent formulations, and the seed's equations against it."""
+"""The derived model against independent formulations, and the report's equations against it."""
 
 import math
 
@@ -107,10 +107,10 @@ def test_x_over_v_has_a_non_minimum_phase_zero(robot):
     assert np.max(z.real) == pytest.approx(expected, rel=1e-6), (z, expected)
 
 
-def test_seed_equations_and_matlab_script_discrepancies(robot):
+def test_report_equations_and_matlab_script_discrepancies(robot):
     derived = model.linearized_model(robot)
-    report = model.seed_report_model(robot)
-    matlab = model.seed_matlab_model(robot)
+    report = model.report_equations_model(robot)
+    matlab = model.report_matlab_model(robot)
     c = model.closed_form_coefficients(robot)
     r = robot.wheel_radius
     # eq. 50 (beta) is right, and so is the MATLAB's.
@@ -140,10 +140,10 @@ def test_seed_equations_and_matlab_script_discrepancies(robot):
     assert np.max(np.abs(matlab.poles().imag)) > 10, matlab.poles()
 
 
-def test_seed_matlab_model_reproduces_the_seed_gain(robot):
-    """The seed's K (eq. 59) is what LQR with Q = I, R = 1 gives for the MATLAB model."""
+def test_report_matlab_model_reproduces_the_report_gain(robot):
+    """The report's K (eq. 59) is what LQR with Q = I, R = 1 gives for the MATLAB model."""
     import scipy.linalg
-    m = model.seed_matlab_model(robot)
+    m = model.report_matlab_model(robot)
     S = scipy.linalg.solve_continuous_are(m.A, m.B, np.eye(4), np.eye(1))
     K = (m.B.T @ S).ravel()
     assert np.allclose(K, [1.0000, 0.1129, -37.7177, -1.4959], atol=1e-4), K

@@ -1,4 +1,4 @@
-"""The robot parameter file is the seed's Table 4, and bad values are refused with the reason."""
+"""The robot parameter file is the report's Table 4, and bad values are refused with the reason."""
 
 import math
 

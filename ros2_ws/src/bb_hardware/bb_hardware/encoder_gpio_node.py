@@ -6,7 +6,7 @@ gpiozero edge callbacks on the A and B pins) and bb_imu's :class:`~bb_imu.encode
 ``encoders`` node does (bb_imu.messages.joint_state_message), the joint names, the counted angle
 ``count * 2 pi / counts_per_rev`` [rad] and the windowed speed [rad/s], stamped with the
 node's clock. ``decoding`` x1 (default, 562 counts per wheel revolution on the report's
-motors), x4 (full quadrature, 2248) or seed (the report's rising-edge-of-A interrupt, 562);
+motors), x4 (full quadrature, 2248) or report (the report's rising-edge-of-A interrupt, 562);
 transitions with both channels changed are counted as illegal.
 
 ``device: emulated``: mock pins, driven from the simulator's ``/sim/joint_states``: for each

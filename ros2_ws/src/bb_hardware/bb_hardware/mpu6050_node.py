@@ -2,7 +2,7 @@
 
 A thin shell around :class:`bb_hardware.mpu6050_driver.Mpu6050Driver`. At start-up it opens
 ``/dev/i2c-<i2c_bus>``, checks WHO_AM_I at ``i2c_address`` and writes the configuration
-(``register_profile``: ``intended`` or the report sketch's ``seed_sketch``); any failure ends
+(``register_profile``: ``intended`` or the report sketch's ``report_sketch``); any failure ends
 the node with one line naming the bus and the address, exit status 3. Then it reads the 14
 data registers at ``sensor_rate`` and publishes each sample exactly as the simulated ``imu``
 node does (bb_imu.messages.imu_message: frame ``imu_link``, no orientation, the IMU model's

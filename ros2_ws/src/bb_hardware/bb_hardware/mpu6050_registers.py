@@ -68,7 +68,7 @@ SKETCH_GYRO_SENSITIVITY = 32.768
 #: The sketch's write meant for CONFIG went to this *device* address (register 0x00, value 0x00)
 SKETCH_CONFIG_DEVICE = 0x1A
 
-PROFILES = ('intended', 'seed_sketch')
+PROFILES = ('intended', 'report_sketch')
 AXES = ('x', 'y', 'z')
 
 
@@ -105,7 +105,7 @@ class ChipConfig:
     dlpf : int
         CONFIG.DLPF_CFG, 0..6 (2: 94/98 Hz).
     profile : str
-        ``intended`` (the values above) or ``seed_sketch``: the report's MPUsetup() byte for byte
+        ``intended`` (the values above) or ``report_sketch``: the report's MPUsetup() byte for byte
         (SMPLRT_DIV 0; CONFIG written to device 0x1A instead; PWR_MGMT_1 0x00; PWR_MGMT_2 0x00;
         GYRO_CONFIG 0x02, i.e. FS_SEL 0 = +-250 deg/s; ACCEL_CONFIG 0x00) and its LQR sketch's
         scaling (gyro / 32.768, accel / 16384): every rate 4.0 times too large.
@@ -148,11 +148,11 @@ class ChipConfig:
     @property
     def effective_gyro_range_dps(self) -> int:
         """The range the chip is really in (the sketch's GYRO_CONFIG 0x02 leaves FS_SEL 0)."""
-        return 250 if self.profile == 'seed_sketch' else self.gyro_range_dps
+        return 250 if self.profile == 'report_sketch' else self.gyro_range_dps
 
     @property
     def effective_accel_range_g(self) -> int:
-        return 2 if self.profile == 'seed_sketch' else self.accel_range_g
+        return 2 if self.profile == 'report_sketch' else self.accel_range_g
 
     @property
     def accel_lsb(self) -> float:
@@ -162,7 +162,7 @@ class ChipConfig:
     @property
     def gyro_lsb(self) -> float:
         """rad/s per LSB the driver converts with (the sketch: 1/32.768 deg/s, its slip)."""
-        if self.profile == 'seed_sketch':
+        if self.profile == 'report_sketch':
             return DEG / SKETCH_GYRO_SENSITIVITY
         return DEG / GYRO_SENSITIVITY[self.gyro_range_dps]
 
@@ -173,7 +173,7 @@ class ChipConfig:
     def writes(self) -> list[Write]:
         """The configuration writes, in order (wake first)."""
         a = int(self.address)
-        if self.profile == 'seed_sketch':   # MPUsetup(), Appendices 2 and 4, byte for byte
+        if self.profile == 'report_sketch':   # MPUsetup(), Appendices 2 and 4, byte for byte
             return [
                 Write(a, SMPLRT_DIV, 0x00, 'SMPLRT_DIV 0 (commented "1000 Hz"; 8 kHz, DLPF off)'),
                 Write(SKETCH_CONFIG_DEVICE, 0x00, 0x00,

@@ -14,7 +14,7 @@ decoding   rule                                                         counts  
 ========== ============================================================ ======= ==============
 ``x4``     every edge of A and B, +-1 by the Gray-code order            2248    (2248, 0.0)
 ``x1``     A rising with B high +1, A falling with B high -1            562     (562, 0.0)
-``seed``   A rising only: +1 if B high, else -1 (the report's rotary()) 562     (562, 0.5)
+``report`` A rising only: +1 if B high, else -1 (the report's rotary()) 562     (562, 0.5)
 ========== ============================================================ ======= ==============
 
 (counts per wheel revolution on the report's motor, and the ``(counts_per_rev,
@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 
-DECODINGS = ('x1', 'x4', 'seed')
+DECODINGS = ('x1', 'x4', 'report')
 #: quarter-cycle index (floor(4u) mod 4) -> (A, B)
 STATES = ((1, 1), (1, 0), (0, 0), (0, 1))
 _ORDER = {s: i for i, s in enumerate(STATES)}
@@ -42,7 +42,7 @@ def counts_per_cycle(decoding: str) -> int:
 def model_reverse_edge_offset(decoding: str) -> float:
     """The bb_imu EncoderModel ``reverse_edge_offset`` that counts as ``decoding`` does."""
     check_decoding(decoding)
-    return 0.5 if decoding == 'seed' else 0.0
+    return 0.5 if decoding == 'report' else 0.0
 
 
 def check_decoding(decoding: str) -> None:
@@ -88,11 +88,11 @@ class QuadratureDecoder:
             step = (_ORDER[new] - _ORDER[old]) % 4   # 1 forward, 3 backward
             delta = 1 if step == 1 else -1
         elif new[0] == old[0]:
-            delta = 0                  # a B edge: x1 and seed count on A only
+            delta = 0                  # a B edge: x1 and report count on A only
         elif self.decoding == 'x1':
             # B high at either A edge: A rising forward (+1), A falling backward (-1)
             delta = (1 if new[0] else -1) if new[1] else 0
-        else:  # seed: rising edges of A only, B chooses the direction
+        else:  # report: rising edges of A only, B chooses the direction
             delta = (1 if new[1] else -1) if new[0] else 0
         self.count += delta
         return delta

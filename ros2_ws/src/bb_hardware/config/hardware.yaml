@@ -6,7 +6,7 @@ imu:
     i2c_bus: 1                  # /dev/i2c-1
     i2c_address: 104            # 0x68 (AD0 low)
     sensor_rate: 200.0          # Hz; SMPLRT_DIV = 1000 / rate - 1
-    register_profile: intended  # or seed_sketch (the report's MPUsetup bytes and scaling)
+    register_profile: intended  # or report_sketch (the report's MPUsetup bytes and scaling)
     accel_range_g: 2
     gyro_range_dps: 1000
     dlpf: 2                     # 94/98 Hz
@@ -31,7 +31,7 @@ encoders:
     left_invert: false
     right_invert: false
     encoder_pull: up
-    decoding: x1                # x1 (562), x4 (2248), seed (562, the report's interrupt)
+    decoding: x1                # x1 (562), x4 (2248), report (562, the report's interrupt)
     counts_per_rev: 562
     speed_window: 10
     sensor_rate: 200.0

@@ -197,7 +197,7 @@ def test_encoder_gpio_node_counts_mock_edges_as_the_encoder_model(ros_env, test_
         return 0.02 * k + 0.3 * math.sin(0.05 * k), 0.004 * math.sin(0.4 * k)
 
     with start_node('bb_hardware', 'encoder_gpio_node', ros_env,
-                    params={'device': 'emulated', 'decoding': 'seed',
+                    params={'device': 'emulated', 'decoding': 'report',
                             'right_invert': True}) as proc:
         wait_for(lambda: pub.get_subscription_count() >= 1, 20.0, executor, processes=[proc])
         for k in range(200):     # warm-up on a late timeline until answered

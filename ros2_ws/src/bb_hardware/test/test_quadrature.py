@@ -36,7 +36,7 @@ def drive(decoder, angles):
     return np.array(out)
 
 
-@pytest.mark.parametrize('decoding', ['x1', 'x4', 'seed'])
+@pytest.mark.parametrize('decoding', ['x1', 'x4', 'report'])
 def test_counts_equal_the_encoder_model_over_a_wandering_wheel(decoding):
     angles = wandering(4000, seed=3)
     reversals = int(np.sum(np.diff(np.sign(np.diff(angles))) != 0))
@@ -58,9 +58,9 @@ def test_decodings_differ_as_the_model_says_on_a_dither_across_the_half_cycle():
     # 0.4 -> 0.6 -> 0.4 cycles, ten swings: A rises at 0.5 going back, falls at 0.5 going on
     base = 2 * math.pi / CYCLES
     angles = [0.4 * base, 0.6 * base] * 10 + [0.4 * base]
-    seed = drive(QuadratureDecoder('seed', state_at(quarter(angles[0], CYCLES))), angles)
+    report = drive(QuadratureDecoder('report', state_at(quarter(angles[0], CYCLES))), angles)
     x1 = drive(QuadratureDecoder('x1', state_at(quarter(angles[0], CYCLES))), angles)
-    assert seed[-1] == -10      # the report's decoder loses a count per swing
+    assert report[-1] == -10      # the report's decoder loses a count per swing
     assert x1[-1] == 0
 
 

@@ -6,17 +6,17 @@ Counting. Let ``u = angle * counts_per_rev / (2 pi)`` be the wheel angle in tick
 counts +1 when an edge is passed going forward and -1 when one is passed going backward; it
 never rounds the absolute angle. Which edges it sees depends on the decoding:
 
-- full quadrature (every edge of A and B, 2248 counts per wheel revolution on the seed's
+- full quadrature (every edge of A and B, 2248 counts per wheel revolution on the report's
   motor): an edge at every integer ``u``, counted in both directions, so the count is always
   ``floor(u)`` (``reverse_edge_offset = 0``);
-- the seed's decoding (an interrupt on the RISING edge of channel A only; +1 if B is high, else
+- the report's decoding (an interrupt on the RISING edge of channel A only; +1 if B is high, else
   -1: 562 counts/rev). Going forward A rises at every integer ``u = n``: +1. Going backward A
   rises where it fell going forward, half a cycle further on, at ``u = n + 1/2``: -1. So the
   counter steps up at integers and down at half-integers (``reverse_edge_offset = 0.5``). Over
   a travel of whole ticks the count is right, but a wheel that turns back between the two
   edges is miscounted: dithering across ``n + 1/2`` (say 0.4 -> 0.6 -> 0.4 ticks) loses one
   count per swing, dithering across ``n`` gains one. The count can drift; that is what the
-  seed's decoder does.
+  report's decoder does.
 
 Between two samples the motion is taken as monotonic (edges passed by a reversal inside one
 sample interval are not seen). With ``d = reverse_edge_offset``::
@@ -28,7 +28,7 @@ The first sample initialises the counter to ``floor(u)`` (the counter's zero is 
 zero: the sim starts its joints at 0 rad).
 
 Speed. ``speed_k = (count_k - count_{k-W}) * 2 pi / counts_per_rev / (t_k - t_{k-W})`` over the
-last ``W = speed_window`` sample intervals (the seed: 10 loop iterations, eq. 41); until W
+last ``W = speed_window`` sample intervals (the report: 10 loop iterations, eq. 41); until W
 intervals have been seen, over all the intervals since the first sample; 0 at the first sample.
 """
 
@@ -40,12 +40,12 @@ import math
 
 import numpy as np
 
-#: The seed's decoding: rising edges of channel A only (section 5.5).
+#: The report's decoding: rising edges of channel A only (section 5.5).
 DEFAULT_COUNTS_PER_REV = 562
-#: Where the edge counted going backward sits within a tick [ticks]: 0.5 for the seed's
+#: Where the edge counted going backward sits within a tick [ticks]: 0.5 for the report's
 #: rising-edge-of-A decoding, 0 for full quadrature (2248 counts/rev).
 DEFAULT_REVERSE_EDGE_OFFSET = 0.5
-#: Speed over this many sample intervals (the seed: 10 loop iterations).
+#: Speed over this many sample intervals (the report: 10 loop iterations).
 DEFAULT_SPEED_WINDOW = 10
 
 
@@ -80,7 +80,7 @@ class EncoderConfig:
 
 
 class WindowedSpeed:
-    """The seed's eq. 41 over a window: speed from the count difference over the last ``window``
+    """The report's eq. 41 over a window: speed from the count difference over the last ``window``
     sample intervals (all of them while fewer exist; 0 at the first sample).
 
     Used by :class:`EncoderModel` and by the GPIO encoder driver (``bb_hardware``), so a real

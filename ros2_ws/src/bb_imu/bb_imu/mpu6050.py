@@ -42,12 +42,12 @@ RAW_MIN = -32768
 RAW_MAX = 32767
 
 # --- where the defaults come from (docs/sensors.md) -------------------------------------------
-#: The seed's measured variance of the stationary accelerometer angle (section 3.4.6) [deg^2].
-SEED_PITCH_VARIANCE_DEG2 = 0.0527
-#: The seed's loop rate (the sample rate that variance was measured at) [Hz].
-SEED_SAMPLE_RATE = 200.0
+#: The report's measured variance of the stationary accelerometer angle (section 3.4.6) [deg^2].
+REPORT_PITCH_VARIANCE_DEG2 = 0.0527
+#: The report's loop rate (the sample rate that variance was measured at) [Hz].
+REPORT_SAMPLE_RATE = 200.0
 #: Gravity of the simulated robot (robot.yaml), the az the variance above is relative to [m/s^2].
-SEED_GRAVITY = 9.81
+REPORT_GRAVITY = 9.81
 #: Accelerometer noise density so that var(atan2(-ax, az)) = 0.0527 deg^2 at 200 Hz:
 #: sigma_a = g * sqrt(0.0527) deg = 0.039305 m/s^2, rho = sigma_a / sqrt(200 Hz / 2)
 #: (= 400.8 ug/sqrt(Hz); the datasheet says 400 ug/sqrt(Hz)) [m/s^2/sqrt(Hz)].
@@ -55,7 +55,7 @@ DEFAULT_ACCEL_NOISE_DENSITY = 3.9305e-3
 #: Datasheet gyro rate noise density 0.005 deg/s/sqrt(Hz) [rad/s/sqrt(Hz)].
 DEFAULT_GYRO_NOISE_DENSITY = 8.7266e-5
 #: Constant gyro bias per axis [rad/s]: 0.05, 0.1, -0.03 deg/s. Pitch (y): 0.1 deg/s, i.e. the
-#: integrated gyro angle at rest drifts 3 deg in 30 s (the seed's Figure 3: a few degrees over
+#: integrated gyro angle at rest drifts 3 deg in 30 s (the report's Figure 3: a few degrees over
 #: tens of seconds).
 DEFAULT_GYRO_BIAS = (8.727e-4, 1.7453e-3, -5.236e-4)
 #: Gyro bias random walk (rate random walk) [rad/s/sqrt(s)]: bias std grows 0.03 deg/s in 30 s

@@ -3,8 +3,8 @@
 imu:
   ros__parameters:
     seed: 0
-    accel_range_g: 2                  # +-2 g, 16384 LSB/g (the seed's LQR sketch)
-    gyro_range_dps: 1000              # +-1000 deg/s, 32.8 LSB/(deg/s) (the seed's LQR sketch)
+    accel_range_g: 2                  # +-2 g, 16384 LSB/g (the report's LQR sketch)
+    gyro_range_dps: 1000              # +-1000 deg/s, 32.8 LSB/(deg/s) (the report's LQR sketch)
     accel_noise_density: 3.9305e-3    # m/s^2/sqrt(Hz): var(atan2(-ax, az)) = 0.0527 deg^2 at 200 Hz
     gyro_noise_density: 8.7266e-5     # rad/s/sqrt(Hz): datasheet 0.005 deg/s/sqrt(Hz)
     accel_bias: [0.0, 0.0, 0.0]       # m/s^2
@@ -14,6 +14,6 @@ imu:
     frame_id: imu_link
 encoders:
   ros__parameters:
-    counts_per_rev: 562               # rising edges of channel A only, as the seed decoded
-    reverse_edge_offset: 0.5          # ticks: the seed's rising-edge-of-A decoder; 0.0 with 2248 (full quadrature)
-    speed_window: 10                  # samples (the seed: 10 loop iterations)
+    counts_per_rev: 562               # rising edges of channel A only, as the report decoded
+    reverse_edge_offset: 0.5          # ticks: the report's rising-edge-of-A decoder; 0.0 with 2248 (full quadrature)
+    speed_window: 10                  # samples (the report: 10 loop iterations)

@@ -11,7 +11,7 @@ from bb_imu.mpu6050 import Mpu6050, Mpu6050Config, accel_pitch
 G = 9.81            # the sim's gravity (robot.yaml), the at-rest az
 G0 = 9.80665        # the chip's g
 DEG = math.pi / 180.0
-DT = 0.005          # the seed's loop: 200 Hz
+DT = 0.005          # the report's loop: 200 Hz
 UPRIGHT = (0.0, 0.0, G)
 STILL = (0.0, 0.0, 0.0)
 
@@ -54,7 +54,7 @@ def test_stationary_accelerometer_statistics_and_pitch_variance_at_defaults():
     var_deg2 = np.var(accel_pitch(acc), ddof=1) / DEG ** 2
     tol = 4.0 * math.sqrt(2.0 / (n - 1))                  # relative sampling error of a variance
     assert abs(var_deg2 / 0.0527 - 1.0) < tol, (
-        f'stationary pitch variance {var_deg2:.5f} deg^2 over {n} samples, seed measured 0.0527 '
+        f'stationary pitch variance {var_deg2:.5f} deg^2 over {n} samples, the report measured 0.0527 '
         f'(tolerance {tol:.1%})')
 
 
@@ -76,7 +76,7 @@ def test_stationary_gyro_statistics_match_noise_and_constant_bias():
 
 
 def test_integrated_gyro_at_rest_drifts_like_the_default_bias_and_walk():
-    # Figure 3 of the seed: the integrated gyro angle at rest drifts a few degrees in tens of
+    # Figure 3 of the report: the integrated gyro angle at rest drifts a few degrees in tens of
     # seconds. Defaults: 0.1 deg/s on y -> 2 deg in 20 s, walk spread K t^1.5 / sqrt(3).
     seconds, seeds = 20.0, 16
     n = int(seconds / DT)
@@ -84,7 +84,7 @@ def test_integrated_gyro_at_rest_drifts_like_the_default_bias_and_walk():
     drifts = []
     for seed in range(seeds):
         _, gyr = run(Mpu6050(Mpu6050Config(seed=seed)), n)
-        drifts.append(gyr[:, 1].sum() * DT / DEG)   # Euler integral, eq. 5 of the seed
+        drifts.append(gyr[:, 1].sum() * DT / DEG)   # Euler integral, eq. 5 of the report
     drifts = np.array(drifts)
     expected_mean = cfg0.gyro_bias[1] * seconds / DEG
     walk_std = cfg0.gyro_bias_random_walk * seconds ** 1.5 / math.sqrt(3.0) / DEG

@@ -1,4 +1,4 @@
-"""Unit tests of the seed's Kalman filter core (bb_kalman.tilt_kalman): no ROS graph.
+"""Unit tests of the report's Kalman filter core (bb_kalman.tilt_kalman): no ROS graph.
 
 Synthetic IMU signals are made here (seeded), independent of the simulator. Degree figures in
 messages are for reading only; the filter runs in radians.
@@ -15,9 +15,9 @@ from bb_kalman.tilt_kalman import (
     SEED_P0_CASE2_DEG, SEED_Q_ANGLE_DEG, SEED_Q_GYRO_DEG, SEED_R_DEG, TiltKalman, TiltKalmanMatrix,
     steady_state_gain)
 
-DT = 0.005                      # the seed's loop: 200 Hz
+DT = 0.005                      # the report's loop: 200 Hz
 G = 9.81
-ACC_SIGMA = math.radians(math.sqrt(SEED_R_DEG))   # accelerometer-angle noise of the seed's R
+ACC_SIGMA = math.radians(math.sqrt(SEED_R_DEG))   # accelerometer-angle noise of the report's R
 GYRO_SIGMA = math.radians(0.05)                   # deg/s white gyro noise per sample
 
 
@@ -59,7 +59,7 @@ def test_default_tuning_is_the_seeds_in_radians():
 
 
 def test_unit_conversion_keeps_the_gain_and_scales_the_output():
-    """Degree filter with the seed's numbers vs radian filter with them times (pi/180)^2."""
+    """Degree filter with the report's numbers vs radian filter with them times (pi/180)^2."""
     rng = np.random.default_rng(7)
     deg = TiltKalman(SEED_Q_ANGLE_DEG, SEED_Q_GYRO_DEG, SEED_R_DEG)
     rad = TiltKalman(DEFAULT_Q_ANGLE, DEFAULT_Q_BIAS, DEFAULT_R)
@@ -103,7 +103,7 @@ def _stationary_run(seed, tilt, bias, seconds=5.0):
 
 
 def test_case1_large_p0_zero_state_converges_within_0p2s():
-    """Seed Figure 8: P0 = 10 (deg^2) and a zero state on a sensor tilted 10 deg."""
+    """Report Figure 8: P0 = 10 (deg^2) and a zero state on a sensor tilted 10 deg."""
     tilt, bias = math.radians(10.0), math.radians(0.5)
     acc, gyro = _stationary_run(1, tilt, bias)
     kf = TiltKalman(p0=SEED_P0_CASE1_DEG * DEG2)
@@ -115,9 +115,9 @@ def test_case1_large_p0_zero_state_converges_within_0p2s():
     tol = math.radians(0.5)
     outside = np.nonzero(err > tol)[0]
     settle = 0.0 if outside.size == 0 else (outside[-1] + 1) * DT
-    assert settle <= 0.2, f'case 1 took {settle:.3f} s to stay within 0.5 deg (seed: about 0.2 s)'
+    assert settle <= 0.2, f'case 1 took {settle:.3f} s to stay within 0.5 deg (report: about 0.2 s)'
     assert math.degrees(err[0]) < 10.0, 'the first step did not move towards the accelerometer'
-    # P takes far longer than the angle (seed: about 2 s): P00 within 5 % of steady state
+    # P takes far longer than the angle (report: about 2 s): P00 within 5 % of steady state
     (_, _), p_ss = steady_state_gain(DT)
     kf2 = TiltKalman(p0=SEED_P0_CASE1_DEG * DEG2)
     kf2.initialise(0.0, 0.0)
@@ -131,7 +131,7 @@ def test_case1_large_p0_zero_state_converges_within_0p2s():
 
 
 def test_case2_small_p0_good_initial_state_starts_on_target():
-    """Seed Figure 9: P0 = 0.05 (deg^2), angle from the accelerometer, bias from 50 samples."""
+    """Report Figure 9: P0 = 0.05 (deg^2), angle from the accelerometer, bias from 50 samples."""
     tilt, bias = math.radians(-7.0), math.radians(0.8)
     acc, gyro = _stationary_run(2, tilt, bias)
     kf = TiltKalman(p0=SEED_P0_CASE2_DEG * DEG2)
@@ -152,10 +152,10 @@ def test_case2_small_p0_good_initial_state_starts_on_target():
 
 def _square_wave(seed, half=1.0, cycles=6, amp=math.radians(10.0), ramp=0.02,
                  gyro_clip=math.radians(250.0), bias=math.radians(0.5)):
-    """A hand-made square wave as on the seed's rig: +-amp, each edge a ramp of ``ramp`` s.
+    """A hand-made square wave as on the report's rig: +-amp, each edge a ramp of ``ramp`` s.
 
     The edges (1000 deg/s) are faster than the gyro's range (clipped at 250 deg/s, the range
-    the seed's sketch actually configured), so part of each step reaches the filter only
+    the report's sketch actually configured), so part of each step reaches the filter only
     through the accelerometer: the part whose speed R and Q_angle set.
     """
     rng = np.random.default_rng(seed)
@@ -203,7 +203,7 @@ def _rise_and_noise(q_angle=DEFAULT_Q_ANGLE, r=DEFAULT_R, seed=3):
 
 
 def test_r_and_q_angle_trade_speed_for_smoothness_on_a_square_wave():
-    """Seed Figures 10-13: larger R or smaller Q_angle -> slower, smoother; and vice versa."""
+    """Report Figures 10-13: larger R or smaller Q_angle -> slower, smoother; and vice versa."""
     base = _rise_and_noise()
     runs = {
         'R x10': _rise_and_noise(r=10 * DEFAULT_R),
@@ -212,7 +212,7 @@ def test_r_and_q_angle_trade_speed_for_smoothness_on_a_square_wave():
         'Q_angle /10': _rise_and_noise(q_angle=DEFAULT_Q_ANGLE / 10),
     }
     report = '; '.join(f'{k}: rise {v[0]:.3f} s, noise {math.degrees(v[1]):.4f} deg'
-                       for k, v in {'seed tuning': base, **runs}.items())
+                       for k, v in {'report tuning': base, **runs}.items())
     for slow in ('R x10', 'Q_angle /10'):
         rise, noise = runs[slow]
         assert rise > 1.5 * base[0] and noise < base[1], \
@@ -222,7 +222,7 @@ def test_r_and_q_angle_trade_speed_for_smoothness_on_a_square_wave():
         assert rise < base[0] / 1.5 and noise > base[1], f'{fast} not faster and noisier: {report}'
     assert math.isfinite(base[0]) and base[0] < 0.3, report
     assert base[1] < ACC_SIGMA / 3, \
-        f'seed tuning filters too little of the accelerometer: {report}'
+        f'the report tuning filters too little of the accelerometer: {report}'
 
 
 def test_bias_estimate_converges_to_a_constant_gyro_bias():

@@ -270,7 +270,7 @@ def run_estimation(quick: bool = False, progress=print) -> dict:
     from bb_bringup.bench import estimation
     if quick:
         return estimation.run(rig_duration=2.0, balance_duration=1.5, seeds=(0,),
-                              sweep_walks=(estimation.SEED_DRIFT_WALK,), sweep_seeds=(0,),
+                              sweep_walks=(estimation.REPORT_DRIFT_WALK,), sweep_seeds=(0,),
                               targets=dict(seeds=(0,), default_duration=1.5,
                                            balance_duration=1.5, heights=(0.15,),
                                            height_duration=1.5),

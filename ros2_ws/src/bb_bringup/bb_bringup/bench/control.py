@@ -1,9 +1,9 @@
 """Control quality on the batch path: settle time, recoverable tilt, push, steady state.
 
 Every figure is measured for each controller (LQR, PID, with the Kalman filter in the loop)
-on two drive trains: ``ideal`` motors, and the ``seed`` drive train with a dead zone of
-``SEED_DEAD_ZONE`` (the seed's sketch adds a PWM offset of 10/255 in each direction to get past
-it) and a gear backlash of ``SEED_BACKLASH`` (the seed reports "significant backlash" without a
+on two drive trains: ``ideal`` motors, and the ``report`` drive train with a dead zone of
+``REPORT_DEAD_ZONE`` (the report's sketch adds a PWM offset of 10/255 in each direction to get past
+it) and a gear backlash of ``REPORT_BACKLASH`` (the report mentions "significant backlash" without a
 figure: this one is an assumption, about 3 degrees).
 
 Definitions (sim time; the body is held at the initial tilt until 0.3 s, then released):
@@ -30,17 +30,17 @@ import math
 
 import numpy as np
 
-SEED_DEAD_ZONE = 10.0 / 255.0
-SEED_BACKLASH = 0.05
+REPORT_DEAD_ZONE = 10.0 / 255.0
+REPORT_BACKLASH = 0.05
 DRIVES = {'ideal': dict(dead_zone=0.0, backlash=0.0),
-          'seed': dict(dead_zone=SEED_DEAD_ZONE, backlash=SEED_BACKLASH)}
+          'report': dict(dead_zone=REPORT_DEAD_ZONE, backlash=REPORT_BACKLASH)}
 CONTROLLERS = ('lqr', 'pid')
-#: Estimators in the loop: the default (the seed-tuned Kalman filter) and a complementary filter
+#: Estimators in the loop: the default (the report-tuned Kalman filter) and a complementary filter
 #: with a slower accelerometer correction, with which the robot balances (docs/benchmarks.md).
 ESTIMATORS = {'kalman': ('kalman', {}),
               'compl. 0.5 s': ('complementary', {'time_constant': 0.5}),
               'model': ('model', {})}
-# issue 14, 3d: the default controller (LQR) on each estimator with the seed drive train, from
+# issue 14, 3d: the default controller (LQR) on each estimator with the report's drive train, from
 # 0.15 rad, 30 s: stays up with RMS tilt under 1.5 deg; beside it the controller-side measures
 DRIVE_TILT = 0.15
 DRIVE_DURATION = 30.0
@@ -116,16 +116,16 @@ def bisect(ok, lo: float, hi: float, tol: float) -> float:
 def drive_train(estimators=DRIVE_ESTIMATORS, measures=tuple(CONTROLLER_MEASURES),
                 duration: float = DRIVE_DURATION, seed: int = 0, progress=print) -> dict:
     """3d: ``{(estimator, measure): {'fell', 'fall_time', 'rms_tilt', 'rms_tilt_10',
-    'rms_duty'}}``: LQR from ``DRIVE_TILT`` on the seed drive train; RMS of the true tilt from
+    'rms_duty'}}``: LQR from ``DRIVE_TILT`` on the report's drive train; RMS of the true tilt from
     the release (``rms_tilt``) and from 10 s (``rms_tilt_10``) [rad]."""
     from bb_bringup import batch
     out = {}
     for est in estimators:
         for m in measures:
-            progress(f'  3d: LQR on {est}, seed drive train, {m}, {duration} s ...')
+            progress(f"  3d: LQR on {est}, the report's drive train, {m}, {duration} s ...")
             res = batch.run(batch.BatchConfig(
                 controller='lqr', estimator=est, seed=seed, imu_seed=seed,
-                initial_tilt=DRIVE_TILT, duration=duration, **DRIVES['seed'],
+                initial_tilt=DRIVE_TILT, duration=duration, **DRIVES['report'],
                 controller_params=dict(CONTROLLER_MEASURES[m])))
             rel = res.released_at if res.released_at is not None else 0.0
             a = res.t >= rel
@@ -145,7 +145,7 @@ def report_drive_train(res: dict) -> str:
         rows.append([est, m, f'falls {r["fall_time"]:.2f} s' if r['fell'] else 'stays up',
                      f'{math.degrees(r["rms_tilt"]):.3f}', f'{math.degrees(r["rms_tilt_10"]):.3f}',
                      f'{r["rms_duty"]:.3f}', 'met' if ok else 'MISSED'])
-    return ('3d: LQR from 0.15 rad, 30 s, the seed drive train (dead zone 10/255, backlash '
+    return ('3d: LQR from 0.15 rad, 30 s, the report\'s drive train (dead zone 10/255, backlash '
             '0.05 rad); RMS true tilt from the release; target: stays up, < 1.5 deg\n'
             + table(rows, ['estimator', 'controller', 'outcome', 'RMS tilt deg',
                            'RMS tilt from 10 s deg', 'RMS duty', 'verdict']))

@@ -12,8 +12,8 @@ from __future__ import annotations
 import statistics
 import time
 
-# The seed's figures: time per loop on an 8-bit Arduino Uno (16 MHz), section 3.5 table.
-SEED_US = {'kalman (scalar)': 1740.0, 'complementary': 1470.0}
+# The report's figures: time per loop on an 8-bit Arduino Uno (16 MHz), section 3.5 table.
+REPORT_US = {'kalman (scalar)': 1740.0, 'complementary': 1470.0}
 
 
 def _time(fn, number: int, repeat: int) -> float:
@@ -143,7 +143,7 @@ def run(number: int = 2000, repeat: int = 7, rate: float = 200.0, physics_rate: 
         out[name] = _time(fn, n, repeat)
         progress(f'  {name:45s} {out[name]:9.2f} us')
     empty = _time(lambda: None, number, repeat)
-    return {'cores': out, 'missing': missing, 'empty_call': empty, 'seed_us': SEED_US,
+    return {'cores': out, 'missing': missing, 'empty_call': empty, 'report_us': REPORT_US,
             'number': number, 'repeat': repeat}
 
 
@@ -151,10 +151,10 @@ def report(res: dict) -> str:
     from bb_bringup.bench.common import table
     rows = []
     for name, us in res['cores'].items():
-        seed = res['seed_us'].get(name)
-        rows.append([name, f'{us:.2f}', f'{seed:.0f}' if seed else '',
-                     f'{seed / us:.0f}x' if seed else ''])
-    s = table(rows, ['core (one call)', 'us here', 'seed Uno us/loop', 'seed / here'])
+        report = res['report_us'].get(name)
+        rows.append([name, f'{us:.2f}', f'{report:.0f}' if report else '',
+                     f'{report / us:.0f}x' if report else ''])
+    s = table(rows, ['core (one call)', 'us here', 'report Uno us/loop', 'report / here'])
     s += f"\n(empty Python call: {res['empty_call']:.3f} us; median of {res['repeat']} x " \
          f"{res['number']} calls)"
     for k, why in res['missing'].items():

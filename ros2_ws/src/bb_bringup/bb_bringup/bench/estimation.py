@@ -7,10 +7,10 @@ graph, in lockstep; ``tests/test_batch_vs_graph.py`` holds it to the graph bit f
 - ``rig square``: the sim's rig mode, the axle held in the air and the body tilted
   kinematically by a square wave (amplitude ``RIG_AMPLITUDE``, period ``RIG_PERIOD``), the body
   held still until the release so that the start-up sees a still IMU;
-- ``balancing``: the robot released upright and balanced by the LQR on the seed-tuned Kalman
-  filter, with the seed's accelerometer noise (the IMU defaults) and a gyro bias that drifts as
-  the seed's tuning assumes: ``Q_gyro`` is the variance rate of the bias, so its random walk
-  density is ``sqrt(Q_gyro)`` = 0.1 deg/s/sqrt(s) (:data:`SEED_DRIFT_WALK`). ``BALANCE_SEEDS``
+- ``balancing``: the robot released upright and balanced by the LQR on the report-tuned Kalman
+  filter, with the report's accelerometer noise (the IMU defaults) and a gyro bias that drifts as
+  the report's tuning assumes: ``Q_gyro`` is the variance rate of the bias, so its random walk
+  density is ``sqrt(Q_gyro)`` = 0.1 deg/s/sqrt(s) (:data:`REPORT_DRIFT_WALK`). ``BALANCE_SEEDS``
   runs, each with its own noise and drift.
 
 In each run every estimator is replayed over the *same* raw IMU samples (``/imu/data_raw`` as
@@ -19,7 +19,7 @@ estimator equals the loop's ``/tilt`` (checked: ``replay_equals_loop``). Beside 
 the accelerometer-only angle ``atan2(-ax, az)`` of each sample and the gyro-integrated angle
 (started like the filters from the start-up samples: angle from their mean specific force,
 bias = their mean rate, then ``theta += (rate - bias) dt``). Both filters at their stated
-tunings: the Kalman filter the seed's, the complementary filter the time constant of the same
+tunings: the Kalman filter the report's, the complementary filter the time constant of the same
 bandwidth (``bb_kalman.complementary.DEFAULT_TIME_CONSTANT``).
 
 Errors are taken over two windows: from the release on (the sim holds the body until the
@@ -54,9 +54,9 @@ BALANCE_DURATION = 60.0  # s
 BALANCE_SEEDS = (0, 1, 2, 3, 4)
 STEADY_FROM = 5.0        # s: the steady window starts here
 SEED = 0
-SEED_DRIFT_WALK = math.radians(math.sqrt(0.01))
-"""rad/s/sqrt(s): the bias random walk the seed's Q_gyro = 0.01 (deg/s)^2/s stands for."""
-SWEEP_WALKS = (1.0e-4, SEED_DRIFT_WALK, 3.0e-3, 1.0e-2)   # rad/s/sqrt(s); 1e-4 = IMU default
+REPORT_DRIFT_WALK = math.radians(math.sqrt(0.01))
+"""rad/s/sqrt(s): the bias random walk the report's Q_gyro = 0.01 (deg/s)^2/s stands for."""
+SWEEP_WALKS = (1.0e-4, REPORT_DRIFT_WALK, 3.0e-3, 1.0e-2)   # rad/s/sqrt(s); 1e-4 = IMU default
 SWEEP_SEEDS = (0, 1, 2)
 LOOP_ESTIMATOR = ('kalman', {})
 FILTERS = ('kalman', 'complementary', 'model')
@@ -215,8 +215,8 @@ def rig_config(duration: float = RIG_DURATION, seed: int = SEED):
 
 
 def balance_config(duration: float = BALANCE_DURATION, seed: int = SEED,
-                   walk: float = SEED_DRIFT_WALK, estimator: str = LOOP_ESTIMATOR[0]):
-    """The balancing-upright scenario (``estimator`` in the loop; default the seed's filter)."""
+                   walk: float = REPORT_DRIFT_WALK, estimator: str = LOOP_ESTIMATOR[0]):
+    """The balancing-upright scenario (``estimator`` in the loop; default the report's filter)."""
     from bb_bringup import batch
     params = LOOP_ESTIMATOR[1] if estimator == LOOP_ESTIMATOR[0] else {}
     return batch.BatchConfig(duration=duration, initial_tilt=BALANCE_TILT, seed=seed,
@@ -381,7 +381,7 @@ def report_targets(res: dict) -> str:
 def run(rig_duration: float = RIG_DURATION, balance_duration: float = BALANCE_DURATION,
         seeds=BALANCE_SEEDS, sweep_walks=SWEEP_WALKS, sweep_seeds=SWEEP_SEEDS,
         targets: dict | None = None, progress=print) -> dict:
-    """The evidence (replays over the seed filter's loop) and, unless ``targets`` is None, the
+    """The evidence (replays over the report's filter's loop) and, unless ``targets`` is None, the
     targets of :func:`run_targets` (its keyword arguments)."""
     scenarios = {}
     progress(f'  rig square wave +-{RIG_AMPLITUDE} rad, period {RIG_PERIOD} s, '
@@ -389,7 +389,7 @@ def run(rig_duration: float = RIG_DURATION, balance_duration: float = BALANCE_DU
     scenarios['rig square'] = run_scenario(rig_config(rig_duration), filters=RIG_FILTERS)
     steady_from = min(STEADY_FROM, 0.5 * balance_duration)
     progress(f'  balancing (LQR on the Kalman filter) released upright, gyro bias walk '
-             f'{SEED_DRIFT_WALK:.3g} rad/s/sqrt(s), {balance_duration} s, seeds {list(seeds)} ...')
+             f'{REPORT_DRIFT_WALK:.3g} rad/s/sqrt(s), {balance_duration} s, seeds {list(seeds)} ...')
     scenarios['balancing'] = [run_scenario(balance_config(balance_duration, s), steady_from)
                               for s in seeds]
     sweep = []
