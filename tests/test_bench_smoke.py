@@ -96,7 +96,7 @@ def test_control_smoke():
     res = bench.run_control(quick=True, progress=_quiet)
     # the full-voltage bound: between the small-angle and the lying-down extremes
     assert 0.1 < res['bound_bang_bang'] < math.pi / 2, res['bound_bang_bang']
-    assert set(res['results']) == {('lqr', 'ideal', 'kalman'), ('lqr', 'seed', 'kalman')}
+    assert set(res['results']) == {('lqr', 'ideal', 'kalman'), ('lqr', 'report', 'kalman')}
     for key, r in res['results'].items():
         for name in ('settle_time', 'max_tilt_default', 'max_tilt_rearm_wide', 'max_push',
                      'steady_rms_tilt', 'steady_rms_duty'):
