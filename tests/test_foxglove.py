@@ -7,6 +7,7 @@ import bisect
 import json
 import math
 import os
+import re
 import socket
 import statistics
 import struct
@@ -112,6 +113,175 @@ def test_layout_plots_tilt_duty_travel_and_mode_from_served_topics():
     assert {'Plot', '3D'} <= kinds, kinds
 
 
+# A layout is Foxglove's layout JSON (what *Import from file* reads): ``configById`` maps panel
+# ids ``<Kind>!<id>`` to their configs, ``layout`` is the panel tree (a panel id, or a split
+# ``{direction: row|column, first, second, splitPercentage}``). Each panel names data by
+# message paths: ``/topic.field.field[i]``.
+PANEL_PATHS = {   # panel kind -> its message paths (and what a path must end in)
+    'Plot': lambda c: [(p['value'], 'number') for p in c.get('paths', [])],
+    'StateTransitions': lambda c: [(p['value'], 'primitive') for p in c.get('paths', [])],
+    'RawMessages': lambda c: [(c['topicPath'], 'any')],
+    '3D': lambda c: [(t, 'topic') for t in c.get('topics', {})],
+}
+_PRIMITIVE_NUMBERS = {'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
+                      'int32', 'uint32', 'int64', 'uint64', 'bool'}
+_PATH = re.compile(r'^(/[A-Za-z0-9_/]+)((?:\.[A-Za-z_][A-Za-z0-9_]*(?:\[\d+\])?)*)$')
+
+
+def _ros2msg_fields(definition: str, root: str) -> dict:
+    """{'pkg/Name': {field: (type, is_array)}} of a full ros2msg definition (rosbag2's text)."""
+    blocks = definition.split('=' * 80 + '\n')
+    types = {}
+    for i, block in enumerate(blocks):
+        lines = block.splitlines()
+        name = root if i == 0 else lines.pop(0).removeprefix('MSG: ')
+        pkg = name.split('/')[0]
+        fields = {}
+        for line in lines:
+            words = line.split('#')[0].split()
+            if len(words) < 2 or '=' in ''.join(words[1:]):
+                continue   # blank, comment or constant
+            base = words[0].split('[')[0].split('<=')[0]
+            if base not in _PRIMITIVE_NUMBERS | {'string', 'wstring'} and '/' not in base:
+                base = f'{pkg}/{base}'
+            fields[words[1]] = (base, '[' in words[0])
+        types[name] = fields
+    return types
+
+
+def _resolve(path: str, wanted: str, channels: dict) -> str | None:
+    """Why ``path`` names nothing the channels carry (None if it resolves)."""
+    m = _PATH.match(path)
+    if not m:
+        return f'{path!r}: not a message path /topic.field[i]...'
+    topic, rest = m.group(1), m.group(2)
+    if topic not in channels:
+        return f'{path!r}: no channel {topic}'
+    steps = [s for s in rest.split('.') if s]
+    if wanted == 'topic' or (wanted == 'any' and not steps):
+        return None
+    encoding, schema = channels[topic]
+    leaf = None
+    if encoding == 'ros2msg':
+        root = schema['name'].replace('/msg/', '/')
+        types, current = _ros2msg_fields(schema['text'], root), root
+        for step in steps:
+            name, _, index = step.partition('[')
+            if current not in types or name not in types[current]:
+                return f'{path!r}: {current} has no field {name!r}'
+            current, is_array = types[current][name]
+            if bool(index) != is_array:
+                return f'{path!r}: {name} is {"" if is_array else "not "}an array'
+        leaf = current if current not in types else 'message'
+    elif encoding == 'jsonschema':
+        node = schema
+        for step in steps:
+            if '[' in step or step not in node.get('properties', {}):
+                return f'{path!r}: the JSON schema of {topic} has no {step!r}'
+            node = node['properties'][step]
+        kinds = node.get('type')
+        kinds = set(kinds if isinstance(kinds, list) else [kinds]) - {'null'}
+        leaf = ('float64' if kinds <= {'number', 'integer'} else 'bool' if kinds == {'boolean'}
+                else 'string' if kinds == {'string'} else 'message')
+    else:
+        return f'{path!r}: {topic} is a {schema} channel, whose fields this test does not know'
+    if wanted == 'number' and leaf not in _PRIMITIVE_NUMBERS:
+        return f'{path!r}: a plot needs a number, this is {leaf}'
+    if wanted == 'primitive' and leaf == 'message':
+        return f'{path!r}: ends in a message, not a value'
+    return None
+
+
+def _tree_leaves(node) -> list:
+    if isinstance(node, str):
+        return [node]
+    assert node['direction'] in ('row', 'column'), node
+    assert 0 < node.get('splitPercentage', 50) < 100, node
+    return _tree_leaves(node['first']) + _tree_leaves(node['second'])
+
+
+def layout_problems(layout: dict, channels: dict) -> list[str]:
+    """Everything in a layout that names no served channel or field. ``channels``: {topic:
+    ('ros2msg', {'name': 'pkg/msg/Name', 'text': full definition}) | ('jsonschema', schema) |
+    ('foxglove', schema name)}."""
+    problems = []
+    leaves = _tree_leaves(layout['layout'])
+    if sorted(leaves) != sorted(layout['configById']):
+        problems.append(f'the tree shows {sorted(leaves)}, the configs are '
+                        f'{sorted(layout["configById"])}')
+    for panel_id, config in layout['configById'].items():
+        kind, sep, _ = panel_id.partition('!')
+        if not sep or kind not in PANEL_PATHS:
+            problems.append(f'{panel_id}: not a <Kind>!<id> of a panel this test checks')
+            continue
+        for path, wanted in PANEL_PATHS[kind](config):
+            why = _resolve(path, wanted, channels)
+            if why:
+                problems.append(f'{panel_id}: {why}')
+    frames = {'world'} | {t.child for t in live_view.robot_transforms(load_robot_params(), 0, 0, 0)}
+    for panel_id, config in layout['configById'].items():
+        if panel_id.startswith('3D!'):
+            for frame in [config.get('followTf')] + [
+                    layer.get('frameId') for layer in config.get('layers', {}).values()]:
+                if frame is not None and frame not in frames:
+                    problems.append(f'{panel_id}: frame {frame!r} is not one of {sorted(frames)}')
+    return problems
+
+
+def documented_topics() -> dict:
+    """{topic: 'pkg/msg/Name'} of docs/interfaces.md's topic tables."""
+    found = {}
+    with open(os.path.join(ROOT, 'docs', 'interfaces.md'), encoding='utf-8') as f:
+        for line in f:
+            cells = [c.strip() for c in line.split('|')]
+            if len(cells) > 3 and re.fullmatch(r'[a-z_]+/[A-Za-z0-9]+', cells[2]):
+                for topic in re.findall(r'`(/[A-Za-z0-9_/]+)`', cells[1]):
+                    found[topic] = cells[2].replace('/', '/msg/')
+    return found
+
+
+def served_channels() -> dict:
+    """What the bridge serves for the documented graph: each topic's ros2msg definition, and
+    its own channels (bb_bringup.foxglove_bridge)."""
+    from bb_bringup import foxglove_bridge as fb
+    channels = {topic: ('ros2msg', {'name': t, 'text': full_definition(t)})
+                for topic, t in documented_topics().items()}
+    channels[fb.ROBOT_DESCRIPTION] = ('ros2msg', {'name': 'std_msgs/msg/String',
+                                                  'text': full_definition('std_msgs/msg/String')})
+    channels.update({t: ('jsonschema', schema) for t, schema in fb.JSON_SCHEMAS.items()})
+    channels.update({t: ('foxglove', name) for t, name in fb.FOXGLOVE_SCHEMAS.items()})
+    return channels
+
+
+def test_every_layout_path_names_a_served_topic_and_field():
+    with open(LAYOUT, encoding='utf-8') as f:
+        layout = json.load(f)
+    channels = served_channels()
+    assert {'/sim/tilt', '/tilt', '/wheel_pwm', '/imu/data_raw'} <= set(channels), channels
+    assert layout_problems(layout, channels) == []
+
+
+def test_the_layout_check_catches_renames_and_wrong_fields():
+    with open(LAYOUT, encoding='utf-8') as f:
+        text = f.read()
+    channels = served_channels()
+    for old, new, expected in (
+            ('"/tilt.data"', '"/tilt_estimate.data"', 'no channel /tilt_estimate'),
+            ('"/wheel_pwm.data[0]"', '"/wheel_pwm.data"', 'data is an array'),
+            ('"/sim/tilt.data"', '"/sim/tilt.value"', "has no field 'value'"),
+            ('"/live/wheel_travel.truth"', '"/live/wheel_travel.true"', "has no 'true'"),
+            ('"/wheel_pwm.data[1]"', '"/wheel_pwm.layout"', 'a plot needs a number'),
+            ('"followTf": "base_link"', '"followTf": "body"', "frame 'body'"),
+            ('"Plot!duty"', '"Plot!dutyX"', 'the tree shows')):
+        assert text.count(old) >= 1, old
+        problems = layout_problems(json.loads(text.replace(old, new, 1)), channels)
+        assert any(expected in p for p in problems), (old, new, problems)
+    renamed = dict(channels)
+    renamed['/live/controller_status'] = renamed.pop('/live/controller')
+    problems = layout_problems(json.loads(text), renamed)
+    assert any('no channel /live/controller' in p for p in problems), problems
+
+
 def test_foxglove_option_adds_a_supervised_bridge_before_the_sim(tmp_path):
     opts = balance.Options(foxglove=9001).validate()
     specs = balance.node_specs(opts, str(tmp_path / 'params.yaml'))
@@ -158,6 +328,11 @@ def test_a_websocket_client_decodes_tilt_against_the_true_tilt(ros_domain, tmp_p
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import Float64
 
+    with open(LAYOUT, encoding='utf-8') as f:
+        layout = json.load(f)
+    layout_topics = {path.split('.', 1)[0] for panel_id, config in layout['configById'].items()
+                     for path, _ in PANEL_PATHS[panel_id.split('!')[0]](config)}
+    assert {'/live/tf', '/live/robot', '/wheel_pwm'} <= layout_topics, layout_topics
     port = _free_port()
     cmd = bbt.python_command(os.path.join(ROOT, 'scripts', 'balance.py'), '--duration', '12', '--lockstep',
                              '--initial-tilt', '0.15', '--foxglove', str(port),
@@ -168,7 +343,8 @@ def test_a_websocket_client_decodes_tilt_against_the_true_tilt(ros_domain, tmp_p
             channels, subscribed = {}, {}
             samples = {'/tilt': [], '/sim/tilt': []}
             deadline = time.monotonic() + 90
-            while min(len(v) for v in samples.values()) < 400:
+            advertised = set()
+            while min(len(v) for v in samples.values()) < 400 or not layout_topics <= advertised:
                 assert time.monotonic() < deadline, (
                     f'samples {[(k, len(v)) for k, v in samples.items()]}, channels '
                     f'{sorted(c["topic"] for c in channels.values())}\n{proc.output()[-2000:]}')
@@ -179,6 +355,7 @@ def test_a_websocket_client_decodes_tilt_against_the_true_tilt(ros_domain, tmp_p
                         continue
                     for ch in msg['channels']:
                         channels[ch['id']] = ch
+                        advertised.add(ch['topic'])
                         if ch['topic'] in samples and ch['id'] not in subscribed:
                             subscribed[ch['id']] = ch['topic']
                             ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
@@ -200,6 +377,17 @@ def test_a_websocket_client_decodes_tilt_against_the_true_tilt(ros_domain, tmp_p
                           ('/live/robot', 'foxglove.SceneUpdate'),
                           ('/robot_description', 'std_msgs/msg/String')):
         assert topics[topic]['schemaName'] == schema, topics.get(topic)
+
+    # The layout against what the running graph's bridge advertised (not the docs).
+    served = {}
+    for topic, ch in topics.items():
+        if ch['schemaEncoding'] == 'ros2msg':
+            served[topic] = ('ros2msg', {'name': ch['schemaName'], 'text': ch['schema']})
+        elif ch['schemaEncoding'] == 'jsonschema':
+            served[topic] = ('jsonschema', json.loads(ch['schema']))
+        else:
+            served[topic] = ('foxglove', ch['schemaName'])
+    assert layout_problems(layout, served) == []
 
     # Each estimate against the truth nearest in (sim) log time.
     truth = sorted(samples['/sim/tilt'])

@@ -52,6 +52,10 @@ DISCOVERY_PERIOD = 1.0   # s (wall clock)
 VIEW_RATE = 50.0         # transforms per second of sim time, at most
 STATIC_PERIOD = 1.0      # s (wall clock): the scene and the URDF again
 ROBOT_DESCRIPTION = '/robot_description'
+# The channels the bridge adds (what docs/foxglove/balancebot.json draws beside the topics).
+TF_TOPIC, SCENE_TOPIC = '/live/tf', '/live/robot'
+TRAVEL_TOPIC, ACCEL_TOPIC, CONTROLLER_TOPIC = ('/live/wheel_travel', '/live/accel_tilt',
+                                               '/live/controller')
 # Best effort, keep last 10: matches every publisher (reliable or not, volatile or latched).
 BRIDGE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                         reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -64,6 +68,9 @@ _ACCEL_SCHEMA = {'type': 'object', 'properties': {
 _CONTROLLER_SCHEMA = {'type': 'object', 'properties': {
     'mode': {'type': 'string'}, 'armed': {'type': 'boolean'}, 'fallen': {'type': 'boolean'},
     'saturated': {'type': 'boolean'}, 'motors_cut': {'type': 'boolean'}}}
+JSON_SCHEMAS = {TRAVEL_TOPIC: _TRAVEL_SCHEMA, ACCEL_TOPIC: _ACCEL_SCHEMA,
+                CONTROLLER_TOPIC: _CONTROLLER_SCHEMA}
+FOXGLOVE_SCHEMAS = {TF_TOPIC: 'foxglove.FrameTransforms', SCENE_TOPIC: 'foxglove.SceneUpdate'}
 
 
 def ros2msg_schema(type_name: str) -> foxglove.Schema:
@@ -142,17 +149,14 @@ class FoxgloveBridge(Node):
         self._channels: dict[str, foxglove.Channel] = {}
         self._bridged: dict[str, object] = {}
         self._skipped: set[str] = set()
-        self.tf_channel = FrameTransformsChannel('/live/tf', context=self.fox)
-        self.scene_channel = SceneUpdateChannel('/live/robot', context=self.fox)
+        self.tf_channel = FrameTransformsChannel(TF_TOPIC, context=self.fox)
+        self.scene_channel = SceneUpdateChannel(SCENE_TOPIC, context=self.fox)
         self.urdf_channel = foxglove.Channel(ROBOT_DESCRIPTION, message_encoding='cdr',
                                              schema=ros2msg_schema('std_msgs/msg/String'),
                                              context=self.fox)
-        self.travel_channel = foxglove.Channel('/live/wheel_travel', schema=_TRAVEL_SCHEMA,
-                                               context=self.fox)
-        self.accel_channel = foxglove.Channel('/live/accel_tilt', schema=_ACCEL_SCHEMA,
-                                              context=self.fox)
-        self.controller_channel = foxglove.Channel('/live/controller', schema=_CONTROLLER_SCHEMA,
-                                                   context=self.fox)
+        self.travel_channel, self.accel_channel, self.controller_channel = (
+            foxglove.Channel(topic, schema=JSON_SCHEMAS[topic], context=self.fox)
+            for topic in (TRAVEL_TOPIC, ACCEL_TOPIC, CONTROLLER_TOPIC))
         urdf = String()
         urdf.data = robot_urdf(self.robot)
         self._urdf_cdr = serialize_message(urdf)
