@@ -71,6 +71,17 @@ def test_every_workspace_package_a_package_imports_is_declared(pkg):
     assert imported <= declared, f'{pkg} imports {sorted(imported - declared)} without declaring it'
 
 
+def test_the_ros2_tool_imports_no_workspace_package():
+    """tools/bb_ros2cli is the home of msgdefs and bagfile, which bb_bringup imports; it must
+    not import the workspace back (the ros2 command works without the workspace)."""
+    tool = os.path.join(ROOT, 'tools', 'bb_ros2cli', 'bb_ros2cli')
+    found = subprocess.run(['grep', '-rnE', r'^\s*(from|import) bb_[a-z0-9_]+', tool],
+                           capture_output=True, text=True).stdout
+    imported = {re.search(r'(?:from|import) (bb_[a-z0-9_]+)', line).group(1): line
+                for line in found.splitlines()}
+    assert os.path.isdir(tool) and not set(imported) & set(PACKAGES), imported
+
+
 def test_env_script_keeps_discovery_on_localhost_unless_chosen():
     script = os.path.join(ROOT, 'scripts', 'env.sh')
     env = {k: v for k, v in os.environ.items() if k != 'ROS_AUTOMATIC_DISCOVERY_RANGE'}
