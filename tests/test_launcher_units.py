@@ -298,3 +298,28 @@ def test_record_path_rule_and_what_is_never_overwritten(tmp_path):
     with pytest.raises(balance.UsageError, match='not a bag'):
         balance.Options(record=str(tmp_path / 'mine')).validate()
     assert (tmp_path / 'mine' / 'notes.txt').read_text() == 'keep'
+    from bb_bringup.launcher import robot   # the real robot's launcher: the same rule
+    with pytest.raises(robot.UsageError, match='not a bag'):
+        robot.Options(record=str(tmp_path / 'mine')).validate()
+    assert robot.Options(record=str(tmp_path / 'run.mcap')).validate().record
+
+
+def test_both_launchers_share_the_terminal_pieces():
+    """balance.py and robot.py stop on the same flag and show the same progress line."""
+    import signal
+
+    from bb_bringup.launcher import robot, terminal
+    assert balance.StopFlag is terminal.StopFlag and balance.Progress is terminal.Progress
+    assert robot.StopFlag is terminal.StopFlag and robot.catch_signals is terminal.catch_signals
+    flag = terminal.StopFlag()
+    with terminal.catch_signals(flag):
+        assert signal.getsignal(signal.SIGTERM) is flag
+        flag(signal.SIGTERM, None)
+        assert flag.signum == signal.SIGTERM
+        with pytest.raises(KeyboardInterrupt):   # Ctrl-C after a stop request
+            flag(signal.SIGINT, None)
+    assert signal.getsignal(signal.SIGTERM) is not flag
+    line = terminal.Progress(False, 10.0).line(2.5, math.radians(1.5), 'lqr')
+    assert line == '  t =   2.50 / 10.00 s   tilt  +1.50 deg   mode lqr '
+    open_ended = terminal.Progress(False, math.inf).line(2.5, None, 'pid', held='ARMED: let go')
+    assert open_ended == '  t =   2.50 s   tilt n/a   mode pid    ARMED: let go'

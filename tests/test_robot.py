@@ -143,7 +143,13 @@ def test_a_node_that_cannot_open_its_device_ends_the_run_naming_it(ros_domain, t
                          ('encoders', 'GPIO 5')):
         if node in failed:
             assert device in failed[node], r.summary
-    assert os.path.getsize(tmp_path / 'run.mcap') > 0
+    # the bag folder balance.py --record writes (same recorder), readable as rosbag2's
+    assert r.recording == str(tmp_path / 'run')
+    assert sorted(os.listdir(tmp_path / 'run')) == ['metadata.yaml', 'run.mcap']
+    from rosbags.rosbag2 import Reader
+    with Reader(tmp_path / 'run') as bag:
+        topics = {c.topic for c in bag.connections}
+    assert '/wheel_pwm' in topics, topics   # the launcher's own zero commands at the end
 
 
 @pytest.mark.skipif(os.path.exists('/dev/i2c-1'), reason='this machine has an I2C bus 1')

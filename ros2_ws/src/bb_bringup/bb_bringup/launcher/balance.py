@@ -28,13 +28,13 @@ import shutil
 import signal
 import sys
 import tempfile
-import threading
 import time
 from dataclasses import dataclass, field
 
 from bb_bringup.launcher import hardware as hardware_mod
 from bb_bringup.launcher import summary as summary_mod
 from bb_bringup.launcher.processes import NodeGraph, NodeSpec, find_executable
+from bb_bringup.launcher.terminal import Progress, StopFlag, catch_signals
 
 NODE_TOPICS = {'/imu/data_raw': 1, '/joint_states': 1, '/tilt': 1, '/imu/data': 1,
                '/wheel_pwm': 2}   # publishers the monitor must be matched with (own pwm too)
@@ -430,68 +430,6 @@ def choose_domain(opts: Options) -> int:
     if os.environ.get('ROS_DOMAIN_ID', '').strip().isdigit():
         return int(os.environ['ROS_DOMAIN_ID'])
     return DEFAULT_DOMAIN_ID
-
-
-# -- signals ------------------------------------------------------------------------------
-def _signal_name(signum: int) -> str:
-    try:
-        return signal.Signals(signum).name
-    except ValueError:
-        return f'signal {signum}'
-
-
-class StopFlag:
-    """Set by SIGINT/SIGTERM while a run is going (handlers restored afterwards)."""
-
-    def __init__(self):
-        self.signum = None
-
-    def __call__(self, signum, frame):
-        if self.signum is not None and signum == signal.SIGINT:
-            raise KeyboardInterrupt   # a second Ctrl-C: stop waiting politely
-        self.signum = signum
-
-
-@contextlib.contextmanager
-def catch_signals(flag: StopFlag):
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = {s: signal.signal(s, flag) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
-# -- progress -------------------------------------------------------------------------------
-class Progress:
-    """One updating line: sim time, tilt, mode (at most 5 updates per second)."""
-
-    def __init__(self, enabled: bool, duration: float):
-        self.enabled = enabled
-        self.duration = duration
-        self._last = 0.0
-        self._shown = False
-
-    def update(self, sim_time: float, tilt, mode: str, force: bool = False,
-               held: str | None = None) -> None:
-        now = time.monotonic()
-        if not self.enabled or (not force and now - self._last < 0.2):
-            return
-        self._last = now
-        tilt_text = 'n/a' if tilt is None else f'{math.degrees(tilt):+6.2f} deg'
-        extra = f'   {held}' if held else ''
-        sys.stdout.write(f'\r  t = {sim_time:6.2f} / {self.duration:.2f} s   '
-                         f'tilt {tilt_text}   mode {mode:<4}{extra}\x1b[K')
-        sys.stdout.flush()
-        self._shown = True
-
-    def close(self) -> None:
-        if self._shown:
-            sys.stdout.write('\n')
-            sys.stdout.flush()
 
 
 def _released_at(monitor):

@@ -43,6 +43,7 @@ from bb_bringup.launcher import balance
 from bb_bringup.launcher import hardware as hardware_mod
 from bb_bringup.launcher import summary as summary_mod
 from bb_bringup.launcher.processes import NodeGraph, NodeSpec, find_executable
+from bb_bringup.launcher.terminal import Progress, StopFlag, catch_signals
 
 DURATION = 0.0               # s: 0 = until Ctrl-C
 FALL_ANGLE = balance.FALL_ANGLE
@@ -105,6 +106,11 @@ class Options:
         self.params_files = [os.path.abspath(f) for f in self.params_files]
         for path in self.params_files:
             balance.check_params_file(path)
+        if self.record:
+            from bb_bringup.launcher.recorder import refusal
+            reason = refusal(self.record)
+            if reason:
+                raise UsageError(f'--record: {reason}')
         for node, values in self.params.items():
             if node == 'balance_controller' and 'fall_angle' in values:
                 raise UsageError('balance_controller fall_angle is set by --fall-angle')
@@ -176,18 +182,21 @@ class _RobotRun:
         self.own_log_dir = opts.log_dir is None
         self.log_dir = opts.log_dir or tempfile.mkdtemp(prefix='balancebot-robot-')
         os.makedirs(self.log_dir, exist_ok=True)
-        self.recording = opts.record or (os.path.join(self.log_dir, 'robot.mcap')
-                                         if opts.plot else None)
+        from bb_bringup.launcher.recorder import bag_location
+        # --record as balance.py's: out/robot.mcap is the bag folder out/robot/
+        self.record = opts.record or (os.path.join(self.log_dir, 'robot.mcap')
+                                      if opts.plot else None)
+        self.recording = bag_location(self.record)[0] if self.record else None
         for path in (self.recording, opts.plot, opts.summary_json):
             if path and os.path.dirname(os.path.abspath(path)):
                 os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        self.flag = balance.StopFlag()
+        self.flag = StopFlag()
         self.failures, self.warnings = [], []
         self.ended_by = 'start'
         self.t0 = None
         self.armed_at = self.fell_at = None
         show = opts.progress if opts.progress is not None else sys.stdout.isatty()
-        self.progress = balance.Progress(show and not opts.quiet, opts.duration or math.inf)
+        self.progress = Progress(show and not opts.quiet, opts.duration or math.inf)
 
     def specs(self, params_file: str) -> list[NodeSpec]:
         base = ['--params-file', balance.robot_yaml(),
@@ -213,14 +222,13 @@ class _RobotRun:
         from rclpy.signals import SignalHandlerOptions
 
         from bb_bringup.launcher.monitor import Monitor
-        from bb_bringup.launcher.recorder import McapRecorder
+        from bb_bringup.launcher.recorder import open_bag
         opts = self.opts
         params = {node: dict(v) for node, v in opts.params.items()}
         params.setdefault('balance_controller', {})['fall_angle'] = float(opts.fall_angle)
         with contextlib.ExitStack() as stack:
-            stack.enter_context(balance.catch_signals(self.flag))
-            recorder = (stack.enter_context(McapRecorder(self.recording)) if self.recording
-                        else None)
+            stack.enter_context(catch_signals(self.flag))
+            recorder = stack.enter_context(open_bag(self.record)) if self.record else None
             ctx = Context()
             rclpy.init(context=ctx, domain_id=self.domain_id,
                        signal_handler_options=SignalHandlerOptions.NO)
@@ -364,7 +372,7 @@ class _RobotRun:
         opts = self.opts
         figures = self.figures()
         plot = None
-        if opts.plot and self.recording and os.path.isfile(self.recording):
+        if opts.plot and self.recording and os.path.isdir(self.recording):
             try:
                 from bb_bringup.launcher import plot as plot_mod
                 plot_mod.run(self.recording, opts.plot, title='robot: '
@@ -430,7 +438,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--fall-angle', type=float, default=FALL_ANGLE, metavar='RAD',
                    help=f'estimated tilt taken as a fall, rad (default {FALL_ANGLE}); the run '
                         f'ends {FALL_GRACE:g} s after it')
-    p.add_argument('--record', metavar='FILE.mcap', help='record every topic to MCAP')
+    p.add_argument('--record', metavar='FILE.mcap',
+                   help='record every topic to a rosbag2 bag folder (MCAP), as balance.py: '
+                        'out/robot.mcap writes out/robot/robot.mcap and out/robot/metadata.yaml')
     p.add_argument('--plot', metavar='FILE.png', help='plot the run to a PNG at the end')
     p.add_argument('--summary-json', metavar='FILE', help='write the figures as JSON')
     p.add_argument('--param', dest='param_overrides', action='append', default=[],
