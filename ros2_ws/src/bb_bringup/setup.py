@@ -22,5 +22,6 @@ setup(
     tests_require=['pytest'],
     entry_points={'console_scripts': [
         'foxglove_bridge = bb_bringup.foxglove_bridge:main',
+        'component_container = bb_bringup.container:main',
     ]},
 )

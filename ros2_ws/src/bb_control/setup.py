@@ -25,5 +25,10 @@ setup(
             'lqr_node = bb_control.controller_node:main_lqr',
             'pid_node = bb_control.controller_node:main_pid',
         ],
+        # The same nodes as components, by executable name (bb_bringup.container).
+        'bb_components': [
+            'lqr_node = bb_control.controller_node:lqr_component',
+            'pid_node = bb_control.controller_node:pid_component',
+        ],
     },
 )

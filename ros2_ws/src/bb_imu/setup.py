@@ -25,5 +25,10 @@ setup(
             'imu_node = bb_imu.imu_node:main',
             'encoder_node = bb_imu.encoder_node:main',
         ],
+        # The same nodes as components, by executable name (bb_bringup.container).
+        'bb_components': [
+            'imu_node = bb_imu.imu_node:ImuNode',
+            'encoder_node = bb_imu.encoder_node:EncoderNode',
+        ],
     },
 )

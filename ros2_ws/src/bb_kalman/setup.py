@@ -26,5 +26,11 @@ setup(
             'complementary_node = bb_kalman.complementary_node:main',
             'model_kalman_node = bb_kalman.model_kalman_node:main',
         ],
+        # The same nodes as components, by executable name (bb_bringup.container).
+        'bb_components': [
+            'kalman_node = bb_kalman.kalman_node:KalmanNode',
+            'complementary_node = bb_kalman.complementary_node:ComplementaryNode',
+            'model_kalman_node = bb_kalman.model_kalman_node:ModelKalmanNode',
+        ],
     },
 )

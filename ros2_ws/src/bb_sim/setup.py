@@ -24,5 +24,9 @@ setup(
         'console_scripts': [
             'sim_node = bb_sim.sim_node:main',
         ],
+        # The same nodes as components, by executable name (bb_bringup.container).
+        'bb_components': [
+            'sim_node = bb_sim.sim_node:SimNode',
+        ],
     },
 )

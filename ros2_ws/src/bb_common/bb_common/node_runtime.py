@@ -80,21 +80,34 @@ def spin(node, executor=None, poll: float = POLL) -> None:
 
     The timeout keeps the EventsExecutor from busy-looping and bounds the reaction to a stop.
     """
-    executor = executor or make_executor(node.context)
-    executor.add_node(node)
+    spin_nodes([node], executor, poll)
+
+
+def spin_nodes(nodes, executor=None, poll: float = POLL) -> None:
+    """:func:`spin` for several nodes of one context with one executor (a component
+    container): an exception raised in a callback ends the spin and propagates."""
+    executor = executor or make_executor(nodes[0].context)
+    for node in nodes:
+        executor.add_node(node)
     try:
-        while node.context.ok() and not _stop.is_set():
+        while nodes[0].context.ok() and not _stop.is_set():
             executor.spin_once(timeout_sec=poll)
     finally:
-        executor.remove_node(node)
+        for node in nodes:
+            executor.remove_node(node)
         executor.shutdown()
+
+
+def stop_on_signals() -> None:
+    """SIGINT and SIGTERM end :func:`spin` quietly (see module docstring)."""
+    _stop.clear()
+    signal.signal(signal.SIGINT, _request_stop)
+    signal.signal(signal.SIGTERM, _request_stop)
 
 
 def run_node(factory: Callable[..., object], args=None, **kwargs) -> int:
     """Init rclpy, build ``factory(**kwargs)``, spin it, and always shut down cleanly."""
-    _stop.clear()
-    signal.signal(signal.SIGINT, _request_stop)
-    signal.signal(signal.SIGTERM, _request_stop)
+    stop_on_signals()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     status = 0

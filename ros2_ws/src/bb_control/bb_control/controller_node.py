@@ -655,13 +655,23 @@ class BalanceControllerNode(Node):
         self.diag_pub.publish(msg)
 
 
+def lqr_component(**kwargs) -> BalanceControllerNode:
+    """The node of ``lqr_node`` (a component: bb_bringup.container builds it by this name)."""
+    return BalanceControllerNode(mode='lqr', **kwargs)
+
+
+def pid_component(**kwargs) -> BalanceControllerNode:
+    """The node of ``pid_node`` (a component, as :func:`lqr_component`)."""
+    return BalanceControllerNode(mode='pid', **kwargs)
+
+
 def main_lqr(args=None):
     """``ros2 run bb_control lqr_node``: the controller starting in mode lqr."""
     import sys
-    sys.exit(run_node(BalanceControllerNode, args, mode='lqr'))
+    sys.exit(run_node(lqr_component, args))
 
 
 def main_pid(args=None):
     """``ros2 run bb_control pid_node``: the controller starting in mode pid."""
     import sys
-    sys.exit(run_node(BalanceControllerNode, args, mode='pid'))
+    sys.exit(run_node(pid_component, args))
