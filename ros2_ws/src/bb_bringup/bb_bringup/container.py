@@ -7,8 +7,9 @@
 A COMPONENT is ``PKG/EXE``: the node that ``ros2 run PKG EXE`` runs, which each node package
 registers under that executable's name in the ``bb_components`` entry-point group of its
 ``setup.py`` (the node class, or a factory such as ``bb_control.controller_node:lqr_component``;
-rclcpp's ``rclcpp_components_register_node`` does the same for C++). ``module:attribute`` names
-any other node class or factory. Components are built in the order given (put the sim last).
+rclcpp's ``rclcpp_components_register_node`` does the same for C++). ``module:attribute`` (or
+``path/to/file.py:attribute``) names any other node class or factory. Components are built in
+the order given (put the sim last).
 
 Everything from ``--ros-args`` on is rclpy's global arguments, so every node gets its
 parameters exactly as the node of a ``ros2 run`` with the same arguments would: the sections of
@@ -29,7 +30,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import json
+import os
 import sys
 import traceback
 from importlib.metadata import entry_points
@@ -41,6 +44,7 @@ from rclpy.signals import SignalHandlerOptions
 from bb_common.node_runtime import EXIT_BAD_PARAMETER, make_executor, spin_nodes, stop_on_signals
 
 GROUP = 'bb_components'
+_RCLPY_DIR = os.path.dirname(rclpy.__file__)
 EXIT_NODE_FAILED = 1
 
 
@@ -48,13 +52,26 @@ def _normal(name: str) -> str:
     return name.replace('-', '_').lower()
 
 
+def _load_module(module: str):
+    """A module by name, or a Python file by path (``path/to/file.py``)."""
+    if not module.endswith('.py'):
+        return importlib.import_module(module)
+    spec = importlib.util.spec_from_file_location(
+        os.path.splitext(os.path.basename(module))[0], module)
+    if spec is None or spec.loader is None:
+        raise ImportError(f'cannot load {module}')
+    loaded = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(loaded)
+    return loaded
+
+
 def resolve(component: str):
     """The node class or factory of ``PKG/EXE`` (entry point) or ``module:attribute``."""
     if ':' in component:
-        module, _, attr = component.partition(':')
+        module, _, attr = component.rpartition(':')
         try:
-            return getattr(importlib.import_module(module), attr)
-        except (ImportError, AttributeError) as exc:
+            return getattr(_load_module(module), attr)
+        except (ImportError, AttributeError, OSError) as exc:
             raise LookupError(f'component {component!r}: {exc}') from None
     pkg, sep, exe = component.partition('/')
     if not sep or not pkg or not exe:
@@ -69,16 +86,24 @@ def resolve(component: str):
 
 
 def culprit(exc: BaseException, nodes) -> str | None:
-    """The name of the node whose code raised ``exc``: the outermost frame of its traceback
-    that runs a method of one of ``nodes`` (``self``) or a closure over one (``node``)."""
+    """The name of the node whose code raised ``exc``: in the frames below the executor (rclpy
+    and the spin loop left out), the outermost that runs a method of one of ``nodes``
+    (``self``) or a closure over one (``node``)."""
     by_id = {id(n): n for n in nodes}
+    frames = []
     tb = exc.__traceback__
     while tb is not None:
-        local = tb.tb_frame.f_locals
-        for key in ('self', 'node'):
-            if id(local.get(key)) in by_id:
-                return by_id[id(local[key])].get_name()
+        frame = tb.tb_frame
+        if frame.f_code is spin_nodes.__code__ or \
+                os.path.dirname(frame.f_code.co_filename).startswith(_RCLPY_DIR):
+            frames = []   # the executor's own frames and everything above them
+        else:
+            frames.append(frame)
         tb = tb.tb_next
+    for frame in frames:
+        for key in ('self', 'node'):
+            if id(frame.f_locals.get(key)) in by_id:
+                return by_id[id(frame.f_locals[key])].get_name()
     return None
 
 

@@ -85,6 +85,8 @@ SIM_STATUS_PERIOD = 0.1      # s of sim time between /sim/status (its counters f
 FOXGLOVE_PORT = 8765               # --foxglove without a port
 FOXGLOVE_ADDRESS = '127.0.0.1'
 NODE_NAMES = ('sim', 'imu', 'encoders', 'tilt_estimator', 'balance_controller')
+CONTAINER = 'container'      # --composed: the one process of every node (bb_bringup.container)
+CONTAINER_FAILURE = 'container_failure.json'   # in the log folder: the node that failed
 
 
 @dataclass
@@ -266,6 +268,8 @@ class Options:
     hardware: str | None = None                     # None (simulated sensors), 'emulated', 'real'
     foxglove: int | None = None                     # live view: Foxglove WebSocket port
     foxglove_address: str = FOXGLOVE_ADDRESS        # ... bound to this address only
+    composed: bool = False                          # every node in one process (container)
+    components: dict | None = None                  # composed: {node: 'module:attr'} instead
 
     def validate(self) -> 'Options':
         if self.controller not in CONTROLLERS:
@@ -276,6 +280,7 @@ class Options:
             raise UsageError('a real robot has no simulator: run scripts/robot.py')
         if self.hardware not in (None, *hardware_mod.MODES):
             raise UsageError(f'hardware must be one of {hardware_mod.MODES}')
+        self._validate_composed()
         if self.foxglove is not None and not 0 <= int(self.foxglove) <= 65535:
             raise UsageError(f'foxglove port must be in [0, 65535], got {self.foxglove}')
         self.initial_tilt = _check_finite('initial_tilt', self.initial_tilt, -1.5, 1.5)
@@ -322,6 +327,19 @@ class Options:
             if reason:
                 raise UsageError(f'--record: {reason}')
         return self
+
+    def _validate_composed(self) -> None:
+        if self.components and not self.composed:
+            raise UsageError('components replace nodes of the container: only with composed')
+        if not self.composed:
+            return
+        for what, given in (('--hardware', self.hardware), ('--kill', self.kills),
+                            ('commands', self.commands)):
+            if given:
+                raise UsageError(f'{what} needs one process per node: not with --composed')
+        unknown = set(self.components or {}) - set(NODE_NAMES)
+        if unknown:
+            raise UsageError(f'components: unknown nodes {sorted(unknown)}')
 
 
 # -- the graph ------------------------------------------------------------------------------
@@ -392,6 +410,28 @@ def node_specs(opts: Options, params_file: str) -> list[NodeSpec]:
         ('sim', ('bb_sim', 'sim_node')),
     ]
     table = hardware_mod.node_table(table, opts.hardware)
+    if opts.composed:
+        specs = [container_spec(opts, table, base, os.path.dirname(params_file))]
+    else:
+        specs = _process_specs(opts, table, base)
+    if opts.foxglove is not None:   # one more supervised process, started before the sim
+        specs.insert(-1, NodeSpec('foxglove_bridge', [
+            find_executable('bb_bringup', 'foxglove_bridge'), '--ros-args', *base,
+            '-p', f'port:={int(opts.foxglove)}', '-p', f'address:={opts.foxglove_address}']))
+    return specs
+
+
+def container_spec(opts: Options, table, base, log_dir: str) -> NodeSpec:
+    """--composed: every node of ``table`` in one component container, the sim last, with
+    the arguments each process would get (the container's failure file in the log folder)."""
+    components = [(opts.components or {}).get(name, f'{pkg}/{exe}') for name, (pkg, exe) in table]
+    return NodeSpec(CONTAINER, [find_executable('bb_bringup', 'component_container'),
+                                *components, '--failure-file',
+                                os.path.join(log_dir, CONTAINER_FAILURE), '--ros-args', *base])
+
+
+def _process_specs(opts: Options, table, base) -> list[NodeSpec]:
+    """One process per node, each as ``ros2 run`` starts it."""
     specs = []
     for name, (pkg, exe) in table:
         if opts.commands and name in opts.commands:
@@ -407,10 +447,6 @@ def node_specs(opts: Options, params_file: str) -> list[NodeSpec]:
             path = find_executable(pkg, exe)
         specs.append(NodeSpec(name, [path, '--ros-args', *base,
                                      *hardware_mod.node_arguments(name, opts.hardware)]))
-    if opts.foxglove is not None:   # one more supervised process, started before the sim
-        specs.insert(-1, NodeSpec('foxglove_bridge', [
-            find_executable('bb_bringup', 'foxglove_bridge'), '--ros-args', *base,
-            '-p', f'port:={int(opts.foxglove)}', '-p', f'address:={opts.foxglove_address}']))
     return specs
 
 
@@ -618,6 +654,8 @@ class _Launch:
             if any(f['node'] == p.name for f in self.failures):
                 continue
             code = p.poll()
+            if p.name == CONTAINER and self._container_failure(p, code):
+                continue
             why = (f'refused its parameters (exit status {code})' if code == 2 else
                    f'killed by signal {-code} ({_signal_name(-code)})'
                    if code is not None and code < 0 else
@@ -629,6 +667,20 @@ class _Launch:
                                   'sim_time': self.monitor.sim_time})
         return bool(dead)
 
+    def _container_failure(self, proc, code) -> bool:
+        """A node the container reported (its failure file) as the failure; False if none."""
+        try:
+            with open(os.path.join(self.log_dir, CONTAINER_FAILURE), encoding='utf-8') as f:
+                failure = json.load(f)
+        except (OSError, ValueError):
+            return False
+        node = failure.get('node') or failure.get('component') or CONTAINER
+        self.failures.append({'node': node, 'exit_code': code,
+                              'reason': f"{failure.get('reason')} (in the component container, "
+                                        f"which stopped every node)",
+                              'log_tail': proc.log_tail(), 'sim_time': self.monitor.sim_time})
+        return True
+
     # -- start-up ----------------------------------------------------------------------------
     def start_node(self, spec: NodeSpec) -> bool:
         try:
@@ -639,15 +691,22 @@ class _Launch:
                                   'reason': f'could not start {spec.cmd[0]}: {exc}'})
             return False
 
+    def sim_process(self):
+        """The process the sim runs in: its own, or the container of every node."""
+        return self.graph.get(CONTAINER if self.opts.composed else 'sim')
+
     def start_graph(self) -> None:
         """Start everything but the sim, wait until the nodes are in the graph, then the sim
-        (and, in lockstep, the start gate)."""
-        if self.specs and not all(self.start_node(spec) for spec in self.specs[:-1]):
+        (and, in lockstep, the start gate). Composed: the container builds the sim last
+        itself, so everything starts at once."""
+        first = self.specs if self.opts.composed else self.specs[:-1]
+        if self.specs and not all(self.start_node(spec) for spec in first):
             self.ended_by = 'node_failed'
         if self.ended_by == 'start':
             self.ended_by = self._wait_for_nodes()
             if self.ended_by == 'start' and self.flag.signum is None:
-                self.ended_by = 'running' if self.start_node(self.specs[-1]) else 'node_failed'
+                self.ended_by = ('running' if self.opts.composed
+                                 or self.start_node(self.specs[-1]) else 'node_failed')
                 if self.ended_by == 'running' and self.opts.lockstep:
                     self.ended_by = self.start_gate()
         if self.flag.signum is not None:
@@ -687,7 +746,7 @@ class _Launch:
         more), the timeout goes back to LOCKSTEP_TIMEOUT."""
         monitor = self.monitor
         deadline = time.monotonic() + START_GATE_TIMEOUT - 5.0
-        sim = self.graph.get('sim')
+        sim = self.sim_process()
         bypassed = False
         while not monitor.sim_connected():
             self.spin(0.05)
@@ -772,7 +831,7 @@ class _Launch:
         monitor = self.monitor
         if self.flag.signum is not None:
             return 'interrupted'
-        sim = self.graph.get('sim')
+        sim = self.sim_process()
         if sim.poll() == 0 and not sim.expected_exit:
             return self._sim_ended()
         if self.check_dead():
@@ -806,7 +865,7 @@ class _Launch:
         """The sim exited with status 0: at its `duration` (a normal end), or before it (a
         signal such as SIGTERM, which rclpy answers with a clean exit, or its own decision):
         a node failure, never a clean run."""
-        sim, monitor = self.graph.get('sim'), self.monitor
+        sim, monitor = self.sim_process(), self.monitor
         sim.expected_exit = True
         end = self.opts.duration - SIM_END_TOLERANCE
         deadline = time.monotonic() + SIM_END_WAIT
@@ -853,7 +912,7 @@ class _Launch:
             return
         monitor.publish_zero()
         self.spin(0.05)
-        self.graph.stop_all(first=('sim', 'balance_controller'),
+        self.graph.stop_all(first=(CONTAINER, 'sim', 'balance_controller'),
                             between=lambda: (monitor.publish_zero(), self.spin(0.1)))
         self.spin(0.05)   # what was still in flight goes into the recording
         for s in monitor.switch_results:
@@ -903,6 +962,7 @@ class _Launch:
         figures.update({
             'controller': opts.controller, 'estimator': opts.estimator,
             'initial_tilt': opts.initial_tilt, 'lockstep': opts.lockstep, 'seed': opts.seed,
+            'composed': opts.composed,
             'domain_id': self.domain_id, 'ended_by': self.ended_by, 'exit_code': exit_code,
             'switches': monitor.switch_results, 'pushes': self.pushes_done,
             'kills': opts.kills, 'failures': self.failures, 'not_done': self.not_done,
@@ -1066,6 +1126,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--progress', action='store_true', default=None,
                    help='show the progress line even when stdout is not a terminal')
     p.add_argument('--log-dir', help='keep the node logs and parameter file here')
+    p.add_argument('--composed', action='store_true',
+                   help='every node in one process with one executor (bb_bringup '
+                        'component_container): same names, topics, parameters, services')
     p.add_argument('--hardware', choices=hardware_mod.MODES, default=None,
                    help='emulated: the bb_hardware driver nodes on emulated devices bridged to '
                         'the sim (docs/hardware.md); real: see scripts/robot.py')
