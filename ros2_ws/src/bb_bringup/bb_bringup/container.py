@@ -179,6 +179,27 @@ class Container:
         return self.status
 
 
+def command(components, params: dict, params_files=(), directory: str | None = None) -> list:
+    """The argv of a container running ``components`` with per-node ``params``
+    ({node name: {name: value}}, written as one parameter file into ``directory``, a new
+    temporary folder by default) after ``params_files``: what separate ``ros2 run ... -p``
+    command lines would give each node."""
+    import tempfile
+
+    import yaml
+
+    from bb_common.graph_env import find_executable
+    directory = directory or tempfile.mkdtemp(prefix='bb-container-')
+    path = os.path.join(directory, 'container_params.yaml')
+    with open(path, 'w', encoding='utf-8') as f:
+        # rcl's parser refuses YAML aliases: a dict given to two nodes is written twice
+        yaml.safe_dump(json.loads(json.dumps(
+            {n: {'ros__parameters': v} for n, v in params.items() if v})), f)
+    files = [a for p in (*params_files, path) for a in ('--params-file', p)]
+    return [find_executable('bb_bringup', 'component_container'), *components,
+            '--ros-args', *files]
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog='component_container',

@@ -68,6 +68,12 @@ TARGET_MISSED_1000 = 0.1      # %
 TARGET_P99_1000 = 3.0         # ms
 TARGET_LOCKSTEP_RTF = 4.0
 TARGET_LQR_FRACTION = 0.9
+# Targets of issue 17 (composition; for an idle machine).
+TARGET_COMPOSED_RTF = 15.0
+TARGET_COMPOSED_RATIO = 3.0
+TARGET_COMPOSED_CPU_200 = 15.0     # % of one core, the whole composed graph in real time
+TARGET_COMPOSED_MISSED_1000 = 0.1  # %
+TARGET_COMPOSED_P99_1000 = 1.0     # ms
 LIVE_RUNS = 20                # live: runs of each kind and load
 LIVE_CLI_SECONDS = 60.0       # live: sim seconds of the run with CLI commands
 
@@ -85,13 +91,14 @@ def run_latency(domain: int | None = None, rates=RATES, seconds: float = LATENCY
     out = {'runs': []}
     with common.Domain(domain) as dom:
         for rate in rates:
-            for kind in ('relay', 'graph', 'sim_node'):
+            for kind in ('relay', 'graph', 'sim_node', 'composed'):
                 progress(f'latency: {kind} at {rate:g} Hz, {seconds:g} s '
                          f'({executor} executor) ...')
-                if kind == 'sim_node':
+                if kind in ('sim_node', 'composed'):
                     r = latency.measure_sim_node(rate, seconds, dom.domain_id,
                                                  executor=executor, estimator=estimator,
-                                                 controller=controller, warmup=warmup)
+                                                 controller=controller, warmup=warmup,
+                                                 composed=kind == 'composed')
                 else:
                     r = latency.measure(kind, rate, seconds, dom.domain_id, executor=executor,
                                         estimator=estimator, controller=controller,
@@ -158,7 +165,33 @@ def report_latency(res: dict) -> str:
             lines.append(_verdict(g['p99'] < TARGET_P99_1000,
                                   f'1000 Hz p99 {g["p99"]:.3f} ms < {TARGET_P99_1000} ms (of '
                                   f'the answered samples only: {g["missed_pct"]:.2f} % missed)'))
+        lines += _composed_lines(rate, by.get(('composed', rate)), sn)
     return '\n'.join(lines)
+
+
+def _composed_lines(rate: float, k: dict | None, sn: dict | None) -> list:
+    """The composed graph beside the multi-process one (both with the real sim_node) and
+    the targets of issue 17 (for an idle machine)."""
+    if not k:
+        return []
+    lines = []
+    if sn:
+        lines.append(f'{rate:g} Hz composed / multi-process (real sim_node): p50 '
+                     f'{k["p50"] / sn["p50"]:.2f}, p99 {k["p99"] / sn["p99"]:.2f}, missed '
+                     f'{k["missed_pct"]:.2f} % vs {sn["missed_pct"]:.2f} %, CPU '
+                     f'{k["cpu_total"]:.1f} % vs {sn["cpu_total"]:.1f} % of one core')
+    if rate == 200.0:
+        lines.append(_verdict(k['cpu_total'] < TARGET_COMPOSED_CPU_200,
+                              f'200 Hz composed CPU {k["cpu_total"]:.1f} % < '
+                              f'{TARGET_COMPOSED_CPU_200} % of one core'))
+    if rate == 1000.0:
+        lines.append(_verdict(k['missed_pct'] < TARGET_COMPOSED_MISSED_1000,
+                              f'1000 Hz composed missed {k["missed_pct"]:.2f} % < '
+                              f'{TARGET_COMPOSED_MISSED_1000} %'))
+        lines.append(_verdict(k['p99'] < TARGET_COMPOSED_P99_1000,
+                              f'1000 Hz composed p99 {k["p99"]:.3f} ms < '
+                              f'{TARGET_COMPOSED_P99_1000} ms'))
+    return lines
 
 
 # ----------------------------------------------------------------------------------- simspeed
@@ -199,12 +232,20 @@ def run_simspeed(domain: int | None = None, seconds: float = SIMSPEED_SECONDS,
         bg.run()
         wall = time.perf_counter() - t0
     out['batch'] = {'realtime_factor': seconds / wall, 'wall_s': wall}
-    progress(f'simspeed: node graph in lockstep, {seconds:g} sim s ...')
-    with common.Domain(domain) as dom:
-        g = graph.run_lockstep(dom.domain_id, seconds + 0.5, sensor_rate=rate,
-                               executor=executor, full=False, initial_tilt=0.05,
-                               heard_span=True,
-                               estimator=kind, estimator_params=dict(params))
+    for variant, composed in (('graph', False), ('composed', True)):
+        progress(f'simspeed: node graph in lockstep{", composed" if composed else ""}, '
+                 f'{seconds:g} sim s ...')
+        with common.Domain(domain) as dom:
+            g = graph.run_lockstep(dom.domain_id, seconds + 0.5, sensor_rate=rate,
+                                   executor=executor, full=False, initial_tilt=0.05,
+                                   heard_span=True, composed=composed,
+                                   estimator=kind, estimator_params=dict(params))
+        out[variant] = _lockstep_speed(g)
+    return out
+
+
+def _lockstep_speed(g: dict) -> dict:
+    """Sim s per wall s of a lockstep graph run from 0.5 s after the first /clock heard."""
     c = g['clock']
     # from 0.5 s of sim time after the first /clock heard (the start waits for DDS matching)
     i0 = next((i for i, (_, ns) in enumerate(c) if ns >= c[0][1] + 500_000_000), None) \
@@ -213,21 +254,25 @@ def run_simspeed(domain: int | None = None, seconds: float = SIMSPEED_SECONDS,
         raise RuntimeError(f'lockstep graph: only {len(c)} /clock messages heard')
     wall = c[-1][0] - c[i0][0]
     span = (c[-1][1] - c[i0][1]) * 1e-9
-    out['graph'] = {'realtime_factor': span / wall, 'wall_s': wall, 'sim_s': span,
-                    'lockstep_timeouts': g['status'].get('/sim/status', {}).get(
-                        'lockstep_timeouts')}
-    return out
+    return {'realtime_factor': span / wall, 'wall_s': wall, 'sim_s': span,
+            'lockstep_timeouts': g['status'].get('/sim/status', {}).get('lockstep_timeouts')}
 
 
 def report_simspeed(res: dict) -> str:
     from bb_bringup.bench.common import table
     g, b = res['graph'], res['bare']
     rows = [['node graph, lockstep (5 processes, DDS)', f"{g['realtime_factor']:.2f}",
-             f"{g['sim_s']:.2f} sim s in {g['wall_s']:.2f} s"],
-            ['batch path (same cores, one process)', f"{res['batch']['realtime_factor']:.1f}", ''],
-            ['bb_sim plant alone', f"{res['plant']['realtime_factor']:.1f}", ''],
-            ['bare PyBullet, same robot and per-step I/O', f"{b['realtime_factor']:.1f}",
-             f"{b['physics_steps_per_s']:.0f} physics steps/s"]]
+             f"{g['sim_s']:.2f} sim s in {g['wall_s']:.2f} s"]]
+    k = res.get('composed')
+    if k:
+        rows.append(['node graph composed (1 process, 1 executor)',
+                     f"{k['realtime_factor']:.2f}", f"{k['sim_s']:.2f} sim s in "
+                                                    f"{k['wall_s']:.2f} s"])
+    rows += [['batch path (same cores, one process)', f"{res['batch']['realtime_factor']:.1f}",
+              ''],
+             ['bb_sim plant alone', f"{res['plant']['realtime_factor']:.1f}", ''],
+             ['bare PyBullet, same robot and per-step I/O', f"{b['realtime_factor']:.1f}",
+              f"{b['physics_steps_per_s']:.0f} physics steps/s"]]
     s = table(rows, ['at %g Hz samples, 1 kHz physics' % res['rate'], 'sim s / wall s', ''])
     s += (f'\n(LQR, {SIMSPEED_ESTIMATOR[0]} filter {SIMSPEED_ESTIMATOR[1]}, robot balancing '
           f'from 0.05 rad)')
@@ -235,6 +280,14 @@ def report_simspeed(res: dict) -> str:
     s += '\n' + _verdict(g['realtime_factor'] >= TARGET_LOCKSTEP_RTF,
                          f"lockstep {g['realtime_factor']:.2f}x real time >= "
                          f"{TARGET_LOCKSTEP_RTF}x (lockstep timeouts: {g['lockstep_timeouts']})")
+    if k:
+        ratio = k['realtime_factor'] / g['realtime_factor']
+        s += '\n' + _verdict(k['realtime_factor'] >= TARGET_COMPOSED_RTF,
+                             f"composed lockstep {k['realtime_factor']:.2f}x real time >= "
+                             f"{TARGET_COMPOSED_RTF}x (lockstep timeouts: "
+                             f"{k['lockstep_timeouts']})")
+        s += '\n' + _verdict(ratio >= TARGET_COMPOSED_RATIO,
+                             f'composed / multi-process {ratio:.2f} >= {TARGET_COMPOSED_RATIO}')
     return s
 
 

@@ -101,12 +101,13 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
                  executor: str = 'events', full: bool = False, sim_params: dict | None = None,
                  sim_first: bool = False, lockstep_timeout: float = LOCKSTEP_TIMEOUT,
                  estimator_params: dict | None = None, heard_span: bool = False,
-                 timeout: float = 120.0, progress=print) -> dict:
+                 composed: bool = False, timeout: float = 120.0, progress=print) -> dict:
     """Run the graph in lockstep for ``duration`` sim seconds; returns what was recorded.
 
     Keys: ``rtf`` (sim s per wall s between the first and the last /clock), ``wall``,
     ``sim_span``, the recorder's lists (``tilt``, ``est_stamps``, ``sim_tilt``, ``sim_joint``,
     ``pwm``, ``clock``) when ``full``, and the last ``/sim/status`` and controller status.
+    ``composed``: the same nodes and parameters in one component container (bb_bringup.container).
     """
     import json
     import rclpy
@@ -135,6 +136,11 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
           'physics_rate': float(physics_rate), 'lockstep_timeout': float(lockstep_timeout)}
     sp.update(sim_params or {})
     sim_cmd = bbt.node_command('bb_sim', 'sim_node', params=sp, params_files=[robot])
+    if composed:   # one process, under the sim's role: its exit is the sim's
+        if sim_first:
+            raise ValueError('sim_first needs the sim in a process of its own')
+        cmds = {'sim': _container_command(estimator, controller, seed, estimator_params, sp,
+                                          robot)}
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain_id)
     procs = {}
@@ -154,7 +160,7 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
         while not rec.nodes_present(NODE_NAMES):
             _check(procs, deadline, 'nodes did not appear')
             rec.spin_for(0.05)
-        if not sim_first:
+        if not sim_first and not composed:
             procs['sim'] = bbt.NodeProcess(sim_cmd, env, name='graph-sim')
         end_ns = int(round(duration * 1e9))
         while not rec.clock or (rec.clock[-1][1] - (rec.clock[0][1] if heard_span else 0)
@@ -184,6 +190,21 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
         for p in procs.values():
             p.stop()
         ctx.try_shutdown()
+
+
+def _container_command(estimator, controller, seed, estimator_params, sp, robot) -> list:
+    """The container running the nodes of ``cmds`` and the sim with their parameters."""
+    from bb_bringup import container
+    from bb_bringup.bench.latency import ESTIMATORS, CONTROLLERS, _find_encoder_package
+    components = [f'{pkg}/{exe}' for pkg, exe in (
+        ('bb_imu', 'imu_node'), (_find_encoder_package(), 'encoder_node'),
+        ('bb_kalman', ESTIMATORS[estimator]), ('bb_control', CONTROLLERS[controller]),
+        ('bb_sim', 'sim_node'))]
+    sim_time = {'use_sim_time': True}
+    params = {'imu': {**sim_time, 'seed': seed}, 'encoders': sim_time,
+              'tilt_estimator': {**sim_time, **(estimator_params or {})},
+              'balance_controller': sim_time, 'sim': sp}
+    return container.command(components, params, [robot])
 
 
 def _check(procs, deadline, what) -> None:

@@ -394,10 +394,30 @@ def measure(kind: str, rate: float, seconds: float, domain_id: int, executor: st
             os.environ['BB_EXECUTOR'] = old_exec
 
 
+def _container_command(estimator: str, controller: str, sim_params: dict) -> list:
+    """The four graph nodes of :func:`node_commands` and the sim with ``sim_params`` in one
+    component container, with the same parameters."""
+    from bb_bringup import container
+    from bb_description.robot_params import default_path
+    components = [f'{pkg}/{exe}' for pkg, exe in (
+        ('bb_imu', 'imu_node'), (_find_encoder_package(), 'encoder_node'),
+        ('bb_kalman', ESTIMATORS[estimator]), ('bb_control', CONTROLLERS[controller]),
+        ('bb_sim', 'sim_node'))]
+    on_sim_time = {'use_sim_time': True}
+    params = {'imu': {**on_sim_time, 'seed': 0}, 'encoders': on_sim_time,
+              'tilt_estimator': on_sim_time, 'balance_controller': on_sim_time,
+              'sim': sim_params}
+    return container.command(components, params, [default_path()])
+
+
 def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str = 'events',
                      estimator: str = 'kalman', controller: str = 'lqr', warmup: float = 1.0,
-                     lead: float = 2.0, connect_timeout: float = 30.0, progress=print) -> dict:
+                     lead: float = 2.0, connect_timeout: float = 30.0, composed: bool = False,
+                     progress=print) -> dict:
     """The real graph *with the real sim node* in real time: figures from its timing log.
+
+    ``composed``: the five nodes in one component container (bb_bringup.container), built at
+    once (the sim last); CPU is that one process's.
 
     The four graph nodes are started and, once they are in the graph, ``sim_node`` (real time,
     ``rate_factor`` 1, the robot released upright) with ``timing_log``: per sample the monotonic
@@ -426,10 +446,11 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
     start, end = lead + warmup, lead + warmup + seconds
     tmp = tempfile.mkdtemp(prefix='bb-bench-timing-')
     log = os.path.join(tmp, 'timing.csv')
-    cmds['sim'] = bbt.node_command(
-        'bb_sim', 'sim_node', params_files=[default_path()],
-        params={'sensor_rate': float(rate), 'physics_rate': float(physics), 'rate_factor': 1.0,
-                'duration': float(end + 0.5), 'status_period': 0.25, 'timing_log': log})
+    sim_params = {'sensor_rate': float(rate), 'physics_rate': float(physics),
+                  'rate_factor': 1.0, 'duration': float(end + 0.5), 'status_period': 0.25,
+                  'timing_log': log}
+    cmds['sim'] = bbt.node_command('bb_sim', 'sim_node', params_files=[default_path()],
+                                   params=sim_params)
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain_id)
     node = Node('bench_watch', context=ctx)
@@ -444,11 +465,12 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
         while (rem := t_end - time.monotonic()) > 0:
             ex.spin_once(timeout_sec=min(rem, 0.05))
 
+    kind = 'composed' if composed else 'sim_node'
     try:
-        for role in ('imu', 'encoders', 'estimator', 'controller'):
+        for role in () if composed else ('imu', 'encoders', 'estimator', 'controller'):
             procs[role] = bbt.NodeProcess(cmds[role], env, name=f'simnode-{role}')
         deadline = time.monotonic() + connect_timeout
-        while not (node.count_subscribers('/sim/imu') >= 1
+        while not composed and not (node.count_subscribers('/sim/imu') >= 1
                    and node.count_subscribers('/sim/joint_states') >= 1
                    and node.count_publishers('/wheel_pwm') >= 1):
             for role, p in procs.items():
@@ -470,7 +492,9 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
                                            {r: _cpu_seconds(p) for r, p in ps.items()})
 
         node.create_subscription(String, '/sim/status', on_status, 10)
-        procs['sim'] = bbt.NodeProcess(cmds['sim'], env, name='simnode-sim')
+        procs['sim'] = bbt.NodeProcess(
+            _container_command(estimator, controller, sim_params) if composed else cmds['sim'],
+            env, name=f'{kind}-sim')
         ps.update({role: psutil.Process(p.proc.pid) for role, p in procs.items()})
         deadline = time.monotonic() + connect_timeout + end * 3
         while procs['sim'].poll() is None:
@@ -494,8 +518,11 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
             cpu = {r: 100.0 * (c1[r] - c0[r]) / (w1 - w0) for r in c1}
         else:
             cpu = {r: math.nan for r in procs}
-        out.update(kind='sim_node', rate=rate, executor=executor, seconds=seconds, cpu=cpu,
-                   cpu_nodes=sum(v for k, v in cpu.items() if k != 'sim'),
+        if composed:   # one process: the nodes and the sim together
+            cpu = {'container': cpu.get('sim', math.nan)}
+        out.update(kind=kind, rate=rate, executor=executor, seconds=seconds, cpu=cpu,
+                   cpu_nodes=(math.nan if composed else
+                              sum(v for k, v in cpu.items() if k != 'sim')),
                    cpu_total=sum(cpu.values()), plant='sim_node (PyBullet, real time)')
         return out
     finally:
