@@ -32,9 +32,6 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (
-    FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.clock import Clock, ClockType
@@ -45,6 +42,7 @@ from std_msgs.msg import Float64, Float64MultiArray, Header
 from bb_common import episode as episodes
 from bb_common.joint_states import REASONS as JOINT_STATE_REASONS
 from bb_common.joint_states import joint_state_error, wheel_means
+from bb_common.node_params import NodeParameters
 from bb_common.quaternion import quaternion_from_pitch
 from bb_common.readiness import ReadyPublisher
 from bb_common.stamps import stamp_ns
@@ -55,7 +53,7 @@ from bb_kalman.estimator import (
     EV_REINIT_GAP, EV_SATURATED, EV_STALE, EstimatorRunner)
 from bb_kalman.model_kalman import COUNTER_NAMES as MODEL_COUNTERS
 from bb_kalman.model_kalman import ModelKalman, ModelKalmanNoise, mean_duty
-from bb_kalman.settings import NODE_NAME, PARAMS, ParamSpec, validate
+from bb_kalman.settings import NODE_NAME, PARAMS
 from bb_kalman.tilt_kalman import TiltKalman
 
 DEFAULT_FRAME = 'imu_link'
@@ -70,16 +68,6 @@ _KALMAN_TUNING = {'q_angle': 'q_angle', 'q_bias': 'q_bias', 'r_measure': 'r', 'p
 _MODEL_NOISE = ('accel_noise_density', 'gyro_noise_density', 'bias_walk',
                 'encoder_counts_per_rev', 'voltage_sigma', 'force_density')
 _MODEL_TUNING = {'gate': float, 'max_rejections': int, 'command_timeout': float}
-
-
-def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
-    if isinstance(spec.default, int):
-        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
-    else:
-        d.floating_point_range = [FloatingPointRange(
-            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
-    return d
 
 
 def make_filter(kind: str, values: dict, robot=None):
@@ -115,27 +103,16 @@ class EstimatorNode(Node):
     def __init__(self, kind: str, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)
         self._kind = kind
-        self._specs = {s.name: s for s in PARAMS[kind]}
-        values = {}
-        for name, spec in self._specs.items():
-            try:
-                values[name] = self.declare_parameter(name, spec.default, _descriptor(spec)).value
-            except ParameterException as exc:
-                raise ValueError(f'parameter {name}: {exc}') from exc
-            reason = validate(spec, values[name])
-            if reason is not None:
-                raise ValueError(f'parameter {reason}')
+        self._params = NodeParameters(self, PARAMS[kind], self._apply_parameters)
+        values = self._params.values
         robot = None
         if kind == 'model':
             from bb_common.robot_ros import declare_robot_params
             robot = declare_robot_params(self)
-        self._values = values
         self._filter = make_filter(kind, values, robot)
         self._runner = EstimatorRunner(self._filter, values['accel_range_g'],
                                        values['gyro_range_dps'], values['max_gap'],
                                        values['stamp_tolerance'])
-        self.add_on_set_parameters_callback(self._check_parameters)
-        self.add_post_set_parameters_callback(self._apply_parameters)
 
         self._tilt_pub = self.create_publisher(Float64, 'tilt', qos_profile_sensor_data)
         self._imu_pub = self.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
@@ -174,42 +151,32 @@ class EstimatorNode(Node):
             f'on {self._sub.topic_name}')
 
     # -- parameters -------------------------------------------------------------------------
-    def _check_parameters(self, params) -> SetParametersResult:
-        for p in params:
-            spec = self._specs.get(p.name)
-            if spec is None:
-                continue
-            reason = validate(spec, p.value)
-            if reason is not None:
-                return SetParametersResult(successful=False, reason=reason)
-        return SetParametersResult(successful=True)
-
-    def _apply_parameters(self, params) -> None:
+    def _apply_parameters(self, values: dict, changed: dict) -> None:
+        """Take checked parameter changes into use (NodeParameters' apply: never refuses)."""
         f = self._filter
-        for p in params:
-            if p.name in _KALMAN_TUNING and self._kind == 'kalman':
-                setattr(f, _KALMAN_TUNING[p.name], float(p.value))
-            elif p.name == 'time_constant' and self._kind == 'complementary':
-                f.time_constant = float(p.value)
-            elif p.name in _MODEL_NOISE and self._kind == 'model':
-                f.set_noise(**{p.name: p.value})
-            elif p.name in _MODEL_TUNING and self._kind == 'model':
-                setattr(f, p.name, _MODEL_TUNING[p.name](p.value))
-            elif p.name == 'joint_state_wait':
-                self._values['joint_state_wait'] = float(p.value)
-            elif p.name == 'init_samples':
-                f.init_samples = int(p.value)
-            elif p.name == 'init_max_rate_std':
-                f.init_max_rate_std = float(p.value)
-            elif p.name == 'init_max_tilt':
-                f.init_max_tilt = float(p.value)
-            elif p.name == 'max_gap':
-                self._runner.max_gap = float(p.value)
-            elif p.name == 'stamp_tolerance':
-                self._runner.stamp_tolerance = float(p.value)
-            else:
+        for name, value in changed.items():
+            if name in _KALMAN_TUNING and self._kind == 'kalman':
+                setattr(f, _KALMAN_TUNING[name], float(value))
+            elif name == 'time_constant' and self._kind == 'complementary':
+                f.time_constant = float(value)
+            elif name in _MODEL_NOISE and self._kind == 'model':
+                f.set_noise(**{name: value})
+            elif name in _MODEL_TUNING and self._kind == 'model':
+                setattr(f, name, _MODEL_TUNING[name](value))
+            elif name == 'init_samples':
+                f.init_samples = int(value)
+            elif name == 'init_max_rate_std':
+                f.init_max_rate_std = float(value)
+            elif name == 'init_max_tilt':
+                f.init_max_tilt = float(value)
+            elif name == 'max_gap':
+                self._runner.max_gap = float(value)
+            elif name == 'stamp_tolerance':
+                self._runner.stamp_tolerance = float(value)
+            elif name != 'joint_state_wait':      # read from the values where it is used
                 continue
-            self.get_logger().info(f'{p.name} set to {p.value}')
+            self.get_logger().info(f'{name} set to {value}')
+        return None
 
     # -- data -------------------------------------------------------------------------------
     def _on_joint_states(self, msg: JointState) -> None:
@@ -247,7 +214,7 @@ class EstimatorNode(Node):
 
     def _on_pending_timer(self) -> None:
         if self._pending is not None and \
-                time.monotonic() - self._pending[1] > self._values['joint_state_wait']:
+                time.monotonic() - self._pending[1] > self._params['joint_state_wait']:
             self._flush_pending()
 
     def _flush_pending(self) -> None:

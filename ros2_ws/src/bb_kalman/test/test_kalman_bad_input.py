@@ -37,9 +37,9 @@ def test_zero_frames_while_estimating_are_dropped_counted_and_the_estimate_kept(
 
 
 def test_a_tiny_max_gap_is_refused_with_the_reason():
-    from bb_kalman.settings import PARAMS, validate
-    spec = {s.name: s for s in PARAMS['kalman']}['max_gap']
-    assert validate(spec, 0.1) is None
-    reason = validate(spec, 1e-9)
+    from bb_kalman.settings import PARAMS
+    spec = PARAMS['kalman']['max_gap']
+    assert spec.problem(0.1) is None
+    reason = spec.problem(1e-9)
     assert reason and '0.01' in reason
     assert 'every sample a gap' in spec.description
