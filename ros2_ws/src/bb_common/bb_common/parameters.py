@@ -196,6 +196,14 @@ class ParamTable:
     def defaults(self) -> dict:
         return {p.name: p.default for p in self}
 
+    def with_defaults(self, defaults: Mapping) -> 'ParamTable':
+        """The same table with other defaults (e.g. the one an executable chooses)."""
+        unknown = sorted(set(defaults) - set(self.params))
+        if unknown:
+            raise KeyError(f'not parameters of the table: {", ".join(unknown)}')
+        return ParamTable((dataclasses.replace(p, default=defaults[p.name])
+                           if p.name in defaults else p for p in self), self.validate)
+
     def problem(self, values: Mapping, changed: Iterable[str] | None = None) -> str | None:
         """Why ``values`` (every parameter of the table) are refused, or ``None``.
 

@@ -62,6 +62,16 @@ def test_good_values_and_the_cross_check():
     assert 'must be in' in TABLE.problem(dict(bad, high=2.0))
 
 
+def test_with_defaults_keeps_the_rules():
+    table = TABLE.with_defaults({'mode': 'b'})
+    assert table['mode'].default == 'b' and table['mode'].choices == ('a', 'b')
+    assert table.validate is TABLE.validate and TABLE['mode'].default == 'a'
+    with pytest.raises(ValueError, match='mode must be one of a, b'):
+        TABLE.with_defaults({'mode': 'c'})
+    with pytest.raises(KeyError):
+        TABLE.with_defaults({'nothing': 1})
+
+
 def test_a_bad_default_or_a_name_twice_is_a_programming_error():
     with pytest.raises(ValueError, match='the default of x must be'):
         Param('x', -1.0, 'x', range=(0.0, 1.0))

@@ -51,8 +51,6 @@ import json
 import math
 import time
 
-from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -62,7 +60,9 @@ from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, String
 
 from bb_common import episode as episodes
 from bb_common.joint_states import joint_state_error
+from bb_common.node_params import NodeParameters
 from bb_common.node_runtime import run_node
+from bb_common.parameters import Param, ParamTable
 from bb_common.quaternion import pitch_from_quaternion
 from bb_common.readiness import ReadyPublisher
 from bb_common.robot_ros import declare_robot_params
@@ -76,28 +76,106 @@ WHEEL_JOINTS = ('left_wheel_joint', 'right_wheel_joint')
 RESET_JUMP_NS = 1_000_000_000      # a stamp this much older than the newest = sim reset
 WARN_PERIOD = 5.0                  # s between repeated warnings of one kind
 
-# Parameter defaults (config/controller.yaml holds the same values; a test checks).
-DEFAULTS = {
-    'fall_angle': core.DEFAULT_FALL_ANGLE,
-    'rearm_angle': core.DEFAULT_REARM_ANGLE,
-    'input_timeout': core.DEFAULT_INPUT_TIMEOUT,
-    'arm_time': core.DEFAULT_ARM_TIME,
-    'arm_delay': core.DEFAULT_ARM_DELAY,
-    'control_period': core.DEFAULT_CONTROL_PERIOD,
-    'blend_time': core.DEFAULT_BLEND_TIME,
-    'pending_timeout': 0.02,
-    'skip_timeout': 0.5,
-    'watchdog_period': 0.01,
-    'status_period': 0.2,
-    'lqr.q_diag': [float(q) for q in core.DEFAULT_LQR_Q_DIAG],
-    'lqr.r': float(core.DEFAULT_LQR_R),
-    'lqr.discrete': core.DEFAULT_LQR_DISCRETE,
-    'speed_source': core.DEFAULT_SPEED_SOURCE,
-    **{f'pid.{k}': float(v) for k, v in core.DEFAULT_PID.items()},
-}
-
 _PID_KEYS = tuple(f'pid.{k}' for k in core.DEFAULT_PID)
 _GAIN_MAX = 1e4
+_PID_DOC = {
+    'kp': ('proportional gain on the tilt error', 'V/rad', _GAIN_MAX),
+    'ki': ('integral gain', 'V/(rad s)', _GAIN_MAX),
+    'kd': ('derivative gain on the bias-corrected gyro rate', 'V/(rad/s)', _GAIN_MAX),
+    'i_limit': ('the tilt integral is clamped to [-i_limit, i_limit]', 'rad s', 100.0),
+    'k_x': ('outer loop: tilt set-point per metre of travel', 'rad/m', 10.0),
+    'k_v': ('outer loop: tilt set-point per m/s of speed', 'rad/(m/s)', 10.0),
+    'max_tilt_ref': ('outer loop: |tilt set-point| limit', 'rad', 0.5),
+}
+
+
+def _limits(values) -> SafetyLimits:
+    return SafetyLimits(values['fall_angle'], values['rearm_angle'], values['input_timeout'],
+                        values['arm_time'], values['arm_delay'])
+
+
+def _pid_values(values) -> dict:
+    return {k[len('pid.'):]: float(values[k]) for k in _PID_KEYS}
+
+
+def gain_shape_problem(value) -> str | None:
+    """Why ``value`` is not an acceptable ``lqr_gain`` (None if it is): empty or 4 numbers."""
+    if isinstance(value, (str, bytes, bool, int, float)) or not (
+            value is None or hasattr(value, '__len__')):
+        return f'lqr_gain must be empty or 4 numbers, got {value!r}'
+    if value is None or len(value) == 0:      # any empty array (its type is not known)
+        return None
+    vals = list(value)
+    if len(vals) != 4 or not all(not isinstance(v, bool) and isinstance(v, (int, float))
+                                 and math.isfinite(v) for v in vals):
+        return f'lqr_gain must be empty or 4 finite numbers, got {vals!r}'
+    return None
+
+
+def _controller_problem(values) -> str | None:
+    """The rules between the controller's parameters: its limits and PID gains build."""
+    try:
+        _limits(values)
+        PidGains(output_limit=1.0, **_pid_values(values))   # any limit > 0: checks the gains
+    except (TypeError, ValueError) as exc:
+        return str(exc)
+    return None
+
+
+#: The controller's parameters (config/controller.yaml holds the same defaults, but for the
+#: ones marked yaml=False; a test checks). ``mode``'s default is the executable's choice.
+PARAMS = ParamTable((
+    Param('mode', 'lqr', 'controller; can be changed at run time (bumpless)', choices=MODES,
+          yaml=False),
+    Param('fall_angle', core.DEFAULT_FALL_ANGLE, 'motors off beyond this |tilt|', 'rad',
+          range=(0.01, 1.5)),
+    Param('rearm_angle', core.DEFAULT_REARM_ANGLE, 'after a fall, motors on again only within '
+          'this |tilt| (< fall_angle)', 'rad', range=(0.005, 1.5)),
+    Param('input_timeout', core.DEFAULT_INPUT_TIMEOUT, 'motors off when the newest estimate is '
+          'older than this', 's (sim time)', range=(0.001, 10.0)),
+    Param('arm_time', core.DEFAULT_ARM_TIME, 'sim time before which the controller does not arm '
+          '(motors off); e.g. the sim\'s release_time, so that it does not drive against the '
+          'hand holding the body; 0 = arm as soon as upright', 's', range=(0.0, 1.0e6)),
+    Param('arm_delay', core.DEFAULT_ARM_DELAY, 'time after the controller first became ready '
+          '(fresh estimates and joint states) before it arms: the sim lets go of the held body '
+          'release_time after the graph is ready, and a controller that drove against the hand '
+          'would kick the robot at the release; the default is the sim\'s default '
+          'release_time; 0 = arm at once', 's (sim time)', range=(0.0, 1.0e6)),
+    Param('control_period', core.DEFAULT_CONTROL_PERIOD, 'sample period the discrete LQR is '
+          'designed for (the sensor period)', 's', range=(1e-4, 0.1), read_only=True),
+    Param('blend_time', core.DEFAULT_BLEND_TIME, 'after a mode switch the output difference '
+          'decays linearly over this', 's', range=(0.0, 5.0)),
+    Param('pending_timeout', 0.02, 'an estimate waiting for its joint state longer than this is '
+          'computed with the newest joint state', 's (wall clock)', range=(0.001, 1.0),
+          read_only=True),
+    Param('skip_timeout', 0.5, 'before the first estimate, a joint state waits this long for '
+          'the estimator\'s word that it skipped the sample, then is answered [0, 0] anyway',
+          's (wall clock)', range=(0.001, 10.0), read_only=True),
+    Param('watchdog_period', 0.01, 'period of the sim-time watchdog', 's',
+          range=(0.001, 1.0), read_only=True),
+    Param('status_period', 0.2, 'period of /balance_controller/status', 's (wall clock)',
+          range=(0.01, 10.0), read_only=True),
+    Param('lqr.q_diag', [float(q) for q in core.DEFAULT_LQR_Q_DIAG], 'LQR state weights '
+          'diag(Q) for [x, x_dot, theta, theta_dot] in SI units (report: Q = C\'C = I)',
+          range=(0.0, math.inf), length=4),
+    Param('lqr.r', float(core.DEFAULT_LQR_R), 'LQR input weight R (report: 1)', '1/V^2',
+          range=(1e-6, 1e6), positive=True),
+    Param('lqr.discrete', core.DEFAULT_LQR_DISCRETE, 'true: discrete LQR at control_period '
+          '(ZOH); false: continuous LQR', read_only=True),
+    Param('speed_source', core.DEFAULT_SPEED_SOURCE, 'state used by the controllers: "observer" '
+          '(travel, speed and tilt from the model, applied voltage, encoder angle and the '
+          'estimate with its offsets removed) or "encoder" (estimated tilt, encoder speed)',
+          choices=core.SPEED_SOURCES),
+    Param('lqr_gain', [], 'LQR gain K to run instead of the designed one, u = -K x, V per '
+          '[m, m/s, rad, rad/s], 4 numbers (e.g. the report\'s [1.0, 0.1129, -37.7177, '
+          '-1.4959]); empty (default) = designed from lqr.q_diag/lqr.r', type='any',
+          check=gain_shape_problem, yaml=False),
+    Param('allow_unstable_gain', False, 'accept an lqr_gain that does not stabilise the model '
+          '(closed loop, also with one period of delay); false: such a gain is refused with the '
+          'reason', yaml=False),
+    *(Param(f'pid.{key}', float(core.DEFAULT_PID[key]), f'PID {text}', unit, range=(0.0, high))
+      for key, (text, unit, high) in _PID_DOC.items()),
+), validate=_controller_problem)
 
 
 def wheel_mean(msg: JointState):
@@ -111,37 +189,28 @@ def wheel_mean(msg: JointState):
     return float(pos), float(vel)
 
 
-def _range(lo: float, hi: float) -> list:
-    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
-
-
 class BalanceControllerNode(Node):
     """The ``balance_controller`` node (see module docstring)."""
 
     def __init__(self, mode: str = 'lqr', **kwargs):
         super().__init__('balance_controller', **kwargs)
-        self._declare_parameters(mode)
+        self._params = NodeParameters(self, PARAMS.with_defaults({'mode': mode}),
+                                      self._apply_parameters)
         self.robot = declare_robot_params(self)
-        values = {name: self.get_parameter(name).value for name in DEFAULTS}
-        values['mode'] = self.get_parameter('mode').value
-        problem = self._check(values)
-        if problem:
-            raise ValueError(f'balance_controller: {problem}')
+        values = self._params.values
         self.ctrl = BalanceController(
-            self.robot, mode=values['mode'], limits=self._limits(values),
-            pid_gains=self._pid_values(values), lqr_q_diag=values['lqr.q_diag'],
+            self.robot, mode=values['mode'], limits=_limits(values),
+            pid_gains=_pid_values(values), lqr_q_diag=values['lqr.q_diag'],
             lqr_r=values['lqr.r'], control_period=values['control_period'],
             lqr_discrete=values['lqr.discrete'], blend_time=values['blend_time'],
             speed_source=values['speed_source'])
-        gain = self.get_parameter('lqr_gain').value
-        problem = self._gain_problem(gain) or self._gain_danger(
-            self._gain_list(gain), self.get_parameter('allow_unstable_gain').value)
+        gain = self._gain_list(values['lqr_gain'])
+        problem = self._gain_danger(gain, values['allow_unstable_gain'])
         if problem:
             raise ValueError(f'balance_controller: {problem}')
-        self.ctrl.set_lqr_gain(self._gain_list(gain))
-        self._lqr_gain = self._gain_list(gain)
+        self.ctrl.set_lqr_gain(gain)
+        self._lqr_gain = gain
         self.values = values
-        self.add_on_set_parameters_callback(self._on_set_parameters)
 
         # Answering state.
         self._answered = collections.deque(maxlen=256)   # stamps (ns) answered, in order
@@ -189,147 +258,9 @@ class BalanceControllerNode(Node):
             f'kd {values["pid.kd"]} k_x {values["pid.k_x"]} k_v {values["pid.k_v"]}')
 
     # ------------------------------------------------------------------ parameters
-    def _declare_parameters(self, mode: str) -> None:
-        d = DEFAULTS
-        self.declare_parameter('mode', mode, ParameterDescriptor(
-            description='controller: "lqr" or "pid"; can be changed at run time (bumpless)',
-            additional_constraints='one of: lqr, pid'))
-        self.declare_parameter('fall_angle', d['fall_angle'], ParameterDescriptor(
-            description='motors off beyond this |tilt|, rad', floating_point_range=_range(0.01, 1.5)))
-        self.declare_parameter('rearm_angle', d['rearm_angle'], ParameterDescriptor(
-            description='after a fall, motors on again only within this |tilt|, rad '
-                        '(< fall_angle)', floating_point_range=_range(0.005, 1.5)))
-        self.declare_parameter('input_timeout', d['input_timeout'], ParameterDescriptor(
-            description='motors off when the newest estimate is older than this, s (sim time)',
-            floating_point_range=_range(0.001, 10.0)))
-        self.declare_parameter('arm_time', d['arm_time'], ParameterDescriptor(
-            description='sim time before which the controller does not arm (motors off), s; '
-                        'e.g. the sim\'s release_time, so that it does not drive against the '
-                        'hand holding the body; 0 = arm as soon as upright',
-            floating_point_range=_range(0.0, 1.0e6)))
-        self.declare_parameter('arm_delay', d['arm_delay'], ParameterDescriptor(
-            description='s (sim time) after the controller first became ready (fresh estimates '
-                        'and joint states) before it arms: the sim lets go of the held body '
-                        'release_time after the graph is ready, and a controller that drove '
-                        'against the hand would kick the robot at the release; the default is '
-                        'the sim\'s default release_time; 0 = arm at once',
-            floating_point_range=_range(0.0, 1.0e6)))
-        self.declare_parameter('control_period', d['control_period'], ParameterDescriptor(
-            description='sample period the discrete LQR is designed for, s (the sensor period)',
-            floating_point_range=_range(1e-4, 0.1), read_only=True))
-        self.declare_parameter('blend_time', d['blend_time'], ParameterDescriptor(
-            description='after a mode switch the output difference decays linearly over this, s',
-            floating_point_range=_range(0.0, 5.0)))
-        self.declare_parameter('pending_timeout', d['pending_timeout'], ParameterDescriptor(
-            description='an estimate waiting for its joint state longer than this (wall '
-                        'clock, s) is computed with the newest joint state',
-            floating_point_range=_range(0.001, 1.0), read_only=True))
-        self.declare_parameter('skip_timeout', d['skip_timeout'], ParameterDescriptor(
-            description='before the first estimate, a joint state waits this long (wall clock, '
-                        's) for the estimator\'s word that it skipped the sample, then is '
-                        'answered [0, 0] anyway',
-            floating_point_range=_range(0.001, 10.0), read_only=True))
-        self.declare_parameter('watchdog_period', d['watchdog_period'], ParameterDescriptor(
-            description='period of the sim-time watchdog, s',
-            floating_point_range=_range(0.001, 1.0), read_only=True))
-        self.declare_parameter('status_period', d['status_period'], ParameterDescriptor(
-            description='period of /balance_controller/status (wall clock), s',
-            floating_point_range=_range(0.01, 10.0), read_only=True))
-        self.declare_parameter('lqr.q_diag', d['lqr.q_diag'], ParameterDescriptor(
-            type=ParameterType.PARAMETER_DOUBLE_ARRAY,
-            description='LQR state weights diag(Q) for [x, x_dot, theta, theta_dot] in SI '
-                        'units, >= 0 (seed: Q = C\'C = I)'))
-        self.declare_parameter('lqr.r', d['lqr.r'], ParameterDescriptor(
-            description='LQR input weight R, 1/V^2, > 0 (seed: 1)',
-            floating_point_range=_range(1e-6, 1e6)))
-        self.declare_parameter('speed_source', d['speed_source'], ParameterDescriptor(
-            description='state used by the controllers: "observer" (travel, speed and tilt '
-                        'from the model, applied voltage, encoder angle and the estimate with '
-                        'its offsets removed) or "encoder" (estimated tilt, encoder speed)',
-            additional_constraints='one of: observer, encoder'))
-        self.declare_parameter('lqr_gain', [], ParameterDescriptor(
-            dynamic_typing=True,
-            description='LQR gain K to run instead of the designed one, u = -K x, V per '
-                        '[m, m/s, rad, rad/s], 4 numbers (e.g. the seed\'s [1.0, 0.1129, '
-                        '-37.7177, -1.4959]); empty (default) = designed from lqr.q_diag/lqr.r',
-            additional_constraints='empty, or 4 finite numbers'))
-        self.declare_parameter('allow_unstable_gain', False, ParameterDescriptor(
-            description='accept an lqr_gain that does not stabilise the model (closed loop, '
-                        'also with one period of delay); false: such a gain is refused with '
-                        'the reason'))
-        self.declare_parameter('lqr.discrete', d['lqr.discrete'], ParameterDescriptor(
-            description='true: discrete LQR at control_period (ZOH); false: continuous LQR',
-            read_only=True))
-        pid_doc = {
-            'kp': ('proportional gain on the tilt error, V/rad', _GAIN_MAX),
-            'ki': ('integral gain, V/(rad s)', _GAIN_MAX),
-            'kd': ('derivative gain on the bias-corrected gyro rate, V/(rad/s)', _GAIN_MAX),
-            'i_limit': ('the tilt integral is clamped to [-i_limit, i_limit], rad s', 100.0),
-            'k_x': ('outer loop: tilt set-point per metre of travel, rad/m', 10.0),
-            'k_v': ('outer loop: tilt set-point per m/s of speed, rad/(m/s)', 10.0),
-            'max_tilt_ref': ('outer loop: |tilt set-point| limit, rad', 0.5),
-        }
-        for key, (text, hi) in pid_doc.items():
-            self.declare_parameter(f'pid.{key}', d[f'pid.{key}'], ParameterDescriptor(
-                description=f'PID {text}', floating_point_range=_range(0.0, hi)))
-
-    @staticmethod
-    def _limits(values) -> SafetyLimits:
-        return SafetyLimits(values['fall_angle'], values['rearm_angle'], values['input_timeout'],
-                            values['arm_time'], values['arm_delay'])
-
-    @staticmethod
-    def _pid_values(values) -> dict:
-        return {k[len('pid.'):]: float(values[k]) for k in _PID_KEYS}
-
-    def _check(self, values) -> str | None:
-        """The reason ``values`` (all parameters) are not acceptable, or None."""
-        mode = values['mode']
-        if mode not in MODES:
-            return f'mode must be one of {", ".join(MODES)}, got {mode!r}'
-        for name, value in values.items():
-            if name in ('mode', 'lqr.discrete', 'lqr.q_diag', 'speed_source'):
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                return f'{name} must be a number, got {value!r}'
-            if not math.isfinite(value):
-                return f'{name} must be finite, got {value!r}'
-            if value < 0:
-                return f'{name} must be >= 0, got {value!r}'
-        if values['speed_source'] not in core.SPEED_SOURCES:
-            return (f'speed_source must be one of {", ".join(core.SPEED_SOURCES)}, '
-                    f'got {values["speed_source"]!r}')
-        q = list(values['lqr.q_diag'])
-        if len(q) != 4 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0
-                                  for v in q):
-            return f'lqr.q_diag must be 4 finite numbers >= 0, got {q!r}'
-        if not values['lqr.r'] > 0:
-            return f'lqr.r must be > 0, got {values["lqr.r"]!r}'
-        try:
-            self._limits(values)
-            PidGains(output_limit=self.robot.supply_voltage if hasattr(self, 'robot') else 12.0,
-                     **self._pid_values(values))
-        except (TypeError, ValueError) as exc:
-            return str(exc)
-        return None
-
     @staticmethod
     def _gain_list(value) -> list:
         return [] if value is None else [float(v) for v in value]
-
-    @staticmethod
-    def _gain_problem(value) -> str | None:
-        """Why ``value`` is not an acceptable ``lqr_gain`` (None if it is)."""
-        if isinstance(value, (str, bytes, bool, int, float)) or not (
-                value is None or hasattr(value, '__len__')):
-            return f'lqr_gain must be empty or 4 numbers, got {value!r}'
-        if value is None or len(value) == 0:      # any empty array (its type is not known)
-            return None
-        vals = list(value)
-        if len(vals) != 4 or not all(not isinstance(v, bool) and isinstance(v, (int, float))
-                                     and math.isfinite(v) for v in vals):
-            return f'lqr_gain must be empty or 4 finite numbers, got {vals!r}'
-        return None
 
     def _gain_danger(self, gain: list, allowed: bool) -> str | None:
         """Why a given gain is refused as dangerous (None: it is safe, or allowed)."""
@@ -343,39 +274,21 @@ class BalanceControllerNode(Node):
             return None
         return f'{problem}; set allow_unstable_gain true to run it anyway'
 
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        new = dict(self.values)
-        gain = None
-        allowed = self.get_parameter('allow_unstable_gain').value
-        for p in params:
-            if p.name == 'allow_unstable_gain':
-                if not isinstance(p.value, bool):
-                    return SetParametersResult(successful=False,
-                                               reason='allow_unstable_gain must be a bool')
-                allowed = p.value
-        for p in params:
-            if p.name == 'lqr_gain':
-                problem = self._gain_problem(p.value) or self._gain_danger(
-                    self._gain_list(p.value), allowed)
-                if problem:
-                    return SetParametersResult(successful=False, reason=problem)
-                gain = self._gain_list(p.value)
-        for p in params:
-            if p.name in new:
-                value = p.value
-                if p.name == 'lqr.q_diag' and value is not None:
-                    value = [float(v) for v in value]
-                new[p.name] = value
-        problem = self._check(new)
-        if problem:
-            return SetParametersResult(successful=False, reason=problem)
+    def _apply_parameters(self, new: dict, changed: dict) -> str | None:
+        """NodeParameters' apply: refuse a dangerous gain or an LQR design that fails, else
+        take the checked values into use (a mode switch is bumpless)."""
+        gain = self._gain_list(new['lqr_gain'])
+        if 'lqr_gain' in changed:
+            problem = self._gain_danger(gain, new['allow_unstable_gain'])
+            if problem:
+                return problem
         try:
             if (new['lqr.q_diag'] != self.values['lqr.q_diag']
                     or new['lqr.r'] != self.values['lqr.r']):
                 self.ctrl.set_lqr_weights(new['lqr.q_diag'], new['lqr.r'])
         except ValueError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        if gain is not None and gain != self._lqr_gain:
+            return str(exc)
+        if gain != self._lqr_gain:
             self.ctrl.set_lqr_gain(gain)
             self._lqr_gain = gain
             self.get_logger().info(
@@ -383,9 +296,9 @@ class BalanceControllerNode(Node):
                 f'{"given" if gain else "designed"}, '
                 f'{"stabilises" if self.ctrl.lqr_gain_stable() else "does NOT stabilise"} '
                 f'the model)')
-        self.ctrl.set_limits(self._limits(new))
+        self.ctrl.set_limits(_limits(new))
         if any(new[k] != self.values[k] for k in _PID_KEYS):
-            self.ctrl.set_pid_gains(self._pid_values(new))
+            self.ctrl.set_pid_gains(_pid_values(new))
         self.ctrl.blend_time = float(new['blend_time'])
         if new['speed_source'] != self.ctrl.speed_source:
             self.ctrl.speed_source = new['speed_source']
@@ -395,7 +308,7 @@ class BalanceControllerNode(Node):
             self.get_logger().info(f'mode -> {new["mode"]} (bumpless)')
         self.values = new
         self._publish_status()
-        return SetParametersResult(successful=True)
+        return None
 
     # ------------------------------------------------------------------ answering
     def _mark_answered(self, t_ns: int) -> None:

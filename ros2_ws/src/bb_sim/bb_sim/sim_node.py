@@ -45,9 +45,6 @@ import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
@@ -56,6 +53,8 @@ from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from bb_common import episode as episodes
+from bb_common.node_params import NodeParameters
+from bb_common.parameters import Param, ParamTable
 from bb_common.node_runtime import run_node
 from bb_common.robot_ros import declare_robot_params
 from bb_common.readiness import from_message, ready_qos
@@ -70,75 +69,97 @@ from bb_sim.plant import RIG_PROFILES, Plant, check_rates
 
 MODES = ('balance', 'rig')
 
-# name: (default, description, range (lo, hi) or choices, read_only). Equal to config/sim.yaml.
-PARAMETERS = {
-    'initial_tilt': (0.0, 'tilt at start and after /sim/reset [rad], + leaning forward',
-                     (-1.5, 1.5), False),
-    'release_time': (0.3, 'sim time the body is still held at initial_tilt after the graph is '
-                     'ready (ready_topics), at the start and after /sim/reset [s]',
-                     (0.0, 1.0e6), False),
-    'wait_for_ready': (True, 'balance mode: hold the body until every ready_topics topic says '
-                       'ready, then release_time more; false: release at release_time',
-                       None, True),
-    'lockstep': (False, 'advance one sensor period only after a /wheel_pwm answered the last '
-                 'sample (or lockstep_timeout)', None, True),
-    'physics_rate': (1000.0, 'physics steps per second [Hz], an integer multiple of '
-                     'sensor_rate', (1.0, 100000.0), True),
-    'sensor_rate': (200.0, 'rate of the /sim/* samples [Hz]', (1.0, 10000.0), True),
-    'seed': (0, 'seed of everything random in the sim', (0, 2 ** 31 - 1), True),
-    'gui': (False, 'PyBullet GUI window instead of headless DIRECT mode', None, True),
-    'motor_dead_zone': (0.0, 'duty magnitude below which a motor gets no voltage',
-                        (0.0, 0.99), False),
-    'gear_backlash': (0.0, 'total backlash of each gearbox [rad]', (0.0, 0.5), False),
-    'motor_inertia': (DEFAULT_MOTOR_INERTIA, 'rotor-side inertia at the gearbox output, used '
-                      'with backlash [kg m^2]', (1.0e-9, 1.0e-2), False),
-    'pwm_bits': (0, 'duty quantisation: 0 off, 8 = the Arduino 8-bit PWM', (0, 16), False),
-    'rate_factor': (1.0, 'real-time mode: sim seconds per wall second (0: as fast as '
-                    'possible)', (0.0, 1000.0), False),
-    'lockstep_timeout': (1.0, 'lockstep: wall seconds to wait for /wheel_pwm before stepping '
-                         'anyway (counted)', (0.001, 60.0), False),
-    'command_timeout': (0.1, 'motors to zero when no valid /wheel_pwm for longer than this '
-                        '[s, sim time]', (0.001, 1.0e6), False),
-    'push_time': (-1.0, 'episode time of a scheduled push [s] (< 0: none)', (-1.0, 1.0e6),
-                  False),
-    'push_impulse': (0.0, 'horizontal impulse of a push, + forward [N s]', (-10.0, 10.0),
-                     False),
-    'push_height': (0.15, 'height above the axle where a push acts [m]', (0.0, 1.0), False),
-    'mode': ('balance', 'balance: robot on the ground; rig: axle fixed in the air, tilt '
-             'driven through rig_profile', MODES, True),
-    'rig_profile': ('sine', 'rig tilt profile', RIG_PROFILES, True),
-    'rig_amplitude': (0.1, 'rig tilt amplitude [rad]', (-1.5, 1.5), True),
-    'rig_period': (2.0, 'rig profile period [s]', (0.01, 1000.0), True),
-    'rig_hold': (False, 'rig mode: hold still at tilt 0 until release_time (IMU calibration), '
-                 'then start the profile (false: the profile starts at once)', None, True),
-    'duration': (0.0, 'sim seconds after which the node exits with status 0 (0: forever)',
-                 (0.0, 1.0e9), False),
-    'status_period': (1.0, 'sim seconds between /sim/status messages', (0.01, 1.0e6), False),
-    'ground_friction': (1.0, 'tyre-ground Coulomb friction coefficient', (0.01, 10.0), True),
-    'fall_angle': (0.785, 'balance mode: a released body tilted beyond this [rad] has fallen '
-                   '(counted in /sim/status falls)', (0.05, 1.5), False),
-    'auto_reset': (False, 'balance mode: /sim/reset by itself once the body has lain beyond '
-                   'fall_angle for auto_reset_delay (counted in auto_resets)', None, False),
-    'auto_reset_delay': (1.0, 'sim seconds a fallen body lies before an auto-reset [s]',
-                         (0.0, 1.0e6), False),
-    'allow_unsafe': (False, 'accept settings that are valid but make the robot fall: '
-                     'motor_dead_zone above SAFE_DEAD_ZONE, a rate_factor beyond what the graph '
-                     'answers in time (measured); false: refused with the reason', None, False),
-    'command_source': ('balance_controller', 'the one sender whose /wheel_pwm drives the motors: '
-                       'a command labelled layout.dim[0].label == this is taken; one labelled '
-                       'otherwise is foreign (refused, counted); an unlabelled one is taken only '
-                       'while it is the only publisher on the topic; empty: every valid command '
-                       'is taken (no arbitration)', None, True),
-}
+#: What the release waits for: the estimator's and the controller's readiness.
+DEFAULT_READY_TOPICS = ['/tilt_estimator/ready', '/balance_controller/ready']
+
+
+def _rates_problem(values: dict) -> str | None:
+    try:
+        check_rates(values['physics_rate'], values['sensor_rate'])
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+#: The sim's parameters (config/sim.yaml holds the same defaults: a test checks).
+PARAMS = ParamTable((
+    Param('initial_tilt', 0.0, 'tilt at start and after /sim/reset, + leaning forward', 'rad',
+          range=(-1.5, 1.5)),
+    Param('release_time', 0.3, 'sim time the body is still held at initial_tilt after the '
+          'graph is ready (ready_topics), at the start and after /sim/reset', 's',
+          range=(0.0, 1.0e6)),
+    Param('wait_for_ready', True, 'balance mode: hold the body until every ready_topics topic '
+          'says ready, then release_time more; false: release at release_time', read_only=True),
+    Param('lockstep', False, 'advance one sensor period only after a /wheel_pwm answered the '
+          'last sample (or lockstep_timeout)', read_only=True),
+    Param('physics_rate', 1000.0, 'physics steps per second, an integer multiple of sensor_rate',
+          'Hz', range=(1.0, 100000.0), read_only=True),
+    Param('sensor_rate', 200.0, 'rate of the /sim/* samples', 'Hz', range=(1.0, 10000.0),
+          read_only=True),
+    Param('seed', 0, 'seed of everything random in the sim', range=(0, 2 ** 31 - 1),
+          read_only=True),
+    Param('gui', False, 'PyBullet GUI window instead of headless DIRECT mode', read_only=True),
+    Param('motor_dead_zone', 0.0, 'duty magnitude below which a motor gets no voltage',
+          range=(0.0, 0.99)),
+    Param('gear_backlash', 0.0, 'total backlash of each gearbox', 'rad', range=(0.0, 0.5)),
+    Param('motor_inertia', DEFAULT_MOTOR_INERTIA, 'rotor-side inertia at the gearbox output, '
+          'used with backlash', 'kg m^2', range=(1.0e-9, 1.0e-2)),
+    Param('pwm_bits', 0, 'duty quantisation: 0 off, 8 = the Arduino 8-bit PWM', range=(0, 16)),
+    Param('rate_factor', 1.0, 'real-time mode: sim seconds per wall second (0: as fast as '
+          'possible)', range=(0.0, 1000.0)),
+    Param('lockstep_timeout', 1.0, 'lockstep: wall seconds to wait for /wheel_pwm before '
+          'stepping anyway (counted)', range=(0.001, 60.0)),
+    Param('command_timeout', 0.1, 'motors to zero when no valid /wheel_pwm for longer than this',
+          's, sim time', range=(0.001, 1.0e6)),
+    Param('push_time', -1.0, 'episode time of a scheduled push (< 0: none)', 's',
+          range=(-1.0, 1.0e6)),
+    Param('push_impulse', 0.0, 'horizontal impulse of a push, + forward', 'N s',
+          range=(-10.0, 10.0)),
+    Param('push_height', 0.15, 'height above the axle where a push acts', 'm', range=(0.0, 1.0)),
+    Param('mode', 'balance', 'balance: robot on the ground; rig: axle fixed in the air, tilt '
+          'driven through rig_profile', choices=MODES, read_only=True),
+    Param('rig_profile', 'sine', 'rig tilt profile', choices=RIG_PROFILES, read_only=True),
+    Param('rig_amplitude', 0.1, 'rig tilt amplitude', 'rad', range=(-1.5, 1.5), read_only=True),
+    Param('rig_period', 2.0, 'rig profile period', 's', range=(0.01, 1000.0), read_only=True),
+    Param('rig_hold', False, 'rig mode: hold still at tilt 0 until release_time (IMU '
+          'calibration), then start the profile (false: the profile starts at once)',
+          read_only=True),
+    Param('duration', 0.0, 'sim seconds after which the node exits with status 0 (0: forever)',
+          range=(0.0, 1.0e9)),
+    Param('status_period', 1.0, 'sim seconds between /sim/status messages', range=(0.01, 1.0e6)),
+    Param('ground_friction', 1.0, 'tyre-ground Coulomb friction coefficient', range=(0.01, 10.0),
+          read_only=True),
+    Param('fall_angle', 0.785, 'balance mode: a released body tilted beyond this [rad] has '
+          'fallen (counted in /sim/status falls)', range=(0.05, 1.5)),
+    Param('auto_reset', False, 'balance mode: /sim/reset by itself once the body has lain '
+          'beyond fall_angle for auto_reset_delay (counted in auto_resets)'),
+    Param('auto_reset_delay', 1.0, 'sim seconds a fallen body lies before an auto-reset', 's',
+          range=(0.0, 1.0e6)),
+    Param('allow_unsafe', False, 'accept settings that are valid but make the robot fall: '
+          'motor_dead_zone above SAFE_DEAD_ZONE, a rate_factor beyond what the graph answers in '
+          'time (measured); false: refused with the reason'),
+    Param('command_source', 'balance_controller', 'the one sender whose /wheel_pwm drives the '
+          'motors: a command labelled layout.dim[0].label == this is taken; one labelled '
+          'otherwise is foreign (refused, counted); an unlabelled one is taken only while it is '
+          'the only publisher on the topic; empty: every valid command is taken (no '
+          'arbitration)', read_only=True),
+    Param('ready_topics', DEFAULT_READY_TOPICS, 'balance mode: the body is held until each of '
+          'these latched readiness topics (diagnostic_msgs/DiagnosticArray, level OK = ready) '
+          'says ready, then for release_time; empty: released at release_time',
+          type='string[]', read_only=True),
+    Param('startup_nodes', '', 'lockstep: comma-separated names of nodes that must be in the '
+          'graph (and matched) before the first sample, e.g. the launcher\'s', read_only=True,
+          yaml=False),
+    Param('timing_log', '', 'path of a CSV file with, per sample, the monotonic time it was '
+          'published and the time of the first /wheel_pwm after it (empty: no file; the same '
+          'figures are summarised in /sim/status "loop")', read_only=True, yaml=False),
+), validate=_rates_problem)
 
 #: Depth of the /wheel_pwm subscription: a flood of refused commands (10 kHz) must not push the
 #: valid ones out of the queue before the executor takes them (keep last 1 did: the robot fell).
 COMMAND_QUEUE = 1000
 RESET_ACK_WAIT = 5.0   # lockstep: wall s to wait for the ready topics to hear a new episode
 RESET_SETTLE = 0.1     # lockstep: wall s more, for the nodes without a ready topic (sensors)
-
-#: What the release waits for: the estimator's and the controller's readiness.
-DEFAULT_READY_TOPICS = ['/tilt_estimator/ready', '/balance_controller/ready']
 
 #: A dead zone above this leaves no duty for the small corrections that keep the robot up (the
 #: controller's duty for a 1 deg tilt is about 0.08): refused without allow_unsafe.
@@ -151,43 +172,6 @@ MOTOR_PARAMETERS = ('motor_dead_zone', 'gear_backlash', 'motor_inertia', 'pwm_bi
 STARTUP_WAIT = 20.0   # lockstep: wall s to wait for a connected graph before stepping anyway
 STARTUP_SETTLE = 0.5   # lockstep: wall s more, once connected, for the other nodes' links
 END_LINGER = 0.3       # wall s between the last messages at `duration` and the exit
-
-
-def _descriptor(name: str) -> ParameterDescriptor:
-    default, description, limits, read_only = PARAMETERS[name]
-    d = ParameterDescriptor(description=description, read_only=read_only)
-    if isinstance(limits, tuple) and not isinstance(default, bool):
-        if isinstance(default, int):
-            d.integer_range = [IntegerRange(from_value=int(limits[0]), to_value=int(limits[1]),
-                                            step=1)]
-        elif isinstance(default, float):
-            d.floating_point_range = [FloatingPointRange(from_value=float(limits[0]),
-                                                         to_value=float(limits[1]), step=0.0)]
-    if isinstance(limits, tuple) and isinstance(default, str):
-        d.additional_constraints = 'one of: ' + ', '.join(limits)
-    return d
-
-
-def check_parameter(name: str, value) -> str | None:
-    """Why ``value`` is not acceptable for parameter ``name`` (None: it is)."""
-    default, _, limits, _ = PARAMETERS[name]
-    if isinstance(default, bool):
-        return None if isinstance(value, bool) else f'{name} must be a bool, got {value!r}'
-    if isinstance(default, str):
-        if limits is None:
-            return None if isinstance(value, str) else f'{name} must be a string, got {value!r}'
-        if value not in limits:
-            return f'{name} must be one of {", ".join(limits)}, got {value!r}'
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return f'{name} must be a number, got {value!r}'
-    if isinstance(default, int) and not isinstance(value, int):
-        return f'{name} must be an integer, got {value!r}'
-    if not math.isfinite(value):
-        return f'{name} must be finite, got {value!r}'
-    if limits is not None and not limits[0] <= value <= limits[1]:
-        return f'{name} must be in [{limits[0]}, {limits[1]}], got {value!r}'
-    return None
 
 
 def command_source_error(label: str, source: str, publishers: int) -> str | None:
@@ -238,44 +222,21 @@ class SimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('sim', **kwargs)
-        self.cfg = {}
-        for name, (default, *_rest) in PARAMETERS.items():
-            try:
-                value = self.declare_parameter(name, default, _descriptor(name)).value
-            except ParameterException as exc:
-                raise ValueError(f'parameter {name}: {exc}') from exc
-            reason = check_parameter(name, value)
-            if reason:
-                raise ValueError(reason)
-            self.cfg[name] = value
-        for name in ('motor_dead_zone',):     # rate_factor: no latency measured before the run
-            reason = danger(name, self.cfg[name], self.cfg['sensor_rate'], None)
-            if reason and not self.cfg['allow_unsafe']:
-                raise ValueError(f'{reason}; set allow_unsafe true to run it anyway')
-        self._startup_nodes = [n for n in self.declare_parameter(
-            'startup_nodes', '', ParameterDescriptor(
-                description='lockstep: comma-separated names of nodes that must be in the graph '
-                            '(and matched) before the first sample, e.g. the launcher\'s',
-                read_only=True)).value.split(',') if n.strip()]
-        ready_topics = list(self.declare_parameter(
-            'ready_topics', DEFAULT_READY_TOPICS, ParameterDescriptor(
-                description='balance mode: the body is held until each of these latched '
-                            'readiness topics (diagnostic_msgs/DiagnosticArray, level OK = '
-                            'ready) says ready, then for release_time; empty: released at '
-                            'release_time', read_only=True)).value)
+        self._params = NodeParameters(self, PARAMS, self._apply_parameters)
+        # the sim thread reads cfg; the parameter callback updates it in place
+        self.cfg = dict(self._params.values)
+        reason = self._unsafe_problem(self.cfg, self.cfg, None)   # no latency measured yet
+        if reason:
+            raise ValueError(f'sim: {reason}')
+        self._startup_nodes = [n for n in self.cfg['startup_nodes'].split(',') if n.strip()]
+        ready_topics = list(self.cfg['ready_topics'])
         if self.cfg['mode'] == 'rig' or not self.cfg['wait_for_ready']:
             ready_topics = []
         self._gate = ReleaseGate(self.cfg['release_time'], ready_topics)
         self._gate_lock = threading.Lock()
         self._ready_states = {}          # topic -> the newest bb_common.readiness.Readiness
-        timing_log = self.declare_parameter('timing_log', '', ParameterDescriptor(
-            description='path of a CSV file with, per sample, the monotonic time it was '
-                        'published and the time of the first /wheel_pwm after it (empty: no '
-                        'file; the same figures are summarised in /sim/status "loop")',
-            read_only=True)).value
+        timing_log = self.cfg['timing_log']
         self.robot = declare_robot_params(self)
-        check_rates(self.cfg['physics_rate'], self.cfg['sensor_rate'])  # ValueError if not
-        self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.plant = Plant(self.robot, physics_rate=self.cfg['physics_rate'],
                            sensor_rate=self.cfg['sensor_rate'], gui=self.cfg['gui'],
@@ -358,29 +319,25 @@ class SimNode(Node):
             f'{cfg["release_time"]:g} s')
 
     # -- parameters ----------------------------------------------------------------------------
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        updates = {}
-        for p in params:
-            if p.name not in PARAMETERS:
-                continue
-            reason = check_parameter(p.name, p.value)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-            updates[p.name] = p.value
-        allowed = updates.get('allow_unsafe', self.cfg['allow_unsafe'])
-        p99 = self._last_p99_ms
-        for name, value in updates.items():
-            reason = danger(name, value, self.cfg['sensor_rate'], p99)
-            if reason and not allowed:
-                return SetParametersResult(successful=False,
-                                           reason=f'{reason}; set allow_unsafe true to run it '
-                                                  f'anyway')
+    def _unsafe_problem(self, values: dict, changed: dict, p99_ms: float | None) -> str | None:
+        """Why the ``changed`` values are dangerous, unless ``allow_unsafe`` (see ``danger``)."""
+        for name, value in changed.items():
+            reason = danger(name, value, values['sensor_rate'], p99_ms)
+            if reason and not values['allow_unsafe']:
+                return f'{reason}; set allow_unsafe true to run it anyway'
             if reason:
                 self.get_logger().warn(f'{reason}: accepted (allow_unsafe)')
-        self.cfg.update(updates)
-        if any(name in MOTOR_PARAMETERS for name in updates):
+        return None
+
+    def _apply_parameters(self, values: dict, changed: dict) -> str | None:
+        """NodeParameters' apply: refuse a dangerous change, else hand it to the sim thread."""
+        reason = self._unsafe_problem(values, changed, self._last_p99_ms)
+        if reason:
+            return reason
+        self.cfg.update(changed)
+        if any(name in MOTOR_PARAMETERS for name in changed):
             self._motors_dirty = True
-        return SetParametersResult(successful=True)
+        return None
 
     # -- callbacks (executor thread) -------------------------------------------------------------
     def _on_wheel_pwm(self, msg: Float64MultiArray) -> None:

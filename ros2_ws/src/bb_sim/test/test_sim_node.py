@@ -8,7 +8,6 @@ import signal
 import time
 
 import pytest
-import yaml
 from bb_common.testing import node_command, start_node, start_process, wait_for
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
@@ -18,7 +17,8 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
-from bb_sim.sim_node import DEFAULT_READY_TOPICS, PARAMETERS
+from bb_common.parameters import yaml_problems
+from bb_sim.sim_node import PARAMS
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                       'config', 'sim.yaml')
@@ -70,12 +70,7 @@ def call(node, executor, name, timeout=10.0):
 
 
 def test_yaml_defaults_equal_code_defaults():
-    with open(CONFIG, encoding='utf-8') as f:
-        params = yaml.safe_load(f)['sim']['ros__parameters']
-    defaults = {name: spec[0] for name, spec in PARAMETERS.items()}
-    defaults['ready_topics'] = DEFAULT_READY_TOPICS
-    assert params == defaults
-    assert all(type(params[k]) is type(v) for k, v in defaults.items())
+    assert yaml_problems(CONFIG, 'sim', PARAMS) == []
 
 
 def test_real_time_publishes_every_topic_at_the_sensor_rate(ros_env, test_node):
