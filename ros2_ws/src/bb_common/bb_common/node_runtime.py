@@ -12,10 +12,8 @@ EventsExecutor would log it as a FATAL exception in that callback).
 
 A node whose constructor raises ``ValueError`` (a bad parameter) exits with status 2 after
 logging the reason, so a launcher can tell a refused configuration from a crash.
-
-``model_parameters_callback`` is the run-time half of that rule for the sensor nodes: a
-parameter change is checked by building the model's configuration from all its parameters, and
-refused with the configuration's reason, changing nothing, when that fails.
+The run-time half of that rule (a change refused with the reason, nothing changed) is
+:class:`bb_common.node_params.NodeParameters`.
 """
 
 from __future__ import annotations
@@ -34,33 +32,6 @@ EXIT_BAD_PARAMETER = 2
 POLL = 0.1  # s: longest a stop request waits for the spin loop
 
 _stop = threading.Event()
-
-
-def model_parameters_callback(node, names, make_config: Callable[[dict], object],
-                              apply: Callable[[object], None]):
-    """A ``set_parameters`` callback for the parameters ``names`` of one model.
-
-    For a change that touches any of ``names``: ``make_config({name: value})`` with the new
-    values over the current ones; a ``ValueError`` refuses the whole change with its text as
-    the reason; otherwise ``apply(config)`` and success. Other parameters pass unchecked.
-    """
-    from rcl_interfaces.msg import SetParametersResult
-
-    def callback(params):
-        values = {n: node.get_parameter(n).value for n in names}
-        touched = [p for p in params if p.name in values]
-        if not touched:
-            return SetParametersResult(successful=True)
-        for p in touched:
-            values[p.name] = p.value
-        try:
-            config = make_config(values)
-        except ValueError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        apply(config)
-        return SetParametersResult(successful=True)
-
-    return callback
 
 
 def _request_stop(signum, frame) -> None:  # noqa: ARG001 - signal handler signature

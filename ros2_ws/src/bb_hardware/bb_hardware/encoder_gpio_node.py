@@ -20,17 +20,19 @@ import json
 import math
 import sys
 import threading
+from functools import partial
 
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from bb_common.node_params import NodeParameters
+from bb_common.parameters import Param as _Param
+from bb_common.parameters import ParamTable
 from bb_common.stamps import stamp_ns
 from bb_description.urdf import WHEEL_JOINTS
-from bb_hardware.gpio import EncoderPins, make_factory
+from bb_hardware.gpio import PULLS, EncoderPins, make_factory
 from bb_hardware.quadrature import (DECODINGS, QuadratureDecoder, counts_per_cycle, edges,
                                     quarter, state_at)
 from bb_hardware.runtime import run_hardware_node
@@ -42,8 +44,31 @@ LEFT_PINS = [5, 6]      # BCM (A, B)
 RIGHT_PINS = [16, 26]
 
 
-def _ro(description: str, **kw) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, read_only=True, **kw)
+# Every parameter of a driver is read at start only.
+Param = partial(_Param, read_only=True)
+
+#: The encoder driver's parameters (config/hardware.yaml holds the same defaults, but for the
+#: ones marked yaml=False; a test checks).
+PARAMS = ParamTable((
+    Param('device', 'gpio', 'gpio or emulated (mock pins driven by /sim/joint_states)',
+          choices=DEVICES),
+    Param('pin_factory', '', 'gpiozero pin factory: "" (its default), lgpio, mock', yaml=False),
+    Param('left_pins', LEFT_PINS, 'left encoder [A, B], BCM', length=2),
+    Param('right_pins', RIGHT_PINS, 'right encoder [A, B], BCM', length=2),
+    Param('left_invert', False, 'left encoder counts backward when the wheel rolls forward '
+          '(mirrored motor)'),
+    Param('right_invert', False, 'the same for the right encoder'),
+    Param('encoder_pull', 'up', 'input pull resistors', choices=PULLS),
+    Param('decoding', 'x1', 'quadrature decoding', choices=DECODINGS),
+    Param('counts_per_rev', DEFAULT_COUNTS_PER_REV, 'counts per wheel revolution with this '
+          'decoding (x4: 2248)', range=(1, 1_000_000)),
+    Param('speed_window', DEFAULT_SPEED_WINDOW, 'speed from the count difference over this many '
+          'samples', range=(1, 1000)),
+    Param('sensor_rate', 200.0, 'publish rate (gpio)', 'Hz', positive=True),
+    Param('joint_names', list(WHEEL_JOINTS), '[left, right] joint names', length=2, yaml=False),
+    Param('frame_id', '', 'frame_id of /joint_states (the simulated encoders\' is "")',
+          yaml=False),
+))
 
 
 class EncoderGpioNode(Node):
@@ -53,16 +78,7 @@ class EncoderGpioNode(Node):
         super().__init__('encoders', **kwargs)
         self.fatal = None
         self.pins = []
-        try:
-            p = self._declare_parameters()
-        except ParameterException as exc:
-            raise ValueError(f'encoders: {exc}') from exc
-        if p['device'] not in DEVICES:
-            raise ValueError(f'encoders: device must be one of {DEVICES}')
-        if p['decoding'] not in DECODINGS:
-            raise ValueError(f'encoders: decoding must be one of {DECODINGS}')
-        if len(p['joint_names']) != 2:
-            raise ValueError('encoders: joint_names must name the 2 wheel joints')
+        p = NodeParameters(self, PARAMS).values     # ValueError: a refused value -> exit 2
         self.names = list(p['joint_names'])
         self.frame_id = p['frame_id']
         self.counts_per_rev = p['counts_per_rev']
@@ -75,8 +91,6 @@ class EncoderGpioNode(Node):
         self._lock = threading.Lock()
         self.decoders = [QuadratureDecoder(p['decoding']) for _ in range(2)]
         for i, side in enumerate(('left', 'right')):
-            if len(p[f'{side}_pins']) != 2:
-                raise ValueError(f'encoders: {side}_pins must be [A, B]')
             self.pins.append(EncoderPins(side, p[f'{side}_pins'], self._edge_handler(i),
                                          pull=p['encoder_pull'], factory=factory))
         for dec, pins in zip(self.decoders, self.pins):
@@ -97,30 +111,6 @@ class EncoderGpioNode(Node):
             f'encoders: left pins {list(p["left_pins"])}, right pins {list(p["right_pins"])} '
             f'(A, B), decoding {p["decoding"]}, {self.counts_per_rev} counts/rev, speed over '
             f'{p["speed_window"]} samples{", emulated (mock pins)" if self.emulated else ""}')
-
-    def _declare_parameters(self) -> dict:
-        decl = self.declare_parameter
-        specs = [
-            ('device', 'gpio', _ro('gpio or emulated (mock pins driven by /sim/joint_states)')),
-            ('pin_factory', '', _ro('gpiozero pin factory: "" (its default), lgpio, mock')),
-            ('left_pins', LEFT_PINS, _ro('left encoder [A, B], BCM')),
-            ('right_pins', RIGHT_PINS, _ro('right encoder [A, B], BCM')),
-            ('left_invert', False, _ro('left encoder counts backward when the wheel rolls '
-                                       'forward (mirrored motor)')),
-            ('right_invert', False, _ro('the same for the right encoder')),
-            ('encoder_pull', 'up', _ro('input pull resistors: up, down, none')),
-            ('decoding', 'x1', _ro(f'one of {DECODINGS}')),
-            ('counts_per_rev', DEFAULT_COUNTS_PER_REV, _ro(
-                'counts per wheel revolution with this decoding (x4: 2248)',
-                integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=1)])),
-            ('speed_window', DEFAULT_SPEED_WINDOW, _ro(
-                'speed from the count difference over this many samples',
-                integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)])),
-            ('sensor_rate', 200.0, _ro('publish rate, Hz (gpio)')),
-            ('joint_names', list(WHEEL_JOINTS), _ro('[left, right] joint names')),
-            ('frame_id', '', _ro('frame_id of /joint_states (the simulated encoders\' is "")')),
-        ]
-        return {name: decl(name, default, desc).value for name, default, desc in specs}
 
     def _edge_handler(self, wheel: int):
         def on_edge(channel: str, level: int) -> None:

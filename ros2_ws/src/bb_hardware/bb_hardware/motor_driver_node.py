@@ -18,13 +18,15 @@ from __future__ import annotations
 
 import json
 import sys
+from functools import partial
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, String
 
+from bb_common.node_params import NodeParameters
+from bb_common.parameters import Param as _Param
+from bb_common.parameters import ParamTable
 from bb_common.wheel_command import wheel_command_error
 from bb_hardware.gpio import MotorPins, make_factory
 from bb_hardware.hbridge import OFF, channel_output, output_duty
@@ -38,12 +40,27 @@ RIGHT_PINS = [23, 24, 13]
 PWM_FREQUENCY = 1000.0
 
 
-def _ro(description: str, **kw) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, read_only=True, **kw)
+# Every parameter of a driver is read at start only.
+Param = partial(_Param, read_only=True)
 
-
-def _frange(lo, hi):
-    return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+#: The motor driver's parameters (config/hardware.yaml holds the same defaults, but for the ones
+#: marked yaml=False; a test checks).
+PARAMS = ParamTable((
+    Param('device', 'gpio', 'gpio (gpiozero pins) or emulated (mock pins bridged to the '
+          'simulator)', choices=DEVICES),
+    Param('pin_factory', '', 'gpiozero pin factory: "" (its default), lgpio, mock', yaml=False),
+    Param('left_pins', LEFT_PINS, 'left channel [dir_a, dir_b, pwm], BCM', length=3),
+    Param('right_pins', RIGHT_PINS, 'right channel [dir_a, dir_b, pwm], BCM', length=3),
+    Param('left_invert', False, 'swap the left direction pins'),
+    Param('right_invert', False, 'swap the right direction pins'),
+    Param('pwm_frequency', PWM_FREQUENCY, 'PWM frequency of the enable pins', 'Hz',
+          range=(1.0, 100000.0)),
+    Param('dead_zone_offset', 0.0, 'duty added to every non-zero command (the report sketch\'s '
+          'offset)', range=(0.0, 0.5)),
+    Param('command_timeout', 0.1, 'motors to zero after this long without a valid command',
+          's (node clock)', range=(0.005, 10.0)),
+    Param('emulated_topic', EMULATED_TOPIC, 'emulated: where the pins\' duty goes', yaml=False),
+))
 
 
 class MotorDriverNode(Node):
@@ -53,16 +70,7 @@ class MotorDriverNode(Node):
         super().__init__('motor_driver', **kwargs)
         self.fatal = None
         self.channels = []
-        try:
-            p = self._declare_parameters()
-        except ParameterException as exc:
-            raise ValueError(f'motor_driver: {exc}') from exc
-        if p['device'] not in DEVICES:
-            raise ValueError(f'motor_driver: device must be one of {DEVICES}')
-        for side in ('left', 'right'):
-            if len(p[f'{side}_pins']) != 3:
-                raise ValueError(f'motor_driver: {side}_pins must be [dir_a, dir_b, pwm], got '
-                                 f'{list(p[side + "_pins"])}')
+        p = NodeParameters(self, PARAMS).values     # ValueError: a refused value -> exit 2
         self.emulated = p['device'] == 'emulated'
         factory = make_factory('mock' if self.emulated else p['pin_factory'])
         self.offset = p['dead_zone_offset']
@@ -86,28 +94,6 @@ class MotorDriverNode(Node):
             f'H-bridge: left pins {list(p["left_pins"])}, right pins {list(p["right_pins"])} '
             f'(dir_a, dir_b, pwm), {p["pwm_frequency"]:g} Hz, offset {self.offset:g}, '
             f'{"emulated (mock pins)" if self.emulated else "GPIO"}')
-
-    def _declare_parameters(self) -> dict:
-        decl = self.declare_parameter
-        specs = [
-            ('device', 'gpio', _ro('gpio (gpiozero pins) or emulated (mock pins bridged to '
-                                   'the simulator)')),
-            ('pin_factory', '', _ro('gpiozero pin factory: "" (its default), lgpio, mock')),
-            ('left_pins', LEFT_PINS, _ro('left channel [dir_a, dir_b, pwm], BCM')),
-            ('right_pins', RIGHT_PINS, _ro('right channel [dir_a, dir_b, pwm], BCM')),
-            ('left_invert', False, _ro('swap the left direction pins')),
-            ('right_invert', False, _ro('swap the right direction pins')),
-            ('pwm_frequency', PWM_FREQUENCY, _ro('PWM frequency of the enable pins, Hz',
-                                                 floating_point_range=_frange(1.0, 100000.0))),
-            ('dead_zone_offset', 0.0, _ro('duty added to every non-zero command (the report '
-                                          'sketch\'s offset)',
-                                          floating_point_range=_frange(0.0, 0.5))),
-            ('command_timeout', 0.1, _ro('motors to zero after this long without a valid '
-                                         'command, s (node clock)',
-                                         floating_point_range=_frange(0.005, 10.0))),
-            ('emulated_topic', EMULATED_TOPIC, _ro('emulated: where the pins\' duty goes')),
-        ]
-        return {name: decl(name, default, desc).value for name, default, desc in specs}
 
     def _apply(self, duties) -> None:
         outputs = [channel_output(d, self.offset, inv) for d, inv in zip(duties, self.invert)]

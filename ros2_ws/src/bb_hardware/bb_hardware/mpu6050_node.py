@@ -23,14 +23,16 @@ from __future__ import annotations
 
 import math
 import sys
+from functools import partial
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 
+from bb_common.node_params import NodeParameters
+from bb_common.parameters import Param as _Param
+from bb_common.parameters import ParamTable
 from bb_common.stamps import stamp_ns
 from bb_hardware.emulated_mpu6050 import EmulatedMpu6050Bus
 from bb_hardware.mpu6050_driver import DeviceError, Mpu6050Driver, describe, open_bus
@@ -44,8 +46,56 @@ DEVICES = ('i2c', 'emulated')
 WARN_PERIOD = 5.0
 
 
-def _ro(description: str, **kw) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, read_only=True, **kw)
+_CHIP = ChipConfig()
+# Every parameter of a driver is read at start only.
+Param = partial(_Param, read_only=True)
+
+
+def chip_config(values: dict) -> ChipConfig:
+    """The chip's configuration from the node's parameter values (ValueError: the reason)."""
+    return ChipConfig(accel_range_g=values['accel_range_g'],
+                      gyro_range_dps=values['gyro_range_dps'], sample_rate=values['sensor_rate'],
+                      dlpf=values['dlpf'], profile=values['register_profile'],
+                      axes=tuple(values['axes']), address=values['i2c_address'])
+
+
+def _chip_problem(values: dict) -> str | None:
+    try:
+        chip_config(values)
+    except (TypeError, ValueError) as exc:
+        return str(exc)
+    return None
+
+
+#: The imu driver's parameters (config/hardware.yaml holds the same defaults, but for the ones
+#: marked yaml=False; a test checks); the chip's own rules are ChipConfig's, its cross-check.
+PARAMS = ParamTable((
+    Param('device', 'i2c', 'i2c (smbus2 on /dev/i2c-N) or emulated (fed by /sim/imu)',
+          choices=DEVICES),
+    Param('i2c_bus', DEFAULT_BUS, 'I2C bus number: /dev/i2c-<i2c_bus>', range=(0, 255)),
+    Param('i2c_address', DEFAULT_ADDRESS, '7-bit I2C address (0x68, 0x69 with AD0 high)',
+          range=(3, 0x77)),
+    Param('sensor_rate', 200.0, 'read rate (1000 / n: the sample-rate divider)', 'Hz',
+          range=(3.90625, 1000.0)),
+    Param('register_profile', _CHIP.profile, 'the intended configuration or the report '
+          'sketch\'s bytes and scaling', choices=PROFILES),
+    Param('accel_range_g', _CHIP.accel_range_g, 'accelerometer full scale: 2, 4, 8, 16', 'g'),
+    Param('gyro_range_dps', _CHIP.gyro_range_dps, 'gyro full scale: 250 .. 2000', 'deg/s'),
+    Param('dlpf', _CHIP.dlpf, f'CONFIG.DLPF_CFG, 0..6 ({DLPF_BANDWIDTH})'),
+    Param('axes', list(_CHIP.axes), 'chip axis along imu_link x, y, z, e.g. [-y, x, z]',
+          length=3),
+    Param('frame_id', IMU_FRAME_ID, 'frame_id of /imu/data_raw', yaml=False),
+    Param('i2c_retries', 2, 'immediate retries of a failed read', range=(0, 10)),
+    Param('fail_after', 0.5, 'time of nothing but failed reads before the node gives up', 's',
+          range=(0.0, 60.0)),
+    Param('diagnostics_period', 1.0, 'time between /diagnostics messages', 's', positive=True,
+          yaml=False),
+    Param('seed', 0, 'emulated device: seed of the IMU noise model', yaml=False),
+    Param('emulated_fail_every', 0, 'emulated device: every N-th I2C transaction fails (0: none)',
+          yaml=False),
+    Param('emulated_fail_after', 0, 'emulated device: gone after N good reads (0: never)',
+          yaml=False),
+), validate=_chip_problem)
 
 
 class Mpu6050Node(Node):
@@ -54,18 +104,9 @@ class Mpu6050Node(Node):
     def __init__(self, **kwargs):
         super().__init__('imu', **kwargs)
         self.fatal = None
+        p = NodeParameters(self, PARAMS).values     # ValueError: a refused value -> exit 2
+        self.chip = chip_config(p)
         try:
-            p = self._declare_parameters()
-        except ParameterException as exc:
-            raise ValueError(f'imu: {exc}') from exc
-        if p['device'] not in DEVICES:
-            raise ValueError(f'imu: device must be one of {DEVICES}, got {p["device"]!r}')
-        try:
-            self.chip = ChipConfig(accel_range_g=p['accel_range_g'],
-                                   gyro_range_dps=p['gyro_range_dps'],
-                                   sample_rate=p['sensor_rate'], dlpf=p['dlpf'],
-                                   profile=p['register_profile'], axes=tuple(p['axes']),
-                                   address=p['i2c_address'])
             model = Mpu6050Config(seed=p['seed'], accel_range_g=self.chip.effective_accel_range_g,
                                   gyro_range_dps=self.chip.effective_gyro_range_dps)
         except ValueError as exc:
@@ -106,39 +147,6 @@ class Mpu6050Node(Node):
             f'MPU-6050 on {where}: +-{self.chip.effective_accel_range_g} g, '
             f'+-{self.chip.effective_gyro_range_dps} deg/s, {p["sensor_rate"]:g} Hz, '
             f'profile {self.chip.profile}, axes {list(self.chip.axes)}')
-
-    def _declare_parameters(self) -> dict:
-        d = ChipConfig()
-        decl = self.declare_parameter
-        specs = [
-            ('device', 'i2c', _ro(f'i2c (smbus2 on /dev/i2c-N) or emulated (fed by /sim/imu)')),
-            ('i2c_bus', DEFAULT_BUS, _ro('I2C bus number: /dev/i2c-<i2c_bus>', integer_range=[
-                IntegerRange(from_value=0, to_value=255, step=1)])),
-            ('i2c_address', DEFAULT_ADDRESS, _ro('7-bit I2C address (0x68, 0x69 with AD0 high)',
-                                                 integer_range=[IntegerRange(
-                                                     from_value=3, to_value=0x77, step=1)])),
-            ('sensor_rate', 200.0, _ro('read rate, Hz (1000 / n: the sample-rate divider)',
-                                       floating_point_range=[FloatingPointRange(
-                                           from_value=3.90625, to_value=1000.0, step=0.0)])),
-            ('register_profile', d.profile, _ro(f'one of {PROFILES}: the intended configuration '
-                                                f'or the report sketch\'s bytes and scaling')),
-            ('accel_range_g', d.accel_range_g, _ro('accelerometer full scale, g: 2, 4, 8, 16')),
-            ('gyro_range_dps', d.gyro_range_dps, _ro('gyro full scale, deg/s: 250 .. 2000')),
-            ('dlpf', d.dlpf, _ro(f'CONFIG.DLPF_CFG, 0..6 ({DLPF_BANDWIDTH})')),
-            ('axes', list(d.axes), _ro('chip axis along imu_link x, y, z, e.g. [-y, x, z]')),
-            ('frame_id', IMU_FRAME_ID, _ro('frame_id of /imu/data_raw')),
-            ('i2c_retries', 2, _ro('immediate retries of a failed read', integer_range=[
-                IntegerRange(from_value=0, to_value=10, step=1)])),
-            ('fail_after', 0.5, _ro('s of nothing but failed reads before the node gives up',
-                                    floating_point_range=[FloatingPointRange(
-                                        from_value=0.0, to_value=60.0, step=0.0)])),
-            ('diagnostics_period', 1.0, _ro('s between /diagnostics messages')),
-            ('seed', 0, _ro('emulated device: seed of the IMU noise model')),
-            ('emulated_fail_every', 0, _ro('emulated device: every N-th I2C transaction fails '
-                                           '(0: none)')),
-            ('emulated_fail_after', 0, _ro('emulated device: gone after N good reads (0: never)')),
-        ]
-        return {name: decl(name, default, desc).value for name, default, desc in specs}
 
     # -- reading ----------------------------------------------------------------------------
     def _on_timer(self) -> None:

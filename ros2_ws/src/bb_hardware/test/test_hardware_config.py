@@ -1,40 +1,36 @@
-"""config/hardware.yaml equals the nodes' declared defaults (types included)."""
+"""config/hardware.yaml equals the drivers' parameter tables (types included)."""
 
 import os
 
-import rclpy
-import yaml
-from rclpy.context import Context
+import pytest
 
-from bb_hardware.encoder_gpio_node import EncoderGpioNode
-from bb_hardware.motor_driver_node import MotorDriverNode
-from bb_hardware.mpu6050_node import Mpu6050Node
+from bb_common.parameters import yaml_problems
+from bb_hardware import encoder_gpio_node, motor_driver_node, mpu6050_node
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(__file__)), 'config', 'hardware.yaml')
+TABLES = {'imu': mpu6050_node.PARAMS, 'motor_driver': motor_driver_node.PARAMS,
+          'encoders': encoder_gpio_node.PARAMS}
 
 
-def declared_defaults(node_class, name):
-    """Declare the node's parameters on a bare node (no device opened) and read them."""
-    ctx = Context()
-    rclpy.init(context=ctx)
-    try:
-        node = rclpy.create_node(name, context=ctx)
-        try:
-            return node_class._declare_parameters(node)
-        finally:
-            node.destroy_node()
-    finally:
-        ctx.try_shutdown()
+@pytest.mark.parametrize('node', sorted(TABLES))
+def test_config_equals_the_table(node):
+    assert yaml_problems(CONFIG, node, TABLES[node]) == []
 
 
-def test_config_equals_code_defaults():
-    with open(CONFIG, encoding='utf-8') as f:
-        doc = yaml.safe_load(f)
-    for cls, name in ((Mpu6050Node, 'imu'), (MotorDriverNode, 'motor_driver'),
-                      (EncoderGpioNode, 'encoders')):
-        defaults = declared_defaults(cls, name)
-        for key, value in doc[name]['ros__parameters'].items():
-            assert key in defaults, f'{name}: {key} is not a parameter'
-            got = defaults[key]
-            got = list(got) if isinstance(got, (list, tuple)) or hasattr(got, 'tolist') else got
-            assert got == value and type(got) is type(value), (name, key, got, value)
+@pytest.mark.parametrize('node', sorted(TABLES))
+def test_a_driver_is_configured_at_start_only(node):
+    assert all(p.read_only for p in TABLES[node])
+
+
+def test_the_tables_refuse_what_the_drivers_cannot_run():
+    imu = mpu6050_node.PARAMS
+    assert imu.problem(imu.defaults()) is None
+    assert 'device must be one of i2c, emulated' in imu.problem({**imu.defaults(), 'device': 'x'})
+    assert imu.problem({**imu.defaults(), 'axes': ['x', 'x', 'z']}) is not None   # ChipConfig
+    motors = motor_driver_node.PARAMS
+    assert 'left_pins must be 3 integers' in motors.problem({**motors.defaults(),
+                                                             'left_pins': [1, 2]})
+    enc = encoder_gpio_node.PARAMS
+    assert 'decoding must be one of' in enc.problem({**enc.defaults(), 'decoding': 'x2'})
+    assert 'joint_names must be 2 strings' in enc.problem({**enc.defaults(),
+                                                           'joint_names': ['a']})

@@ -18,14 +18,14 @@ from __future__ import annotations
 import math
 import sys
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
 from bb_common import episode as episodes
-from bb_common.node_runtime import model_parameters_callback, run_node
+from bb_common.node_params import NodeParameters
+from bb_common.node_runtime import run_node
+from bb_common.parameters import Param, ParamTable
 from bb_common.stamps import stamp_ns
 
 from bb_imu.encoder import EncoderConfig, EncoderModel
@@ -33,7 +33,28 @@ from bb_imu.messages import joint_state_message
 
 WARN_PERIOD = 5.0  # s (wall clock) between repeated warnings of one kind
 _DEFAULTS = EncoderConfig()
-_MODEL_PARAMS = ('counts_per_rev', 'reverse_edge_offset', 'speed_window')
+
+
+def _model_problem(values: dict) -> str | None:
+    try:
+        EncoderConfig(**values)
+    except (TypeError, ValueError) as exc:
+        return str(exc)
+    return None
+
+
+#: The encoders node's parameters (config/imu.yaml holds the same defaults: a test checks); the
+#: model's own rules are EncoderConfig's, its cross-check.
+PARAMS = ParamTable((
+    Param('counts_per_rev', _DEFAULTS.counts_per_rev, 'encoder counts per wheel revolution (562: '
+          'rising edges of one channel as the report decoded; 2248: full quadrature)',
+          range=(1, 1_000_000)),
+    Param('reverse_edge_offset', _DEFAULTS.reverse_edge_offset, 'position within a tick of the '
+          'edge counted when turning backward: 0.5 = the report\'s decoder (interrupt on the '
+          'rising edge of A only), 0 = full quadrature', 'ticks', range=(0.0, 0.99)),
+    Param('speed_window', _DEFAULTS.speed_window, 'speed from the count difference over this '
+          'many samples (report: 10)', range=(1, 1000)),
+), validate=_model_problem)
 
 
 class EncoderNode(Node):
@@ -41,13 +62,9 @@ class EncoderNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('encoders', **kwargs)
-        try:
-            self._declare_parameters()
-        except ParameterException as exc:  # out of a declared range, wrong type
-            raise ValueError(f'encoders: {exc}') from exc
-        self.config = self._config({n: self.get_parameter(n).value for n in _MODEL_PARAMS})
-        self.add_on_set_parameters_callback(model_parameters_callback(
-            self, _MODEL_PARAMS, self._config, self._use_config))
+        # ValueError (a refused value, with the reason) -> exit status 2
+        self._params = NodeParameters(self, PARAMS, self._apply_parameters)
+        self.config = EncoderConfig(**self._params.values)
 
         self.model: EncoderModel | None = None
         self.names: list[str] | None = None
@@ -68,27 +85,9 @@ class EncoderNode(Node):
             f'{self.config.reverse_edge_offset} '
             f'tick, speed over {self.config.speed_window} samples')
 
-    def _declare_parameters(self) -> None:
-        d = _DEFAULTS
-        self.declare_parameter('counts_per_rev', d.counts_per_rev, ParameterDescriptor(
-            description='encoder counts per wheel revolution (562: rising edges of one channel '
-                        'as the seed decoded; 2248: full quadrature)',
-            integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=0)]))
-        self.declare_parameter('reverse_edge_offset', d.reverse_edge_offset, ParameterDescriptor(
-            description='position within a tick of the edge counted when turning backward, '
-                        'ticks: 0.5 = the seed decoder (interrupt on the rising edge of A only), '
-                        '0 = full quadrature',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.99, step=0.0)]))
-        self.declare_parameter('speed_window', d.speed_window, ParameterDescriptor(
-            description='speed from the count difference over this many samples (seed: 10)',
-            integer_range=[IntegerRange(from_value=1, to_value=1000, step=0)]))
-
-    @staticmethod
-    def _config(values: dict) -> EncoderConfig:
-        try:
-            return EncoderConfig(**values)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f'encoders: {exc}') from exc
+    def _apply_parameters(self, values: dict, changed: dict) -> None:
+        """NodeParameters' apply: a checked change restarts the counters with it."""
+        self._use_config(EncoderConfig(**values))
 
     def _use_config(self, config: EncoderConfig) -> None:
         self.config = config

@@ -22,14 +22,14 @@ import math
 import sys
 
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 
 from bb_common import episode as episodes
-from bb_common.node_runtime import model_parameters_callback, run_node
+from bb_common.node_params import NodeParameters
+from bb_common.node_runtime import run_node
+from bb_common.parameters import Param, ParamTable
 from bb_common.stamps import stamp_ns
 
 from bb_imu.messages import IMU_FRAME_ID, imu_message
@@ -44,8 +44,44 @@ _MODEL_PARAMS = ('seed', 'accel_range_g', 'gyro_range_dps', 'accel_noise_density
                  'gyro_bias_random_walk')
 
 
-def _frange(lo: float, hi: float) -> list:
-    return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+def model_config(values: dict) -> Mpu6050Config:
+    """The model's configuration from the node's parameter values (ValueError: the reason)."""
+    return Mpu6050Config(**{name: values[name] for name in _MODEL_PARAMS})
+
+
+def _model_problem(values: dict) -> str | None:
+    try:
+        model_config(values)
+    except (TypeError, ValueError) as exc:
+        return str(exc)
+    return None
+
+
+#: The imu node's parameters (config/imu.yaml holds the same defaults: a test checks); the
+#: model's own rules (full scales, 3 bias axes) are Mpu6050Config's, its cross-check.
+PARAMS = ParamTable((
+    Param('seed', _DEFAULTS.seed, 'seed of every random process of the IMU model '
+          '(np.random.default_rng)', range=(0, 2**31 - 1)),
+    Param('accel_range_g', _DEFAULTS.accel_range_g,
+          f'accelerometer full scale: one of {sorted(ACCEL_SENSITIVITY)}', 'g', range=(2, 16)),
+    Param('gyro_range_dps', _DEFAULTS.gyro_range_dps,
+          f'gyroscope full scale: one of {sorted(GYRO_SENSITIVITY)}', 'deg/s',
+          range=(250, 2000)),
+    Param('accel_noise_density', _DEFAULTS.accel_noise_density, 'accelerometer white noise '
+          'density per axis (sigma per sample = density * sqrt(rate / 2))', 'm/s^2/sqrt(Hz)',
+          range=(0.0, 1.0)),
+    Param('gyro_noise_density', _DEFAULTS.gyro_noise_density,
+          'gyro white noise density per axis', 'rad/s/sqrt(Hz)', range=(0.0, 0.1)),
+    Param('accel_bias', list(_DEFAULTS.accel_bias), 'constant accelerometer bias [x, y, z]',
+          'm/s^2'),
+    Param('gyro_bias', list(_DEFAULTS.gyro_bias), 'constant part of the gyro bias [x, y, z]',
+          'rad/s'),
+    Param('gyro_bias_sigma', _DEFAULTS.gyro_bias_sigma, 'std of a random constant gyro bias '
+          'drawn per axis from the seed', 'rad/s', range=(0.0, 1.0)),
+    Param('gyro_bias_random_walk', _DEFAULTS.gyro_bias_random_walk,
+          'gyro bias random walk density', 'rad/s/sqrt(s)', range=(0.0, 0.1)),
+    Param('frame_id', FRAME_ID, 'frame_id of /imu/data_raw', read_only=True),
+), validate=_model_problem)
 
 
 class ImuNode(Node):
@@ -53,16 +89,10 @@ class ImuNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('imu', **kwargs)
-        try:
-            self._declare_parameters()
-        except ParameterException as exc:  # out of a declared range, wrong type
-            raise ValueError(f'imu: {exc}') from exc
-
-        values = {name: self.get_parameter(name).value for name in _MODEL_PARAMS}
-        self.model = Mpu6050(self._config(values))  # ValueError -> exit status 2
-        self.frame_id = self.get_parameter('frame_id').value
-        self.add_on_set_parameters_callback(model_parameters_callback(
-            self, _MODEL_PARAMS, self._config, self._use_config))
+        # ValueError (a refused value, with the reason) -> exit status 2
+        self._params = NodeParameters(self, PARAMS, self._apply_parameters)
+        self.model = Mpu6050(model_config(self._params.values))
+        self.frame_id = self._params['frame_id']
 
         self.dropped_nonfinite = 0
         self.dropped_stale = 0
@@ -84,47 +114,9 @@ class ImuNode(Node):
             f'gyro {cfg.gyro_noise_density:.4g} rad/s/sqrt(Hz), gyro bias '
             f'{np.round(self.model.gyro_bias, 6).tolist()} rad/s')
 
-    def _declare_parameters(self) -> None:
-        d = _DEFAULTS
-        self.declare_parameter('seed', d.seed, ParameterDescriptor(
-            description='seed of every random process of the IMU model (np.random.default_rng)',
-            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
-        self.declare_parameter('accel_range_g', d.accel_range_g, ParameterDescriptor(
-            description=f'accelerometer full scale, g: one of {sorted(ACCEL_SENSITIVITY)}',
-            integer_range=[IntegerRange(from_value=2, to_value=16, step=0)]))
-        self.declare_parameter('gyro_range_dps', d.gyro_range_dps, ParameterDescriptor(
-            description=f'gyroscope full scale, deg/s: one of {sorted(GYRO_SENSITIVITY)}',
-            integer_range=[IntegerRange(from_value=250, to_value=2000, step=0)]))
-        self.declare_parameter('accel_noise_density', d.accel_noise_density, ParameterDescriptor(
-            description='accelerometer white noise density per axis, m/s^2/sqrt(Hz) '
-                        '(sigma per sample = density * sqrt(rate / 2))',
-            floating_point_range=_frange(0.0, 1.0)))
-        self.declare_parameter('gyro_noise_density', d.gyro_noise_density, ParameterDescriptor(
-            description='gyro white noise density per axis, rad/s/sqrt(Hz)',
-            floating_point_range=_frange(0.0, 0.1)))
-        self.declare_parameter('accel_bias', list(d.accel_bias), ParameterDescriptor(
-            description='constant accelerometer bias [x, y, z], m/s^2'))
-        self.declare_parameter('gyro_bias', list(d.gyro_bias), ParameterDescriptor(
-            description='constant part of the gyro bias [x, y, z], rad/s'))
-        self.declare_parameter('gyro_bias_sigma', d.gyro_bias_sigma, ParameterDescriptor(
-            description='std of a random constant gyro bias drawn per axis from the seed, rad/s',
-            floating_point_range=_frange(0.0, 1.0)))
-        self.declare_parameter('gyro_bias_random_walk', d.gyro_bias_random_walk,
-                               ParameterDescriptor(
-                                   description='gyro bias random walk density, rad/s/sqrt(s)',
-                                   floating_point_range=_frange(0.0, 0.1)))
-        self.declare_parameter('frame_id', FRAME_ID, ParameterDescriptor(
-            description='frame_id of /imu/data_raw', read_only=True))
-
-    @staticmethod
-    def _config(values: dict) -> Mpu6050Config:
-        values = dict(values)
-        for name in ('accel_bias', 'gyro_bias'):
-            values[name] = list(values[name])
-        try:
-            return Mpu6050Config(**values)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f'imu: {exc}') from exc
+    def _apply_parameters(self, values: dict, changed: dict) -> None:
+        """NodeParameters' apply: a checked change of the model rebuilds it."""
+        self._use_config(model_config(values))
 
     def _use_config(self, config: Mpu6050Config) -> None:
         self.model = Mpu6050(config)

@@ -1,51 +1,39 @@
-"""config/imu.yaml (the installed defaults) equals the code defaults of both nodes."""
+"""config/imu.yaml (the installed defaults) equals the parameter tables of both nodes, and
+the tables' defaults are the models' own defaults."""
 
 import dataclasses
 import os
 
-import pytest
-import yaml
-
+from bb_common.parameters import yaml_problems
+from bb_imu import encoder_node, imu_node
 from bb_imu.encoder import EncoderConfig
-from bb_imu.imu_node import FRAME_ID
 from bb_imu.mpu6050 import Mpu6050Config
 
 CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config', 'imu.yaml')
 
 
-def load():
-    with open(CONFIG, encoding='utf-8') as f:
-        return yaml.safe_load(f)
+def test_imu_section_equals_the_table():
+    assert yaml_problems(CONFIG, 'imu', imu_node.PARAMS) == []
 
 
-def as_plain(value):
-    return list(value) if isinstance(value, tuple) else value
+def test_encoders_section_equals_the_table():
+    assert yaml_problems(CONFIG, 'encoders', encoder_node.PARAMS) == []
 
 
-def test_imu_section_equals_the_code_defaults():
-    params = load()['imu']['ros__parameters']
-    code = {f.name: as_plain(getattr(Mpu6050Config(), f.name))
-            for f in dataclasses.fields(Mpu6050Config)}
-    code['frame_id'] = FRAME_ID
-    assert params == code
+def test_the_tables_declare_the_models_defaults():
+    for table, config in ((imu_node.PARAMS, Mpu6050Config()),
+                          (encoder_node.PARAMS, EncoderConfig())):
+        for f in dataclasses.fields(config):
+            value = getattr(config, f.name)
+            assert table[f.name].default == (list(value) if isinstance(value, tuple) else value)
+    assert imu_node.PARAMS['frame_id'].default == imu_node.FRAME_ID
 
 
-def test_encoders_section_equals_the_code_defaults():
-    params = load()['encoders']['ros__parameters']
-    code = {f.name: getattr(EncoderConfig(), f.name) for f in dataclasses.fields(EncoderConfig)}
-    assert params == code
-
-
-@pytest.mark.parametrize('section', ['imu', 'encoders'])
-def test_types_match(section):
-    # ROS parameter types come from the yaml: an int default must stay an int, a double a double.
-    params = load()[section]['ros__parameters']
-    cfg = Mpu6050Config() if section == 'imu' else EncoderConfig()
-    for name, value in params.items():
-        if name == 'frame_id':
-            continue
-        expected = getattr(cfg, name)
-        if isinstance(expected, tuple):
-            assert all(isinstance(v, float) for v in value), (name, value)
-        else:
-            assert type(value) is type(expected), (name, value, expected)
+def test_the_models_rules_are_the_tables_cross_check():
+    good = imu_node.PARAMS.defaults()
+    assert imu_node.PARAMS.problem(good) is None
+    assert 'gyro_range_dps must be one of' in imu_node.PARAMS.problem(
+        {**good, 'gyro_range_dps': 1500})
+    assert '3 elements' in imu_node.PARAMS.problem({**good, 'gyro_bias': [0.0, 0.1]})
+    assert 'reverse_edge_offset' in encoder_node.PARAMS.problem(
+        {**encoder_node.PARAMS.defaults(), 'reverse_edge_offset': 1.0})
