@@ -24,14 +24,12 @@ interface), ``port`` (default 8765), ``discovery_period``, ``view_rate``, and th
 from __future__ import annotations
 
 import json
-import math
 
 import foxglove
 from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
 from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, FrameTransform,
                                FrameTransforms, Pose, Quaternion, SceneEntity, SceneUpdate,
                                Timestamp, Vector3)
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -41,7 +39,9 @@ from std_msgs.msg import Float64, String
 
 from bb_bringup import live_view
 from bb_ros2cli.msgdefs import full_definition, full_name, import_message
+from bb_common.node_params import NodeParameters
 from bb_common.node_runtime import run_node
+from bb_common.parameters import Param, ParamTable
 from bb_common.robot_ros import declare_robot_params
 from bb_description.urdf import robot_urdf
 from bb_kalman.accel_angle import accel_pitch
@@ -113,27 +113,27 @@ def frame_transforms(transforms, ns: int) -> FrameTransforms:
         for t in transforms])
 
 
+#: The bridge's parameters (all read at start).
+PARAMS = ParamTable((
+    Param('address', ADDRESS, 'address the WebSocket server binds to (127.0.0.1: this machine '
+          'only)', read_only=True),
+    Param('port', PORT, 'TCP port of the WebSocket server (0: any free port)', range=(0, 65535),
+          read_only=True),
+    Param('discovery_period', DISCOVERY_PERIOD, 'how often the topic list is read again',
+          's (wall clock)', positive=True, read_only=True),
+    Param('view_rate', VIEW_RATE, 'most robot poses per second of sim time', positive=True,
+          read_only=True),
+))
+
+
 class FoxgloveBridge(Node):
     """The graph's topics and the robot's pose, served to Foxglove."""
 
     def __init__(self):
         super().__init__('foxglove_bridge')
-        address = self.declare_parameter('address', ADDRESS, ParameterDescriptor(
-            description='address the WebSocket server binds to (127.0.0.1: this machine only)',
-            read_only=True)).value
-        port = self.declare_parameter('port', PORT, ParameterDescriptor(
-            description='TCP port of the WebSocket server (0: any free port)', read_only=True,
-            integer_range=[IntegerRange(from_value=0, to_value=65535, step=1)])).value
-        self.discovery_period = self.declare_parameter(
-            'discovery_period', DISCOVERY_PERIOD, ParameterDescriptor(
-                description='how often the topic list is read again, s (wall clock)',
-                read_only=True)).value
-        view_rate = self.declare_parameter('view_rate', VIEW_RATE, ParameterDescriptor(
-            description='most robot poses per second of sim time', read_only=True)).value
-        if not (math.isfinite(self.discovery_period) and self.discovery_period > 0.0):
-            raise ValueError(f'discovery_period must be > 0 s, got {self.discovery_period}')
-        if not (math.isfinite(view_rate) and view_rate > 0.0):
-            raise ValueError(f'view_rate must be > 0, got {view_rate}')
+        p = NodeParameters(self, PARAMS).values     # ValueError: a refused value -> exit 2
+        address, port, view_rate = p['address'], p['port'], p['view_rate']
+        self.discovery_period = p['discovery_period']
         self.view_period_ns = int(1e9 / view_rate)
         self.robot = declare_robot_params(self)
 

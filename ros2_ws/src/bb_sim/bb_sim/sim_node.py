@@ -39,7 +39,6 @@ sim time.
 from __future__ import annotations
 
 import json
-import math
 import sys
 import threading
 import time
