@@ -53,7 +53,7 @@ def descriptor(p: Param) -> ParameterDescriptor:
     constraints = []
     if p.choices is not None:
         constraints.append('one of: ' + ', '.join(p.choices))
-    if p.positive:
+    if p.positive and (p.range is None or p.range[0] <= 0):   # what the range does not say
         constraints.append('> 0')
     if p.type.endswith('[]') and (p.length is not None or p.range is not None):
         count = f'{p.length} ' if p.length is not None else ''
