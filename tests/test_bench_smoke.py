@@ -25,13 +25,15 @@ def test_latency_smoke(ros_domain):
     res = bench.run_latency(ros_domain, rates=(200.0,), seconds=1.0, warmup=0.2,
                             progress=_quiet)
     kinds = {r['kind']: r for r in res['runs']}
-    assert set(kinds) == {'relay', 'graph', 'sim_node'}
+    assert set(kinds) == {'relay', 'graph', 'sim_node', 'composed'}
     for kind, r in kinds.items():
         assert r['samples'] == 200, f'{kind}: {r["samples"]} samples published, expected 200'
         answered = r['samples'] - r['missed']
         assert answered > 0, f'{kind}: no sample answered in time: {r}'
         assert 0.0 < r['p50'] <= r['p99'] <= r['max'], f'{kind}: percentiles {r}'
-        assert set(r['cpu']) == {'imu', 'encoders', 'estimator', 'controller', 'sim'}
+        processes = ({'container'} if kind == 'composed' else
+                     {'imu', 'encoders', 'estimator', 'controller', 'sim'})
+        assert set(r['cpu']) == processes, (kind, r['cpu'])
         assert all(v >= 0.0 for v in r['cpu'].values()), r['cpu']
     assert kinds['relay']['answered_exact'] > 0, 'the relays answers carry no stamp'
     text = bench.report_latency(res)
