@@ -2,7 +2,7 @@
 
 The scenarios of ``ros2_ws/src/bb_bringup/bb_bringup/bench/estimation.py`` (the batch path: the graph's cores in
 lockstep, equal to the graph bit for bit, see ``test_batch_vs_graph.py``), each estimator at its
-stated tuning: the seed's for the Kalman filter, the same bandwidth for the complementary
+stated tuning: the report's for the Kalman filter, the same bandwidth for the complementary
 filter. Every assertion message carries the measured figures; docs/estimation.md ("Evidence")
 has the full tables from ``scripts/bench.py estimation``.
 """
@@ -99,7 +99,7 @@ def test_large_drift_kalman_beats_complementary(large_drift):
 def test_balancing_model_filter_beats_every_other_estimator(balancing, window):
     """Issue 14, item 4: the model Kalman filter (replayed over the same samples, encoder
     angles and commands as the others) ranks first on every CI seed, in both windows: below the
-    seed filter, the complementary filter, the accelerometer-only and the gyro-integrated angle
+    report's filter, the complementary filter, the accelerometer-only and the gyro-integrated angle
     (docs/estimation.md, "The model Kalman filter")."""
     for r in balancing:
         e = r[window]
@@ -109,14 +109,14 @@ def test_balancing_model_filter_beats_every_other_estimator(balancing, window):
 
 def test_balancing_model_filter_bias_stays_near_the_simulated_bias(balancing):
     """Issue 14, target 2: the model filter's bias stays within 0.05 rad/s of the simulated
-    (drifting) bias throughout. It tracks it less closely than the seed filter's 2-state bias
+    (drifting) bias throughout. It tracks it less closely than the report's filter's 2-state bias
     loop (RMS over the steady window 3.3 against 2.2 mrad/s on seed 0, docs/estimation.md)."""
     for r in balancing:
         assert r['max_bias_error_model'] < ev.BIAS_TARGET, f'seed {r["seed"]}: {r["bias"]}'
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    'issue 4, not met: with the seed tuning and the seed-assumed bias drift the Kalman filter '
+    'issue 4, not met: with the report\'s tuning and the report-assumed bias drift the Kalman filter '
     'does not beat the same-bandwidth complementary filter while balancing (mean RMS over 5 '
     'seeds 0.319 vs 0.263 deg from the release, 0.146 vs 0.144 deg from 5 s; '
     'docs/estimation.md, "Evidence")'))

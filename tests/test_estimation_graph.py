@@ -81,6 +81,6 @@ def test_kalman_bias_converges_to_the_simulated_bias(ros_domain, tmp_path):
     # ... and the filter followed it: measured RMS error 0.0054 rad/s, i.e. 0.15 of the range
     # and under half the error the start-up bias (the complementary filter's) would have had
     assert rms_err < 0.25 * excursion, figures
-    # (most of that error is lag: the bias loop's slow pole, about 1.7 s at the seed's tuning,
+    # (most of that error is lag: the bias loop's slow pole, about 1.7 s at the report's tuning,
     # behind a bias that rose by 0.04 rad/s in 15 s; measured mean error -0.0048 rad/s)
     assert rms_err < 0.6 * math.sqrt(np.mean(startup_err ** 2)), figures

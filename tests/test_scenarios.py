@@ -95,7 +95,7 @@ def test_balances_from_0_15_rad(ros_domain, controller, estimator, band_deg, aft
 
 def test_model_estimator_balances_with_the_imu_0_15_m_above_the_axle(ros_domain, tmp_path):
     """Issue 14, 3b in the graph: with the IMU at 0.15 m (beyond the centre of mass, where the
-    seed filter falls within a second, docs/imu_placement.md) the LQR on the model filter stays
+    report's filter falls within a second, docs/imu_placement.md) the LQR on the model filter stays
     up and the estimate follows the truth. Batch path, seed 0, 20 s: steady RMS tilt 0.25 deg
     (docs/estimation.md)."""
     high = tmp_path / 'imu_0_15.yaml'
@@ -187,8 +187,8 @@ def test_switch_lqr_pid_lqr_is_bumpless(ros_domain, tmp_path):
 
 
 def test_dead_zone_and_backlash_as_in_the_seed(ros_domain):
-    """The seed's robot: worn gears (backlash) and a motor dead zone; its PID oscillated by
-    about +-4 deg damped by the USB cable and fell without it. The seed gives no numbers for
+    """The report's robot: worn gears (backlash) and a motor dead zone; its PID oscillated by
+    about +-4 deg damped by the USB cable and fell without it. The report gives no numbers for
     either defect: 0.1 duty and 0.05 rad here.
 
     Measured (2026-12-12, nodes at 2b3a5a0..b42ed9e, seed 0, 6 s, twice with the same

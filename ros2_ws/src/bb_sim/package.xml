@@ -3,7 +3,7 @@
 <package format="3">
   <name>bb_sim</name>
   <version>0.1.0</version>
-  <description>PyBullet simulation of the report two-wheeled balancing robot: DC gearmotors, ground truth, /clock.</description>
+  <description>PyBullet simulation of the report's two-wheeled balancing robot: DC gearmotors, ground truth, /clock.</description>
   <maintainer email="maintainers@balancebot.dev">balancebot maintainers</maintainer>
   <license>Apache-2.0</license>
 

@@ -17,7 +17,7 @@ setup(
     zip_safe=True,
     maintainer='balancebot maintainers',
     maintainer_email='maintainers@balancebot.dev',
-    description='PyBullet simulation of the seed two-wheeled balancing robot: DC gearmotors, ground truth, /clock.',
+    description='PyBullet simulation of the report\'s two-wheeled balancing robot: DC gearmotors, ground truth, /clock.',
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={

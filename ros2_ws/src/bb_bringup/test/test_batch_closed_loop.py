@@ -1,7 +1,7 @@
 """Closed loop on the batch path (bb_bringup.batch: the graph's cores in lockstep, bit-identical to
 the node graph): the issue's figures with every node's default parameters.
 
-From 0.15 rad (held until the release at 0.3 s), 30 s sim time, the seed's Kalman filter:
+From 0.15 rad (held until the release at 0.3 s), 30 s sim time, the report's Kalman filter:
 LQR within 2 deg of upright 1.5 s after the release and RMS tilt under 0.5 deg over the last
 20 s; PID up and within 3 deg 3 s after the release; LQR -> PID -> LQR at 10 s and 20 s with
 no duty jump above 0.05 at the switches; a duty that does not chatter between the limits.

@@ -128,7 +128,7 @@ def gain_problem(robot, K, control_period: float = DEFAULT_CONTROL_PERIOD) -> st
     It must stabilise the linear model, discrete at ``control_period``, both as the lockstep
     graph runs it (the command of sample k applied over period k) and with one period of
     delay (real time: the command arrives up to a period late): every closed-loop eigenvalue
-    strictly inside the unit circle. The seed's gain fails (its x sign, |pole| 1.016) and so
+    strictly inside the unit circle. The report's gain fails (its x sign, |pole| 1.016) and so
     does any gain far too large (the designed one x 1e6: |pole| 7.8e4).
     """
     ad, bd = linearized_model(robot).discretize(control_period)
@@ -157,7 +157,7 @@ class BalanceController:
     limits : SafetyLimits
     pid_gains : dict or PidGains, optional
         Defaults: :data:`DEFAULT_PID`, output limit = the supply voltage.
-    lqr_q_diag, lqr_r : LQR weights (defaults: the seed's Q = I, R = 1).
+    lqr_q_diag, lqr_r : LQR weights (defaults: the report's Q = I, R = 1).
     control_period : float
         The sample period the discrete LQR is designed for, s.
     blend_time : float
@@ -223,7 +223,7 @@ class BalanceController:
 
     def set_lqr_gain(self, K=None) -> None:
         """Run the LQR with the gain ``K`` (4 finite numbers, V per m, m/s, rad, rad/s,
-        ``u = -K x``), e.g. the seed's ``[1.0, 0.1129, -37.7177, -1.4959]``; ``None`` or an
+        ``u = -K x``), e.g. the report's ``[1.0, 0.1129, -37.7177, -1.4959]``; ``None`` or an
         empty sequence: back to the gain designed from the weights.
 
         ValueError (the running gain kept) unless ``K`` is 4 finite real numbers. A gain that

@@ -4,7 +4,7 @@ Pure numpy/scipy. Sign convention: ``u = -K x`` with ``u`` the motor voltage [V]
 ``x = [x, x_dot, theta, theta_dot]`` in SI units; the duty cycle sent to the motors is
 ``u / supply_voltage`` clamped to [-1, 1] (:func:`voltage_to_duty`).
 
-Defaults are the seed's (eq. 57-58): ``Q = C'C`` with ``C = I`` (so ``Q = I``) and ``R = 1``.
+Defaults are the report's (eq. 57-58): ``Q = C'C`` with ``C = I`` (so ``Q = I``) and ``R = 1``.
 """
 
 from __future__ import annotations
@@ -128,7 +128,7 @@ def design_continuous(model: LinearModel, q_diag=None, r=None) -> LqrDesign:
 def design_discrete(model: LinearModel, period: float, q_diag=None, r=None) -> LqrDesign:
     """Discrete LQR of ``model`` discretised by zero-order hold at ``period`` [s].
 
-    The weights are used as given per sample (the seed's ``Q = I, R = 1`` read per period).
+    The weights are used as given per sample (the report's ``Q = I, R = 1`` read per period).
     """
     period = float(period)
     if not (math.isfinite(period) and period > 0):

@@ -7,7 +7,7 @@ Pure numpy/scipy. Why (measured on the batch path, docs/control.md):
   (50 ms): fed straight into the LQR's large speed gain (about -44 V/(m/s), mostly the
   back-EMF compensation) that delayed, quantised speed makes the duty chatter between the
   limits;
-- the tilt estimator (the seed's Kalman filter, accelerometer at the height of the centre of
+- the tilt estimator (the report's Kalman filter, accelerometer at the height of the centre of
   mass) is wrong by several degrees for seconds after the release: the accelerometer sees the
   robot's acceleration, the filter moves its gyro-bias estimate, and both its tilt and its
   bias-corrected rate then carry a slowly decaying offset (0.1-0.3 rad/s on the rate, 3 deg

@@ -11,7 +11,7 @@ Control law (``e = theta - theta_ref``)::
 
 - the derivative acts on the measured, bias-corrected gyro rate ``theta_dot``, never on a
   differentiated angle (no derivative kick, no amplified quantisation noise);
-- the integral is clamped to the symmetric range ``[-i_limit, i_limit]``. The seed's sketch
+- the integral is clamped to the symmetric range ``[-i_limit, i_limit]``. The report's sketch
   wrote ``constrain(summation + tilt*dt, 40, 40)``, whose lower and upper bounds are both 40:
   the "integral" is pinned at +40 whatever the tilt, i.e. a constant offset ``40 ki``;
 - outer loop (``k_x, k_v > 0``): a robot running forward gets a negative (backward) tilt

@@ -17,8 +17,8 @@ balance_controller:
     status_period: 0.2       # s (wall) between /balance_controller/status messages
     speed_source: observer   # state source: observer (model + voltage + encoder angle + estimate, offsets removed) | encoder (estimate + differenced ticks)
     lqr:
-      q_diag: [1.0, 1.0, 1.0, 1.0]   # diag(Q) for [x, x_dot, theta, theta_dot] (seed: Q = I)
-      r: 1.0                         # R, input in volts (seed: 1)
+      q_diag: [1.0, 1.0, 1.0, 1.0]   # diag(Q) for [x, x_dot, theta, theta_dot] (report: Q = I)
+      r: 1.0                         # R, input in volts (report: 1)
       discrete: true                 # discrete LQR at control_period (false: continuous)
     pid:
       kp: 70.0           # V/rad

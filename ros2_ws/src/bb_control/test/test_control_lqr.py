@@ -57,7 +57,7 @@ def test_discrete_gain_equals_python_control(plant, period):
     assert np.allclose(ours.K, K, rtol=1e-6), (ours.K, K)
     assert np.all(np.abs(ours.closed_loop_poles) < 1), ours.closed_loop_poles
     # the discrete gain tends to the continuous one as the period shrinks... only with
-    # weights scaled by the period; with the seed's per-sample weights they stay close:
+    # weights scaled by the period; with the report's per-sample weights they stay close:
     cont = lqr.design_continuous(plant)
     assert np.allclose(ours.K, cont.K, rtol=0.2), (ours.K, cont.K)
 

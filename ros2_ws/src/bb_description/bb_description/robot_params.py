@@ -26,7 +26,7 @@ PREFIX = 'robot'
 class RobotParams:
     """Physical parameters of the two-wheeled robot, SI units.
 
-    Attributes follow the seed's Table 4: ``body_mass`` M_b [kg], ``com_height`` L [m] (axle to
+    Attributes follow the report's Table 4: ``body_mass`` M_b [kg], ``com_height`` L [m] (axle to
     the body's centre of mass), ``body_inertia`` J_b [kg m^2] about the body's centre of mass
     (pitch), ``wheel_radius`` r [m], ``wheel_mass`` M_w and ``wheel_inertia`` J_w per wheel,
     ``motor_ke`` K_e [V s/rad] and ``motor_km`` K_m [N m/A] at the wheel, ``motor_resistance``

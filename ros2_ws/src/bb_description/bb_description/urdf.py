@@ -11,7 +11,7 @@ Links and frames (REP-103, x forward, y left, z up):
   ``left_wheel_joint`` / ``right_wheel_joint``, type continuous, axis +y (positive = rolling
   forward). Mass ``wheel_mass``, ``I_yy = wheel_inertia`` (J_w, spin); the two transverse moments
   are those of a solid cylinder but at least J_w / 2, so that the tensor is physically possible
-  (triangle inequality: the seed's J_w is that of a disc twice the wheel's mass). Visual: a
+  (triangle inequality: the report's J_w is that of a disc twice the wheel's mass). Visual: a
   cylinder; collision: a sphere of the wheel's radius (a single, smooth contact point with the
   ground; a Bullet cylinder rolls with a faceted, jittery contact).
 - ``imu_link``: fixed to ``base_link`` at z = ``imu_height`` on the body's centre line, axes

@@ -1,5 +1,5 @@
 """Unit tests of the encoder model (bb_imu.encoder) against an independent, edge-level
-simulation of the quadrature signals and the two decoders (the seed's rising-edge-of-A
+simulation of the quadrature signals and the two decoders (the report's rising-edge-of-A
 interrupt, and full quadrature)."""
 
 import math
@@ -15,7 +15,7 @@ DT = 0.005
 
 def channels(angle):
     """A and B of the encoder at ``angle`` [rad]: A high in the first half of each cycle, B
-    a quarter cycle ahead (so B is high when A rises going forward, as on the seed's robot)."""
+    a quarter cycle ahead (so B is high when A rises going forward, as on the report's robot)."""
     p = angle * CYCLES / (2 * math.pi)
     a = (p - math.floor(p)) < 0.5
     q = p + 0.25
@@ -24,7 +24,7 @@ def channels(angle):
 
 
 class SeedDecoder:
-    """The seed's sketch: interrupt on the rising edge of A; counter++ if B high else --."""
+    """The report's sketch: interrupt on the rising edge of A; counter++ if B high else --."""
 
     def __init__(self, angle):
         self.a, _ = channels(angle)

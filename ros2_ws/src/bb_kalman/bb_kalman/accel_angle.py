@@ -4,7 +4,7 @@ Body frame (REP-103, the project's IMU frame ``imu_link``): x forward, y left, z
 upright the accelerometer reads the specific force ``(0, 0, +g)``; tilted forward by ``theta``
 (pitch about +y, top towards +x) it reads ``ax = -g sin(theta)``, ``az = g cos(theta)``, so
 
-    theta_acc = atan2(-ax, az)                                   (the seed's equation 7, for pitch)
+    theta_acc = atan2(-ax, az)                                   (the report's equation 7, for pitch)
 
 which is right in every quadrant and needs no value of g (only the direction of the vector).
 
@@ -12,7 +12,7 @@ A sample is refused before it reaches a filter when one of its six values is not
 inf) or sits at the sensor's full-scale limit (a saturated axis carries no information about the
 true value, only a bound), or when the specific force is (nearly) zero: a frame of zeros from a
 failed read, or free fall, where the accelerometer says nothing about the tilt. The limits come
-from the configured ranges; the MPU-6050 defaults of the seed are +-2 g and +-1000 deg/s.
+from the configured ranges; the MPU-6050 defaults of the report are +-2 g and +-1000 deg/s.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The complementary filter of the seed's section 3.5 (equations 32-33), in radians (no rclpy).
+"""The complementary filter of the report's section 3.5 (equations 32-33), in radians (no rclpy).
 
     theta_k = beta * (theta_{k-1} + (u_k - b) dt) + (1 - beta) * theta_acc_k      (eq. 32)
     tau = beta dt / (1 - beta)   <=>   beta = tau / (tau + dt)                      (eq. 33)
@@ -13,7 +13,7 @@ Seen from the accelerometer the filter is a first-order low-pass with time const
 complementary high-pass, so a gyro and an accelerometer that agree pass through unchanged.
 
 Default time constant (the tuning rule of docs/estimation.md): the complementary filter gets the
-same bandwidth as the seed-tuned Kalman filter at the seed's 200 Hz, i.e. its accelerometer weight
+same bandwidth as the report-tuned Kalman filter at the report's 200 Hz, i.e. its accelerometer weight
 ``1 - beta`` equals the Kalman filter's steady-state angle gain ``K0 = 0.05595``:
 ``tau = dt (1 - K0) / K0 = 0.0844 s``.
 """
@@ -26,7 +26,7 @@ from bb_kalman.estimator import (
 from bb_kalman.tilt_kalman import DEFAULT_R
 
 DEFAULT_TIME_CONSTANT = 0.0844
-"""s: tau for which 1 - beta equals the seed Kalman filter's steady-state K0 at 200 Hz."""
+"""s: tau for which 1 - beta equals the report's Kalman filter's steady-state K0 at 200 Hz."""
 
 
 def beta_from_tau(tau: float, dt: float) -> float:
@@ -49,7 +49,7 @@ def tau_for_gain(k0: float, dt: float) -> float:
 
 
 class ComplementaryTilt(TiltEstimator):
-    """Complementary tilt filter with the seed's stationary start-up.
+    """Complementary tilt filter with the report's stationary start-up.
 
     Parameters
     ----------
@@ -62,7 +62,7 @@ class ComplementaryTilt(TiltEstimator):
     :attr:`angle_variance` is a steady-state approximation (the filter has no covariance of its
     own): ``[(1-beta)^2 s_a^2 + beta^2 dt^2 s_g^2] / (1 - beta^2) + tau^2 s_g^2 / N``, with the
     accelerometer-angle and gyro variances ``s_a^2``, ``s_g^2`` measured over the N start-up
-    samples (seed eq. 29): white accelerometer and gyro noise through the filter, plus the
+    samples (report eq. 29): white accelerometer and gyro noise through the filter, plus the
     offset ``tau * (bias error)`` left by a bias averaged over N noisy samples.
     """
 

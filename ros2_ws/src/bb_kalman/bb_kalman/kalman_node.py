@@ -1,4 +1,4 @@
-"""``ros2 run bb_kalman kalman_node``: the seed's 2-state Kalman filter as node ``tilt_estimator``.
+"""``ros2 run bb_kalman kalman_node``: the report's 2-state Kalman filter as node ``tilt_estimator``.
 
 Interface (topics, parameters): :mod:`bb_kalman.estimator_node`; the filter:
 :mod:`bb_kalman.tilt_kalman`.

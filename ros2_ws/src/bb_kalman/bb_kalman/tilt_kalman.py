@@ -1,4 +1,4 @@
-"""The seed's 2-state tilt Kalman filter (chapter 3.4), in radians (no rclpy).
+"""The report's 2-state tilt Kalman filter (chapter 3.4), in radians (no rclpy).
 
 State ``x = [theta, b]'``: tilt [rad] (pitch about +y, top forward positive) and gyro bias
 [rad/s]. The gyro rate ``u`` [rad/s] is the input, the accelerometer pitch ``z`` [rad] the
@@ -7,18 +7,18 @@ measurement:
     x_k = A x_{k-1} + B u_k,   A = [[1, -dt], [0, 1]],  B = [dt, 0]'      (eq. 25)
     z_k = H x_k + v_k,         H = [1, 0]                                 (eq. 26)
 
-Q is given *per second* and integrated over the step, as the seed's Arduino sketch does
+Q is given *per second* and integrated over the step, as the report's Arduino sketch does
 (``P_00 += dt*(... + Q_angle)``, ``P_11 += Q_gyro*dt``): ``Q_k = diag(q_angle, q_bias) * dt``.
 R is per sample.
 
 Two implementations of the same filter:
 
-- :class:`TiltKalman`: the expanded scalar form the seed runs on the Arduino (its ``KF()``
+- :class:`TiltKalman`: the expanded scalar form the report runs on the Arduino (its ``KF()``
   function translated line by line, plain floats; the nodes use this one);
 - :class:`TiltKalmanMatrix`: the textbook matrix form (eqs. 12-16) with numpy, the reference a
   test holds the scalar form to (equal to 1e-12 over long random runs).
 
-Units. The seed tuned in degrees: ``Q_angle = 0.03 deg^2/s``, ``Q_gyro = 0.01 (deg/s)^2/s``,
+Units. The report tuned in degrees: ``Q_angle = 0.03 deg^2/s``, ``Q_gyro = 0.01 (deg/s)^2/s``,
 ``R = 0.05 deg^2``. Working in radians scales every angle (and rate) by ``c = pi/180``, so every
 covariance by ``c^2``. Scaling ``P0``, ``Q`` and ``R`` all by ``c^2`` leaves the gain unchanged:
 in ``K = P H' (H P H' + R)^-1`` the factor cancels, and the predicted ``P = A P A' + Q dt`` stays
@@ -37,7 +37,7 @@ from bb_kalman.estimator import (
     DEFAULT_INIT_MAX_RATE_STD, DEFAULT_INIT_SAMPLES, TiltEstimator, _positive)
 
 DEG2 = (math.pi / 180.0) ** 2
-"""rad^2 per deg^2: the factor that converts the seed's degree tuning to radians."""
+"""rad^2 per deg^2: the factor that converts the report's degree tuning to radians."""
 
 SEED_Q_ANGLE_DEG = 0.03   # deg^2/s   (sketch: #define Q_angle 0.03)
 SEED_Q_GYRO_DEG = 0.01    # (deg/s)^2/s (sketch: #define Q_gyro 0.01)
@@ -53,7 +53,7 @@ DEFAULT_P0 = SEED_P0_SKETCH_DEG * DEG2      # rad^2 (both diagonal entries of P0
 
 
 class TiltKalman(TiltEstimator):
-    """The seed's Kalman filter in the expanded scalar form of its ``KF()`` (radians).
+    """The report's Kalman filter in the expanded scalar form of its ``KF()`` (radians).
 
     Parameters
     ----------
@@ -64,7 +64,7 @@ class TiltKalman(TiltEstimator):
     r : float
         Variance of the accelerometer angle [rad^2] (``R``).
     p0 : float
-        Both diagonal entries of the initial covariance ``P0 = p0 I`` (seed eqs. 27-28).
+        Both diagonal entries of the initial covariance ``P0 = p0 I`` (report eqs. 27-28).
     init_samples, init_max_rate_std
         Stationary start-up (see :class:`~bb_kalman.estimator.TiltEstimator`).
 
@@ -106,7 +106,7 @@ class TiltKalman(TiltEstimator):
         self._initialised = True
 
     def step(self, rate: float, theta_acc: float, dt: float) -> None:
-        """``KF(newAngle, newRate, dt)`` of the seed's sketch, in radians."""
+        """``KF(newAngle, newRate, dt)`` of the report's sketch, in radians."""
         # predict the state, eq. 25: theta += dt * (rate - bias)
         theta = self.theta + dt * (rate - self.b)
         # predict the covariance, eq. 13 expanded: P = A P A' + Q dt

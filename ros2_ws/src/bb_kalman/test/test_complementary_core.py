@@ -29,7 +29,7 @@ def test_beta_and_tau_are_equation_33_both_ways():
 
 
 def test_default_time_constant_matches_the_kalman_bandwidth_at_200hz():
-    """Tuning rule: 1 - beta equals the seed Kalman filter's steady-state K0 at 200 Hz."""
+    """Tuning rule: 1 - beta equals the report's Kalman filter's steady-state K0 at 200 Hz."""
     (k0, _), _ = steady_state_gain(DT)
     tau = tau_for_gain(k0, DT)
     assert 1.0 - beta_from_tau(tau, DT) == pytest.approx(k0, rel=1e-12)

@@ -1,1 +1,1 @@
-"""PyBullet simulation of the seed two-wheeled balancing robot: DC gearmotors, ground truth, /clock."""
+"""PyBullet simulation of the report's two-wheeled balancing robot: DC gearmotors, ground truth, /clock."""

@@ -49,7 +49,7 @@ Numerical limits
 ----------------
 The plant evaluates ``tau`` with the wheel speed at the start of each physics step (explicit
 Euler, as PyBullet integrates velocities). For a wheel alone (in the air), the time constant is
-``J_w R / (K_m K_e + b R)`` ~ 1 ms for the seed's robot: stable for ``dt < 2 ms`` but only accurate
+``J_w R / (K_m K_e + b R)`` ~ 1 ms for the report's robot: stable for ``dt < 2 ms`` but only accurate
 for ``dt << 1 ms`` (use physics_rate >= 10 kHz for that). On the ground the wheel carries the robot
 (effective inertia ~20 times larger, time constant ~20 ms) and 1 kHz is accurate.
 """

@@ -8,7 +8,7 @@ sim:
     ready_topics: ['/tilt_estimator/ready', '/balance_controller/ready']
     lockstep: false            # step one sensor period per /wheel_pwm answer (or timeout)
     physics_rate: 1000.0       # Hz, an integer multiple of sensor_rate
-    sensor_rate: 200.0         # Hz, /sim/* samples (the seed's loop rate)
+    sensor_rate: 200.0         # Hz, /sim/* samples (the report's loop rate)
     seed: 0
     gui: false                 # PyBullet GUI window
     motor_dead_zone: 0.0       # duty magnitude below which a motor gets no voltage

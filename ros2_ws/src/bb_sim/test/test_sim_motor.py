@@ -8,7 +8,7 @@ from bb_description.robot_params import load_robot_params
 
 from bb_sim.motor import GearMotor
 
-SEED_DATASHEET_STALL_TORQUE = 0.611  # N m, Pololu 47:1 datasheet figure quoted by the seed
+SEED_DATASHEET_STALL_TORQUE = 0.611  # N m, Pololu 47:1 datasheet figure quoted by the report
 
 
 def make_motor(**kw):
@@ -26,7 +26,7 @@ def test_stall_torque_and_no_load_speed_follow_from_km_ke_r():
     expected = p.motor_km * 12.0 / (p.motor_km * p.motor_ke
                                     + p.motor_friction * p.motor_resistance)
     assert no_load == pytest.approx(expected, rel=1e-12)
-    # The figures beside the seed's datasheet (reported, not required to agree: the seed's
+    # The figures beside the report's datasheet (reported, not required to agree: the report's
     # K_m, K_e, R were estimated separately and give a lower stall torque than the datasheet).
     ratio = stall / SEED_DATASHEET_STALL_TORQUE
     msg = (f'stall torque K_m V/R = {stall:.4f} N m vs datasheet '

@@ -18,7 +18,7 @@ Sub-commands (figures and definitions: docs/benchmarks.md):
 - ``estimation``: RMS / max tilt error of each estimator on a rig square wave and a balancing
   run with a drifting gyro bias (batch path);
 - ``control``: settle time, largest recoverable tilt (beside the full-voltage bound), largest
-  push, steady RMS tilt and duty, with ideal motors and with the seed's dead zone and backlash;
+  push, steady RMS tilt and duty, with ideal motors and with the report's dead zone and backlash;
 - ``live`` (not part of ``all``): the README's shell recipe and the launcher's default, ``--runs`` times
   each, idle and with one core busy (stayed-up counts), and a live run with ``ros2`` commands
   against the graph (stale-estimate cuts beside a quiet run).
@@ -195,7 +195,7 @@ def _composed_lines(rate: float, k: dict | None, sn: dict | None) -> list:
 
 
 # ----------------------------------------------------------------------------------- simspeed
-#: The estimator of the simulation-speed run: with the seed-tuned Kalman filter the robot
+#: The estimator of the simulation-speed run: with the report-tuned Kalman filter the robot
 #: falls, its IMU saturates on the impact, the estimator drops those samples, the controller
 #: does not answer them, and the lockstep sim waits lockstep_timeout for each (a stall, not
 #: speed). With this one the robot balances for the whole run.
