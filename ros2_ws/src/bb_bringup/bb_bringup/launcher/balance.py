@@ -111,6 +111,14 @@ class UsageError(ValueError):
     """An option value that makes no sense (exit status 2)."""
 
 
+def _signal_name(signum: int) -> str:
+    """``SIGKILL`` for 9; ``signal N`` for a number Python has no name for."""
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f'signal {signum}'
+
+
 def parse_push(text: str) -> tuple[float, float, float]:
     """``TIME:IMPULSE[:HEIGHT]`` -> (s, N s, m)."""
     parts = text.split(':')
