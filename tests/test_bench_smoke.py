@@ -131,7 +131,7 @@ def test_soak_smoke(ros_domain):
 
 @pytest.mark.timeout(300)
 def test_discovery_smoke(ros_domain, tmp_path, capsys):
-    """``scripts/bench.py discovery --tries 2``: both configurations, idle and busy."""
+    """``scripts/bench.py discovery --tries 2``: every configuration, idle and busy."""
     import json
     out = tmp_path / 'discovery.json'
     assert bench.main(['discovery', '--tries', '2', '--domain', str(ros_domain),
@@ -140,13 +140,13 @@ def test_discovery_smoke(ros_domain, tmp_path, capsys):
     assert 'median ms' in text and 'within 0.5 s' in text, text
     runs = json.loads(out.read_text())['discovery']['runs']
     assert {(r['config'], r['load']) for r in runs} == {
-        (c, lo) for c in ('baseline', 'profile') for lo in ('idle', 'busy')}, runs
+        (c, lo) for c in ('baseline', 'profile', 'server') for lo in ('idle', 'busy')}, runs
     for r in runs:
         assert len(r['names']) == len(r['topics']) == 2, r
         for k in ('names', 'topics'):
             s = r[k + '_summary']
             assert s['n'] == 2 and 0.0 < s['p50'] <= s['max'], (r['config'], r['load'], k, s)
-        assert (r['profile_file'] is not None) == (r['config'] == 'profile'), r
+        assert (r['profile_file'] is not None) == (r['config'] != 'baseline'), r
 
 
 def test_main_rejects_an_unknown_command(capsys):

@@ -168,3 +168,61 @@ def test_a_fresh_participant_sees_the_five_nodes_and_their_topics(ros_domain, tm
             probe.destroy_node()
         finally:
             ctx.try_shutdown()
+
+
+# ------------------------------------------- the benchmark's discovery-server configuration
+def test_server_configuration_is_on_loopback_and_introspection_is_a_super_client():
+    """bench discovery's ``server``: every participant a client of a server on 127.0.0.1, in
+    a port of the domain's own RTPS block; only the probe (an introspection tool) a super
+    client; the profile's timings kept; the other configurations untouched."""
+    for domain in (0, 1, 101, 231, 232):
+        port = discovery.server_port(domain)
+        block = 7400 + 250 * domain
+        assert block + 10 + 2 * 62 < port < block + 250 and port <= 65535, (domain, port)
+        graph = discovery.environment('server', domain)
+        probe = discovery.environment('server', domain, probe=True)
+        assert graph['ROS_DISCOVERY_SERVER'] == probe['ROS_DISCOVERY_SERVER'] == \
+            f'127.0.0.1:{port}'
+        assert 'ROS_SUPER_CLIENT' not in graph and probe['ROS_SUPER_CLIENT'] == 'TRUE'
+        assert graph[DDS_PROFILE_VARIABLE] == discovery.environment('profile', domain)[
+            DDS_PROFILE_VARIABLE]
+        assert graph['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+        for config in ('baseline', 'profile'):
+            env = discovery.environment(config, domain, probe=True)
+            assert not {'ROS_DISCOVERY_SERVER', 'ROS_SUPER_CLIENT'} & set(env), config
+    root = ET.fromstring(discovery.server_profile(PROFILE, 7649))
+    server = next(e for e in root if e.tag == f'{NS}participant')
+    disc = server.find(f'{NS}rtps/{NS}builtin/{NS}discovery_config')
+    assert disc.findtext(f'{NS}discoveryProtocol') == 'SERVER'
+    ours = ET.parse(PROFILE).getroot().find(f'{NS}participant/{NS}rtps/{NS}builtin/'
+                                            f'{NS}discovery_config')
+    for e in ours:      # the workspace profile's timings, not a copy of them
+        assert _seconds(disc.find(e.tag)) == _seconds(e), e.tag
+    locators = [(u.findtext(f'{NS}address'), u.findtext(f'{NS}port')) for u in root.iter(
+        f'{NS}udpv4')]
+    assert locators == [('127.0.0.1', '7649')], locators
+    assert [a.text for a in root.iter(f'{NS}address')] == ['127.0.0.1', '127.0.0.1']
+    assert server.findtext(f'{NS}rtps/{NS}useBuiltinTransports') == 'false'
+    with pytest.raises(ValueError):
+        discovery.environment('nonsense', 0)
+
+
+def _udp_sockets(port: int) -> list[str]:
+    """Local addresses of the UDP sockets bound to ``port`` (/proc/net/udp, hex)."""
+    with open('/proc/net/udp', encoding='ascii') as f:
+        rows = [line.split()[1] for line in f.readlines()[1:]]
+    return [r for r in rows if int(r.split(':')[1], 16) == port]
+
+
+def test_the_wheels_discovery_server_starts_and_listens_on_loopback_only(ros_domain, tmp_path):
+    """The server the benchmark starts runs from the wheels (their libraries found) and its
+    discovery port is bound to 127.0.0.1 and nothing else; it is gone after the block."""
+    port = discovery.server_port(ros_domain)
+    env = discovery.environment('server', ros_domain)
+    with discovery.discovery_server(env, str(tmp_path), ros_domain) as proc:
+        assert proc.poll() is None
+        bound = _udp_sockets(port)
+        assert bound == ['0100007F:%04X' % port], f'port {port} bound as {bound}'
+        log = (tmp_path / 'discovery_server.log').read_text()
+        assert 'SERVER' in log and f'127.0.0.1]:{port}' in log, log
+    assert proc.poll() is not None and not _udp_sockets(port)

@@ -26,6 +26,7 @@
           <leaseAnnouncement><sec>0</sec><nanosec>250000000</nanosec></leaseAnnouncement>
           <!-- A participant silent for 10 s is gone (default 20 s): 40 announcements. -->
           <leaseDuration><sec>10</sec><nanosec>0</nanosec></leaseDuration>
+          <clientAnnouncementPeriod><sec>0</sec><nanosec>20000000</nanosec></clientAnnouncementPeriod>
         </discovery_config>
       </builtin>
     </rtps>

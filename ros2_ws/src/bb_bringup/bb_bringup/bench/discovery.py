@@ -34,27 +34,141 @@ DEADLINE = 10.0          # s: a try that has not seen everything by then is a mi
 TARGET = 0.5             # s: issue 12's target (all five nodes within 0.5 s, 99 of 100 tries)
 READY_TIMEOUT = 60.0     # s: the graph must be seen whole once before the timed tries
 POLL = 0.002             # s between two looks at the graph cache
-CONFIGS = ('baseline', 'profile')
+CONFIGS = ('baseline', 'profile', 'server')
 LOADS = ('idle', 'busy')
 BLOCKS = 2               # blocks per configuration, alternating (baseline, profile, ...)
 #: Topics the five nodes publish (docs/interfaces.md): the ``topics`` figure waits for each to
 #: have a publisher.
 TOPICS = ('/clock', '/sim/imu', '/sim/joint_states', '/sim/tilt', '/imu/data_raw',
           '/joint_states', '/tilt', '/imu/data', '/wheel_pwm')
-def environment(config: str, domain_id: int) -> dict:
-    """The environment of the graph and the probe for ``config`` (the launcher's, on a domain)."""
+def environment(config: str, domain_id: int, probe: bool = False) -> dict:
+    """The environment of the graph (``probe``: of the probe) for ``config`` (the launcher's,
+    on a domain). ``server``: the profile, and every participant a client of the discovery
+    server of :func:`server_port` (the probe a super client, as introspection tools must be)."""
     from bb_bringup.launcher import balance
     from bb_bringup.launcher.processes import DDS_PROFILE_VARIABLE, dds_profile_env
     env = balance.graph_environment(domain_id)
-    for name in (DDS_PROFILE_VARIABLE, 'BB_DDS_PROFILE'):
+    for name in (DDS_PROFILE_VARIABLE, 'BB_DDS_PROFILE', 'ROS_DISCOVERY_SERVER',
+                 'ROS_SUPER_CLIENT'):
         env.pop(name, None)
-    if config == 'profile':
+    if config in ('profile', 'server'):
         env = dds_profile_env(env)
     elif config == 'baseline':
         env['BB_DDS_PROFILE'] = 'off'      # the documented switch (NodeGraph honours it)
     else:
         raise ValueError(f'unknown configuration {config!r}: one of {CONFIGS}')
+    if config == 'server':
+        env['ROS_DISCOVERY_SERVER'] = f'127.0.0.1:{server_port(domain_id)}'
+        if probe:
+            env['ROS_SUPER_CLIENT'] = 'TRUE'
     return env
+
+
+def server_port(domain_id: int) -> int:
+    """The discovery server's UDP port for a domain: the last port of the domain's own RTPS
+    port block (7400 + 250 * domain + 249, 65535 for domain 232 whose block is cut short),
+    which no participant of another domain uses."""
+    return min(7400 + 250 * int(domain_id) + 249, 65535)
+
+
+#: Fast DDS's XML namespace, and the GUID prefix of server 0 (the first, here the only, entry of
+#: ROS_DISCOVERY_SERVER: its clients expect this prefix).
+XML_NS = 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'
+SERVER_PREFIX = '44.53.00.5f.45.50.52.4f.53.49.4d.41'
+
+
+def server_profile(profile_file: str, port: int) -> str:
+    """The discovery server's XML profile: the workspace profile's participant (its discovery
+    timings, one source) as a SERVER with the prefix of server 0, its discovery locator
+    127.0.0.1:``port``, and UDPv4 on the loopback interface only (the wheels' tool binds to
+    every interface otherwise)."""
+    import xml.etree.ElementTree as ET
+    ET.register_namespace('', XML_NS)
+
+    def q(tag):
+        return f'{{{XML_NS}}}{tag}'
+
+    def sub(parent, tag, text=None):
+        e = parent.find(q(tag))
+        if e is None:
+            e = ET.SubElement(parent, q(tag))
+        if text is not None:
+            e.text = text
+        return e
+
+    source = ET.parse(profile_file).getroot()
+    participant = next(e for e in source if e.tag == q('participant')
+                       and e.get('is_default_profile') == 'true')
+    participant.set('profile_name', 'balancebot_discovery_server')
+    root = ET.Element(q('profiles'))
+    descriptor = sub(sub(root, 'transport_descriptors'), 'transport_descriptor')
+    sub(descriptor, 'transport_id', 'loopback_udp')
+    sub(descriptor, 'type', 'UDPv4')
+    sub(sub(descriptor, 'interfaceWhiteList'), 'address', '127.0.0.1')
+    root.append(participant)
+    rtps = sub(participant, 'rtps')
+    sub(rtps, 'prefix', SERVER_PREFIX)
+    sub(sub(rtps, 'userTransports'), 'transport_id', 'loopback_udp')
+    sub(rtps, 'useBuiltinTransports', 'false')
+    builtin = sub(rtps, 'builtin')
+    sub(sub(builtin, 'discovery_config'), 'discoveryProtocol', 'SERVER')
+    udp = sub(sub(sub(builtin, 'metatrafficUnicastLocatorList'), 'locator'), 'udpv4')
+    sub(udp, 'address', '127.0.0.1')
+    sub(udp, 'port', str(port))
+    # the schema wants the rtps children in order: prefix, builtin, ..., userTransports, ...
+    order = ['prefix', 'builtin', 'userTransports', 'useBuiltinTransports']
+    children = sorted(list(rtps), key=lambda e: order.index(e.tag[len(XML_NS) + 2:])
+                      if e.tag[len(XML_NS) + 2:] in order else len(order))
+    for e in list(rtps):
+        rtps.remove(e)
+    rtps.extend(children)
+    return ET.tostring(root, encoding='unicode', xml_declaration=True)
+
+
+def server_command(xml_file: str) -> tuple[list[str], dict]:
+    """Fast DDS's discovery server (the wheels' ``fast-discovery-server``) with the XML profile
+    ``xml_file`` (:func:`server_profile`), and the environment it needs: the wheels install
+    the binary without a run path to their libraries (``$VIRTUAL_ENV/lib``,
+    ``ros_fastrtps.libs``)."""
+    import sysconfig
+    exe = os.path.join(sys.prefix, 'bin', 'fast-discovery-server')
+    libs = [os.path.join(sys.prefix, 'lib'),
+            os.path.join(sysconfig.get_paths()['platlib'], 'ros_fastrtps.libs')]
+    old = os.environ.get('LD_LIBRARY_PATH')
+    env = {'LD_LIBRARY_PATH': os.pathsep.join(libs + ([old] if old else []))}
+    return [exe, '-x', xml_file], env
+
+
+@contextlib.contextmanager
+def discovery_server(env: dict, log_dir: str, domain_id: int):
+    """The discovery server of ``domain_id`` for the ``with`` block (waits until it runs)."""
+    from bb_bringup.launcher.processes import DDS_PROFILE_VARIABLE
+    xml_file = os.path.join(log_dir, 'discovery_server.xml')
+    with open(xml_file, 'w', encoding='utf-8') as f:
+        f.write(server_profile(env[DDS_PROFILE_VARIABLE], server_port(domain_id)))
+    cmd, extra = server_command(xml_file)
+    log = open(os.path.join(log_dir, 'discovery_server.log'), 'w+', encoding='utf-8')
+    proc = subprocess.Popen(cmd, env=dict(env, **extra), stdout=log, stderr=subprocess.STDOUT,
+                            stdin=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + READY_TIMEOUT
+        while True:
+            log.seek(0)
+            text = log.read()
+            if 'Server is running' in text:
+                break
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f'the discovery server did not start ({cmd}): {text}')
+            time.sleep(0.05)
+        yield proc
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()
 
 
 @contextlib.contextmanager
@@ -80,8 +194,11 @@ def measure(config: str, load: str, tries: int, domain_id: int,
     """One block: a graph in ``config``, ``tries`` fresh participants; the times in s."""
     env = environment(config, domain_id)
     with tempfile.TemporaryDirectory(prefix='bb-discovery-') as log_dir, \
+            (discovery_server(env, log_dir, domain_id) if config == 'server'
+             else contextlib.nullcontext()), \
             start_graph(env, log_dir) as graph:
-        proc = subprocess.run(probe_command(tries, deadline), env=env,
+        proc = subprocess.run(probe_command(tries, deadline),
+                              env=environment(config, domain_id, probe=True),
                               capture_output=True, text=True,
                               timeout=READY_TIMEOUT + tries * (deadline + 5.0))
         dead = [p.name for p in graph.unexpected_exits()]
