@@ -26,6 +26,9 @@
           <leaseAnnouncement><sec>0</sec><nanosec>250000000</nanosec></leaseAnnouncement>
           <!-- A participant silent for 10 s is gone (default 20 s): 40 announcements. -->
           <leaseDuration><sec>10</sec><nanosec>0</nanosec></leaseDuration>
+          <!-- Read only by a client of a discovery server (ROS_DISCOVERY_SERVER, as in
+               scripts/bench.py discovery's "server" configuration): ping the server every 20 ms
+               until matched (default 450 ms, which delayed a new client's topics by as much). -->
           <clientAnnouncementPeriod><sec>0</sec><nanosec>20000000</nanosec></clientAnnouncementPeriod>
         </discovery_config>
       </builtin>

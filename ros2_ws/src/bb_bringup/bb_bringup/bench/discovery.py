@@ -10,9 +10,13 @@ from just before ``rclpy.init`` (participant creation included):
 - ``seen``: when each node name and each topic was first seen (which one was late).
 
 Each configuration (``baseline``: Fast DDS defaults, no XML profile, as before the profile;
-``profile``: the workspace's profile, ``bb_bringup.launcher.processes.dds_profile_env``) runs in its own
+``profile``: the workspace's profile, ``bb_bringup.launcher.processes.dds_profile_env``;
+``server``: the profile, and a Fast DDS discovery server on 127.0.0.1 started before the graph,
+every node its client through ``ROS_DISCOVERY_SERVER`` and the probe a super client through
+``ROS_SUPER_CLIENT``, as introspection tools must be to see other nodes' topics) runs in its own
 graph and its own probe process (Fast DDS reads its XML profile once per process), in
 alternating blocks, idle and with one core kept busy (``bb_bringup.graph_testing.busy_core``).
+The server is measured, not shipped (docs/discovery.md says why).
 A try that has not seen everything after ``deadline`` counts as a miss (its time as > deadline).
 """
 
