@@ -119,11 +119,14 @@ def server_profile(profile_file: str, port: int) -> str:
     udp = sub(sub(sub(builtin, 'metatrafficUnicastLocatorList'), 'locator'), 'udpv4')
     sub(udp, 'address', '127.0.0.1')
     sub(udp, 'port', str(port))
-    # the schema wants the rtps children in order: prefix, builtin, ..., userTransports, ...
+    # the rtps children in the order of Fast DDS's XSD (prefix, builtin, ..., userTransports)
     order = ['prefix', 'builtin', 'userTransports', 'useBuiltinTransports']
-    children = sorted(list(rtps), key=lambda e: order.index(e.tag[len(XML_NS) + 2:])
-                      if e.tag[len(XML_NS) + 2:] in order else len(order))
-    for e in list(rtps):
+
+    def rank(e):
+        tag = e.tag.split('}')[1]
+        return order.index(tag) if tag in order else len(order)
+    children = sorted(rtps, key=rank)
+    for e in children:
         rtps.remove(e)
     rtps.extend(children)
     return ET.tostring(root, encoding='unicode', xml_declaration=True)
