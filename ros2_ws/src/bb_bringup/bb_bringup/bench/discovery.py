@@ -134,9 +134,10 @@ def server_profile(profile_file: str, port: int) -> str:
 
 def server_command(xml_file: str) -> tuple[list[str], dict]:
     """Fast DDS's discovery server (the wheels' ``fast-discovery-server``) with the XML profile
-    ``xml_file`` (:func:`server_profile`), and the environment it needs: the wheels install
-    the binary without a run path to their libraries (``$VIRTUAL_ENV/lib``,
-    ``ros_fastrtps.libs``)."""
+    ``xml_file`` (:func:`server_profile`), and the environment it needs: the binary's run path
+    misses the wheels' libraries (``$VIRTUAL_ENV/lib``, ``ros_fastrtps.libs``), which the
+    wheels' start-up hook puts on this interpreter's LD_LIBRARY_PATH; named here too, so the
+    server does not depend on that hook."""
     import sysconfig
     exe = os.path.join(sys.prefix, 'bin', 'fast-discovery-server')
     libs = [os.path.join(sys.prefix, 'lib'),
