@@ -44,6 +44,9 @@ import numpy as np
 from bb_common.quaternion import pitch_from_xyzw, quaternion_from_pitch
 from bb_description.robot_params import RobotParams, load_robot_params
 
+from bb_common.joint_states import wheel_means
+from bb_control.answering import AnswerRule
+from bb_description.urdf import WHEEL_JOINTS
 from bb_sim.episode import ReleaseGate
 from bb_sim.plant import Plant
 
@@ -227,112 +230,6 @@ def estimate_pitch(theta: float) -> float:
     return pitch_from_xyzw(*quaternion_from_pitch(theta))
 
 
-class ControllerShell:
-    """The controller node's answer rule around :class:`bb_control.controller.BalanceController`.
-
-    A port of ``bb_control.controller_node``'s answering state (answered stamps, joint states
-    by stamp, newest estimate and joint-state stamps, one pending estimate) without its
-    wall-clock parts (pending timeout, status) and without the sim-time watchdog (in lockstep
-    the sim waits for an answer, and the joint-state rule answers before the watchdog could).
-    Each handler returns ``(duty, cut)`` when the node would publish, else None.
-    """
-
-    def __init__(self, core, robot: RobotParams):
-        self.core = core
-        self.robot = robot
-        self.answered: set[int] = set()
-        self.joints: dict[int, tuple] = {}
-        self.newest_js_ns: int | None = None
-        self.newest_est_ns: int | None = None
-        self.pending: tuple | None = None
-        self.newest_est: tuple | None = None
-        self.counters = dict(answered=0, zero_no_estimate=0, zero_stale_estimate=0,
-                             duplicates=0, held_estimate=0)
-
-    def _compute(self, t_ns, theta, theta_dot, phi, phi_dot):
-        res = self.core.step(theta, theta_dot, phi, phi_dot, t_ns * 1e-9)
-        self.answered.add(t_ns)
-        self.counters['answered'] += 1
-        return float(res.duty), res.cut_reason is not None
-
-    def _answer_pending(self, use_newest: bool):
-        t_ns, theta, theta_dot = self.pending
-        self.pending = None
-        if t_ns in self.joints:
-            phi, phi_dot = self.joints[t_ns]
-        elif self.newest_js_ns is not None and (use_newest or self.newest_js_ns >= t_ns):
-            phi, phi_dot = self.joints[self.newest_js_ns]
-        else:
-            phi, phi_dot = math.nan, math.nan
-        return self._compute(t_ns, theta, theta_dot, phi, phi_dot)
-
-    def on_joint_states(self, t_ns: int, position, velocity):
-        pos = (0 + float(position[0]) + float(position[1])) / 2.0   # wheel_mean(): sum / 2
-        vel = (0 + float(velocity[0]) + float(velocity[1])) / 2.0
-        self.joints[t_ns] = (pos, vel)
-        while len(self.joints) > 64:
-            del self.joints[next(iter(self.joints))]
-        if self.newest_js_ns is None or t_ns > self.newest_js_ns:
-            self.newest_js_ns = t_ns
-        if self.pending is not None and self.pending[0] <= t_ns:
-            return self._answer_pending(use_newest=False)
-        if t_ns in self.answered:
-            return None
-        if self.newest_est_ns is None or \
-                t_ns - self.newest_est_ns > self.core.limits.input_timeout * 1e9 + 1:
-            return self._answer_without_estimate(t_ns)
-        return None
-
-    def on_skipped(self, t_ns: int):
-        """``/tilt_estimator/skipped``: no estimate of ``t_ns`` will come (after the joint state:
-        in lockstep the estimator's word comes last, one hop later than the joint states)."""
-        if t_ns in self.joints and t_ns not in self.answered:
-            return self._answer_without_estimate(t_ns)
-        return None
-
-    def _answer_without_estimate(self, t_ns: int):
-        if self.newest_est is not None and \
-                t_ns - self.newest_est_ns <= self.core.limits.input_timeout * 1e9 + 1:
-            phi, phi_dot = self.joints[t_ns]
-            self.counters['held_estimate'] += 1
-            return self._compute(t_ns, *self.newest_est, phi, phi_dot)
-        reason = 'no estimate' if self.newest_est_ns is None else 'stale estimate'
-        self.core.cut(reason)
-        self.answered.add(t_ns)
-        self.counters['zero_' + reason.replace(' ', '_')] += 1
-        return 0.0, True
-
-    def on_estimate(self, t_ns: int, theta_sent: float, theta_dot: float):
-        # the node notes the estimate's stamp even when that stamp was already answered
-        theta = estimate_pitch(theta_sent)
-        if self.newest_est_ns is None or t_ns > self.newest_est_ns:
-            self.newest_est_ns = t_ns
-            self.newest_est = (theta, float(theta_dot))
-        if t_ns in self.answered:
-            self.counters['duplicates'] += 1
-            return None
-        out = None
-        if self.pending is not None:
-            out = self._answer_pending(use_newest=True)
-        if self.newest_js_ns is not None and self.newest_js_ns >= t_ns:
-            phi, phi_dot = self.joints.get(t_ns, self.joints[self.newest_js_ns])
-            res = self._compute(t_ns, theta, float(theta_dot), phi, phi_dot)
-            return res if out is None else out
-        self.pending = (t_ns, theta, float(theta_dot))
-        return out
-
-
-class _DetachedShell:
-    """No controller: nothing is answered (:meth:`BatchGraph.detach_controller`)."""
-
-    newest_est_ns = 0       # the loop's start-up race (lost_first_estimates) is over
-
-    def on_joint_states(self, *_):
-        return None
-
-    on_estimate = on_skipped = on_joint_states
-
-
 class BatchGraph:
     """Build the cores of one run from a :class:`BatchConfig`; :meth:`run` it once."""
 
@@ -364,7 +261,7 @@ class BatchGraph:
                                                          'input_timeout', 'arm_time', 'arm_delay')
                                  if k in cp})
         self.controller = BalanceController(robot, mode=cfg.controller, limits=limits, **cp)
-        self.shell = ControllerShell(self.controller, robot)
+        self.rule = AnswerRule(self.controller)     # the node's answering rule
 
     def detach_controller(self) -> None:
         """Stop the balance controller (another publisher of ``/wheel_pwm`` takes over).
@@ -373,7 +270,7 @@ class BatchGraph:
         its duty by ``send`` (:meth:`periods`), or the sim's ``command_timeout`` cuts the
         motors, as in the graph without a controller node.
         """
-        self.shell = _DetachedShell()
+        self.rule = None
 
     def close(self) -> None:
         if self._own_plant:
@@ -398,6 +295,34 @@ class BatchGraph:
         plant.reset(cfg.initial_tilt)
         plant.hold(self.gate.holds)
         return False
+
+    def _controller_answer(self, t_ns: int, joints, estimate, skipped: bool):
+        """``balance_controller`` on sample ``t_ns``: ``(duty, cut)`` of the first
+        ``/wheel_pwm`` it publishes after the sample (what the sim takes), or None.
+
+        The lockstep graph's order: ``/joint_states`` (the shorter path), then the estimator's
+        ``/imu/data`` or its word that it skipped the sample. The estimator reports skips, so
+        before its first estimate a joint state waits for it -- except in the start-up race
+        ``BatchConfig.lost_first_estimates``, where the joint state was answered [0, 0] at once.
+        When nothing came, the sim waits, and the controller's wall timeouts fire first.
+        """
+        rule = self.rule
+        if rule is None:
+            return None
+        lost = (estimate is not None and rule.newest_est_ns is None
+                and self._lost < self.cfg.lost_first_estimates)
+        self._lost += lost
+        answers = []
+        if joints is not None:
+            phi, phi_dot = wheel_means(WHEEL_JOINTS, joints[0], joints[1])
+            answers += rule.on_joint_states(t_ns, phi, phi_dot, reports_skips=not lost)
+        if estimate is not None:
+            answers += rule.on_estimate(t_ns, estimate_pitch(estimate[0]), float(estimate[1]))
+        elif skipped:
+            answers += rule.on_skipped(t_ns)
+        if not answers:
+            answers = rule.on_wall_time(math.inf)
+        return (answers[0].duty, answers[0].cut) if answers else None
 
     def run(self) -> BatchResult:
         """Run the episode with the controller's answers (the lockstep graph's run)."""
@@ -440,7 +365,7 @@ class BatchGraph:
         init_bias = math.nan
         last_k = n - 1
         half_dt = 0.5 * plant.dt
-        lost = 0
+        self._lost = 0
         first_imu = cfg.first_sample if cfg.first_imu_sample is None else cfg.first_imu_sample
         first_est = first_imu + 1 if cfg.first_estimator_sample is None \
             else cfg.first_estimator_sample
@@ -509,28 +434,7 @@ class BatchGraph:
                             skipped = True
                             if not self.filter.initialised:
                                 gate.update('estimator', False, s.t)
-            # balance_controller: /joint_states and /imu/data of this sample, joint states
-            # first except for the race at the start (see BatchConfig.lost_first_estimates)
-            sh = self.shell
-            if joints is None:
-                if estimate is not None:
-                    answer = sh.on_estimate(t_ns, *estimate)
-            elif estimate is not None and sh.newest_est_ns is None \
-                    and lost < cfg.lost_first_estimates:
-                lost += 1         # this estimate comes after its sample's joint states
-                answer = sh.on_joint_states(t_ns, *joints)
-                a = sh.on_estimate(t_ns, *estimate)
-                answer = a if answer is None else answer
-            elif estimate is not None and sh.newest_est_ns is None:
-                answer = sh.on_estimate(t_ns, *estimate)
-                a = sh.on_joint_states(t_ns, *joints)
-                answer = a if answer is None else answer
-            else:
-                answer = sh.on_joint_states(t_ns, *joints)
-                a = None if estimate is None else sh.on_estimate(t_ns, *estimate)
-                answer = a if answer is None else answer
-            if skipped and answer is None:
-                answer = sh.on_skipped(t_ns)
+            answer = self._controller_answer(t_ns, joints, estimate, skipped)
             duty_sent = yield Period(k, t_ns, s, joints, estimate, smp, answer)
             if duty_sent is not None:
                 answer = (float(duty_sent), False)

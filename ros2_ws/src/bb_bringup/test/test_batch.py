@@ -100,52 +100,6 @@ def test_estimate_pitch_round_trip():
         assert batch.estimate_pitch(float(theta)) == pytest.approx(theta, abs=1e-12)
 
 
-class _Core:
-    """A stand-in controller core that records what it was asked."""
-
-    def __init__(self, input_timeout=0.05):
-        from bb_control.controller import SafetyLimits
-        self.limits = SafetyLimits(input_timeout=input_timeout)
-        self.steps = []
-        self.cuts = []
-
-    def step(self, theta, theta_dot, phi, phi_dot, t):
-        self.steps.append((theta, theta_dot, phi, phi_dot, t))
-
-        class R:
-            duty = 0.5
-            cut_reason = None
-        return R()
-
-    def cut(self, reason):
-        self.cuts.append(reason)
-
-
-def test_controller_shell_answer_rule(robot):
-    core = _Core()
-    sh = batch.ControllerShell(core, robot)
-    ms = 5_000_000
-    # no estimate yet: joint states are answered [0, 0] once
-    assert sh.on_joint_states(0, (0.0, 0.0), (0.0, 0.0)) == (0.0, True)
-    assert core.cuts == ['no estimate']
-    assert sh.on_estimate(0, 0.01, 0.0) is None            # stamp already answered ...
-    assert sh.newest_est_ns == 0                           # ... but the estimate is noted
-    # the estimate of 1 before its joint states: pending, answered when they come
-    assert sh.on_estimate(ms, 0.02, 0.1) is None
-    assert sh.on_joint_states(ms, (1.0, 3.0), (2.0, 4.0)) == (0.5, False)
-    assert core.steps[-1][2:] == (2.0, 3.0, ms * 1e-9)
-    # joint states first, then the estimate: computed with the joint states of its stamp
-    assert sh.on_joint_states(2 * ms, (0.0, 2.0), (0.0, 0.0)) is None
-    assert sh.on_estimate(2 * ms, 0.03, 0.0) == (0.5, False)
-    assert core.steps[-1][2] == 1.0
-    # an answered stamp is never answered again
-    assert sh.on_estimate(2 * ms, 0.03, 0.0) is None
-    # estimates stop: joint states older than input_timeout after the newest -> cut
-    assert sh.on_joint_states(12 * ms, (0.0, 0.0), (0.0, 0.0)) is None   # 50 ms: not yet
-    assert sh.on_joint_states(13 * ms, (0.0, 0.0), (0.0, 0.0)) == (0.0, True)
-    assert core.cuts[-1] == 'stale estimate'
-
-
 def test_lost_first_estimates_delay_the_first_control(robot):
     runs = {n: batch.run(batch.BatchConfig(duration=0.5, initial_tilt=0.05,
                                            lost_first_estimates=n,

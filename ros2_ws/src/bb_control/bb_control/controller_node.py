@@ -10,28 +10,11 @@ bias-corrected tilt rate) and ``/joint_states`` (mean angle and speed of ``left_
 ``/wheel_pwm`` ``[left, right]`` duty in [-1, 1] (reliable, keep last 1) and a JSON status on
 ``/balance_controller/status`` (std_msgs/String).
 
-Answering rules (each sample stamp is answered at most once, so lockstep is deterministic):
-
-- ``/imu/data`` stamp t: ignored if t was answered. If a ``/joint_states`` with stamp >= t is
-  there, compute with the joint state of stamp t (or the newest) and publish; else t is pending;
-- ``/joint_states`` stamp t: a pending estimate with stamp <= t is computed and published now.
-  Else, if t is not answered yet: with the newest estimate older than ``input_timeout``
-  publish [0, 0] (``stale estimate``); with no estimate ever, publish [0, 0] (``no estimate``)
-  once the estimator said it skipped t, or at once when no estimator that reports skipped
-  samples is connected (one that never comes within ``skip_timeout`` wall seconds, e.g. for
-  the IMU's first sample, which the IMU node does not publish, is answered anyway); if
-  the estimator skipped t after its start-up (a dropped sample), answer with the newest
-  estimate held;
-- ``/tilt_estimator/skipped`` stamp t (the estimator will publish no estimate of t): if the
-  joint state of t is there and t not answered, answer it as above. This keeps the start-up
-  in step too: during the estimator's calibration every sample is answered only after the
-  estimator has taken it, so no sample overtakes the slower IMU -> estimator chain;
-- a pending estimate older than ``pending_timeout`` (wall clock) is computed with the newest
-  joint state;
-- a sim-time watchdog publishes [0, 0] when the newest estimate is older than
-  ``input_timeout`` and neither a joint state arrived nor a command was published for
-  ``input_timeout`` (sim time): while joint states flow, their zero answers are the cut, and no
-  extra message can be mistaken by a lockstep sim for the answer to a later sample.
+Which sample each ``/wheel_pwm`` answers, and with what, is the pure
+:class:`bb_control.answering.AnswerRule` (the batch path runs the same class): each sample stamp is answered at most once, so lockstep
+is deterministic; ``/tilt_estimator/skipped`` (std_msgs/Header, optional) is the estimator's
+word that it gives no estimate of a stamp; ``pending_timeout``/``skip_timeout`` (wall clock) and
+a sim-time watchdog (every ``watchdog_period``) cover inputs that never come.
 
 A new sim episode (``/sim/episode``, optional, :mod:`bb_common.episode`: a reset) restarts the
 controller as at its start: not ready, not armed, ``arm_delay`` again once ready; inputs stamped
@@ -59,7 +42,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, String
 
 from bb_common import episode as episodes
-from bb_common.joint_states import joint_state_error
+from bb_common.joint_states import joint_state_error, wheel_means
 from bb_common.node_params import NodeParameters
 from bb_common.node_runtime import run_node
 from bb_common.parameters import Param, ParamTable
@@ -69,11 +52,11 @@ from bb_common.robot_ros import declare_robot_params
 from bb_common.stamps import stamp_ns
 
 from bb_control import controller as core
+from bb_control import answering
+from bb_control.answering import AnswerRule
 from bb_control.controller import MODES, BalanceController, SafetyLimits
 from bb_control.pid import PidGains
 
-WHEEL_JOINTS = ('left_wheel_joint', 'right_wheel_joint')
-RESET_JUMP_NS = 1_000_000_000      # a stamp this much older than the newest = sim reset
 WARN_PERIOD = 5.0                  # s between repeated warnings of one kind
 
 _PID_KEYS = tuple(f'pid.{k}' for k in core.DEFAULT_PID)
@@ -145,11 +128,12 @@ PARAMS = ParamTable((
           'designed for (the sensor period)', 's', range=(1e-4, 0.1), read_only=True),
     Param('blend_time', core.DEFAULT_BLEND_TIME, 'after a mode switch the output difference '
           'decays linearly over this', 's', range=(0.0, 5.0)),
-    Param('pending_timeout', 0.02, 'an estimate waiting for its joint state longer than this is '
-          'computed with the newest joint state', 's (wall clock)', range=(0.001, 1.0),
+    Param('pending_timeout', answering.DEFAULT_PENDING_TIMEOUT, 'an estimate waiting for its '
+          'joint state longer than this is computed with the newest joint state', 's (wall clock)', range=(0.001, 1.0),
           read_only=True),
-    Param('skip_timeout', 0.5, 'before the first estimate, a joint state waits this long for '
-          'the estimator\'s word that it skipped the sample, then is answered [0, 0] anyway',
+    Param('skip_timeout', answering.DEFAULT_SKIP_TIMEOUT, 'before the first estimate, a joint '
+          'state waits this long for the estimator\'s word that it skipped the sample, then is '
+          'answered [0, 0] anyway',
           's (wall clock)', range=(0.001, 10.0), read_only=True),
     Param('watchdog_period', 0.01, 'period of the sim-time watchdog', 's',
           range=(0.001, 1.0), read_only=True),
@@ -178,15 +162,6 @@ PARAMS = ParamTable((
 ), validate=_controller_problem)
 
 
-def wheel_mean(msg: JointState):
-    """(mean angle, mean speed) of the two wheel joints of a JointState; NaN if missing."""
-    try:
-        idx = [list(msg.name).index(j) for j in WHEEL_JOINTS]
-        pos = sum(msg.position[i] for i in idx) / 2.0
-        vel = sum(msg.velocity[i] for i in idx) / 2.0
-    except (ValueError, IndexError):
-        return math.nan, math.nan
-    return float(pos), float(vel)
 
 
 class BalanceControllerNode(Node):
@@ -212,18 +187,9 @@ class BalanceControllerNode(Node):
         self._lqr_gain = gain
         self.values = values
 
-        # Answering state.
-        self._answered = collections.deque(maxlen=256)   # stamps (ns) answered, in order
-        self._answered_set: set[int] = set()
-        self._joints = collections.OrderedDict()          # stamp ns -> (phi, phi_dot)
-        self._newest_js_ns: int | None = None
-        self._newest_est_ns: int | None = None
-        self._pending = None                              # (stamp ns, theta, theta_dot, wall)
-        self._newest_est = None                           # (theta, theta_dot) of the newest
-        self._skipped = collections.OrderedDict()         # stamp ns -> why (from the estimator)
-        self._blind = None          # (stamp ns, wall) of a joint state waiting for the estimator
-        self._last_pub_sim_ns: int | None = None     # node clock (sim time) of the last command
-        self._watchdog_cut = False
+        # Answering state: the rule (bb_control.answering), its counters beside the node's.
+        self.rule = AnswerRule(self.ctrl, pending_timeout=values['pending_timeout'],
+                               skip_timeout=values['skip_timeout'], note=self._note)
         self._warned = {}
         self.counters = collections.Counter()
         self._bad_reported = 0                            # bad joint states on /diagnostics
@@ -311,19 +277,27 @@ class BalanceControllerNode(Node):
         return None
 
     # ------------------------------------------------------------------ answering
-    def _mark_answered(self, t_ns: int) -> None:
-        if len(self._answered) == self._answered.maxlen:
-            self._answered_set.discard(self._answered[0])
-        self._answered.append(t_ns)
-        self._answered_set.add(t_ns)
+    def _send(self, answers) -> None:
+        """Publish the rule's answers in order, each after ``~/ready`` as of its sample."""
+        for a in answers:
+            if a.t_ns is not None:
+                self._ready.update(a.ready, a.t_ns, 'ready to balance' if a.ready else
+                                   f'motors off: {a.reason or "no input"}')
+            self._publish(a.duty)
 
     def _publish(self, duty: float) -> None:
         msg = Float64MultiArray()
         msg.layout.dim = self._label          # the sender, for the sim's arbitration
         msg.data = [float(duty), float(duty)]
         self.pub.publish(msg)
-        self._last_pub_sim_ns = self.get_clock().now().nanoseconds
+        self.rule.sent(self.get_clock().now().nanoseconds)
         self.counters['published'] += 1
+
+    def _note(self, kind: str, text: str) -> None:
+        if kind == 'reset':
+            self.get_logger().info(text)
+        else:
+            self._warn(kind, text)
 
     def _on_episode(self, ep) -> None:
         number = self.episode.number
@@ -336,7 +310,7 @@ class BalanceControllerNode(Node):
         self.get_logger().info(f'sim episode {ep.number} ({ep.reason}) from '
                                f'{ep.start_ns * 1e-9:.3f} s: restarting')
         self.counters['episodes'] += 1
-        self._restart()
+        self.rule.restart()
         self._ready.episode = ep.number
         self._ready.update(False, ep.start_ns, f'new episode {ep.number}: waiting for estimates')
 
@@ -347,72 +321,13 @@ class BalanceControllerNode(Node):
             return True
         return False
 
-    def _check_reset(self, t_ns: int) -> None:
-        newest = max(v for v in (self._newest_est_ns, self._newest_js_ns, -1) if v is not None)
-        if newest >= 0 and t_ns < newest - RESET_JUMP_NS:
-            self.get_logger().info('sample stamps jumped back in time: sim reset, restarting')
-            self.counters['resets'] += 1
-            self._restart()
-
-    def _restart(self) -> None:
-        """Back to the state at start: nothing answered, no input, the core restarted."""
-        self._answered.clear()
-        self._answered_set.clear()
-        self._joints.clear()
-        self._newest_js_ns = None
-        self._newest_est_ns = None
-        self._newest_est = None
-        self._skipped.clear()
-        self._pending = None
-        self._blind = None
-        self._last_pub_sim_ns = None
-        self._watchdog_cut = False
-        self.ctrl.restart()
-
-    def _compute(self, t_ns: int, theta: float, theta_dot: float, phi: float,
-                 phi_dot: float) -> None:
-        res = self.ctrl.step(theta, theta_dot, phi, phi_dot, t_ns * 1e-9)
-        self._mark_answered(t_ns)
-        self._watchdog_cut = False
-        self._say_ready(t_ns)
-        self._publish(res.duty)
-        self.counters['answered'] += 1
-
     def _on_imu(self, msg: Imu) -> None:
         t_ns = stamp_ns(msg.header.stamp)
         if self._old(t_ns):
             return
-        self._check_reset(t_ns)
         self.counters['imu'] += 1
-        # The estimate exists even when its stamp was already answered (by a zero while the
-        # estimator lagged): count it for the staleness test, so that the next joint state
-        # waits for its estimate again and the lockstep graph falls back in step.
-        theta = pitch_from_quaternion(msg.orientation)
-        theta_dot = float(msg.angular_velocity.y)
-        if self._newest_est_ns is None or t_ns > self._newest_est_ns:
-            self._newest_est_ns = t_ns
-            self._newest_est = (theta, theta_dot)
-        if t_ns in self._answered_set:
-            self.counters['duplicates'] += 1
-            return
-        if self._pending is not None:        # an older one still waits: answer it now
-            self._answer_pending(use_newest=True)
-        if self._newest_js_ns is not None and self._newest_js_ns >= t_ns:
-            phi, phi_dot = self._joints.get(t_ns, self._joints[self._newest_js_ns])
-            self._compute(t_ns, theta, theta_dot, phi, phi_dot)
-        else:
-            self._pending = (t_ns, theta, theta_dot, time.monotonic())
-
-    def _answer_pending(self, use_newest: bool) -> None:
-        t_ns, theta, theta_dot, _ = self._pending
-        self._pending = None
-        if t_ns in self._joints:
-            phi, phi_dot = self._joints[t_ns]
-        elif self._newest_js_ns is not None and (use_newest or self._newest_js_ns >= t_ns):
-            phi, phi_dot = self._joints[self._newest_js_ns]
-        else:
-            phi, phi_dot = math.nan, math.nan       # never any joint state: cut
-        self._compute(t_ns, theta, theta_dot, phi, phi_dot)
+        self._send(self.rule.on_estimate(t_ns, pitch_from_quaternion(msg.orientation),
+                                         float(msg.angular_velocity.y), time.monotonic()))
 
     def _on_joints(self, msg: JointState) -> None:
         t_ns = stamp_ns(msg.header.stamp)
@@ -428,105 +343,26 @@ class BalanceControllerNode(Node):
             return
         if self._old(t_ns):
             return
-        self._check_reset(t_ns)
-        self._joints[t_ns] = wheel_mean(msg)
-        while len(self._joints) > 64:
-            self._joints.popitem(last=False)
-        if self._newest_js_ns is None or t_ns > self._newest_js_ns:
-            self._newest_js_ns = t_ns
-        if self._pending is not None and self._pending[0] <= t_ns:
-            self._answer_pending(use_newest=False)
-            return
-        if t_ns in self._answered_set:
-            return
-        stale = (self._newest_est_ns is not None
-                 and t_ns - self._newest_est_ns > self.ctrl.limits.input_timeout * 1e9 + 1)
-        if stale or t_ns in self._skipped:
-            self._answer_without_estimate(t_ns)
-        elif self._newest_est_ns is None:
-            if self._estimator_reports_skips():
-                self._blind = (t_ns, time.monotonic())    # wait for its word (or skip_timeout)
-            else:
-                self._answer_without_estimate(t_ns)
-        # else: the estimate of this stamp, or the estimator's word that it skipped it, is on
-        # its way (and answers it when it comes)
-
-    def _estimator_reports_skips(self) -> bool:
-        """Whether an estimator that says which samples it skips is connected (ours does; one
-        that does not is answered as before: [0, 0] at once while there is no estimate)."""
-        return self._skipped_sub.get_publisher_count() > 0
+        phi, phi_dot = wheel_means(msg.name, msg.position, msg.velocity)
+        # an estimator that says which samples it skips is connected (ours does; one that
+        # does not is answered [0, 0] at once while there is no estimate)
+        reports_skips = self._skipped_sub.get_publisher_count() > 0
+        self._send(self.rule.on_joint_states(t_ns, phi, phi_dot, time.monotonic(),
+                                             reports_skips))
 
     def _on_skipped(self, msg: Header) -> None:
         t_ns = stamp_ns(msg.stamp)
         if self._old(t_ns):
             return
-        self._check_reset(t_ns)
-        self.counters['skipped'] += 1
-        self._skipped[t_ns] = msg.frame_id
-        while len(self._skipped) > 64:
-            self._skipped.popitem(last=False)
-        if t_ns in self._joints and t_ns not in self._answered_set:
-            self._answer_without_estimate(t_ns)
-
-    def _answer_without_estimate(self, t_ns: int) -> None:
-        """Answer stamp t, for which no estimate will come: hold the newest estimate while
-        it is fresh (a dropped sample), else cut the motors."""
-        timeout_ns = self.ctrl.limits.input_timeout * 1e9 + 1
-        if self._newest_est is not None and t_ns - self._newest_est_ns <= timeout_ns:
-            phi, phi_dot = self._joints[t_ns]
-            self.counters['held_estimate'] += 1
-            self._compute(t_ns, *self._newest_est, phi, phi_dot)
-            return
-        reason = 'no estimate' if self._newest_est_ns is None else 'stale estimate'
-        self.ctrl.cut(reason)
-        self._mark_answered(t_ns)
-        self._say_ready(t_ns)
-        self._publish(0.0)
-        self.counters['zero_' + reason.replace(' ', '_')] += 1
-
-    def _say_ready(self, t_ns: int) -> None:
-        """``~/ready`` as of sample ``t_ns`` (before its answer is published)."""
-        ctrl = self.ctrl
-        self._ready.update(ctrl.ready, t_ns, 'ready to balance' if ctrl.ready else
-                           f'motors off: {ctrl.cut_reason or "no input"}')
+        self._send(self.rule.on_skipped(t_ns, msg.frame_id))
 
     def _on_pending_timer(self) -> None:
-        if self._blind is not None and \
-                time.monotonic() - self._blind[1] > self.values['skip_timeout']:
-            t_ns = self._blind[0]
-            self._blind = None
-            if t_ns not in self._answered_set and self._newest_est_ns is None:
-                # the estimator never heard this sample (the IMU's first one, or a link still
-                # connecting): answer it, counted
-                self.counters['skip_timeouts'] += 1
-                self._answer_without_estimate(t_ns)
-        if self._pending is not None and \
-                time.monotonic() - self._pending[3] > self.values['pending_timeout']:
-            self.counters['pending_timeouts'] += 1
-            self._answer_pending(use_newest=True)
+        self._send(self.rule.on_wall_time(time.monotonic()))
 
     def _on_watchdog(self) -> None:
-        now_ns = self.get_clock().now().nanoseconds
-        if self._newest_est_ns is None:
-            return     # before the first estimate the joint-state answers cover it
-        if now_ns - self._newest_est_ns <= self.ctrl.limits.input_timeout * 1e9 + 1:
-            return
-        reason = 'stale estimate'
-        # Publish only when joint states stopped too and nothing else was published for
-        # input_timeout of sim time: while joint states flow their zero answers are the cut, and
-        # an extra zero could be taken by a lockstep sim as the answer to a later sample.
-        timeout_ns = self.ctrl.limits.input_timeout * 1e9 + 1
-        if self._newest_js_ns is not None and now_ns - self._newest_js_ns <= timeout_ns:
-            return
-        if self._last_pub_sim_ns is not None and now_ns - self._last_pub_sim_ns <= timeout_ns:
-            return
-        if not self._watchdog_cut:
-            self._warn('stale', f'motors cut: {reason} (newest estimate '
-                                f'{(now_ns - self._newest_est_ns) * 1e-9:.3f} s old)')
-        self.ctrl.cut(reason)
-        self._watchdog_cut = True
-        self.counters['watchdog_cuts'] += 1
-        self._publish(0.0)
+        answer = self.rule.on_sim_time(self.get_clock().now().nanoseconds)
+        if answer is not None:
+            self._send([answer])
 
     def _warn(self, kind: str, text: str) -> None:
         now = time.monotonic()
@@ -536,9 +372,10 @@ class BalanceControllerNode(Node):
 
     def _publish_status(self) -> None:
         st = self.ctrl.status()
+        st['counters'].update(self.rule.counters)
         st['counters'].update(self.counters)
-        st['newest_estimate_stamp'] = (None if self._newest_est_ns is None
-                                       else self._newest_est_ns * 1e-9)
+        newest = self.rule.newest_est_ns
+        st['newest_estimate_stamp'] = None if newest is None else newest * 1e-9
         st['episode'] = self.episode.number
         msg = String()
         msg.data = json.dumps(st, sort_keys=True)

@@ -26,11 +26,3 @@ def test_the_table_refuses_what_the_controller_cannot_run():
         problem = table.problem({**good, **change})
         assert problem and reason in problem, (change, problem)
 
-
-def test_wheel_mean():
-    from sensor_msgs.msg import JointState
-    import math
-    m = JointState(name=['right_wheel_joint', 'left_wheel_joint'], position=[1.0, 3.0],
-                   velocity=[-2.0, 4.0])
-    assert controller_node.wheel_mean(m) == (2.0, 1.0)
-    assert all(math.isnan(v) for v in controller_node.wheel_mean(JointState(name=['a'])))
