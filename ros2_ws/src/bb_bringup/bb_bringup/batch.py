@@ -1,34 +1,34 @@
 """The node graph in one process, without DDS: the batch path of sweeps and benchmarks.
 
-:class:`BatchGraph` runs the cores the nodes run -- the PyBullet plant (``sim``), the MPU-6050
-model (``imu``), the encoder model (``encoders``), a tilt estimator behind its
-:class:`~bb_kalman.estimator.EstimatorRunner` (``tilt_estimator``) and the balance controller
-core behind a port of the node's answer rule (``balance_controller``) -- in lockstep, with the
+:class:`BatchGraph` runs the cores the nodes run -- the PyBullet plant behind the sim's
+:class:`~bb_sim.episode.Episode` (``sim``), the MPU-6050 model (``imu``), the encoder model
+(``encoders``), a tilt estimator behind its :class:`~bb_kalman.estimator.EstimatorRunner`
+(``tilt_estimator``) and the balance controller core behind the node's
+:class:`~bb_control.answering.AnswerRule` (``balance_controller``) -- in lockstep, with the
 graph's data flow, arithmetic and seeds, so that a run gives the graph's numbers to the bit
 (``tests/test_batch_vs_graph.py`` checks it). For each sensor period k:
 
-1. ``sim`` (``sim_node._before_period``): release the body when the
-   :class:`~bb_sim.episode.ReleaseGate` says so (``release_time`` after the estimator and the
-   controller were both ready, the sample stamps of their ``~/ready``), apply a push that is due; the stamp ``round(step_count * 1e9 / physics_rate)``
-   ns; the plant's truth (``/sim/joint_states``, ``/sim/imu``, ``/sim/tilt``);
+1. ``sim`` (as ``sim_node``): ``Episode.before_period`` (the release when the
+   :class:`~bb_sim.episode.ReleaseGate` says so, pushes due), the stamp ``Episode.stamp``,
+   the plant's truth (``/sim/joint_states``, ``/sim/imu``, ``/sim/tilt``), ``Episode.observe``
+   (falls);
 2. ``encoders``: count edges and estimate speeds (the first sample initialises, dt None);
 3. ``imu``: the first sample only starts the clock; later ones give an MPU-6050 reading with
    ``dt`` from the stamps;
 4. ``tilt_estimator``: ``runner.process(stamp, gyro, accel)``; from the end of its start-up on,
    an estimate: tilt (sent as a quaternion and read back by the controller with ``asin``,
-   :func:`estimate_pitch`) and the bias-corrected rate;
-5. ``balance_controller``: :class:`ControllerShell` (the node's rule: each stamp answered at
-   most once; ``[0, 0]`` on joint states while no estimate was taken or the newest is older
-   than ``input_timeout``; otherwise the core's duty for the estimate and the joint states of
-   its stamp). ``/joint_states`` comes first (the shorter path) except for the race at the
-   start described at ``BatchConfig.lost_first_estimates``;
-6. ``sim``: the answer (the first ``/wheel_pwm`` after the sample) becomes the command; the
-   duty applied is the last command, 0 once it is older than ``command_timeout`` (as after a
-   lockstep timeout); the plant steps one sensor period.
+   :func:`estimate_pitch`) and the bias-corrected rate; else its word that it skipped;
+5. ``balance_controller``: the ``AnswerRule`` given the sample's messages in the lockstep
+   graph's order (``/joint_states`` first, the shorter path; the race at the start is
+   ``BatchConfig.lost_first_estimates``); when nothing answers, its wall timeouts fire (the
+   lockstep sim waits longer than they);
+6. ``sim``: the answer (the first ``/wheel_pwm`` after the sample) becomes the command
+   (``Episode.take_command``); the duty applied is ``Episode.command`` (0 once the last
+   command is older than ``command_timeout``); the plant steps one sensor period.
 
-Not replicated: wall-clock behaviour (the controller's pending timeout, the sim's lockstep
-timeout other than through ``first_sample``), the controller's sim-time watchdog (in lockstep
-the joint-state rule answers first), parameter changes at run time, ``/sim/reset``.
+Not replicated: the sim's lockstep timeout other than through ``first_sample``, the
+controller's sim-time watchdog (in lockstep the joint-state rule answers first), parameter
+changes at run time, ``/sim/reset``.
 
 Nothing here imports rclpy.
 """
@@ -47,29 +47,15 @@ from bb_description.robot_params import RobotParams, load_robot_params
 from bb_common.joint_states import wheel_means
 from bb_control.answering import AnswerRule
 from bb_description.urdf import WHEEL_JOINTS
-from bb_sim.episode import ReleaseGate
+from bb_sim.episode import Episode, EpisodeSettings, Push, ReleaseGate  # noqa: F401 (Push)
 from bb_sim.plant import Plant
 
 ESTIMATORS = ('kalman', 'complementary', 'model')
 CONTROLLERS = ('lqr', 'pid')
 
 
-def sim_stamp_ns(step_count: int, physics_rate: float, offset_ns: int = 0) -> int:
-    """The sim node's stamp [ns] after ``step_count`` physics steps (``sim_node.stamp_ns``)."""
-    return offset_ns + int(round(step_count * 1.0e9 / physics_rate))
-
-
 #: What the batch sim waits for (the sim node's default ``ready_topics``, by role).
 GATE_PARTIES = ('estimator', 'controller')
-
-@dataclasses.dataclass
-class Push:
-    """A horizontal impulse [N s] (+x forward) at ``height`` [m] above the axle, at time ``t``."""
-
-    t: float
-    impulse: float
-    height: float = 0.1
-
 
 @dataclasses.dataclass
 class BatchConfig:
@@ -135,6 +121,14 @@ class BatchConfig:
                              f'{self.lost_first_estimates!r}')
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise ValueError(f'duration must be > 0 s, got {self.duration!r}')
+
+    def first_samples(self) -> tuple[int, int, int]:
+        """The first sample of the imu node, of the estimator and of the encoders."""
+        imu = self.first_sample if self.first_imu_sample is None else self.first_imu_sample
+        est = imu + 1 if self.first_estimator_sample is None else self.first_estimator_sample
+        enc = self.first_sample if self.first_encoder_sample is None \
+            else self.first_encoder_sample
+        return imu, est, enc
 
 
 @dataclasses.dataclass
@@ -282,20 +276,6 @@ class BatchGraph:
     def __exit__(self, *exc):
         self.close()
 
-    def _start_episode(self) -> bool:
-        """The sim node's episode start; returns True if a held rig is still to be started."""
-        cfg, plant = self.cfg, self.plant
-        if cfg.rig is not None:
-            plant.reset(0.0)
-            if cfg.rig_hold and cfg.release_time > 0.0:
-                plant.hold(True)
-                return True
-            plant.set_rig(*cfg.rig)
-            return False
-        plant.reset(cfg.initial_tilt)
-        plant.hold(self.gate.holds)
-        return False
-
     def _controller_answer(self, t_ns: int, joints, estimate, skipped: bool):
         """``balance_controller`` on sample ``t_ns``: ``(duty, cut)`` of the first
         ``/wheel_pwm`` it publishes after the sample (what the sim takes), or None.
@@ -341,141 +321,134 @@ class BatchGraph:
         """
         cfg, plant = self.cfg, self.plant
         n = int(round(cfg.duration * cfg.sensor_rate))
-        gate = self.gate = ReleaseGate(
+        self.gate = ReleaseGate(
             cfg.release_time, GATE_PARTIES if cfg.wait_for_ready and cfg.rig is None else ())
-        rig_pending = self._start_episode()
-        pushes = sorted(cfg.pushes, key=lambda p: p.t)
-        push_i = 0
-        rec = {k: np.full(n, np.nan) for k in ('t', 'tilt', 'tilt_rate', 'x', 'estimate',
-                                               'accel_angle', 'gyro_y', 'duty', 'bias',
-                                               'encoder_angle', 'command')}
-        wheels = np.full((n, 2), np.nan)
-        raw_g = np.full((n, 3), np.nan)
-        raw_a = np.full((n, 3), np.nan)
-        stamps = np.zeros(n, dtype=np.int64)
-        answered = np.zeros(n, dtype=bool)
-        cut = np.zeros(n, dtype=bool)
-        imu_last_ns = None
-        enc_last_ns = None
-        command = 0.0                 # the sim's last valid command (both wheels)
-        last_command_ns = None
-        unanswered = 0
-        fell, fall_time = False, None
-        fall_angle = self.controller.limits.fall_angle
-        init_bias = math.nan
-        last_k = n - 1
-        half_dt = 0.5 * plant.dt
+        episode = self.episode = Episode(plant, self.gate, EpisodeSettings(
+            initial_tilt=cfg.initial_tilt, release_time=cfg.release_time, rig=cfg.rig,
+            rig_hold=cfg.rig_hold, pushes=cfg.pushes, command_timeout=cfg.command_timeout,
+            fall_angle=self.controller.limits.fall_angle))
+        episode.start()
+        rec = _Records(n)
+        self._imu_last_ns = self._enc_last_ns = None
         self._lost = 0
-        first_imu = cfg.first_sample if cfg.first_imu_sample is None else cfg.first_imu_sample
-        first_est = first_imu + 1 if cfg.first_estimator_sample is None \
-            else cfg.first_estimator_sample
-        first_enc = cfg.first_sample if cfg.first_encoder_sample is None \
-            else cfg.first_encoder_sample
+        self._init_bias = math.nan
+        m = n
         for k in range(n):
-            # sim, _before_period(): release (and a held rig's start), scheduled pushes
-            if rig_pending and plant.t >= cfg.release_time - half_dt:
-                plant.hold(False)
-                plant.set_rig(*cfg.rig)
-                rig_pending = False
-            elif plant.held and gate.due(plant.t, half_dt):
-                plant.hold(False)
-                gate.mark_released(plant.t)
-            while push_i < len(pushes) and plant.t >= pushes[push_i].t - half_dt:
-                if pushes[push_i].impulse != 0.0:
-                    plant.push(pushes[push_i].impulse, pushes[push_i].height)
-                push_i += 1
-            t_ns = sim_stamp_ns(plant.step_count, plant.physics_rate)
+            # sim: release, pushes, the sample (its truth on /sim/*)
+            episode.before_period()
+            t_ns = episode.stamp()
             s = plant.sample()
-            rec['t'][k] = s.t
-            stamps[k] = t_ns
-            rec['tilt'][k] = s.tilt
-            rec['tilt_rate'][k] = s.tilt_rate
-            rec['x'][k] = s.x
-            wheels[k] = s.wheel_angle
-            answer = None
-            estimate = None
-            smp = None
-            skipped = False      # the estimator took the sample and gave no estimate
-            joints = None
-            if k >= first_enc:
-                # encoders (/sim/joint_states -> /joint_states)
-                dt_enc = None if enc_last_ns is None else (t_ns - enc_last_ns) * 1e-9
-                enc_last_ns = t_ns
-                joints = self.encoders.update(s.wheel_angle, dt_enc)
-                rec['encoder_angle'][k] = self._mean_wheel_angle(joints[0])
-            if k >= first_imu:
-                # imu (/sim/imu -> /imu/data_raw) -> estimator (/imu/data, /tilt)
-                if imu_last_ns is None:
-                    imu_last_ns = t_ns            # the first sample only starts the clock
-                else:
-                    dt = (t_ns - imu_last_ns) * 1e-9
-                    imu_last_ns = t_ns
-                    smp = self.imu.sample(s.imu_specific_force, s.imu_angular_velocity, dt)
-                    g = smp.angular_velocity
-                    acc = smp.linear_acceleration
-                    gyro = (float(g[0]), float(g[1]), float(g[2]))
-                    accel = (float(acc[0]), float(acc[1]), float(acc[2]))
-                    rec['accel_angle'][k] = math.atan2(-accel[0], accel[2])
-                    rec['gyro_y'][k] = gyro[1]
-                    rec['bias'][k] = float(self.imu.gyro_bias[1])
-                    raw_g[k] = gyro
-                    raw_a[k] = accel
-                    if k >= first_est:
-                        if self._feeds and joints is not None:
-                            self.filter.set_wheel_angle(self._mean_wheel_angle(joints[0]))
-                        if self.runner.process(t_ns, gyro, accel):
-                            theta = self.filter.angle
-                            if math.isnan(init_bias) and self.filter.stats is not None:
-                                init_bias = self.filter.stats.bias
-                            rec['estimate'][k] = theta
-                            estimate = (theta, self.runner.rate_y)
-                            gate.update('estimator', True, s.t)
-                        else:
-                            skipped = True
-                            if not self.filter.initialised:
-                                gate.update('estimator', False, s.t)
+            episode.observe(s.tilt)
+            rec.sample(k, t_ns, s)
+            joints, smp, estimate, skipped = self._sense(k, t_ns, s, rec)
             answer = self._controller_answer(t_ns, joints, estimate, skipped)
             duty_sent = yield Period(k, t_ns, s, joints, estimate, smp, answer)
             if duty_sent is not None:
                 answer = (float(duty_sent), False)
-            # sim: the first /wheel_pwm after the sample (or a lockstep timeout), then
-            # _command(): the last valid command, zero once older than command_timeout
+            # sim: the first /wheel_pwm after the sample (or a lockstep timeout), then the
+            # last valid command, zero once older than command_timeout
             if answer is None:
-                unanswered += 1
+                rec.unanswered += 1
             else:
-                gate.update('controller', self.controller.ready, s.t)
-                command = answer[0]
-                rec['command'][k] = command
-                last_command_ns = t_ns
-                if self._feeds and k >= first_est:
-                    self.filter.set_command(command)
-                answered[k] = True
-                cut[k] = answer[1]
-            if last_command_ns is None or (t_ns - last_command_ns) * 1e-9 > cfg.command_timeout:
-                duty = 0.0
-            else:
-                duty = command
-            rec['duty'][k] = duty
-            if not fell and cfg.rig is None and abs(s.tilt) > fall_angle:
-                fell, fall_time = True, s.t
-                if cfg.stop_when_fallen:
-                    last_k = k
-                    break
+                self.gate.update('controller', self.controller.ready, s.t)
+                episode.take_command((answer[0], answer[0]), t_ns)
+                if self._feeds and k >= self.cfg.first_samples()[1]:
+                    self.filter.set_command(answer[0])
+                rec.answer(k, answer)
+            duty = episode.command(t_ns)[0]
+            rec.duty[k] = duty
+            if cfg.stop_when_fallen and episode.fell_at is not None:
+                m = k + 1
+                break
             plant.step_sensor_period(duty, duty)
-        m = last_k + 1
-        s = plant.sample()
+        self.result = rec.result(m, plant.sample(), self._init_bias, episode.fell_at,
+                                 self.gate.released_at)
+
+    def _sense(self, k: int, t_ns: int, s, rec: '_Records'):
+        """``encoders``, ``imu`` and ``tilt_estimator`` on sample k: ``(joints, imu sample,
+        estimate, skipped)`` (None where the node published nothing; ``skipped``: the
+        estimator took the sample and gave no estimate)."""
+        first_imu, first_est, first_enc = self.cfg.first_samples()
+        joints = None
+        if k >= first_enc:
+            # encoders (/sim/joint_states -> /joint_states); the first sample initialises
+            dt = None if self._enc_last_ns is None else (t_ns - self._enc_last_ns) * 1e-9
+            self._enc_last_ns = t_ns
+            joints = self.encoders.update(s.wheel_angle, dt)
+            rec.encoder_angle[k] = self._mean_wheel_angle(joints[0])
+        if k < first_imu:
+            return joints, None, None, False
+        # imu (/sim/imu -> /imu/data_raw): the first sample only starts its clock
+        if self._imu_last_ns is None:
+            self._imu_last_ns = t_ns
+            return joints, None, None, False
+        dt = (t_ns - self._imu_last_ns) * 1e-9
+        self._imu_last_ns = t_ns
+        smp = self.imu.sample(s.imu_specific_force, s.imu_angular_velocity, dt)
+        g, acc = smp.angular_velocity, smp.linear_acceleration
+        gyro = (float(g[0]), float(g[1]), float(g[2]))
+        accel = (float(acc[0]), float(acc[1]), float(acc[2]))
+        rec.raw(k, gyro, accel, float(self.imu.gyro_bias[1]))
+        if k < first_est:
+            return joints, smp, None, False
+        # tilt_estimator (/imu/data_raw -> /imu/data, /tilt)
+        if self._feeds and joints is not None:
+            self.filter.set_wheel_angle(self._mean_wheel_angle(joints[0]))
+        if not self.runner.process(t_ns, gyro, accel):
+            if not self.filter.initialised:
+                self.gate.update('estimator', False, s.t)
+            return joints, smp, None, True
+        theta = self.filter.angle
+        if math.isnan(self._init_bias) and self.filter.stats is not None:
+            self._init_bias = self.filter.stats.bias
+        rec.estimate[k] = theta
+        self.gate.update('estimator', True, s.t)
+        return joints, smp, (theta, self.runner.rate_y), False
+
+
+class _Records:
+    """The per-sample records of one batch run (:class:`BatchResult`'s arrays)."""
+
+    FLOATS = ('t', 'tilt', 'tilt_rate', 'x', 'estimate', 'accel_angle', 'gyro_y', 'duty',
+              'bias', 'encoder_angle', 'command')
+
+    def __init__(self, n: int):
+        for name in self.FLOATS:
+            setattr(self, name, np.full(n, np.nan))
+        self.wheels = np.full((n, 2), np.nan)
+        self.raw_gyro = np.full((n, 3), np.nan)
+        self.raw_accel = np.full((n, 3), np.nan)
+        self.stamps = np.zeros(n, dtype=np.int64)
+        self.answered = np.zeros(n, dtype=bool)
+        self.cut = np.zeros(n, dtype=bool)
+        self.unanswered = 0
+
+    def sample(self, k: int, t_ns: int, s) -> None:
+        self.t[k], self.stamps[k], self.tilt[k] = s.t, t_ns, s.tilt
+        self.tilt_rate[k], self.x[k], self.wheels[k] = s.tilt_rate, s.x, s.wheel_angle
+
+    def raw(self, k: int, gyro, accel, bias: float) -> None:
+        self.accel_angle[k] = math.atan2(-accel[0], accel[2])
+        self.gyro_y[k], self.bias[k] = gyro[1], bias
+        self.raw_gyro[k], self.raw_accel[k] = gyro, accel
+
+    def answer(self, k: int, answer) -> None:
+        self.command[k], self.cut[k] = answer
+        self.answered[k] = True
+
+    def result(self, m: int, s, init_bias: float, fall_time, released_at) -> BatchResult:
+        """The first ``m`` samples as a :class:`BatchResult`; ``s`` the plant's final sample."""
         final = dict(t=s.t, tilt=s.tilt, tilt_rate=s.tilt_rate, x=s.x, x_dot=s.x_dot,
                      wheel_angle=tuple(s.wheel_angle), wheel_speed=tuple(s.wheel_speed))
-        self.result = BatchResult(
-            t=rec['t'][:m], tilt=rec['tilt'][:m], tilt_rate=rec['tilt_rate'][:m],
-            x=rec['x'][:m], estimate=rec['estimate'][:m], accel_angle=rec['accel_angle'][:m],
-            gyro_y=rec['gyro_y'][:m], duty=rec['duty'][:m], answered=answered[:m],
-            cut=cut[:m], gyro_bias_true=rec['bias'][:m], wheel_angle=wheels[:m],
-            raw_gyro=raw_g[:m],
-            raw_accel=raw_a[:m], stamp_ns=stamps[:m], encoder_angle=rec['encoder_angle'][:m],
-            command=rec['command'][:m], init_bias=init_bias, fell=fell,
-            fall_time=fall_time, released_at=gate.released_at, unanswered=unanswered,
-            final_state=final)
+        return BatchResult(
+            t=self.t[:m], tilt=self.tilt[:m], tilt_rate=self.tilt_rate[:m], x=self.x[:m],
+            estimate=self.estimate[:m], accel_angle=self.accel_angle[:m],
+            gyro_y=self.gyro_y[:m], duty=self.duty[:m], answered=self.answered[:m],
+            cut=self.cut[:m], gyro_bias_true=self.bias[:m], wheel_angle=self.wheels[:m],
+            raw_gyro=self.raw_gyro[:m], raw_accel=self.raw_accel[:m], stamp_ns=self.stamps[:m],
+            encoder_angle=self.encoder_angle[:m], command=self.command[:m],
+            init_bias=init_bias, fell=fall_time is not None, fall_time=fall_time,
+            released_at=released_at, unanswered=self.unanswered, final_state=final)
 
 
 def run(cfg: BatchConfig | None = None, robot: RobotParams | None = None,

@@ -1,4 +1,8 @@
-"""When the sim lets go of the body: the hold-until-ready rule, shared by sim_node and the batch path.
+"""The sim's episode: hold and release, pushes, falls, the command timeout (no rclpy, no pybullet).
+
+``sim_node`` and the batch path (``bb_bringup.batch``) run the same :class:`Episode` over their
+:class:`~bb_sim.plant.Plant`; the node adds only what is ROS (parameters, readiness topics,
+services, logging). Its release rule is :class:`ReleaseGate`:
 
 A person holds a real robot still until its IMU is calibrated and the controller is running,
 then lets go. The sim does the same: the body is held at ``initial_tilt`` from the start of an
@@ -13,7 +17,9 @@ With no party to wait for the body is released at ``release_time``, as before th
 
 from __future__ import annotations
 
-from typing import Iterable
+import contextlib
+import dataclasses
+from typing import Callable, Iterable, Sequence
 
 
 class ReleaseGate:
@@ -90,3 +96,203 @@ class ReleaseGate:
         if waiting:
             return 'held: waiting for ' + '; '.join(f'{p} ({why})' for p, why in waiting.items())
         return f'held: ready, release at {self.release_at():.3f} s'
+
+
+def stamp_ns(step_count: int, physics_rate: float, offset_ns: int = 0) -> int:
+    """Sim time [ns] after ``step_count`` physics steps of an episode starting at ``offset_ns``."""
+    return offset_ns + int(round(step_count * 1.0e9 / physics_rate))
+
+
+@dataclasses.dataclass(frozen=True)
+class Push:
+    """A horizontal impulse [N s] (+x forward) at ``height`` [m] above the axle, at episode
+    time ``t`` [s]."""
+
+    t: float
+    impulse: float
+    height: float = 0.1
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeSettings:
+    """What an episode does (SI units; the sim node's parameters of the same names).
+
+    ``rig`` ``(profile, amplitude, period)``: rig mode (axle in the air, tilt driven from the
+    start; with ``rig_hold`` held still at 0 until ``release_time``, then driven); None:
+    balance mode, held at ``initial_tilt`` until the :class:`ReleaseGate` lets go. ``pushes``
+    are applied at their episode times (a push of impulse 0 is skipped). ``fall_angle``: a
+    released body (balance mode) beyond it has fallen; with ``auto_reset`` the episode asks
+    for a reset once it has lain there ``auto_reset_delay``. ``command_timeout``: the duty is
+    0 once the last command is older.
+    """
+
+    initial_tilt: float = 0.0
+    release_time: float = 0.3
+    rig: tuple | None = None
+    rig_hold: bool = False
+    pushes: Sequence[Push] = ()
+    command_timeout: float = 0.1
+    fall_angle: float = 0.785
+    auto_reset: bool = False
+    auto_reset_delay: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'pushes', tuple(sorted(self.pushes, key=lambda p: p.t)))
+
+
+def _no_note(level: str, text: str) -> None:
+    pass
+
+
+class Episode:
+    """One sim's episodes over a plant: call :meth:`start`, then per sensor period
+    :meth:`before_period`, the sample (:meth:`stamp`), :meth:`observe` its tilt, and
+    :meth:`command` for the duty of each physics step; :meth:`take_command` for each valid
+    ``/wheel_pwm``.
+
+    Parameters
+    ----------
+    plant : bb_sim.plant.Plant
+        Or anything with its ``reset``, ``hold``, ``held``, ``set_rig``, ``push``, ``t``,
+        ``dt``, ``step_count``, ``physics_rate`` and ``sensor_rate``.
+    gate : ReleaseGate
+        The release rule (the node updates its parties from another thread, under ``lock``).
+    settings : EpisodeSettings
+        Read at every use: assign a new one to change them at run time.
+    note : callable, optional
+        ``note(level, text)``, level ``'info'`` or ``'warn'``: what a node logs.
+    """
+
+    def __init__(self, plant, gate: ReleaseGate, settings: EpisodeSettings,
+                 note: Callable[[str, str], None] | None = None, lock=None):
+        self.plant = plant
+        self.gate = gate
+        self.settings = settings
+        self.note = note or _no_note
+        self.lock = lock if lock is not None else contextlib.nullcontext()
+        self.counters = dict(pushes=0, falls=0, auto_resets=0, command_timeouts=0)
+        self.offset_ns = 0
+        self._started = False
+        self._command = ((0.0, 0.0), None)       # (duty, sim time ns of the command)
+
+    # ------------------------------------------------------------------ episode
+    def start(self, last_sample_ns: int | None = None) -> None:
+        """A new episode: the plant back to its initial state, held (or the rig started),
+        pushes re-armed, no command. After ``last_sample_ns`` (the previous episode's last
+        sample) the new episode's first sample comes one period later: sim time never runs
+        backwards."""
+        plant, cfg = self.plant, self.settings
+        if last_sample_ns is not None:
+            self.offset_ns = last_sample_ns + int(round(1e9 / plant.sensor_rate))
+        self._rig_pending = False
+        if cfg.rig is not None:
+            plant.reset(0.0)
+            if cfg.rig_hold and cfg.release_time > 0.0:
+                plant.hold(True)
+                self._rig_pending = True
+            else:
+                plant.set_rig(*cfg.rig)
+        else:
+            plant.reset(cfg.initial_tilt)
+            with self.lock:
+                self.gate.release_time = cfg.release_time
+                holds = self.gate.holds
+                if not holds:
+                    self.gate.mark_released(0.0)      # never held: free from the start
+            plant.hold(holds)
+        self._next_push = 0
+        self._fallen_since = None        # episode time the released body fell [s]
+        self.fell_at = None              # episode time of this episode's first fall [s]
+        self._reset_asked = False
+        self.clear_command()
+
+    def stamp(self) -> int:
+        """Sim time [ns] of the plant's present state."""
+        return stamp_ns(self.plant.step_count, self.plant.physics_rate, self.offset_ns)
+
+    def before_period(self, request: Push | None = None) -> None:
+        """At a sensor period boundary: a held rig's start or the release when due, then the
+        pushes due (and ``request``, a push asked for now, e.g. by a service)."""
+        plant, cfg = self.plant, self.settings
+        half = 0.5 * plant.dt
+        if self._rig_pending and plant.t >= cfg.release_time - half:
+            plant.hold(False)
+            self._rig_pending = False
+            plant.set_rig(*cfg.rig)
+        elif plant.held and self._release_due(half):
+            plant.hold(False)
+            self.note('info', f'released at episode time {plant.t:.3f} s (sim time '
+                              f'{self.stamp() * 1e-9:.3f} s), {cfg.release_time:g} s after '
+                              f'the graph was ready')
+        pushes = cfg.pushes
+        due = []
+        while self._next_push < len(pushes) and plant.t >= pushes[self._next_push].t - half:
+            due.append(pushes[self._next_push])
+            self._next_push += 1
+        for push in due + ([] if request is None else [request]):
+            if push.impulse != 0.0:
+                plant.push(push.impulse, push.height)
+                self.counters['pushes'] += 1
+                self.note('info', f'push {push.impulse:g} N s at {push.height:g} m, sim time '
+                                  f'{self.stamp() * 1e-9:.3f} s')
+
+    def _release_due(self, half: float) -> bool:
+        with self.lock:
+            gate = self.gate
+            gate.release_time = self.settings.release_time
+            due = gate.due(self.plant.t, half)
+            if due:
+                gate.mark_released(self.plant.t)
+        return due
+
+    def observe(self, tilt: float) -> bool:
+        """The true ``tilt`` [rad] of the sample just taken; True when the episode asks for a
+        reset (``auto_reset``, once per episode)."""
+        plant, cfg = self.plant, self.settings
+        if cfg.rig is not None or plant.held or self.gate.released_at is None:
+            return False
+        t = plant.t
+        if abs(tilt) <= cfg.fall_angle:
+            self._fallen_since = None
+            return False
+        if self._fallen_since is None:
+            self._fallen_since = t
+            if self.fell_at is None:
+                self.fell_at = t
+                self.counters['falls'] += 1
+                self.note('warn', f'fell: tilt {tilt:.3f} rad at episode time {t:.3f} s (sim '
+                                  f'time {self.stamp() * 1e-9:.3f} s); falls so far: '
+                                  f'{self.counters["falls"]}')
+        if cfg.auto_reset and not self._reset_asked and \
+                t - self._fallen_since >= cfg.auto_reset_delay - 0.5 * plant.dt:
+            self._reset_asked = True
+            self.counters['auto_resets'] += 1
+            self.note('info', f'auto-reset {self.counters["auto_resets"]} after the fall')
+            return True
+        return False
+
+    # ------------------------------------------------------------------ commands
+    def take_command(self, duty: tuple, now_ns: int) -> None:
+        """A valid command ``(left, right)`` received at sim time ``now_ns``."""
+        self._command = ((float(duty[0]), float(duty[1])), now_ns)
+
+    def clear_command(self) -> None:
+        """No command: motors off, not counted as a timeout."""
+        self._command = ((0.0, 0.0), None)
+        self._timed_out = True
+
+    def command(self, now_ns: int) -> tuple:
+        """The duty ``(left, right)`` to apply at sim time ``now_ns``: the last valid command,
+        zero once it is older than ``command_timeout`` (counted once per timeout)."""
+        duty, at = self._command
+        if at is None:
+            return 0.0, 0.0
+        if (now_ns - at) * 1e-9 > self.settings.command_timeout:
+            if not self._timed_out:
+                self._timed_out = True
+                self.counters['command_timeouts'] += 1
+                self.note('warn', f'no valid /wheel_pwm for more than '
+                                  f'{self.settings.command_timeout:g} s: motors off')
+            return 0.0, 0.0
+        self._timed_out = False
+        return duty

@@ -119,3 +119,44 @@ def read_log(path: str) -> list[tuple[int, int, int | None]]:
 def latencies_ms(rows) -> list[float]:
     """Latencies [ms] of the answered rows."""
     return [(a - p) * 1e-6 for _, p, a in rows if a is not None]
+
+
+class Pacer:
+    """Real-time pacing: sim time runs ``factor`` times as fast as the wall clock.
+
+    The reference ``(wall, sim_ns)`` is where the pace started; sim time ``sim_ns`` is due at
+    wall time ``wall0 + (sim_ns - sim0) / factor``. A sim that is more than
+    :attr:`BEHIND_MAX` wall seconds behind (an overloaded machine) does not try to catch up:
+    the reference restarts there. ``factor`` 0: as fast as possible (never waits).
+    """
+
+    SLEEP_MIN = 2e-4     # s: shorter waits are not slept
+    BEHIND_MAX = 0.5     # s: further behind, the reference restarts
+
+    def __init__(self, factor: float = 1.0, wall: float = 0.0, sim_ns: int = 0):
+        if not factor >= 0.0:
+            raise ValueError(f'factor must be >= 0, got {factor!r}')
+        self.factor = float(factor)
+        self.restart(wall, sim_ns)
+
+    def restart(self, wall: float, sim_ns: int) -> None:
+        """Pace from here: sim time ``sim_ns`` [ns] is at wall time ``wall`` [s]."""
+        self.wall0, self.sim0_ns = wall, sim_ns
+
+    def set_factor(self, factor: float, wall: float, sim_ns: int) -> None:
+        """A new pace from here on (the reference restarts when it changes)."""
+        if factor != self.factor:
+            self.factor = float(factor)
+            self.restart(wall, sim_ns)
+
+    def delay(self, wall: float, sim_ns: int) -> float:
+        """Wall seconds to wait at ``wall`` until sim time ``sim_ns`` is due (0: none)."""
+        if self.factor <= 0.0:
+            self.restart(wall, sim_ns)
+            return 0.0
+        ahead = self.wall0 + (sim_ns - self.sim0_ns) * 1e-9 / self.factor - wall
+        if ahead > self.SLEEP_MIN:
+            return ahead
+        if ahead < -self.BEHIND_MAX:
+            self.restart(wall, sim_ns)
+        return 0.0

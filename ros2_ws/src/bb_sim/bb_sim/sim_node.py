@@ -61,8 +61,8 @@ from bb_common.stamps import sec_nanosec
 from bb_common.wheel_command import wheel_command_error
 from bb_description.urdf import IMU_LINK, WHEEL_JOINTS
 
-from bb_sim.episode import ReleaseGate
-from bb_sim.loop_timing import LoopTiming
+from bb_sim.episode import Episode, EpisodeSettings, Push, ReleaseGate
+from bb_sim.loop_timing import LoopTiming, Pacer
 from bb_sim.motor import DEFAULT_MOTOR_INERTIA
 from bb_sim.plant import RIG_PROFILES, Plant, check_rates
 
@@ -209,9 +209,17 @@ def danger(name: str, value, sensor_rate: float, p99_latency_ms: float | None) -
     return None
 
 
-def stamp_ns(step_count: int, physics_rate: float, offset_ns: int) -> int:
-    """Sim time [ns] after ``step_count`` physics steps of an episode starting at ``offset_ns``."""
-    return offset_ns + int(round(step_count * 1.0e9 / physics_rate))
+def episode_settings(cfg: dict) -> EpisodeSettings:
+    """The episode's settings from the node's parameters (``cfg``: name -> value)."""
+    pushes = ([Push(cfg['push_time'], cfg['push_impulse'], cfg['push_height'])]
+              if cfg['push_time'] >= 0.0 else [])
+    rig = ((cfg['rig_profile'], cfg['rig_amplitude'], cfg['rig_period'])
+           if cfg['mode'] == 'rig' else None)
+    return EpisodeSettings(initial_tilt=cfg['initial_tilt'], release_time=cfg['release_time'],
+                           rig=rig, rig_hold=cfg['rig_hold'], pushes=pushes,
+                           command_timeout=cfg['command_timeout'], fall_angle=cfg['fall_angle'],
+                           auto_reset=cfg['auto_reset'],
+                           auto_reset_delay=cfg['auto_reset_delay'])
 
 
 class SimNode(Node):
@@ -243,6 +251,8 @@ class SimNode(Node):
                            backlash=self.cfg['gear_backlash'], pwm_bits=self.cfg['pwm_bits'],
                            motor_inertia=self.cfg['motor_inertia'],
                            ground_friction=self.cfg['ground_friction'], seed=self.cfg['seed'])
+        self.episode = Episode(self.plant, self._gate, episode_settings(self.cfg),
+                               note=self._note, lock=self._gate_lock)
 
         # Messages reused for every sample (no per-sample allocation of the big ones).
         self._clock_msg = Clock()
@@ -275,9 +285,7 @@ class SimNode(Node):
         self.create_service(Trigger, '/sim/push', self._on_push)
 
         # Shared with the sim thread (plain attributes: assignments are atomic in CPython).
-        self._duty = (0.0, 0.0)
         self._command_seq = 0            # every /wheel_pwm received, valid or not
-        self._last_command_ns = None     # sim time of the last valid command
         self._wake = threading.Event()
         self._stop = False
         self._reset_requested = threading.Event()
@@ -286,24 +294,14 @@ class SimNode(Node):
         self._motors_dirty = False
         self.counters = {'lockstep_timeouts': 0, 'lockstep_startup_timeouts': 0,
                          'refused_commands': 0, 'invalid_commands': 0, 'foreign_commands': 0,
-                         'command_timeouts': 0, 'commands': 0,
-                         'resets': 0, 'auto_resets': 0, 'falls': 0, 'reset_ack_timeouts': 0,
-                         'pushes': 0}
+                         'commands': 0, 'resets': 0, 'reset_ack_timeouts': 0}
         self._last_p99_ms = None         # the newest p99 answer latency of the loop [ms]
         self._cmd_publishers = (-1, 0)   # (matched /wheel_pwm publishers, nodes among them)
         self._episode = -1               # number of the current episode (0 at the start)
         self._reset_reason = 'reset'
-        self._tilt = 0.0                 # true tilt of the newest sample [rad]
-        self._fallen_since = None        # episode time the released body fell [s]
-        self._fell = False               # this episode's fall was counted
         self._answered_once = False
-
-        self._offset_ns = 0
-        self._now_ns = 0
+        self._now_ns = 0                 # sim time of the plant's present state [ns]
         self._last_sample_ns = None
-        self._pushed = False
-        self._timed_out = True
-        self._rig_pending = False
         try:
             self.timing = LoopTiming(timing_log)
         except OSError as exc:
@@ -334,6 +332,7 @@ class SimNode(Node):
         if reason:
             return reason
         self.cfg.update(changed)
+        self.episode.settings = episode_settings(self.cfg)
         if any(name in MOTOR_PARAMETERS for name in changed):
             self._motors_dirty = True
         return None
@@ -362,8 +361,7 @@ class SimNode(Node):
                 f'{self.counters["invalid_commands"]} invalid so far, keeping the last valid '
                 f'command', throttle_duration_sec=1.0)
         else:
-            self._duty = (float(data[0]), float(data[1]))
-            self._last_command_ns = self._now_ns
+            self.episode.take_command(data, self._now_ns)
             self.counters['commands'] += 1
         self._command_seq += 1
         self._answered_once = True
@@ -390,7 +388,7 @@ class SimNode(Node):
         if state.episode is not None and state.episode != self._episode:
             self._gate.update(topic, False, 0.0, f'not heard episode {self._episode} yet')
             return
-        self._gate.update(topic, state.ready, (state.stamp_ns - self._offset_ns) * 1e-9,
+        self._gate.update(topic, state.ready, (state.stamp_ns - self.episode.offset_ns) * 1e-9,
                           state.message)
 
     def _on_reset(self, request, response):
@@ -400,7 +398,8 @@ class SimNode(Node):
         done = self._reset_done.wait(timeout=5.0)
         response.success = bool(done)
         response.message = (f'reset to initial tilt {self.cfg["initial_tilt"]:g} rad at sim time '
-                            f'{self._offset_ns * 1e-9:.9f} s' if done else 'reset timed out')
+                            f'{self.episode.offset_ns * 1e-9:.9f} s' if done
+                            else 'reset timed out')
         return response
 
     def _on_push(self, request, response):
@@ -413,47 +412,30 @@ class SimNode(Node):
         return response
 
     # -- the sim thread --------------------------------------------------------------------------
-    def _start_episode(self) -> None:
-        plant = self.plant
-        if self._last_sample_ns is not None:
-            # the new episode's first sample comes one period after the last one published
-            self._offset_ns = self._last_sample_ns + int(round(1e9 / plant.sensor_rate))
-        self._now_ns = self._offset_ns
-        self._rig_pending = False
-        if self.cfg['mode'] == 'rig':
-            plant.reset(0.0)
-            if self.cfg['rig_hold'] and self.cfg['release_time'] > 0.0:
-                plant.hold(True)
-                self._rig_pending = True
-            else:
-                plant.set_rig(self.cfg['rig_profile'], self.cfg['rig_amplitude'],
-                              self.cfg['rig_period'])
+    def _note(self, level: str, text: str) -> None:
+        if level == 'warn':
+            self.get_logger().warn(text, throttle_duration_sec=1.0)
         else:
-            plant.reset(self.cfg['initial_tilt'])
+            self.get_logger().info(text)
+
+    def _start_episode(self) -> None:
         with self._gate_lock:
-            gate = self._gate
-            gate.release_time = self.cfg['release_time']
-            gate.reset()
+            self._gate.reset()
             self._episode += 1
+        self.episode.start(self._last_sample_ns)
+        self._now_ns = self.episode.offset_ns
+        with self._gate_lock:
             for topic, st in self._ready_states.items():
                 # a party that follows the episodes must say ready again, in this one; what
                 # one that does not (no episode value) said counts from now
                 self._update_gate(topic, st)
         reason = 'start' if self._episode == 0 else self._reset_reason
         self._episode_pub.publish(episodes.to_message(
-            episodes.Episode(self._episode, self._offset_ns, reason)))
-        self._fallen_since = None
-        self._fell = False
-        if self.cfg['mode'] != 'rig':
-            plant.hold(gate.holds)
-        self._pushed = False
-        self._duty = (0.0, 0.0)
-        self._last_command_ns = None
-        self._timed_out = True   # no command yet: motors off, not counted as a timeout
+            episodes.Episode(self._episode, self.episode.offset_ns, reason)))
 
     def _before_period(self) -> None:
-        """Requests, release and the scheduled push, at a sensor period boundary."""
-        plant = self.plant
+        """Requests (reset, motor settings, a push), release and the scheduled pushes, at a
+        sensor period boundary."""
         cfg = self.cfg
         if self._reset_requested.is_set():
             self._reset_requested.clear()
@@ -465,55 +447,13 @@ class SimNode(Node):
                 self._wait_for_episode_heard()
         if self._motors_dirty:
             self._motors_dirty = False
-            plant.configure_motors(cfg['motor_dead_zone'], cfg['gear_backlash'],
-                                   cfg['pwm_bits'], cfg['motor_inertia'])
-        if self._rig_pending and plant.t >= cfg['release_time'] - 0.5 * plant.dt:
-            plant.hold(False)
-            self._rig_pending = False
-            plant.set_rig(cfg['rig_profile'], cfg['rig_amplitude'], cfg['rig_period'])
-        elif plant.held and self._release_due():
-            plant.hold(False)
-            self.get_logger().info(
-                f'released at episode time {plant.t:.3f} s (sim time '
-                f'{self._now_ns * 1e-9:.3f} s), {self._gate.release_time:g} s after the graph '
-                f'was ready')
-        elif cfg['mode'] != 'rig' and not plant.held and self._gate.released_at is not None:
-            self._check_fall()
-        push_time = cfg['push_time']
-        scheduled = (not self._pushed and push_time >= 0.0
-                     and plant.t >= push_time - 0.5 * plant.dt)
-        if scheduled or self._push_requested:
-            self._pushed = self._pushed or scheduled
+            self.plant.configure_motors(cfg['motor_dead_zone'], cfg['gear_backlash'],
+                                        cfg['pwm_bits'], cfg['motor_inertia'])
+        request = None
+        if self._push_requested:
             self._push_requested = False
-            if cfg['push_impulse'] != 0.0:
-                plant.push(cfg['push_impulse'], cfg['push_height'])
-                self.counters['pushes'] += 1
-                self.get_logger().info(
-                    f'push {cfg["push_impulse"]:g} N s at {cfg["push_height"]:g} m, '
-                    f'sim time {self._now_ns * 1e-9:.3f} s')
-
-    def _check_fall(self) -> None:
-        """A released body beyond fall_angle has fallen (counted once per episode); with
-        auto_reset it is reset once it has lain there auto_reset_delay."""
-        cfg = self.cfg
-        t = self.plant.t
-        if abs(self._tilt) <= cfg['fall_angle']:
-            self._fallen_since = None
-            return
-        if self._fallen_since is None:
-            self._fallen_since = t
-            if not self._fell:
-                self._fell = True
-                self.counters['falls'] += 1
-                self.get_logger().warn(
-                    f'fell: tilt {self._tilt:.3f} rad at episode time {t:.3f} s (sim time '
-                    f'{self._now_ns * 1e-9:.3f} s); falls so far: {self.counters["falls"]}')
-        if cfg['auto_reset'] and t - self._fallen_since >= cfg['auto_reset_delay'] - 0.5 * \
-                self.plant.dt and not self._reset_requested.is_set():
-            self.counters['auto_resets'] += 1
-            self.get_logger().info(f'auto-reset {self.counters["auto_resets"]} after the fall')
-            self._reset_reason = 'auto_reset'
-            self._reset_requested.set()
+            request = Push(self.plant.t, cfg['push_impulse'], cfg['push_height'])
+        self.episode.before_period(request)
 
     def _wait_for_episode_heard(self) -> None:
         """Lockstep, after a reset: wait until every ready topic that follows the episodes
@@ -536,33 +476,7 @@ class SimNode(Node):
         end = time.monotonic() + RESET_SETTLE
         while not self._stop and time.monotonic() < end:
             time.sleep(0.005)
-        self._duty = (0.0, 0.0)          # an answer to the last sample before the reset, late
-        self._last_command_ns = None
-
-    def _release_due(self) -> bool:
-        plant = self.plant
-        with self._gate_lock:
-            self._gate.release_time = self.cfg['release_time']
-            due = self._gate.due(plant.t, 0.5 * plant.dt)
-            if due:
-                self._gate.mark_released(plant.t)
-        return due
-
-    def _command(self) -> tuple[float, float]:
-        """The duty to apply now: the last valid command, zero once it is too old."""
-        last = self._last_command_ns
-        if last is None:
-            return 0.0, 0.0
-        if (self._now_ns - last) * 1e-9 > self.cfg['command_timeout']:
-            if not self._timed_out:
-                self._timed_out = True
-                self.counters['command_timeouts'] += 1
-                self.get_logger().warn(
-                    f'no valid /wheel_pwm for more than {self.cfg["command_timeout"]:g} s: '
-                    f'motors off', throttle_duration_sec=1.0)
-            return 0.0, 0.0
-        self._timed_out = False
-        return self._duty
+        self.episode.clear_command()     # an answer to the last sample before the reset, late
 
     def _publish_sample(self) -> None:
         s = self.plant.sample()
@@ -587,16 +501,19 @@ class SimNode(Node):
         js.velocity = list(s.wheel_speed)
         js.effort = list(s.wheel_torque)
         self._joint_pub.publish(js)
-        self._tilt = s.tilt
         self._tilt_msg.data = s.tilt
         self._tilt_pub.publish(self._tilt_msg)
         self._last_sample_ns = ns
+        if self.episode.observe(s.tilt) and not self._reset_requested.is_set():
+            self._reset_reason = 'auto_reset'
+            self._reset_requested.set()
 
     def _publish_status(self, rtf: float) -> None:
         loop = self.timing.window()
         if loop['p99_ms'] is not None:
             self._last_p99_ms = loop['p99_ms']     # what a rate_factor request is judged by
         status = dict(self.counters)
+        status.update(self.episode.counters)
         status.update(sim_time=round(self._now_ns * 1e-9, 6),
                       episode_time=round(self.plant.t, 6),
                       real_time_factor=round(rtf, 3), held=self.plant.held,
@@ -609,7 +526,7 @@ class SimNode(Node):
     def _released_sim_time(self) -> float | None:
         """Sim time [s] of this episode's release (None while held)."""
         at = self._gate.released_at
-        return None if at is None else round(self._offset_ns * 1e-9 + at, 6)
+        return None if at is None else round(self.episode.offset_ns * 1e-9 + at, 6)
 
     def _wait_for_answer(self, seq0: int) -> None:
         """Lockstep: wait for the first /wheel_pwm after ``seq0`` (or the wall timeout)."""
@@ -694,82 +611,18 @@ class SimNode(Node):
                 f'starting the clock anyway (the body stays held until they say ready)')
 
     def _run(self) -> None:
-        plant = self.plant
-        rate = self.cfg['physics_rate']
-        n = plant.steps_per_sample
+        """The sim thread: the episode's start, the wait for the graph, then the periods."""
         try:
             self._start_episode()
             if self.cfg['lockstep']:
                 self._wait_for_graph()
             else:
                 self._wait_for_ready_links()
-            wall0, sim0 = time.monotonic(), self._now_ns
-            status_wall, status_sim = wall0, self._now_ns
-            next_status_ns = self._now_ns
-            last_factor = self.cfg['rate_factor']
-            while not self._stop:
-                self._before_period()
-                self._now_ns = stamp_ns(plant.step_count, rate, self._offset_ns)
-                lockstep = self.cfg['lockstep']
-                seq0 = self._command_seq
-                self._wake.clear()
-                self.timing.published(time.monotonic_ns(), self._now_ns)
-                self._publish_sample()
-                if self._now_ns >= next_status_ns:
-                    wall = time.monotonic()
-                    rtf = (self._now_ns - status_sim) * 1e-9 / max(wall - status_wall, 1e-9)
-                    self._publish_status(rtf)
-                    status_wall, status_sim = wall, self._now_ns
-                    next_status_ns = self._now_ns + int(self.cfg['status_period'] * 1e9)
-                duration = self.cfg['duration']
-                if duration > 0.0 and self._now_ns * 1e-9 >= duration - 0.5 * plant.dt:
-                    self.get_logger().info(
-                        f'duration {duration:g} s of sim time reached: shutting down')
-                    self._publish_status(0.0)
-                    time.sleep(END_LINGER)   # the last /clock and status reach the graph
-                    self.context.try_shutdown()
-                    return
-                if lockstep:
-                    self._wait_for_answer(seq0)
-                    if self._stop:
-                        return
-                    if self._reset_requested.is_set():
-                        continue
-                    duty = self._command()
-                    for i in range(n):
-                        if i == n - 1:
-                            plant.mark_imu_velocity()
-                        plant.step_physics(duty[0], duty[1])
-                    plant.update_imu_acceleration()
-                    wall0, sim0 = time.monotonic(), stamp_ns(plant.step_count, rate,
-                                                             self._offset_ns)
-                else:
-                    factor = self.cfg['rate_factor']
-                    if factor != last_factor:
-                        # a new pace (parameter changed): restart the pacing reference here
-                        last_factor = factor
-                        wall0, sim0 = time.monotonic(), stamp_ns(plant.step_count, rate,
-                                                                 self._offset_ns)
-                    for i in range(n):
-                        self._now_ns = stamp_ns(plant.step_count, rate, self._offset_ns)
-                        duty = self._command()
-                        if i == n - 1:
-                            plant.mark_imu_velocity()
-                        plant.step_physics(duty[0], duty[1])
-                        if factor > 0.0:
-                            target = wall0 + (stamp_ns(plant.step_count, rate, self._offset_ns)
-                                              - sim0) * 1e-9 / factor
-                            ahead = target - time.monotonic()
-                            if ahead > 2e-4:
-                                time.sleep(ahead)
-                            elif ahead < -0.5:
-                                # far behind (machine overloaded): do not try to catch up
-                                wall0, sim0 = time.monotonic(), stamp_ns(
-                                    plant.step_count, rate, self._offset_ns)
-                    plant.update_imu_acceleration()
-                    if factor <= 0.0:
-                        wall0, sim0 = time.monotonic(), stamp_ns(plant.step_count, rate,
-                                                                 self._offset_ns)
+            self._pacer = Pacer(self.cfg['rate_factor'], time.monotonic(), self._now_ns)
+            self._status_at = (time.monotonic(), self._now_ns)   # (wall, sim ns) of the last
+            self._next_status_ns = self._now_ns
+            while not self._stop and self._period():
+                pass
         except Exception as exc:  # noqa: BLE001 - report and stop the node
             if not self._stop and self.context.ok():
                 SimNode.failure = repr(exc)
@@ -777,6 +630,54 @@ class SimNode(Node):
                 self.context.try_shutdown()
         finally:
             self.timing.close()
+
+    def _period(self) -> bool:
+        """One sensor period: requests, the sample, then the physics up to the next one
+        (lockstep: after the answer). False when the sim is to stop."""
+        self._before_period()
+        self._now_ns = self.episode.stamp()
+        seq0 = self._command_seq
+        self._wake.clear()
+        self.timing.published(time.monotonic_ns(), self._now_ns)
+        self._publish_sample()
+        if self._now_ns >= self._next_status_ns:
+            wall = time.monotonic()
+            wall0, sim0 = self._status_at
+            self._publish_status((self._now_ns - sim0) * 1e-9 / max(wall - wall0, 1e-9))
+            self._status_at = (wall, self._now_ns)
+            self._next_status_ns = self._now_ns + int(self.cfg['status_period'] * 1e9)
+        duration = self.cfg['duration']
+        if duration > 0.0 and self._now_ns * 1e-9 >= duration - 0.5 * self.plant.dt:
+            self.get_logger().info(f'duration {duration:g} s of sim time reached: shutting down')
+            self._publish_status(0.0)
+            time.sleep(END_LINGER)   # the last /clock and status reach the graph
+            self.context.try_shutdown()
+            return False
+        if not self.cfg['lockstep']:
+            self._step_real_time()
+            return True
+        self._wait_for_answer(seq0)
+        if self._stop:
+            return False
+        if not self._reset_requested.is_set():
+            duty = self.episode.command(self._now_ns)
+            self.plant.step_sensor_period(duty[0], duty[1])
+        return True
+
+    def _step_real_time(self) -> None:
+        """One sensor period of physics steps, each with the command of its time, paced."""
+        plant, pacer, n = self.plant, self._pacer, self.plant.steps_per_sample
+        pacer.set_factor(self.cfg['rate_factor'], time.monotonic(), self._now_ns)
+        for i in range(n):
+            self._now_ns = self.episode.stamp()
+            duty = self.episode.command(self._now_ns)
+            if i == n - 1:
+                plant.mark_imu_velocity()
+            plant.step_physics(duty[0], duty[1])
+            wait = pacer.delay(time.monotonic(), self.episode.stamp())
+            if wait > 0.0:
+                time.sleep(wait)
+        plant.update_imu_acceleration()
 
     def destroy_node(self):
         self._stop = True
