@@ -52,6 +52,8 @@ from gymnasium import spaces
 from bb_control.controller import DEFAULT_FALL_ANGLE, BalanceController, SafetyLimits
 from bb_description.robot_params import RobotParams, load_robot_params
 from bb_bringup.batch import BatchConfig, BatchGraph, Push, estimate_pitch
+from bb_common.joint_states import wheel_means
+from bb_description.urdf import WHEEL_JOINTS
 from bb_sim.plant import Plant
 
 from bb_bringup.envs import ENV_ID  # noqa: E402,F401  (registers the id too)
@@ -242,9 +244,8 @@ class BalanceEnv(gymnasium.Env):
         if self.observation_mode == 'controller':
             theta, rate = self._estimate
             # what the controller node computes: the pitch of the /imu/data quaternion and
-            # wheel_mean() of /joint_states
-            obs = [estimate_pitch(theta), rate, (0 + float(pos[0]) + float(pos[1])) / 2.0,
-                   (0 + float(vel[0]) + float(vel[1])) / 2.0]
+            # the wheel means of /joint_states
+            obs = [estimate_pitch(theta), rate, *wheel_means(WHEEL_JOINTS, pos, vel)]
         else:
             g, a = p.imu.angular_velocity, p.imu.linear_acceleration
             obs = [g[0], g[1], g[2], a[0], a[1], a[2], pos[0], pos[1], vel[0], vel[1]]

@@ -11,10 +11,11 @@ bias-corrected tilt rate) and ``/joint_states`` (mean angle and speed of ``left_
 ``/balance_controller/status`` (std_msgs/String).
 
 Which sample each ``/wheel_pwm`` answers, and with what, is the pure
-:class:`bb_control.answering.AnswerRule` (the batch path runs the same class): each sample stamp is answered at most once, so lockstep
-is deterministic; ``/tilt_estimator/skipped`` (std_msgs/Header, optional) is the estimator's
-word that it gives no estimate of a stamp; ``pending_timeout``/``skip_timeout`` (wall clock) and
-a sim-time watchdog (every ``watchdog_period``) cover inputs that never come.
+:class:`bb_control.answering.AnswerRule` (the batch path runs the same class): each sample
+stamp is answered at most once, so lockstep is deterministic; ``/tilt_estimator/skipped``
+(std_msgs/Header, optional) is the estimator's word that it gives no estimate of a stamp;
+``pending_timeout``/``skip_timeout`` (wall clock) and a sim-time watchdog (every
+``watchdog_period``) cover inputs that never come.
 
 A new sim episode (``/sim/episode``, optional, :mod:`bb_common.episode`: a reset) restarts the
 controller as at its start: not ready, not armed, ``arm_delay`` again once ready; inputs stamped
