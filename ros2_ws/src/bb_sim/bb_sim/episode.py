@@ -160,7 +160,8 @@ class Episode:
     settings : EpisodeSettings
         Read at every use: assign a new one to change them at run time.
     note : callable, optional
-        ``note(level, text)``, level ``'info'`` or ``'warn'``: what a node logs.
+        ``note(level, text)``: what a node logs; level ``'info'``, ``'warn'`` or
+        ``'timeout'`` (a command timeout: a warning that may repeat, to be throttled).
     """
 
     def __init__(self, plant, gate: ReleaseGate, settings: EpisodeSettings,
@@ -291,7 +292,7 @@ class Episode:
             if not self._timed_out:
                 self._timed_out = True
                 self.counters['command_timeouts'] += 1
-                self.note('warn', f'no valid /wheel_pwm for more than '
+                self.note('timeout', f'no valid /wheel_pwm for more than '
                                   f'{self.settings.command_timeout:g} s: motors off')
             return 0.0, 0.0
         self._timed_out = False

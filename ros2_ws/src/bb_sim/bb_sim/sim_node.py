@@ -413,8 +413,11 @@ class SimNode(Node):
 
     # -- the sim thread --------------------------------------------------------------------------
     def _note(self, level: str, text: str) -> None:
-        if level == 'warn':
+        """The episode's log lines (rclpy throttles by call site: one line per kind)."""
+        if level == 'timeout':
             self.get_logger().warn(text, throttle_duration_sec=1.0)
+        elif level == 'warn':
+            self.get_logger().warn(text)
         else:
             self.get_logger().info(text)
 
