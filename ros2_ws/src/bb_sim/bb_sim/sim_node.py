@@ -332,7 +332,8 @@ class SimNode(Node):
         if reason:
             return reason
         self.cfg.update(changed)
-        self.episode.settings = episode_settings(self.cfg)
+        if getattr(self, 'episode', None) is not None:    # not during __init__'s declarations
+            self.episode.settings = episode_settings(self.cfg)
         if any(name in MOTOR_PARAMETERS for name in changed):
             self._motors_dirty = True
         return None
