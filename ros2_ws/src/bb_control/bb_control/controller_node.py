@@ -130,8 +130,8 @@ PARAMS = ParamTable((
     Param('blend_time', core.DEFAULT_BLEND_TIME, 'after a mode switch the output difference '
           'decays linearly over this', 's', range=(0.0, 5.0)),
     Param('pending_timeout', answering.DEFAULT_PENDING_TIMEOUT, 'an estimate waiting for its '
-          'joint state longer than this is computed with the newest joint state', 's (wall clock)', range=(0.001, 1.0),
-          read_only=True),
+          'joint state longer than this is computed with the newest joint state',
+          's (wall clock)', range=(0.001, 1.0), read_only=True),
     Param('skip_timeout', answering.DEFAULT_SKIP_TIMEOUT, 'before the first estimate, a joint '
           'state waits this long for the estimator\'s word that it skipped the sample, then is '
           'answered [0, 0] anyway',
