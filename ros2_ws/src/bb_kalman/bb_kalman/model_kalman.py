@@ -190,6 +190,42 @@ def discretise(A, B, G, q_force: float, q_bias: float, dt: float):
     return Ad, Bd, 0.5 * (Qd + Qd.T)
 
 
+def rts_smooth(record):
+    """Fixed-interval Rauch-Tung-Striebel smoother over the steps a filter recorded.
+
+    Parameters
+    ----------
+    record : list of ``(Ad, s_prior, P_prior, s_post, P_post)``
+        :attr:`ModelKalman.record`: per step the transition ``Ad`` (m x m) into it, the predicted
+        state (m,) and covariance (m x m) and the updated ones; ``Ad`` None starts a segment (the
+        filter's start-up), which is smoothed on its own.
+
+    Returns
+    -------
+    states : ndarray (n, m), covariances : ndarray (n, m, m)
+        The smoothed state of every step given every measurement of its segment, past and
+        future: backwards from the last step, ``C = P_post Ad' P_prior(k+1)^-1``,
+        ``s = s_post + C (s(k+1) - s_prior(k+1))``, ``P = P_post + C (P(k+1) - P_prior(k+1)) C'``.
+        For a linear Gaussian model this is the least-squares estimate of the whole
+        trajectory; with the filter's linearisations and gating decisions it is the extended
+        (fixed-decision) smoother of the same model and noise.
+    """
+    n = len(record)
+    m = len(record[0][3]) if n else 5
+    states = np.empty((n, m))
+    covs = np.empty((n, m, m))
+    for k in range(n - 1, -1, -1):
+        _, _, _, s_post, P_post = record[k]
+        if k == n - 1 or record[k + 1][0] is None:
+            states[k], covs[k] = s_post, P_post
+            continue
+        Ad1, s_prior1, P_prior1 = record[k + 1][:3]
+        C = np.linalg.solve(P_prior1, Ad1 @ P_post).T      # C = P Ad' P_prior^-1 (symmetric P)
+        states[k] = s_post + C @ (states[k + 1] - s_prior1)
+        covs[k] = P_post + C @ (covs[k + 1] - P_prior1) @ C.T
+    return states, covs
+
+
 COUNTER_NAMES = ('accel_rejected', 'accel_forced', 'gyro_impulses', 'encoder_missing')
 """Counters of :class:`ModelKalman` (kept across re-initialisations)."""
 
@@ -233,6 +269,9 @@ class ModelKalman(TiltEstimator):
         self._wheel = None              # encoder angle for the next sample (consumed)
         self._wheel_last = 0.0          # the newest encoder angle (start-up position)
         self.counters = dict.fromkeys(COUNTER_NAMES, 0)
+        self.record = None
+        """None, or a list to which every step appends ``(Ad, s_prior, P_prior, s_post, P_post)``
+        (the start of a segment: ``Ad`` None) for :func:`rts_smooth`; off by default."""
         super().__init__(init_samples, init_max_rate_std)
 
     @classmethod
@@ -295,11 +334,16 @@ class ModelKalman(TiltEstimator):
                           max(stats.theta_acc_var, self.noise.accel_variance(dt) / 96.0) / n,
                           self.noise.gyro_variance(dt),
                           max(stats.rate_var, self.noise.gyro_variance(dt)) / n])
+        self._record(None, self.s, self.P)
 
     def initialise(self, theta: float, bias: float) -> None:
         self.s = np.array([0.0, 0.0, float(theta), 0.0, float(bias)])
         self.P = np.diag([1e-6, 1e-4, 1e-4, 1e-4, 1e-4])
         self._initialised = True
+
+    def _record(self, Ad, s_prior, P_prior) -> None:
+        if self.record is not None:
+            self.record.append([Ad, s_prior.copy(), P_prior.copy(), self.s.copy(), self.P.copy()])
 
     def _matrices(self, dt: float):
         key = round(dt * 1e7)
@@ -348,6 +392,8 @@ class ModelKalman(TiltEstimator):
         if nu[0] * nu[0] > self.gate * S:
             self.counters['gyro_impulses'] += 1
             self._impulse(nu[0])
+        if self.record is not None:     # the prior (an impulse's covariance included)
+            self._record(Ad, self.s, self.P)
         self._update(nu, Hg, Rg, None, 1)
         # encoder: phi = x / r - theta
         if self._wheel is not None:
@@ -359,11 +405,25 @@ class ModelKalman(TiltEstimator):
         else:
             self.counters['encoder_missing'] += 1
         # accelerometer: f = [a cos th + h th_dd - g sin th, a sin th + g cos th - h th_d^2]
+        f, Ha, bv = self.predicted_specific_force(self.s, V)
+        # the voltage error enters the measured acceleration directly as well
+        bv = bv * nz.voltage_sigma
+        Ra = np.eye(2) * nz.accel_variance(dt) + np.outer(bv, bv)
+        self.innovation_accel = np.array([ax, az]) - f
+        self._update(self.innovation_accel, Ha, Ra, 'accel', 2)
+        if self.record is not None:
+            self.record[-1][3:] = [self.s.copy(), self.P.copy()]
+
+    def predicted_specific_force(self, s, voltage: float):
+        """What the accelerometer measures in state ``s`` under ``voltage``, and its Jacobians.
+
+        Returns ``f`` (2,) = ``[a cos th + h th_dd - g sin th, a sin th + g cos th - h th_d^2]``
+        [m/s^2] with ``a, th_dd`` the rows of ``A s + B V``; ``df/ds`` (2x5); ``df/dV`` (2,).
+        """
         h, g = self.robot.imu_height, self.robot.gravity
         A, B = self._A, self._B
-        s = self.s
-        a = float(A[1] @ s + B[1] * V)
-        thdd = float(A[3] @ s + B[3] * V)
+        a = float(A[1] @ s + B[1] * voltage)
+        thdd = float(A[3] @ s + B[3] * voltage)
         th, thd = s[2], s[3]
         c, sn = math.cos(th), math.sin(th)
         f = np.array([a * c + h * thdd - g * sn, a * sn + g * c - h * thd * thd])
@@ -371,11 +431,7 @@ class ModelKalman(TiltEstimator):
         Ha[0, 2] += -a * sn - g * c
         Ha[1, 2] += a * c - g * sn
         Ha[1, 3] += -2.0 * h * thd
-        # the voltage error enters the measured acceleration directly as well
-        bv = np.array([c * B[1] + h * B[3], sn * B[1]]) * nz.voltage_sigma
-        Ra = np.eye(2) * nz.accel_variance(dt) + np.outer(bv, bv)
-        self.innovation_accel = np.array([ax, az]) - f
-        self._update(self.innovation_accel, Ha, Ra, 'accel', 2)
+        return f, Ha, np.array([c * B[1] + h * B[3], sn * B[1]])
 
     def _impulse(self, nu_rate: float) -> None:
         """Covariance of an unknown impulse that changes the rate by about ``nu_rate``.

@@ -176,3 +176,71 @@ def test_run_time_noise_change_rebuilds_the_matrices():
     _, _, q2 = f._matrices(DT)
     # the force's share of the rate's variance grows with the density squared (x100)
     assert 50 * q1[3, 3] < q2[3, 3] < 101 * q1[3, 3]
+
+
+def _linear_kf_record(n, seed=5):
+    """A textbook linear KF (constant velocity, position measured) and its record."""
+    rng = np.random.default_rng(seed)
+    A = np.array([[1.0, 0.1], [0.0, 1.0]])
+    Q = np.diag([1e-4, 4e-3])
+    H = np.array([[1.0, 0.0]])
+    R = np.array([[0.05]])
+    m0, P0 = np.array([0.2, -0.1]), np.diag([0.3, 0.2])
+    s, P = m0.copy(), P0.copy()
+    record = [[None, s.copy(), P.copy(), s.copy(), P.copy()]]
+    ys = []
+    for _ in range(n - 1):
+        y = rng.normal(size=1)
+        ys.append(y)
+        sp, Pp = A @ s, A @ P @ A.T + Q
+        K = Pp @ H.T @ np.linalg.inv(H @ Pp @ H.T + R)
+        s, P = sp + K @ (y - H @ sp), (np.eye(2) - K @ H) @ Pp
+        record.append([A, sp, Pp, s, P])
+    return record, (A, Q, H, R, m0, P0, ys)
+
+
+def test_rts_smoother_equals_the_batch_least_squares_trajectory():
+    """The smoother against an independent formulation: the minimiser of the whole
+    trajectory's weighted least squares (prior, process and measurement terms)."""
+    from bb_kalman.model_kalman import rts_smooth
+    n = 25
+    record, (A, Q, H, R, m0, P0, ys) = _linear_kf_record(n)
+    states, covs = rts_smooth(record)
+    # normal equations of sum |x0 - m0|^2_P0 + |x_k+1 - A x_k|^2_Q + |y_k - H x_k|^2_R
+    N = 2 * n
+    J = np.zeros((N, N))
+    g = np.zeros(N)
+    Pi, Qi, Ri = np.linalg.inv(P0), np.linalg.inv(Q), np.linalg.inv(R)
+    J[:2, :2] += Pi
+    g[:2] += Pi @ m0
+    for k in range(n - 1):
+        i, j = slice(2 * k, 2 * k + 2), slice(2 * k + 2, 2 * k + 4)
+        J[i, i] += A.T @ Qi @ A
+        J[i, j] -= A.T @ Qi
+        J[j, i] -= Qi @ A
+        J[j, j] += Qi + H.T @ Ri @ H
+        g[j] += H.T @ Ri @ ys[k]
+    x = np.linalg.solve(J, g).reshape(n, 2)
+    cov = np.linalg.inv(J)
+    np.testing.assert_allclose(states, x, atol=1e-10)
+    np.testing.assert_allclose(covs[7], cov[14:16, 14:16], atol=1e-10)
+    # a second segment is smoothed on its own: its predecessor keeps its filtered state
+    two, _ = rts_smooth(record[:10] + record[:10])
+    np.testing.assert_allclose(two[9], record[9][3])
+    np.testing.assert_allclose(two[10:], two[:10])
+
+
+def test_smoother_over_the_model_filter_beats_the_filter_on_the_nonlinear_plant():
+    """The bound of docs/estimation.md: the model filter's recorded steps, smoothed, give a
+    smaller tilt error than the filter itself (the smoother also uses future samples)."""
+    from bb_kalman.model_kalman import rts_smooth
+    f = ModelKalman(ROBOT)
+    f.record = []
+    errs, _ = _closed_loop(f, 2000)
+    assert len(f.record) == len(errs)
+    filt = np.array([r[3][2] for r in f.record])
+    true = filt - errs
+    smooth, _ = rts_smooth(f.record)
+    e_f = math.degrees(np.sqrt(np.mean(errs[200:] ** 2)))
+    e_s = math.degrees(np.sqrt(np.mean((smooth[200:, 2] - true[200:]) ** 2)))
+    assert e_s < 0.8 * e_f, f'smoothed {e_s:.4f} deg vs filtered {e_f:.4f} deg RMS'

@@ -78,12 +78,16 @@ BIAS_TARGET = 0.05           # rad/s (target 2)
 PUSH = (1.5, 0.3, 0.15)      # t [s], impulse [N s], height [m] (target 2's push)
 
 
-def _replay(kind: str, res, params=None, robot=None):
+def _replay(kind: str, res, params=None, robot=None, smooth: bool = False, gyro=None,
+            accel=None, encoder=None):
     """``(tilt, bias)`` per sample (NaN where none) of estimator ``kind`` over a run's samples.
 
     Built as the batch path builds its estimator (``bb_bringup.batch.make_estimator``) and fed as
     the loop feeds it: the raw IMU sample, and for the model filter the encoder angle of the
-    sample before it and the command that answered it after it.
+    sample before it and the command that answered it after it. ``smooth`` (model filter
+    only): the fixed-interval smoother's tilt and bias over the filter's recorded steps
+    (``bb_kalman.model_kalman.rts_smooth``) instead of the filter's. ``gyro``, ``accel``
+    ((n, 3) arrays) and ``encoder`` ((n,)) replace the recorded sensor data.
     """
     from bb_description.robot_params import load_robot_params
     from bb_bringup import batch
@@ -91,21 +95,93 @@ def _replay(kind: str, res, params=None, robot=None):
         batch.BatchConfig(estimator=kind, estimator_params=dict(params or {})),
         robot or load_robot_params())
     feeds = hasattr(f, 'set_wheel_angle')
-    stamps, gyro, accel = res.stamp_ns, res.raw_gyro, res.raw_accel
+    if smooth:
+        f.record = []
+    stamps = res.stamp_ns
+    gyro = res.raw_gyro if gyro is None else gyro
+    accel = res.raw_accel if accel is None else accel
+    encoder = res.encoder_angle if encoder is None else encoder
     tilt = np.full(len(stamps), np.nan)
     bias = np.full(len(stamps), np.nan)
     started = False
+    steps = []
     for k in range(len(stamps)):
         if not np.isnan(gyro[k, 0]):
             started = True
-            if feeds and not np.isnan(res.encoder_angle[k]):
-                f.set_wheel_angle(res.encoder_angle[k])
+            if feeds and not np.isnan(encoder[k]):
+                f.set_wheel_angle(encoder[k])
             if runner.process(int(stamps[k]), tuple(gyro[k]), tuple(accel[k])):
                 tilt[k] = f.angle
                 bias[k] = f.bias
+                steps.append(k)
         if feeds and started and not np.isnan(res.command[k]):
             f.set_command(res.command[k])
+    if smooth:
+        from bb_kalman.model_kalman import rts_smooth
+        if len(f.record) != len(steps):
+            raise RuntimeError(f'{len(f.record)} recorded steps for {len(steps)} estimates')
+        if steps:
+            states, _ = rts_smooth(f.record)
+            tilt[steps], bias[steps] = states[:, 2], states[:, 4]
     return tilt, bias
+
+
+FINE_COUNTS_PER_REV = 100 * 562
+"""The encoder of the bound's "true wheel angle" row: the true angle read as by an encoder 100
+times finer than the report's (its tick^2/12 is then the filter's figure for it)."""
+BOUND_NAMES = ('smoother (bound)', 'smoother, true wheel angle', 'smoother, ideal IMU',
+               'accel. angle, noise-free')
+"""The bound's rows (:func:`bounds`), beside the estimators in every table of the targets."""
+
+
+def _record_run(cfg, robot=None):
+    """``batch.run`` that also keeps the plant's true IMU signals of each sample: ``(result,
+    specific_force (n, 3), angular_velocity (n, 3))`` in the body frame at the mount point."""
+    from bb_bringup import batch
+    force, rate = [], []
+    with batch.BatchGraph(cfg, robot) as graph:
+        for p in graph.periods():
+            force.append(p.sample.imu_specific_force)
+            rate.append(p.sample.imu_angular_velocity)
+        res = graph.result
+    return res, np.array(force, dtype=float)[:len(res.t)], np.array(rate, dtype=float)[:len(res.t)]
+
+
+def bounds(res, force, rate, robot=None) -> dict:
+    """What the sensors and the model allow on one run: ``{name: tilt per sample}``.
+
+    - ``smoother (bound)``: the fixed-interval Rauch-Tung-Striebel smoother over the model filter
+      replayed on the run's own sensor data (the same model, noise figures and gating); it uses
+      every sample before and after each estimate, so no causal filter with that model and
+      those figures does better on the same data;
+    - ``smoother, true wheel angle``: the same with the true mean wheel angle in place of the
+      counted one (the encoder's figure then :data:`FINE_COUNTS_PER_REV`): the smoother without
+      the encoder's quantisation, which leaves the IMU's noise and the model's error;
+    - ``smoother, ideal IMU``: the same with a noise-free IMU (the true rate plus the true bias,
+      the true specific force; recorded encoder): what the encoder's quantisation and the
+      model's error leave (the filter still weighs the IMU by its datasheet figures);
+    - ``accel. angle, noise-free``: ``atan2(-f_x, f_z)`` of the true specific force, the
+      accelerometer's dynamic error alone (what a filter that takes the accelerometer for
+      gravity has to filter out).
+    """
+    gyro = res.raw_gyro.copy()
+    ok = ~np.isnan(gyro[:, 0])
+    gyro[ok] = rate[ok]
+    gyro[ok, 1] += res.gyro_bias_true[ok]
+    accel = res.raw_accel.copy()
+    accel[ok] = force[ok]
+    true_wheel = 0.5 * (res.wheel_angle[:, 0] + res.wheel_angle[:, 1])
+    true_wheel[np.isnan(res.encoder_angle)] = np.nan
+    out = {
+        'smoother (bound)': _replay('model', res, robot=robot, smooth=True)[0],
+        'smoother, true wheel angle': _replay(
+            'model', res, dict(encoder_counts_per_rev=FINE_COUNTS_PER_REV), robot, smooth=True,
+            encoder=true_wheel)[0],
+        'smoother, ideal IMU': _replay('model', res, robot=robot, smooth=True, gyro=gyro,
+                                       accel=accel)[0],
+        'accel. angle, noise-free': np.where(ok, np.arctan2(-force[:, 0], force[:, 2]), np.nan),
+    }
+    return out
 
 
 def _gyro_integrated(stamps, gyro, accel, init_samples: int):
@@ -233,15 +309,22 @@ def default_config(estimator: str, seed: int = SEED, duration: float = DEFAULT_D
                              pushes=list(pushes))
 
 
-def run_scenario(cfg, steady_from: float | None = None, robot=None, filters=FILTERS) -> dict:
+def run_scenario(cfg, steady_from: float | None = None, robot=None, filters=FILTERS,
+                 with_bounds: bool = False) -> dict:
     """One batch run: errors after the release (and from ``steady_from``), bias tracking.
 
     ``loop``: the loop estimator's own errors (``'after release'`` / ``'steady'`` entries of
     ``cfg.estimator``); ``max_bias_error_model``: :func:`max_bias_error` of the model filter.
+    ``with_bounds``: the rows of :func:`bounds` too (same run, same windows).
     """
     from bb_bringup import batch
-    res = batch.run(cfg, robot)
+    if with_bounds:
+        res, force, rate = _record_run(cfg, robot)
+    else:
+        res = batch.run(cfg, robot)
     est = estimates(res, (cfg.estimator, cfg.estimator_params), robot, filters)
+    if with_bounds:
+        est['tilt'].update(bounds(res, force, rate, robot))
     release = res.released_at if res.released_at is not None else cfg.release_time
     out = {'after release': errors(res, est, release), 'released_at': res.released_at,
            'replay_equals_loop': est['replay_equals_loop'], 'fell': res.fell,
@@ -283,11 +366,13 @@ def run_targets(seeds=TARGET_SEEDS, default_duration: float = DEFAULT_DURATION,
         progress(f'  3a default: LQR on {f} from {DEFAULT_TILT} rad, {default_duration} s, '
                  f'seeds {list(seeds)} ...')
         out['3a']['default'][f] = [run_scenario(default_config(f, s, default_duration),
-                                                steady_from, filters=()) for s in seeds]
+                                                steady_from, filters=(),
+                                                with_bounds=f == 'model') for s in seeds]
         progress(f'  3a upright: LQR on {f}, {balance_duration} s, seeds {list(seeds)} ...')
         out['3a']['upright'][f] = [run_scenario(balance_config(balance_duration, s, estimator=f),
                                                 min(STEADY_FROM, 0.5 * balance_duration),
-                                                filters=()) for s in seeds]
+                                                filters=(), with_bounds=f == 'model')
+                                   for s in seeds]
     if 'model' in filters:
         out['bias']['default'] = out['3a']['default']['model'][0]['max_bias_error_model']
         t, j, h = PUSH
@@ -309,6 +394,30 @@ def run_targets(seeds=TARGET_SEEDS, default_duration: float = DEFAULT_DURATION,
 
 def _ratio(a: float, b: float) -> float:
     return a / b if b > 0 else math.nan
+
+
+def report_bounds(res: dict, fl) -> str:
+    """Target 3a's bound (:func:`bounds`, on the model filter's own runs) beside the filters."""
+    from bb_bringup.bench.common import fmt, table
+    rows = []
+    for scen, label in (('default', 'default (LQR from 0.15 rad)'), ('upright', 'upright')):
+        for window, wl in (('after release', 'from the release'), ('steady', 'steady')):
+            m = {n: float(np.mean([r[window][n][0] for r in res['3a'][scen][f]]))
+                 for f in fl for n in ((f,) if f != 'model' else ('model',) + BOUND_NAMES)}
+            b = m[BOUND_NAMES[0]]
+            rows.append([f'{label}, {wl}', fmt(math.degrees(m['model']), 3)]
+                        + [fmt(math.degrees(m[n]), 3) for n in BOUND_NAMES]
+                        + [fmt(_ratio(b, m.get('complementary', math.nan)), 2),
+                           fmt(_ratio(b, m.get('kalman', math.nan)), 2),
+                           'reachable' if _ratio(b, m.get('complementary', math.nan))
+                           <= TARGET_RATIO_COMPLEMENTARY and _ratio(b, m.get('kalman', math.nan))
+                           <= TARGET_RATIO_KALMAN else 'OUT OF REACH',
+                           ', '.join(fmt(math.degrees(r[window][BOUND_NAMES[0]][0]), 3)
+                                     for r in res['3a'][scen]['model'])])
+    return ('3a bound: RMS error deg on the model filter\'s own runs (same seeds, windows); '
+            'ratios of the bound to the other filters\' errors in their runs\n'
+            + table(rows, ['scenario, window', 'model filter'] + list(BOUND_NAMES)
+                    + ['bound/compl.', 'bound/Kalman', 'target 3a', 'bound per seed']))
 
 
 def report_targets(res: dict) -> str:
@@ -338,6 +447,8 @@ def report_targets(res: dict) -> str:
     if 'model' in fl:
         head += ['model/compl. (<= 0.6)', 'model/Kalman (<= 0.5)', 'verdict', 'model per seed']
     lines.append(table(rows, head))
+    if 'model' in fl and BOUND_NAMES[0] in res['3a']['default']['model'][0]['after release']:
+        lines.append(report_bounds(res, fl))
     rel = [r['released_at'] for runs in res['3a']['default'].values() for r in runs]
     lines.append(f'(seeds {res["seeds"]}; steady = from {res["steady_from"]:g} s; released at '
                  f'{min(rel):.3f}-{max(rel):.3f} s; every replay of the loop filter == its '
