@@ -226,6 +226,15 @@ def rts_smooth(record):
     return states, covs
 
 
+N_STATES = 6
+"""``[x, x_dot, theta, theta_dot, b, e]``: the model's four, the gyro bias, the encoder's reading
+error."""
+ENCODER_DECAY_PER_TICK = 6.0
+"""The reading error's decorrelation per tick of travel: the initial slope of a uniform
+sawtooth's autocorrelation ``1 - 6 u + 6 u^2`` (u in ticks)."""
+ENCODER_READING_FLOOR = 1e-2
+"""Ticks: the reading given its error is exact; this is only a numerical floor of its variance."""
+
 COUNTER_NAMES = ('accel_rejected', 'accel_forced', 'gyro_impulses', 'encoder_missing')
 """Counters of :class:`ModelKalman` (kept across re-initialisations)."""
 
@@ -313,13 +322,17 @@ class ModelKalman(TiltEstimator):
     # -- TiltEstimator ----------------------------------------------------------------------
     def reset(self) -> None:
         super().reset()
-        self.s = np.zeros(5)
-        self.P = np.eye(5)
+        self.s = np.zeros(N_STATES)
+        self.P = np.eye(N_STATES)
         self._t = 0.0
         self._cmd_t = None
         self._wheel = None
         self._rej = {'accel': 0}
         self.innovation_accel = np.zeros(2)
+        self.held = False
+        """True from the stationary start-up until the sensors first show motion: the body is
+        held (a hand, a stand), not the free body of the model."""
+        self._wheel_held = None
 
     def start(self, stats: StationaryStats) -> None:
         r = self.robot.wheel_radius
@@ -330,15 +343,63 @@ class ModelKalman(TiltEstimator):
         self.s[0] = r * (self._wheel_last + stats.theta_acc)
         # held still: position from the encoder, speeds zero to the gyro's noise, angle and
         # bias as good as the mean of n samples
-        self.P = np.diag([(r * tick) ** 2, (r * 1e-2) ** 2,
+        v_speed, v_rate = self._held_speed_variances(dt)
+        self.P = np.diag([(r * tick) ** 2, v_speed,
                           max(stats.theta_acc_var, self.noise.accel_variance(dt) / 96.0) / n,
-                          self.noise.gyro_variance(dt),
-                          max(stats.rate_var, self.noise.gyro_variance(dt)) / n])
+                          v_rate, max(stats.rate_var, self.noise.gyro_variance(dt)) / n,
+                          self.noise.encoder_variance()])
+        self.held = True
+        self._wheel_held = self._wheel_last
         self._record(None, self.s, self.P)
 
+    def _held_speed_variances(self, dt: float):
+        """Variances of the speed [(m/s)^2] and the tilt rate [(rad/s)^2] of a held body: a
+        hundredth of a wheel radian per second, and the gyro's noise per sample."""
+        return (self.robot.wheel_radius * 1e-2) ** 2, self.noise.gyro_variance(dt)
+
+    def _held_matrices(self, dt: float):
+        """``(Ad, Bd, Qd)`` of a held body: travel and tilt stay, speeds are zero to their
+        held variances, the command moves nothing, the bias walks."""
+        v_speed, v_rate = self._held_speed_variances(dt)
+        Ad = np.diag([1.0, 0.0, 1.0, 0.0, 1.0])
+        Qd = np.diag([0.0, v_speed, 0.0, v_rate, self.noise.bias_walk ** 2 * dt])
+        return Ad, np.zeros(5), Qd
+
+    def _step_matrices(self, dt: float):
+        """``(Ad, Bd, Qd)`` of one step of the whole state (the encoder's reading error
+        appended to the model's, or the held body's, five).
+
+        The reading error ``e`` (rad) of a counter is a sawtooth of the wheel angle: constant
+        while the wheel stands, new after a tick of travel. Its autocorrelation over a travel
+        ``u`` ticks is ``1 - 6 u + 6 u^2`` (a uniform sawtooth), whose initial decay ``e^(-6 u)``
+        the filter takes: ``e' = rho e + w``, ``rho = exp(-6 |dphi| / tick)`` with ``|dphi|`` the
+        predicted travel of the step, ``var(w) = var(e) (1 - rho^2)``.
+        """
+        Ad5, Bd5, Qd5 = self._held_matrices(dt) if self.held else self._matrices(dt)
+        r, tick = self.robot.wheel_radius, self.noise.encoder_tick
+        travel = 0.0 if self.held else abs(self.s[1] / r - self.s[3]) * dt
+        rho = math.exp(-ENCODER_DECAY_PER_TICK * travel / tick)
+        Ad = np.zeros((N_STATES, N_STATES))
+        Ad[:5, :5] = Ad5
+        Ad[5, 5] = rho
+        Qd = np.zeros((N_STATES, N_STATES))
+        Qd[:5, :5] = Qd5
+        Qd[5, 5] = self.noise.encoder_variance() * (1.0 - rho * rho)
+        return Ad, np.append(Bd5, 0.0), Qd
+
+    def _moves(self, rate: float, dt: float) -> bool:
+        """Whether a held body moves in this sample: the gyro's rate beyond the gate against
+        a still body (rate = bias), or the encoder a count or more from its held reading."""
+        S = self.P[4, 4] + self._held_speed_variances(dt)[1] + self.noise.gyro_variance(dt)
+        nu = rate - self.s[4]
+        if nu * nu > self.gate * S:
+            return True
+        return self._wheel is not None and self._wheel_held is not None and \
+            abs(self._wheel - self._wheel_held) >= 0.5 * self.noise.encoder_tick
+
     def initialise(self, theta: float, bias: float) -> None:
-        self.s = np.array([0.0, 0.0, float(theta), 0.0, float(bias)])
-        self.P = np.diag([1e-6, 1e-4, 1e-4, 1e-4, 1e-4])
+        self.s = np.array([0.0, 0.0, float(theta), 0.0, float(bias), 0.0])
+        self.P = np.diag([1e-6, 1e-4, 1e-4, 1e-4, 1e-4, self.noise.encoder_variance()])
         self._initialised = True
 
     def _record(self, Ad, s_prior, P_prior) -> None:
@@ -372,40 +433,43 @@ class ModelKalman(TiltEstimator):
             self._rej[kind] = 0
         K = P @ H.T @ Sinv                               # K = P H' S^-1
         self.s = self.s + K @ nu
-        IKH = np.eye(5) - K @ H                          # Joseph form: P = (I-KH) P (I-KH)' + K R K'
+        IKH = np.eye(len(self.s)) - K @ H                          # Joseph form: P = (I-KH) P (I-KH)' + K R K'
         self.P = IKH @ P @ IKH.T + K @ R @ K.T
         return nis
 
     def step_sample(self, rate: float, ax: float, az: float, dt: float) -> None:
-        Ad, Bd, Qd = self._matrices(dt)
-        V = self.voltage
+        if self.held and self._moves(rate, dt):
+            self.held = False                            # released (or pushed off the stand)
+        Ad, Bd, Qd = self._step_matrices(dt)
+        V = 0.0 if self.held else self.voltage
         # predict over the last interval with the voltage applied in it
         self.s = Ad @ self.s + Bd * V                    # s = Ad s + Bd V
         self.P = Ad @ self.P @ Ad.T + Qd + np.outer(Bd, Bd) * self.noise.voltage_sigma ** 2
         self._t += dt
         nz = self.noise
         # gyro: rate = theta_dot + b; a jump beyond the gate is an impulse (push, impact)
-        Hg = np.array([[0.0, 0.0, 0.0, 1.0, 1.0]])
+        Hg = np.array([[0.0, 0.0, 0.0, 1.0, 1.0, 0.0]])
         Rg = np.array([[nz.gyro_variance(dt)]])
         nu = np.array([rate - self.s[3] - self.s[4]])
         S = float(self.P[3, 3] + 2.0 * self.P[3, 4] + self.P[4, 4] + Rg[0, 0])
-        if nu[0] * nu[0] > self.gate * S:
+        if not self.held and nu[0] * nu[0] > self.gate * S:
             self.counters['gyro_impulses'] += 1
             self._impulse(nu[0])
         if self.record is not None:     # the prior (an impulse's covariance included)
             self._record(Ad, self.s, self.P)
         self._update(nu, Hg, Rg, None, 1)
-        # encoder: phi = x / r - theta
+        # encoder: reading = x / r - theta - e (the reading error e a state)
         if self._wheel is not None:
             r = self.robot.wheel_radius
-            He = np.array([[1.0 / r, 0.0, -1.0, 0.0, 0.0]])
-            nu = np.array([self._wheel - (self.s[0] / r - self.s[2])])
-            self._update(nu, He, np.array([[nz.encoder_variance()]]), None, 1)
+            He = np.array([[1.0 / r, 0.0, -1.0, 0.0, 0.0, -1.0]])
+            nu = np.array([self._wheel - (self.s[0] / r - self.s[2] - self.s[5])])
+            Re = (ENCODER_READING_FLOOR * nz.encoder_tick) ** 2
+            self._update(nu, He, np.array([[Re]]), None, 1)
             self._wheel = None
         else:
             self.counters['encoder_missing'] += 1
         # accelerometer: f = [a cos th + h th_dd - g sin th, a sin th + g cos th - h th_d^2]
-        f, Ha, bv = self.predicted_specific_force(self.s, V)
+        f, Ha, bv = self.predicted_specific_force(self.s, V, free=not self.held)
         # the voltage error enters the measured acceleration directly as well
         bv = bv * nz.voltage_sigma
         Ra = np.eye(2) * nz.accel_variance(dt) + np.outer(bv, bv)
@@ -414,20 +478,22 @@ class ModelKalman(TiltEstimator):
         if self.record is not None:
             self.record[-1][3:] = [self.s.copy(), self.P.copy()]
 
-    def predicted_specific_force(self, s, voltage: float):
+    def predicted_specific_force(self, s, voltage: float, free: bool = True):
         """What the accelerometer measures in state ``s`` under ``voltage``, and its Jacobians.
 
         Returns ``f`` (2,) = ``[a cos th + h th_dd - g sin th, a sin th + g cos th - h th_d^2]``
-        [m/s^2] with ``a, th_dd`` the rows of ``A s + B V``; ``df/ds`` (2x5); ``df/dV`` (2,).
+        [m/s^2] with ``a, th_dd`` the rows of ``A s + B V`` (0 for a held body, ``free``
+        False); ``df/ds`` (2 x len(s)); ``df/dV`` (2,).
         """
         h, g = self.robot.imu_height, self.robot.gravity
-        A, B = self._A, self._B
-        a = float(A[1] @ s + B[1] * voltage)
-        thdd = float(A[3] @ s + B[3] * voltage)
+        A, B = (self._A, self._B) if free else (np.zeros((5, 5)), np.zeros(5))
+        a = float(A[1] @ s[:5] + B[1] * voltage)
+        thdd = float(A[3] @ s[:5] + B[3] * voltage)
         th, thd = s[2], s[3]
         c, sn = math.cos(th), math.sin(th)
         f = np.array([a * c + h * thdd - g * sn, a * sn + g * c - h * thd * thd])
-        Ha = np.vstack([c * A[1] + h * A[3], sn * A[1]])
+        Ha = np.zeros((2, len(s)))
+        Ha[:, :5] = np.vstack([c * A[1] + h * A[3], sn * A[1]])
         Ha[0, 2] += -a * sn - g * c
         Ha[1, 2] += a * c - g * sn
         Ha[1, 3] += -2.0 * h * thd
