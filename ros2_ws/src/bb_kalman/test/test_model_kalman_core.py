@@ -244,3 +244,29 @@ def test_smoother_over_the_model_filter_beats_the_filter_on_the_nonlinear_plant(
     e_f = math.degrees(np.sqrt(np.mean(errs[200:] ** 2)))
     e_s = math.degrees(np.sqrt(np.mean((smooth[200:, 2] - true[200:]) ** 2)))
     assert e_s < 0.8 * e_f, f'smoothed {e_s:.4f} deg vs filtered {e_f:.4f} deg RMS'
+
+
+def test_a_held_body_is_not_the_falling_model_until_the_sensors_show_motion():
+    """Held at 0.15 rad after the start-up (a hand; the sim's hold), the free model would fall:
+    the filter keeps the start-up's 'held' until the gyro shows motion, and its tilt stays."""
+    rng = np.random.default_rng(11)
+    f = ModelKalman(ROBOT)
+    runner = EstimatorRunner(f)
+    noise = ModelKalmanNoise()
+    sg, sa = math.sqrt(noise.gyro_variance(DT)), math.sqrt(noise.accel_variance(DT))
+    th, g, bias = 0.15, ROBOT.gravity, 0.002
+    errs = []
+    for k in range(300):                       # 1.5 s held: start-up, then 1.25 s more
+        f.set_wheel_angle(0.0)
+        gyro = (0.0, bias + sg * rng.standard_normal(), 0.0)
+        accel = (-g * math.sin(th) + sa * rng.standard_normal(), 0.0,
+                 g * math.cos(th) + sa * rng.standard_normal())
+        if runner.process(k * 5_000_000, gyro, accel):
+            errs.append(f.angle - th)
+            assert f.held, f'left the hold at sample {k} without motion'
+    worst = math.degrees(np.max(np.abs(errs)))
+    assert worst < 0.05, f'tilt moved {worst:.3f} deg while held'
+    assert abs(f.bias - bias) < 5e-4, f.bias
+    runner.process(300 * 5_000_000, (0.0, bias + 0.1, 0.0), (-g * math.sin(th), 0.0,
+                                                             g * math.cos(th)))
+    assert not f.held                          # released: the body moves
