@@ -10,10 +10,10 @@ right only when gravity is the only specific force. On a balancing robot the IMU
 This filter estimates the whole state of the derived model (``bb_description.linear_model``,
 docs/model.md) plus the gyro bias, and predicts ``f_x, f_z`` from it and the command:
 
-    s = [x, x_dot, theta, theta_dot, b]                       (m, m/s, rad, rad/s, rad/s)
+    s = [x, x_dot, theta, theta_dot, b, e]                    (m, m/s, rad, rad/s, rad/s, rad)
     s_dot = A s + B V + w                                     (A, B: the linear model; b constant)
     gyro     y_g = theta_dot + b + n_g                        (rad/s)
-    encoder  y_e = x / r - theta + n_e                        (rad, mean of both wheels)
+    encoder  y_e = x / r - theta - e                          (rad, mean of both wheels)
     accel    y_a = [f_x, f_z](s, V) + n_a                     (m/s^2, linearised at the prediction)
 
 with ``x_dd, theta_dd`` in ``f`` the rows of ``A s + B V``. ``V`` is the voltage applied over the
@@ -26,6 +26,14 @@ densities of the MPU-6050 datasheet (per-sample variance ``rho^2 fs / 2`` plus t
 ``q^2 / 12``), the seed's bias random walk (``Q_gyro``), the encoder's tick, and the model's
 uncertainty as a voltage error ``voltage_sigma`` (8-bit PWM) and a disturbance force density on
 the body (the model's one-step error measured against the simulated plant).
+
+``e`` is the encoder reading's error (quantisation and the decoder's hysteresis): not white but
+a sawtooth of the wheel angle, so a state that decorrelates with travel (:meth:`ModelKalman.
+_step_matrices`). From the stationary start-up until the gyro or the encoder first show motion
+the body is *held* (a hand, the sim's hold): travel and tilt stay, speeds are zero, the command
+moves nothing, the accelerometer measures gravity alone (:attr:`ModelKalman.held`).
+:attr:`ModelKalman.record` and :func:`rts_smooth` give the fixed-interval smoother over the
+filter's steps (the bound of docs/estimation.md).
 
 Robustness (the release, pushes, impacts): every measurement's normalised innovation
 ``nu' S^-1 nu`` is checked against a chi-square gate. An accelerometer sample beyond it is not
@@ -240,7 +248,7 @@ COUNTER_NAMES = ('accel_rejected', 'accel_forced', 'gyro_impulses', 'encoder_mis
 
 
 class ModelKalman(TiltEstimator):
-    """Full-state Kalman filter (``[x, x_dot, theta, theta_dot, b]``) with the stationary start-up.
+    """Full-state Kalman filter (``[x, x_dot, theta, theta_dot, b, e]``) with the stationary start-up.
 
     Parameters
     ----------
