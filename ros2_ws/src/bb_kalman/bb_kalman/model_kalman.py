@@ -248,7 +248,7 @@ COUNTER_NAMES = ('accel_rejected', 'accel_forced', 'gyro_impulses', 'encoder_mis
 
 
 class ModelKalman(TiltEstimator):
-    """Full-state Kalman filter (``[x, x_dot, theta, theta_dot, b, e]``) with the stationary start-up.
+    """Full-state Kalman filter (``[x, x_dot, theta, theta_dot, b, e]``), stationary start-up.
 
     Parameters
     ----------
