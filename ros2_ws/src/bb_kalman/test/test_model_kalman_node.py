@@ -136,7 +136,10 @@ def test_model_kalman_node_over_dds(ros_env, test_node):
         probe.wait_output(t)
         probe.wait_diag(lambda d: d.get('voltage') == '0')
         assert all(math.isfinite(v) for v in probe.tilt), probe.tilt[-5:]
-        off = abs(probe.tilt_of(t) - TILT)      # the still body did not follow the command
+        off = abs(probe.tilt_of(t) - TILT)
+        # still since its start-up, the body is held (model_kalman.ModelKalman.held): a command
+        # it does not follow moves nothing (it threw the free model off by 0.111 rad before)
+        assert off < 1e-3, f'a held body was moved {off:.4f} rad by a command'
 
         # -- a NaN IMU sample is dropped and counted (the runner's checks, as the others) ----
         t_nan = probe.next_stamp()
@@ -158,17 +161,14 @@ def test_model_kalman_node_over_dds(ros_env, test_node):
         res = _set(node, executor, 'force_density', 0.004, proc)
         assert res.successful, res.reason
         assert _get(node, executor, 'force_density', proc).double_value == 0.004
-        # still estimating with the new matrices; 0.1 s of a command that the (stalled) body did
-        # not follow threw the model off, its accelerometer gated out; the forced updates after
-        # max_rejections bring it back towards the still accelerometer's tilt (measured: 0.111
-        # rad off, 0.014 rad after 1 s; docs/estimation.md, "Known limits")
+        # still estimating with the new matrices, the tilt where the accelerometer puts it
         for _ in range(200):
             t = probe.next_stamp()
             feeds.joint_state(t)
             probe.send(t, gyro=BIAS, tilt=TILT)
             probe.spin_for(0.002)
         probe.wait_output(t)
-        assert abs(probe.tilt_of(t) - TILT) < 0.5 * off, (off, probe.tilt[-3:])
+        assert abs(probe.tilt_of(t) - TILT) < 1e-3, probe.tilt[-3:]
 
         # -- time jumps back (a sim reset): start-up again ------------------------------------
         first, stamp = probe.start_up(t0=0.5, n_init=N_INIT, tilt=-TILT, bias=BIAS)
