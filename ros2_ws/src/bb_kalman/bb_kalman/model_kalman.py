@@ -10,10 +10,10 @@ right only when gravity is the only specific force. On a balancing robot the IMU
 This filter estimates the whole state of the derived model (``bb_description.linear_model``,
 docs/model.md) plus the gyro bias, and predicts ``f_x, f_z`` from it and the command:
 
-    s = [x, x_dot, theta, theta_dot, b]                       (m, m/s, rad, rad/s, rad/s)
+    s = [x, x_dot, theta, theta_dot, b, e]                    (m, m/s, rad, rad/s, rad/s, rad)
     s_dot = A s + B V + w                                     (A, B: the linear model; b constant)
     gyro     y_g = theta_dot + b + n_g                        (rad/s)
-    encoder  y_e = x / r - theta + n_e                        (rad, mean of both wheels)
+    encoder  y_e = x / r - theta - e                          (rad, mean of both wheels)
     accel    y_a = [f_x, f_z](s, V) + n_a                     (m/s^2, linearised at the prediction)
 
 with ``x_dd, theta_dd`` in ``f`` the rows of ``A s + B V``. ``V`` is the voltage applied over the
@@ -26,6 +26,14 @@ densities of the MPU-6050 datasheet (per-sample variance ``rho^2 fs / 2`` plus t
 ``q^2 / 12``), the seed's bias random walk (``Q_gyro``), the encoder's tick, and the model's
 uncertainty as a voltage error ``voltage_sigma`` (8-bit PWM) and a disturbance force density on
 the body (the model's one-step error measured against the simulated plant).
+
+``e`` is the encoder reading's error (quantisation and the decoder's hysteresis): not white but
+a sawtooth of the wheel angle, so a state that decorrelates with travel (:meth:`ModelKalman.
+_step_matrices`). From the stationary start-up until the gyro or the encoder first show motion
+the body is *held* (a hand, the sim's hold): travel and tilt stay, speeds are zero, the command
+moves nothing, the accelerometer measures gravity alone (:attr:`ModelKalman.held`).
+:attr:`ModelKalman.record` and :func:`rts_smooth` give the fixed-interval smoother over the
+filter's steps (the bound of docs/estimation.md).
 
 Robustness (the release, pushes, impacts): every measurement's normalised innovation
 ``nu' S^-1 nu`` is checked against a chi-square gate. An accelerometer sample beyond it is not
@@ -190,12 +198,57 @@ def discretise(A, B, G, q_force: float, q_bias: float, dt: float):
     return Ad, Bd, 0.5 * (Qd + Qd.T)
 
 
+def rts_smooth(record):
+    """Fixed-interval Rauch-Tung-Striebel smoother over the steps a filter recorded.
+
+    Parameters
+    ----------
+    record : list of ``(Ad, s_prior, P_prior, s_post, P_post)``
+        :attr:`ModelKalman.record`: per step the transition ``Ad`` (m x m) into it, the predicted
+        state (m,) and covariance (m x m) and the updated ones; ``Ad`` None starts a segment (the
+        filter's start-up), which is smoothed on its own.
+
+    Returns
+    -------
+    states : ndarray (n, m), covariances : ndarray (n, m, m)
+        The smoothed state of every step given every measurement of its segment, past and
+        future: backwards from the last step, ``C = P_post Ad' P_prior(k+1)^-1``,
+        ``s = s_post + C (s(k+1) - s_prior(k+1))``, ``P = P_post + C (P(k+1) - P_prior(k+1)) C'``.
+        For a linear Gaussian model this is the least-squares estimate of the whole
+        trajectory; with the filter's linearisations and gating decisions it is the extended
+        (fixed-decision) smoother of the same model and noise.
+    """
+    n = len(record)
+    m = len(record[0][3]) if n else 5
+    states = np.empty((n, m))
+    covs = np.empty((n, m, m))
+    for k in range(n - 1, -1, -1):
+        _, _, _, s_post, P_post = record[k]
+        if k == n - 1 or record[k + 1][0] is None:
+            states[k], covs[k] = s_post, P_post
+            continue
+        Ad1, s_prior1, P_prior1 = record[k + 1][:3]
+        C = np.linalg.solve(P_prior1, Ad1 @ P_post).T      # C = P Ad' P_prior^-1 (symmetric P)
+        states[k] = s_post + C @ (states[k + 1] - s_prior1)
+        covs[k] = P_post + C @ (covs[k + 1] - P_prior1) @ C.T
+    return states, covs
+
+
+N_STATES = 6
+"""``[x, x_dot, theta, theta_dot, b, e]``: the model's four, the gyro bias, the encoder's reading
+error."""
+ENCODER_DECAY_PER_TICK = 6.0
+"""The reading error's decorrelation per tick of travel: the initial slope of a uniform
+sawtooth's autocorrelation ``1 - 6 u + 6 u^2`` (u in ticks)."""
+ENCODER_READING_FLOOR = 1e-2
+"""Ticks: the reading given its error is exact; this is only a numerical floor of its variance."""
+
 COUNTER_NAMES = ('accel_rejected', 'accel_forced', 'gyro_impulses', 'encoder_missing')
 """Counters of :class:`ModelKalman` (kept across re-initialisations)."""
 
 
 class ModelKalman(TiltEstimator):
-    """Full-state Kalman filter (``[x, x_dot, theta, theta_dot, b]``) with the stationary start-up.
+    """Full-state Kalman filter (``[x, x_dot, theta, theta_dot, b, e]``), stationary start-up.
 
     Parameters
     ----------
@@ -233,6 +286,9 @@ class ModelKalman(TiltEstimator):
         self._wheel = None              # encoder angle for the next sample (consumed)
         self._wheel_last = 0.0          # the newest encoder angle (start-up position)
         self.counters = dict.fromkeys(COUNTER_NAMES, 0)
+        self.record = None
+        """None, or a list to which every step appends ``(Ad, s_prior, P_prior, s_post, P_post)``
+        (the start of a segment: ``Ad`` None) for :func:`rts_smooth`; off by default."""
         super().__init__(init_samples, init_max_rate_std)
 
     @classmethod
@@ -274,13 +330,17 @@ class ModelKalman(TiltEstimator):
     # -- TiltEstimator ----------------------------------------------------------------------
     def reset(self) -> None:
         super().reset()
-        self.s = np.zeros(5)
-        self.P = np.eye(5)
+        self.s = np.zeros(N_STATES)
+        self.P = np.eye(N_STATES)
         self._t = 0.0
         self._cmd_t = None
         self._wheel = None
         self._rej = {'accel': 0}
         self.innovation_accel = np.zeros(2)
+        self.held = False
+        """True from the stationary start-up until the sensors first show motion: the body is
+        held (a hand, a stand), not the free body of the model."""
+        self._wheel_held = None
 
     def start(self, stats: StationaryStats) -> None:
         r = self.robot.wheel_radius
@@ -291,15 +351,68 @@ class ModelKalman(TiltEstimator):
         self.s[0] = r * (self._wheel_last + stats.theta_acc)
         # held still: position from the encoder, speeds zero to the gyro's noise, angle and
         # bias as good as the mean of n samples
-        self.P = np.diag([(r * tick) ** 2, (r * 1e-2) ** 2,
+        v_speed, v_rate = self._held_speed_variances(dt)
+        self.P = np.diag([(r * tick) ** 2, v_speed,
                           max(stats.theta_acc_var, self.noise.accel_variance(dt) / 96.0) / n,
-                          self.noise.gyro_variance(dt),
-                          max(stats.rate_var, self.noise.gyro_variance(dt)) / n])
+                          v_rate, max(stats.rate_var, self.noise.gyro_variance(dt)) / n,
+                          self.noise.encoder_variance()])
+        self.held = True
+        self._wheel_held = self._wheel_last
+        self._record(None, self.s, self.P)
+
+    def _held_speed_variances(self, dt: float):
+        """Variances of the speed [(m/s)^2] and the tilt rate [(rad/s)^2] of a held body: a
+        hundredth of a wheel radian per second, and the gyro's noise per sample."""
+        return (self.robot.wheel_radius * 1e-2) ** 2, self.noise.gyro_variance(dt)
+
+    def _held_matrices(self, dt: float):
+        """``(Ad, Bd, Qd)`` of a held body: travel and tilt stay, speeds are zero to their
+        held variances, the command moves nothing, the bias walks."""
+        v_speed, v_rate = self._held_speed_variances(dt)
+        Ad = np.diag([1.0, 0.0, 1.0, 0.0, 1.0])
+        Qd = np.diag([0.0, v_speed, 0.0, v_rate, self.noise.bias_walk ** 2 * dt])
+        return Ad, np.zeros(5), Qd
+
+    def _step_matrices(self, dt: float):
+        """``(Ad, Bd, Qd)`` of one step of the whole state (the encoder's reading error
+        appended to the model's, or the held body's, five).
+
+        The reading error ``e`` (rad) of a counter is a sawtooth of the wheel angle: constant
+        while the wheel stands, new after a tick of travel. Its autocorrelation over a travel
+        ``u`` ticks is ``1 - 6 u + 6 u^2`` (a uniform sawtooth), whose initial decay ``e^(-6 u)``
+        the filter takes: ``e' = rho e + w``, ``rho = exp(-6 |dphi| / tick)`` with ``|dphi|`` the
+        predicted travel of the step, ``var(w) = var(e) (1 - rho^2)``.
+        """
+        Ad5, Bd5, Qd5 = self._held_matrices(dt) if self.held else self._matrices(dt)
+        r, tick = self.robot.wheel_radius, self.noise.encoder_tick
+        travel = 0.0 if self.held else abs(self.s[1] / r - self.s[3]) * dt
+        rho = math.exp(-ENCODER_DECAY_PER_TICK * travel / tick)
+        Ad = np.zeros((N_STATES, N_STATES))
+        Ad[:5, :5] = Ad5
+        Ad[5, 5] = rho
+        Qd = np.zeros((N_STATES, N_STATES))
+        Qd[:5, :5] = Qd5
+        Qd[5, 5] = self.noise.encoder_variance() * (1.0 - rho * rho)
+        return Ad, np.append(Bd5, 0.0), Qd
+
+    def _moves(self, rate: float, dt: float) -> bool:
+        """Whether a held body moves in this sample: the gyro's rate beyond the gate against
+        a still body (rate = bias), or the encoder a count or more from its held reading."""
+        S = self.P[4, 4] + self._held_speed_variances(dt)[1] + self.noise.gyro_variance(dt)
+        nu = rate - self.s[4]
+        if nu * nu > self.gate * S:
+            return True
+        return self._wheel is not None and self._wheel_held is not None and \
+            abs(self._wheel - self._wheel_held) >= 0.5 * self.noise.encoder_tick
 
     def initialise(self, theta: float, bias: float) -> None:
-        self.s = np.array([0.0, 0.0, float(theta), 0.0, float(bias)])
-        self.P = np.diag([1e-6, 1e-4, 1e-4, 1e-4, 1e-4])
+        self.s = np.array([0.0, 0.0, float(theta), 0.0, float(bias), 0.0])
+        self.P = np.diag([1e-6, 1e-4, 1e-4, 1e-4, 1e-4, self.noise.encoder_variance()])
         self._initialised = True
+
+    def _record(self, Ad, s_prior, P_prior) -> None:
+        if self.record is not None:
+            self.record.append([Ad, s_prior.copy(), P_prior.copy(), self.s.copy(), self.P.copy()])
 
     def _matrices(self, dt: float):
         key = round(dt * 1e7)
@@ -328,54 +441,71 @@ class ModelKalman(TiltEstimator):
             self._rej[kind] = 0
         K = P @ H.T @ Sinv                               # K = P H' S^-1
         self.s = self.s + K @ nu
-        IKH = np.eye(5) - K @ H                          # Joseph form: P = (I-KH) P (I-KH)' + K R K'
+        IKH = np.eye(len(self.s)) - K @ H                          # Joseph form: P = (I-KH) P (I-KH)' + K R K'
         self.P = IKH @ P @ IKH.T + K @ R @ K.T
         return nis
 
     def step_sample(self, rate: float, ax: float, az: float, dt: float) -> None:
-        Ad, Bd, Qd = self._matrices(dt)
-        V = self.voltage
+        if self.held and self._moves(rate, dt):
+            self.held = False                            # released (or pushed off the stand)
+        Ad, Bd, Qd = self._step_matrices(dt)
+        V = 0.0 if self.held else self.voltage
         # predict over the last interval with the voltage applied in it
         self.s = Ad @ self.s + Bd * V                    # s = Ad s + Bd V
         self.P = Ad @ self.P @ Ad.T + Qd + np.outer(Bd, Bd) * self.noise.voltage_sigma ** 2
         self._t += dt
         nz = self.noise
         # gyro: rate = theta_dot + b; a jump beyond the gate is an impulse (push, impact)
-        Hg = np.array([[0.0, 0.0, 0.0, 1.0, 1.0]])
+        Hg = np.array([[0.0, 0.0, 0.0, 1.0, 1.0, 0.0]])
         Rg = np.array([[nz.gyro_variance(dt)]])
         nu = np.array([rate - self.s[3] - self.s[4]])
         S = float(self.P[3, 3] + 2.0 * self.P[3, 4] + self.P[4, 4] + Rg[0, 0])
-        if nu[0] * nu[0] > self.gate * S:
+        if not self.held and nu[0] * nu[0] > self.gate * S:
             self.counters['gyro_impulses'] += 1
             self._impulse(nu[0])
+        if self.record is not None:     # the prior (an impulse's covariance included)
+            self._record(Ad, self.s, self.P)
         self._update(nu, Hg, Rg, None, 1)
-        # encoder: phi = x / r - theta
+        # encoder: reading = x / r - theta - e (the reading error e a state)
         if self._wheel is not None:
             r = self.robot.wheel_radius
-            He = np.array([[1.0 / r, 0.0, -1.0, 0.0, 0.0]])
-            nu = np.array([self._wheel - (self.s[0] / r - self.s[2])])
-            self._update(nu, He, np.array([[nz.encoder_variance()]]), None, 1)
+            He = np.array([[1.0 / r, 0.0, -1.0, 0.0, 0.0, -1.0]])
+            nu = np.array([self._wheel - (self.s[0] / r - self.s[2] - self.s[5])])
+            Re = (ENCODER_READING_FLOOR * nz.encoder_tick) ** 2
+            self._update(nu, He, np.array([[Re]]), None, 1)
             self._wheel = None
         else:
             self.counters['encoder_missing'] += 1
         # accelerometer: f = [a cos th + h th_dd - g sin th, a sin th + g cos th - h th_d^2]
-        h, g = self.robot.imu_height, self.robot.gravity
-        A, B = self._A, self._B
-        s = self.s
-        a = float(A[1] @ s + B[1] * V)
-        thdd = float(A[3] @ s + B[3] * V)
-        th, thd = s[2], s[3]
-        c, sn = math.cos(th), math.sin(th)
-        f = np.array([a * c + h * thdd - g * sn, a * sn + g * c - h * thd * thd])
-        Ha = np.vstack([c * A[1] + h * A[3], sn * A[1]])
-        Ha[0, 2] += -a * sn - g * c
-        Ha[1, 2] += a * c - g * sn
-        Ha[1, 3] += -2.0 * h * thd
+        f, Ha, bv = self.predicted_specific_force(self.s, V, free=not self.held)
         # the voltage error enters the measured acceleration directly as well
-        bv = np.array([c * B[1] + h * B[3], sn * B[1]]) * nz.voltage_sigma
+        bv = bv * nz.voltage_sigma
         Ra = np.eye(2) * nz.accel_variance(dt) + np.outer(bv, bv)
         self.innovation_accel = np.array([ax, az]) - f
         self._update(self.innovation_accel, Ha, Ra, 'accel', 2)
+        if self.record is not None:
+            self.record[-1][3:] = [self.s.copy(), self.P.copy()]
+
+    def predicted_specific_force(self, s, voltage: float, free: bool = True):
+        """What the accelerometer measures in state ``s`` under ``voltage``, and its Jacobians.
+
+        Returns ``f`` (2,) = ``[a cos th + h th_dd - g sin th, a sin th + g cos th - h th_d^2]``
+        [m/s^2] with ``a, th_dd`` the rows of ``A s + B V`` (0 for a held body, ``free``
+        False); ``df/ds`` (2 x len(s)); ``df/dV`` (2,).
+        """
+        h, g = self.robot.imu_height, self.robot.gravity
+        A, B = (self._A, self._B) if free else (np.zeros((5, 5)), np.zeros(5))
+        a = float(A[1] @ s[:5] + B[1] * voltage)
+        thdd = float(A[3] @ s[:5] + B[3] * voltage)
+        th, thd = s[2], s[3]
+        c, sn = math.cos(th), math.sin(th)
+        f = np.array([a * c + h * thdd - g * sn, a * sn + g * c - h * thd * thd])
+        Ha = np.zeros((2, len(s)))
+        Ha[:, :5] = np.vstack([c * A[1] + h * A[3], sn * A[1]])
+        Ha[0, 2] += -a * sn - g * c
+        Ha[1, 2] += a * c - g * sn
+        Ha[1, 3] += -2.0 * h * thd
+        return f, Ha, np.array([c * B[1] + h * B[3], sn * B[1]])
 
     def _impulse(self, nu_rate: float) -> None:
         """Covariance of an unknown impulse that changes the rate by about ``nu_rate``.
