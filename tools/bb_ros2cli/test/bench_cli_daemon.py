@@ -2,7 +2,7 @@
 
     python tools/bb_ros2cli/test/bench_cli_daemon.py [--runs N] [--no-load]
 
-Against the five-process fixture graph of the tests (bb_cli_testing.fixture_graph), with one
+Against the five-process fixture graph of the tests (``fixture_graph`` of conftest.py), with one
 core kept busy, in a ROS_DOMAIN_ID of its own: ``ros2 topic list`` / ``ros2 node list`` run
 N times each with ``--no-daemon`` (a fresh participant, 0.5 s spin time) and N times through a
 daemon that has seen the graph; then ``ros2 param get /bb_absent x`` and ``ros2 topic echo
@@ -10,17 +10,15 @@ daemon that has seen the graph; then ``ros2 param get /bb_absent x`` and ``ros2 
 """
 
 import argparse
-import os
 import statistics
 import sys
 import time
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
-sys.path.insert(0, os.path.join(HERE, '..', '..', '..', 'tests'))
+from bb_common import testing as bbt
 
-import bb_cli_testing as cli  # noqa: E402
-from bb_common import testing as bbt  # noqa: E402
+# The tests' helpers, from the conftest.py beside this script (Python puts a script's own
+# directory first on the module path).
+import conftest as cli
 
 DEFAULT_RUNS = 50
 

@@ -7,18 +7,14 @@ back by two readers independent of the writer: ``rosbags`` (the folder) and ``mc
 
 import os
 import signal
-import sys
 import time
 
 import pytest
 import yaml
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bb_common import testing as bbt
 
-import bb_cli_testing as cli  # noqa: E402
-from bb_common import testing as bbt  # noqa: E402
-
-from bb_ros2cli import bagfile  # noqa: E402
+from bb_ros2cli import bagfile
 
 
 def _float_bag(folder, values, period_ns=20_000_000, start_ns=1_700_000_000_000_000_000,
@@ -116,7 +112,7 @@ def test_format_file_size_as_rosbag2():
         == ['0 B', '1023 B', '1.0 KiB', '18.5 KiB', '5.0 MiB', '3.0 GiB']
 
 
-def test_info_prints_rosbag2s_summary(tmp_path, ros_env):
+def test_info_prints_rosbag2s_summary(tmp_path, ros_env, cli):
     folder = _float_bag(tmp_path / 'b', range(5), start_ns=1_700_000_000_123_456_789)
     size = sum(os.path.getsize(os.path.join(folder, n)) for n in os.listdir(folder))
     env = dict(ros_env, TZ='UTC')
@@ -144,7 +140,7 @@ def test_info_prints_rosbag2s_summary(tmp_path, ros_env):
         'Duration:          0.080000000s\n' in alone.stdout, cli.describe(alone)
 
 
-def test_bad_bag_paths_fail_as_ros2bag(tmp_path, ros_env):
+def test_bad_bag_paths_fail_as_ros2bag(tmp_path, ros_env, cli):
     missing = cli.run_ros2(['bag', 'info', str(tmp_path / 'nope')], ros_env)
     assert missing.returncode == 2, cli.describe(missing)
     assert f"Bag path '{tmp_path / 'nope'}' does not exist!" in missing.stderr
@@ -172,7 +168,7 @@ def _wait_log(proc, text, timeout=60.0):
 
 
 @pytest.mark.parametrize('stop', [signal.SIGINT, signal.SIGTERM])
-def test_record_of_a_live_talker_cut_by_a_signal_is_a_readable_bag(tmp_path, ros_env, stop):
+def test_record_of_a_live_talker_cut_by_a_signal_is_a_readable_bag(tmp_path, ros_env, stop, cli):
     folder = str(tmp_path / 'rec')
     with cli.start_talker(ros_env, '/bb_live', 'std_msgs/msg/Float64', '{data: 2.5}', 50,
                           'best_effort'):
@@ -212,7 +208,7 @@ def _span_s(values):
 # machine its first samples can be lost in that race: tried at most twice.
 @pytest.mark.flaky(reruns=1)
 def test_round_trip_play_remap_record_keeps_every_message_at_the_recorded_pace(
-        tmp_path, ros_env, rate):
+        tmp_path, ros_env, rate, cli):
     values = [0.5 * k for k in range(50)]          # 1 s of messages, 20 ms apart
     source = _float_bag(tmp_path / 'src', values)
     folder = str(tmp_path / 'copy')
@@ -239,7 +235,7 @@ def test_round_trip_play_remap_record_keeps_every_message_at_the_recorded_pace(
 # A recorder discovers a played topic only once the player publishes it; on a loaded
 # machine its first samples can be lost in that race: tried at most twice.
 @pytest.mark.flaky(reruns=1)
-def test_play_topics_selects_what_is_played(tmp_path, ros_env):
+def test_play_topics_selects_what_is_played(tmp_path, ros_env, cli):
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
     source = str(tmp_path / 'two')

@@ -5,13 +5,9 @@ Expected texts are ros2cli's (Jazzy: ``ros2cli/verb/daemon/{start,status,stop}.p
 """
 
 import os
-import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import bb_cli_testing as cli  # noqa: E402
-from bb_common import testing as bbt  # noqa: E402
-from bb_ros2cli import daemon  # noqa: E402
+from bb_common import testing as bbt
+from bb_ros2cli import daemon
 
 LIST_RUNS = 100
 
@@ -20,7 +16,7 @@ def _listed(result):
     return result.stdout.splitlines() if result.returncode == 0 else None
 
 
-def test_daemon_verbs_print_ros2cli_texts_and_keep_domains_apart(ros_env, ros_domain):
+def test_daemon_verbs_print_ros2cli_texts_and_keep_domains_apart(ros_env, ros_domain, cli):
     def say(*verb, env=ros_env):
         result = cli.run_ros2(['daemon', *verb], env)
         assert result.returncode == 0 and result.stderr == '', cli.describe(result)
@@ -49,7 +45,7 @@ def test_daemon_verbs_print_ros2cli_texts_and_keep_domains_apart(ros_env, ros_do
     assert say('status') == 'The daemon is not running\n'
 
 
-def test_first_graph_verb_starts_daemon_and_no_daemon_bypasses_it(ros_env):
+def test_first_graph_verb_starts_daemon_and_no_daemon_bypasses_it(ros_env, cli):
     with cli.start_param_node(ros_env):
         bypass = cli.run_ros2(['node', 'list', '--no-daemon', '--spin-time', '3'], ros_env)
         assert bypass.returncode == 0, cli.describe(bypass)
@@ -72,7 +68,7 @@ def test_first_graph_verb_starts_daemon_and_no_daemon_bypasses_it(ros_env):
         assert daemon.status(ros_env)['requests'] == served
 
 
-def test_lists_complete_in_every_run_under_load(ros_env):
+def test_lists_complete_in_every_run_under_load(ros_env, cli):
     with cli.fixture_graph(ros_env, load=True) as procs:
         started = cli.run_ros2(['daemon', 'start'], ros_env)
         assert started.stdout == 'The daemon has been started\n', cli.describe(started)
@@ -95,7 +91,7 @@ def test_lists_complete_in_every_run_under_load(ros_env):
     assert not wrong, f'{len(wrong)} of {LIST_RUNS} runs incomplete or failed: {wrong[:3]}'
 
 
-def test_missing_node_and_topic_reported_by_the_warm_daemon(ros_env):
+def test_missing_node_and_topic_reported_by_the_warm_daemon(ros_env, cli):
     # A daemon that has had its discovery time (1 s here) reports a missing target at once:
     # the commands' own wait for a fresh participant (made 10 min here) is not spent.
     patient = dict(ros_env, BB_ROS2CLI_DISCOVERY_WAIT='600')
@@ -125,7 +121,7 @@ def test_missing_node_and_topic_reported_by_the_warm_daemon(ros_env):
         assert (got.returncode, got.stdout) == (0, 'String value is: lqr\n'), cli.describe(got)
 
 
-def test_echo_of_missing_topic_without_daemon_fails_as_jazzy(ros_env):
+def test_echo_of_missing_topic_without_daemon_fails_as_jazzy(ros_env, cli):
     quick = dict(ros_env, BB_ROS2CLI_DISCOVERY_WAIT='1.0')
     echo = cli.run_ros2(['topic', 'echo', '/bb_absent', '--no-daemon'], quick)
     assert (echo.returncode, echo.stdout, echo.stderr) == (
@@ -134,7 +130,7 @@ def test_echo_of_missing_topic_without_daemon_fails_as_jazzy(ros_env):
     assert daemon.status(ros_env) is None
 
 
-def test_killed_daemon_is_replaced(ros_env):
+def test_killed_daemon_is_replaced(ros_env, cli):
     """A daemon killed without cleaning up (its socket file left behind) does not block."""
     import signal
     assert cli.run_ros2(['daemon', 'start'], ros_env).returncode == 0
@@ -149,7 +145,7 @@ def test_killed_daemon_is_replaced(ros_env):
     assert daemon.status(ros_env)['pid'] != pid
 
 
-def test_idle_daemon_exits_after_its_timeout(ros_env):
+def test_idle_daemon_exits_after_its_timeout(ros_env, cli):
     # As ros2cli's (two hours by default): BB_ROS2CLI_DAEMON_TIMEOUT shortens it.
     idle = dict(ros_env, BB_ROS2CLI_DAEMON_TIMEOUT='1')
     assert cli.run_ros2(['daemon', 'start'], idle).stdout == 'The daemon has been started\n'

@@ -3,12 +3,8 @@
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-import bb_cli_testing as cli  # noqa: E402
-
-
-def test_real_ros2cli_is_used_when_importable(tmp_path):
+def test_real_ros2cli_is_used_when_importable(tmp_path, cli):
     fake = tmp_path / 'ros2cli'
     fake.mkdir()
     (fake / '__init__.py').write_text('')

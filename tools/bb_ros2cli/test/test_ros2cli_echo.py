@@ -5,13 +5,7 @@ PyYAML block style, fields in .msg order, nested messages indented two spaces, s
 ``- item`` lines at the key's indentation, then ``---``).
 """
 
-import os
-import sys
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import bb_cli_testing as cli  # noqa: E402
-from bb_common import testing as bbt  # noqa: E402
+from bb_common import testing as bbt
 
 JOINT_STATE_YAML = ('{header: {stamp: {sec: 12, nanosec: 500}, frame_id: base_link}, '
                     'name: [left_wheel_joint, right_wheel_joint], position: [1.5, -2.0], '
@@ -37,7 +31,7 @@ effort: []
 """
 
 
-def test_echo_once_float64_prints_exactly_ros2cli_text(ros_env):
+def test_echo_once_float64_prints_exactly_ros2cli_text(ros_env, cli):
     with cli.start_talker(ros_env, '/bb_value', 'std_msgs/msg/Float64', '{data: 1.5}', 20):
         result = cli.run_ros2(['topic', 'echo', '/bb_value', '--once'], ros_env)
     assert result.returncode == 0, cli.describe(result)
@@ -45,7 +39,7 @@ def test_echo_once_float64_prints_exactly_ros2cli_text(ros_env):
     assert result.stderr == '', cli.describe(result)
 
 
-def test_echo_once_joint_state_best_effort_publisher(ros_env):
+def test_echo_once_joint_state_best_effort_publisher(ros_env, cli):
     # A best-effort publisher (like every sensor topic here): echo must match its QoS.
     with cli.start_talker(ros_env, '/bb_joints', 'sensor_msgs/msg/JointState', JOINT_STATE_YAML,
                           20, 'best_effort'):
@@ -62,7 +56,7 @@ def test_echo_once_joint_state_best_effort_publisher(ros_env):
                           '1.5,-2.0,0.25,0.5,\n'), cli.describe(csv)
 
 
-def test_echo_once_float64_multi_array(ros_env):
+def test_echo_once_float64_multi_array(ros_env, cli):
     values = ('{layout: {dim: [{label: x, size: 3, stride: 3}], data_offset: 0}, '
               'data: [1.0, 2.5, -3.0]}')
     expected = """\
@@ -85,7 +79,7 @@ data:
     assert result.stdout == expected, cli.describe(result)
 
 
-def test_echo_with_type_waits_until_topic_appears(ros_env):
+def test_echo_with_type_waits_until_topic_appears(ros_env, cli):
     # Given a type, echo subscribes at once and waits for a publisher (as ros2cli does);
     # without one, an unknown topic is an error (test_ros2cli_daemon.py).
     with cli.start_ros2(['topic', 'echo', '/bb_late', 'std_msgs/msg/Float64', '--once'],

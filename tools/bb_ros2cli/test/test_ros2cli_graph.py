@@ -1,14 +1,7 @@
 """``ros2 topic list|info`` and ``ros2 node list|info`` against a real node."""
 
-import os
-import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import bb_cli_testing as cli  # noqa: E402
-
-
-def test_topic_and_node_introspection(ros_env):
+def test_topic_and_node_introspection(ros_env, cli):
     with cli.start_talker(ros_env, '/bb_info', 'std_msgs/msg/Float64', '{data: 2.0}', 10,
                           'best_effort'):
         info = cli.run_ros2(['topic', 'info', '/bb_info'], ros_env)

@@ -1,20 +1,15 @@
 """``ros2 topic hz`` of a 50 Hz publisher: ros2cli's printout, rate within 2 %."""
 
-import os
 import re
-import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import bb_cli_testing as cli  # noqa: E402
-from bb_common import testing as bbt  # noqa: E402
+from bb_common import testing as bbt
 
 REPORT = re.compile(r'average rate: (\d+\.\d{3})\n'
                     r'\tmin: (\d+\.\d{3})s max: (\d+\.\d{3})s std dev: (\d+\.\d{5})s '
                     r'window: (\d+)\n')
 
 
-def test_hz_reports_50_hz_within_2_percent(ros_env):
+def test_hz_reports_50_hz_within_2_percent(ros_env, cli):
     with cli.start_talker(ros_env, '/bb_rate', 'std_msgs/msg/Float64', '{data: 1.0}', 50.0):
         with cli.start_ros2(['topic', 'hz', '/bb_rate', '--window', '100'], ros_env) as hz:
             bbt.wait_for(lambda: len(REPORT.findall(hz.output())) >= 3, 20.0,

@@ -7,14 +7,9 @@ nested types expanded one tab deeper, comments of the top level only unless --al
 
 import os
 import re
-import sys
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import bb_cli_testing as cli  # noqa: E402
 
 
-def test_interface_packages_package_and_list():
+def test_interface_packages_package_and_list(cli):
     env = dict(os.environ)
     packages = cli.run_ros2(['interface', 'packages'], env).stdout.splitlines()
     assert packages == sorted(packages) and {'std_msgs', 'std_srvs', 'sensor_msgs'} <= set(packages)
@@ -41,7 +36,7 @@ def test_interface_packages_package_and_list():
     assert only_srvs == listed[services:actions]
 
 
-def test_interface_show_expands_nested_types_and_comment_options():
+def test_interface_show_expands_nested_types_and_comment_options(cli):
     env = dict(os.environ)
     trigger = cli.run_ros2(['interface', 'show', 'std_srvs/srv/Trigger'], env)
     assert (trigger.returncode, trigger.stdout) == (0, """\
@@ -102,7 +97,7 @@ def _vector3(name):
     return f'geometry_msgs/Vector3 {name}\n\tfloat64 x\n\tfloat64 y\n\tfloat64 z\n'
 
 
-def test_show_imu_byte_for_byte_default_and_no_comments():
+def test_show_imu_byte_for_byte_default_and_no_comments(cli):
     env = dict(os.environ)
     imu = _file_lines('sensor_msgs', 'msg', 'Imu')
     blank = imu.index('')   # the file's comment block ends at its first blank line
@@ -127,7 +122,7 @@ def test_show_imu_byte_for_byte_default_and_no_comments():
     assert bare == 3
 
 
-def test_show_trigger_and_pose_stamped_byte_for_byte_in_every_comment_mode():
+def test_show_trigger_and_pose_stamped_byte_for_byte_in_every_comment_mode(cli):
     env = dict(os.environ)
     trigger = ('---\nbool success   # indicate successful run of triggered service\n'
                'string message # informational, e.g. for error messages\n')

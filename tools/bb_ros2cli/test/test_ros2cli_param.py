@@ -1,12 +1,6 @@
 """``ros2 param list|get|set|describe`` on a live node through its parameter services."""
 
-import os
-import sys
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import bb_cli_testing as cli  # noqa: E402
-from bb_common import testing as bbt  # noqa: E402
+from bb_common import testing as bbt
 
 NODE = '/bb_cli_param_node'
 
@@ -22,7 +16,7 @@ def _remote_value(test_node, name):
     return future.result().values[0]
 
 
-def test_param_set_changes_live_node_and_refusal_prints_reason(ros_env, test_node):
+def test_param_set_changes_live_node_and_refusal_prints_reason(ros_env, test_node, cli):
     with cli.start_param_node(ros_env) as proc:
         got = cli.run_ros2(['param', 'get', NODE, 'mode'], ros_env)
         assert (got.returncode, got.stdout) == (0, 'String value is: lqr\n'), cli.describe(got)
@@ -73,7 +67,7 @@ DUMP = """\
 """
 
 
-def test_param_dump_load_and_list_of_all_nodes(ros_env, test_node, tmp_path):
+def test_param_dump_load_and_list_of_all_nodes(ros_env, test_node, tmp_path, cli):
     with cli.start_param_node(ros_env) as proc:
         dumped = cli.run_ros2(['param', 'dump', NODE], ros_env)
         # ros2param's YAML: nested by '.', keys sorted, then the blank line of print().

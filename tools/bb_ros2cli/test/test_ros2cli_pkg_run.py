@@ -4,25 +4,21 @@ import os
 import stat
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-import bb_cli_testing as cli  # noqa: E402
-
-
-def test_pkg_executables_bb_control():
+def test_pkg_executables_bb_control(cli):
     result = cli.run_ros2(['pkg', 'executables', 'bb_control'], dict(os.environ))
     assert result.returncode == 0, cli.describe(result)
     assert result.stdout == 'bb_control lqr_node\nbb_control pid_node\n', cli.describe(result)
 
 
-def test_pkg_list_contains_project_packages():
+def test_pkg_list_contains_project_packages(cli):
     result = cli.run_ros2(['pkg', 'list'], dict(os.environ))
     names = result.stdout.splitlines()
     assert names == sorted(names)
     assert {'bb_sim', 'bb_imu', 'bb_kalman', 'bb_control', 'std_msgs'} <= set(names), names
 
 
-def test_run_unknown_package_lists_packages():
+def test_run_unknown_package_lists_packages(cli):
     result = cli.run_ros2(['run', 'no_such_pkg', 'lqr_node'], dict(os.environ))
     assert result.returncode == 1, cli.describe(result)
     first, *rest = result.stderr.splitlines()
@@ -30,14 +26,14 @@ def test_run_unknown_package_lists_packages():
     assert 'bb_control' in ''.join(rest) and 'bb_sim' in ''.join(rest), cli.describe(result)
 
 
-def test_run_unknown_executable_lists_executables():
+def test_run_unknown_executable_lists_executables(cli):
     result = cli.run_ros2(['run', 'bb_control', 'no_such_node'], dict(os.environ))
     assert result.returncode == 1, cli.describe(result)
     assert result.stderr.splitlines() == [
         'No executable found', 'Executables of bb_control: lqr_node, pid_node']
 
 
-def test_run_passes_arguments_and_exit_status_through(tmp_path):
+def test_run_passes_arguments_and_exit_status_through(tmp_path, cli):
     # A package of our own in a prefix of its own, found through AMENT_PREFIX_PATH.
     index = tmp_path / 'share' / 'ament_index' / 'resource_index' / 'packages'
     index.mkdir(parents=True)

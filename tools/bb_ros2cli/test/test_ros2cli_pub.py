@@ -1,15 +1,9 @@
 """``ros2 topic pub``: ros2cli's printout, and the message reaches a subscriber."""
 
-import os
-import sys
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import bb_cli_testing as cli  # noqa: E402
-from bb_common import testing as bbt  # noqa: E402
+from bb_common import testing as bbt
 
 
-def test_pub_times_prints_loop_and_delivers(ros_env, test_node):
+def test_pub_times_prints_loop_and_delivers(ros_env, test_node, cli):
     from std_msgs.msg import Float64
     node, executor = test_node
     received = []

@@ -1,12 +1,6 @@
 """``ros2 service list|type|find|call`` against a live node (ros2service's texts, Jazzy)."""
 
-import os
-import sys
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import bb_cli_testing as cli  # noqa: E402
-from bb_common import testing as bbt  # noqa: E402
+from bb_common import testing as bbt
 
 NODE = '/bb_cli_param_node'
 PARAM_SERVICES = ['describe_parameters', 'get_parameter_types', 'get_parameters',
@@ -14,7 +8,7 @@ PARAM_SERVICES = ['describe_parameters', 'get_parameter_types', 'get_parameters'
                   'set_parameters_atomically']
 
 
-def test_service_verbs(ros_env):
+def test_service_verbs(ros_env, cli):
     with cli.start_param_node(ros_env) as proc:
         bbt.wait_for(lambda: '/bb_cli_reset' in cli.run_ros2(['service', 'list'],
                                                              ros_env).stdout.splitlines(),

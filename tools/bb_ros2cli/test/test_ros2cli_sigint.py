@@ -3,16 +3,10 @@
 (Two different topics: the echo's subscription alone makes its topic exist in the graph.)
 """
 
-import os
-import sys
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import bb_cli_testing as cli  # noqa: E402
-from bb_common import testing as bbt  # noqa: E402
+from bb_common import testing as bbt
 
 
-def test_sigint_ends_echo_and_hz_quietly(ros_env):
+def test_sigint_ends_echo_and_hz_quietly(ros_env, cli):
     with cli.start_ros2(['topic', 'echo', '/bb_nothing', 'std_msgs/msg/Float64'], ros_env) as echo, \
             cli.start_ros2(['topic', 'hz', '/bb_nowhere'],
                            dict(ros_env, BB_ROS2CLI_DISCOVERY_WAIT='1.0')) as hz:

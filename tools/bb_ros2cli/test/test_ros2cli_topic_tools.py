@@ -1,14 +1,9 @@
 """``ros2 topic type|find|bw`` (ros2topic's texts, Jazzy) and bw's statistics."""
 
-import os
 import re
-import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import bb_cli_testing as cli  # noqa: E402
-from bb_common import testing as bbt  # noqa: E402
-from bb_ros2cli.topic import BandwidthMeter  # noqa: E402
+from bb_common import testing as bbt
+from bb_ros2cli.topic import BandwidthMeter
 
 
 def test_bandwidth_meter_statistics_and_units():
@@ -30,7 +25,7 @@ def test_bandwidth_meter_statistics_and_units():
     assert kilo.report(2_000_000_000).startswith('1.20 KB/s from 2 messages\n')
 
 
-def test_topic_type_find_and_bw(ros_env):
+def test_topic_type_find_and_bw(ros_env, cli):
     with cli.start_talker(ros_env, '/bb_bw', 'std_msgs/msg/Float64', '{data: 1.0}', 20,
                           'best_effort') as talker:
         bbt.wait_for(lambda: '/bb_bw' in cli.run_ros2(['topic', 'list'],

@@ -11,7 +11,6 @@ from bb_common import testing as bbt
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 
-from bb_kalman_testing import ImuProbe  # test/ helper (test/conftest.py puts it on the path)
 
 N_INIT = 4
 REMAPS = {'__node': 'tilt_cf', '/tilt': '/tilt_cf', '/imu/data': '/imu/data_cf'}
@@ -28,11 +27,11 @@ def _set_double(node, executor, proc, service, name, value):
     return future.result().results[0]
 
 
-def test_complementary_node_remapped_side_by_side(ros_env, test_node):
+def test_complementary_node_remapped_side_by_side(ros_env, test_node, imu_probe):
     node, executor = test_node
     with bbt.start_node('bb_kalman', 'complementary_node', ros_env,
                         params={'init_samples': N_INIT}, remaps=REMAPS) as proc:
-        probe = ImuProbe(node, executor, proc, tilt='/tilt_cf', imu='/imu/data_cf',
+        probe = imu_probe(node, executor, proc, tilt='/tilt_cf', imu='/imu/data_cf',
                          bias='/tilt_cf/gyro_bias', status_name='/tilt_cf')
         probe.wait_connected()
         assert node.count_publishers('/tilt') == 0 and node.count_publishers('/imu/data') == 0

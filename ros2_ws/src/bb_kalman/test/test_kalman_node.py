@@ -13,7 +13,6 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from bb_kalman.estimator_node import UNKNOWN_VARIANCE
 from bb_kalman.tilt_kalman import DEFAULT_P0
 
-from bb_kalman_testing import ImuProbe  # test/ helper (test/conftest.py puts it on the path)
 
 N_INIT = 5
 TILT = 0.1
@@ -42,11 +41,11 @@ def _get_param(node, executor, service, name, proc):
     return future.result().values[0].double_value
 
 
-def test_kalman_node_over_dds(ros_env, test_node):
+def test_kalman_node_over_dds(ros_env, test_node, imu_probe):
     node, executor = test_node
     with bbt.start_node('bb_kalman', 'kalman_node', ros_env,
                         params={'init_samples': N_INIT, 'max_gap': 0.05}) as proc:
-        probe = ImuProbe(node, executor, proc)
+        probe = imu_probe(node, executor, proc)
         probe.wait_connected()
 
         # -- start-up: nothing before N_INIT samples, then one output per sample -------------

@@ -7,16 +7,16 @@ the start-up, and for a dropped sample, the graph stays in step with the estimat
 import math
 
 from bb_common import testing as bbt
+from bb_common.stamps import stamp_ns
 from rclpy.qos import qos_profile_sensor_data
 from std_msgs.msg import Header
 
-from bb_kalman_testing import ImuProbe, stamp_ns  # test/ helper (test/conftest.py puts it on the path)
 
 N_INIT = 5
 BIAS = (0.01, 0.02, -0.03)
 
 
-def test_start_up_and_dropped_samples_are_reported_skipped(ros_env, test_node):
+def test_start_up_and_dropped_samples_are_reported_skipped(ros_env, test_node, imu_probe):
     node, executor = test_node
     skipped = {}
     sub = node.create_subscription(Header, '/tilt_estimator/skipped',
@@ -24,7 +24,7 @@ def test_start_up_and_dropped_samples_are_reported_skipped(ros_env, test_node):
                              qos_profile_sensor_data)
     with bbt.start_node('bb_kalman', 'kalman_node', ros_env,
                         params={'init_samples': N_INIT}) as proc:
-        probe = ImuProbe(node, executor, proc)
+        probe = imu_probe(node, executor, proc)
         probe.wait_connected()
         bbt.wait_for(lambda: sub.get_publisher_count() >= 1, 10.0, executor, processes=[proc],
                      describe=lambda: '/tilt_estimator/skipped not matched')

@@ -15,7 +15,6 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from bb_kalman_testing import PERIOD_NS, ImuProbe  # test/ helper (test/conftest.py: on the path)
 
 N_INIT = 5
 TILT = 0.05
@@ -71,11 +70,11 @@ class Feeds:
         self.cmd.publish(Float64MultiArray(data=[float(d) for d in duties]))
 
 
-def test_model_kalman_node_over_dds(ros_env, test_node):
+def test_model_kalman_node_over_dds(ros_env, test_node, imu_probe):
     node, executor = test_node
     with bbt.start_node('bb_kalman', 'model_kalman_node', ros_env,
                         params={'init_samples': N_INIT, 'max_gap': 0.05}) as proc:
-        probe = ImuProbe(node, executor, proc)
+        probe = imu_probe(node, executor, proc)
         feeds = Feeds(node)
         probe.wait_connected()
         bbt.wait_for(lambda: feeds.js.get_subscription_count() >= 1
@@ -128,7 +127,8 @@ def test_model_kalman_node_over_dds(ros_env, test_node):
         assert res.successful, res.reason
         feeds.command([0.5, 0.3])                  # mean duty 0.4
         probe.wait_diag(lambda d: d.get('voltage') == f'{0.4 * SUPPLY:.4g}')
-        for _ in range(int(0.15e9 / PERIOD_NS)):  # 0.15 s of samples > command_timeout 0.1 s
+        # 0.15 s of samples > command_timeout 0.1 s
+        for _ in range(int(0.15e9 / imu_probe.PERIOD_NS)):
             t = probe.next_stamp()
             feeds.joint_state(t)
             probe.send(t, gyro=BIAS, tilt=TILT)

@@ -1,10 +1,19 @@
-"""Fixtures shared by every test of the project (package tests and integration tests).
+"""pytest fixtures for tests that talk to a ROS 2 graph: ``-p bb_common.pytest_plugin``.
+
+Loaded by every package's ``pytest.ini`` (so ``colcon test --packages-select PKG`` needs nothing
+outside the package and its dependencies) and by the repository's ``pytest.ini`` (one run of
+everything). The helpers themselves are :mod:`bb_common.testing`.
 
 Every test that touches DDS gets its own ROS_DOMAIN_ID (held machine-wide for the test's
 duration) and discovery restricted to this machine. The test process itself never talks on
-the default domain: ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE are set for it at start, and
-its participants use the workspace's Fast DDS profile as the node processes do (graph_env).
+the default domain: ROS_AUTOMATIC_DISCOVERY_RANGE is set for it before collection, and its
+participants use the workspace's Fast DDS profile as the node processes do (``graph_env``).
+
+Fixtures: ``ros_domain`` (the leased id), ``ros_env`` (a node process's environment),
+``rclpy_context`` (an rclpy Context of the test's own) and ``test_node`` ((node, executor)).
 """
+
+from __future__ import annotations
 
 import os
 
@@ -12,10 +21,13 @@ import pytest
 
 from bb_common import testing as bbt
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.pop('ROS_STATIC_PEERS', None)
-os.environ.pop(bbt.DDS_PROFILE_VARIABLE, None)
-os.environ.update(bbt.dds_profile_env(os.environ))
+
+def pytest_configure(config):
+    """Keep the test process's own DDS traffic on this machine, with the workspace profile."""
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.pop('ROS_STATIC_PEERS', None)
+    os.environ.pop(bbt.DDS_PROFILE_VARIABLE, None)
+    os.environ.update(bbt.dds_profile_env(os.environ))
 
 
 @pytest.fixture
@@ -28,7 +40,7 @@ def ros_domain():
         try:
             from bb_ros2cli import daemon
             daemon.shutdown(bbt.graph_env(lease.domain_id))
-        except ImportError:
+        except ImportError:   # the project's ros2 command is not installed: no daemon to stop
             pass
         lease.release()
 
