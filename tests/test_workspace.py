@@ -100,3 +100,89 @@ def test_setup_is_idempotent():
                          text=True, check=True)
     assert 'dependencies up to date' in out.stderr and 'workspace up to date' in out.stderr, \
         out.stderr
+
+
+def _python_files(*tops, tests: bool):
+    """Repository-relative paths of the .py files under ``tops`` (tests or non-test code)."""
+    skip = {'build', 'install', 'log', '.venv', '.git', '__pycache__'}
+    for top in tops:
+        for dirpath, dirnames, filenames in os.walk(os.path.join(ROOT, top)):
+            dirnames[:] = sorted(d for d in dirnames if d not in skip)
+            rel = os.path.relpath(dirpath, ROOT)
+            in_tests = rel == 'tests' or rel.startswith('tests' + os.sep) or \
+                os.sep + 'test' in os.sep + rel
+            for name in sorted(filenames):
+                if name.endswith('.py') and in_tests == tests:
+                    yield os.path.join(rel, name)
+
+
+def _tree(path):
+    import ast
+    with open(os.path.join(ROOT, path), encoding='utf-8') as f:
+        return ast.parse(f.read(), filename=path)
+
+
+def test_nothing_puts_a_directory_on_sys_path():
+    """Scripts and tests import the installed packages (docs/architecture.md); pytest runs with
+    --import-mode=importlib, test helpers are fixtures in a conftest.py."""
+    import ast
+    found = []
+    for tests in (False, True):
+        for path in _python_files('ros2_ws/src', 'scripts', 'tests', 'tools', tests=tests):
+            for node in ast.walk(_tree(path)):
+                if isinstance(node, ast.Attribute) and node.attr == 'path' and \
+                        isinstance(node.value, ast.Name) and node.value.id == 'sys':
+                    found.append(f'{path}:{node.lineno}')
+    assert not found, f'sys.path used at {found}'
+
+
+@pytest.mark.parametrize('pkg', PACKAGES)
+def test_package_tests_run_alone(pkg):
+    """``colcon test --packages-select PKG`` runs pytest in the package: its own pytest.ini makes
+    the package the rootdir (nothing of the repository's conftest or pytest.ini applies), and
+    its tests import only the package and what package.xml declares."""
+    cfg = configparser.ConfigParser()
+    assert cfg.read(os.path.join(SRC, pkg, 'pytest.ini')), f'{pkg} has no pytest.ini'
+    addopts = cfg['pytest']['addopts'].split()
+    assert '--import-mode=importlib' in addopts
+    root = ET.parse(os.path.join(SRC, pkg, 'package.xml')).getroot()
+    declared = {d.text for tag in ('depend', 'exec_depend', 'test_depend')
+                for d in root.findall(tag)} | {pkg}
+    # the DDS fixtures (ros_env, test_node, ...) come from bb_common, so only where it is declared
+    assert ('bb_common.pytest_plugin' in addopts) == ('bb_common' in declared), addopts
+    found = subprocess.run(['grep', '-rhoE', r'^\s*(from|import) bb_[a-z0-9_]+',
+                            os.path.join(SRC, pkg, 'test')], capture_output=True, text=True).stdout
+    imported = {line.split()[1] for line in found.splitlines() if line.strip()}
+    assert imported <= declared | {'bb_ros2cli'}, \
+        f'{pkg} tests import {sorted(imported - declared)} without declaring it'
+    assert not os.path.exists(os.path.join(ROOT, 'conftest.py')), \
+        'a conftest.py at the root would be what package tests silently rely on'
+
+
+# Functions longer than MAX_FUNCTION_LINES that other engineers are splitting right now
+# (issue 11). Shrink only: an entry whose function got short (or went) fails below, so the
+# list is emptied as their work is merged.
+MAX_FUNCTION_LINES = 80
+LONG_FUNCTIONS_BEING_SPLIT = {
+    ('ros2_ws/src/bb_bringup/bb_bringup/batch.py', 'periods'),
+    ('ros2_ws/src/bb_sim/bb_sim/sim_node.py', '__init__'),
+    ('ros2_ws/src/bb_sim/bb_sim/sim_node.py', '_run'),
+    ('ros2_ws/src/bb_control/bb_control/controller_node.py', '_declare_parameters'),
+}
+
+
+def test_no_function_is_longer_than_80_lines():
+    """Non-test code reads in screens: a function over 80 lines (docstring included) is split."""
+    import ast
+    long = set()
+    for path in _python_files('ros2_ws/src', 'scripts', 'tools', tests=False):
+        for node in ast.walk(_tree(path)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > MAX_FUNCTION_LINES:
+                    long.add((path.replace(os.sep, '/'), node.name, lines))
+    new = sorted(f'{p}: {name} ({n} lines)' for p, name, n in long
+                 if (p, name) not in LONG_FUNCTIONS_BEING_SPLIT)
+    assert not new, f'functions over {MAX_FUNCTION_LINES} lines: {new}'
+    done = LONG_FUNCTIONS_BEING_SPLIT - {(p, name) for p, name, _ in long}
+    assert not done, f'short now, take them off LONG_FUNCTIONS_BEING_SPLIT: {sorted(done)}'
