@@ -78,41 +78,32 @@ def _status_entries(msg) -> dict:
     return out
 
 
-def run(recording: str, output_png: str, title: str | None = None,
-        events: list | None = None) -> str:
-    """Write the figure of ``recording`` to ``output_png``; returns the PNG path.
-
-    ``events``: optional [(time, label)] drawn as vertical lines (switches, pushes, kills).
-    """
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    data = rec.load(recording)
-    types = rec.channel_types(recording)
+def _plot_tilt(ax, data, types) -> None:
+    """True tilt, every estimate (``*tilt`` Float64 topics) and the accelerometer angle."""
     deg = math.degrees
-    fig, axes = plt.subplots(5, 1, figsize=FIGSIZE, sharex=True)
-    ax_tilt, ax_bias, ax_duty, ax_travel, ax_mode = axes
-
     true = data.get('/sim/tilt', [])
     if true:
-        ax_tilt.plot([r.log_time for r in true], [deg(r.msg.data) for r in true],
-                     'k-', lw=1.5, label='true (/sim/tilt)')
+        ax.plot([r.log_time for r in true], [deg(r.msg.data) for r in true],
+                'k-', lw=1.5, label='true (/sim/tilt)')
     raw = data.get('/imu/data_raw', [])
     if raw:
         acc = [r.msg.linear_acceleration for r in raw]
-        ax_tilt.plot([rec.stamp(r.msg) for r in raw],
-                     [deg(math.atan2(-a.x, a.z)) for a in acc],   # accelerometer pitch
-                     '.', ms=1.5, color='0.6', label='accelerometer atan2(-ax, az)')
+        ax.plot([rec.stamp(r.msg) for r in raw],
+                [deg(math.atan2(-a.x, a.z)) for a in acc],   # accelerometer pitch
+                '.', ms=1.5, color='0.6', label='accelerometer atan2(-ax, az)')
     for topic in sorted(data):
         if topic != '/sim/tilt' and topic.endswith('tilt') and \
                 types.get(topic) == 'std_msgs/msg/Float64':
-            ax_tilt.plot([r.log_time for r in data[topic]],
-                         [deg(r.msg.data) for r in data[topic]], lw=1.0,
-                         label=f'estimate ({topic})')
-    ax_tilt.set_ylabel('tilt [deg]')
-    ax_tilt.legend(loc='upper right', fontsize=8)
+            ax.plot([r.log_time for r in data[topic]],
+                    [deg(r.msg.data) for r in data[topic]], lw=1.0,
+                    label=f'estimate ({topic})')
+    ax.set_ylabel('tilt [deg]')
+    ax.legend(loc='upper right', fontsize=8)
 
+
+def _plot_bias(ax, data) -> None:
+    """Every number the estimator publishes under /tilt_estimator/ (its gyro bias)."""
+    deg = math.degrees
     bias_topics = [t for t in sorted(data) if t.startswith('/tilt_estimator/')]
     for topic in bias_topics:
         recs = data[topic]
@@ -121,24 +112,30 @@ def run(recording: str, output_png: str, title: str | None = None,
                 continue
             values = [dict(_numbers(r.msg)).get(name) for r in recs]
             times = [rec.stamp(r.msg) if hasattr(r.msg, 'header') else r.log_time for r in recs]
-            ax_bias.plot(times, [deg(v) if v is not None else float('nan') for v in values],
-                         lw=1.0, label=f'{topic} {name}')
+            ax.plot(times, [deg(v) if v is not None else float('nan') for v in values],
+                    lw=1.0, label=f'{topic} {name}')
     if bias_topics:
-        ax_bias.legend(loc='upper right', fontsize=8)
-    ax_bias.set_ylabel('gyro bias [deg/s]')
+        ax.legend(loc='upper right', fontsize=8)
+    ax.set_ylabel('gyro bias [deg/s]')
 
+
+def _plot_duty(ax, data) -> None:
+    """The wheel duties of /wheel_pwm."""
     pwm = data.get('/wheel_pwm', [])
     if pwm:
         t = [r.log_time for r in pwm]
-        ax_duty.plot(t, [r.msg.data[0] if len(r.msg.data) else 0.0 for r in pwm], lw=1.0,
-                     label='left')
-        ax_duty.plot(t, [r.msg.data[1] if len(r.msg.data) > 1 else 0.0 for r in pwm], lw=1.0,
-                     ls='--', label='right')
-        ax_duty.legend(loc='upper right', fontsize=8)
-    ax_duty.set_ylabel('duty [-1, 1]')
+        ax.plot(t, [r.msg.data[0] if len(r.msg.data) else 0.0 for r in pwm], lw=1.0,
+                label='left')
+        ax.plot(t, [r.msg.data[1] if len(r.msg.data) > 1 else 0.0 for r in pwm], lw=1.0,
+                ls='--', label='right')
+        ax.legend(loc='upper right', fontsize=8)
+    ax.set_ylabel('duty [-1, 1]')
 
+
+def _plot_travel(ax, data) -> None:
+    """Wheel travel x = r (mean wheel angle + theta), from the truth and from the encoders."""
     radius = _wheel_radius()
-    theta_by_time = {round(r.log_time, 6): r.msg.data for r in true}
+    theta_by_time = {round(r.log_time, 6): r.msg.data for r in data.get('/sim/tilt', [])}
     for topic, style, label in (('/sim/joint_states', 'k-', 'true'),
                                 ('/joint_states', 'C1-', 'encoders')):
         js = data.get(topic, [])
@@ -154,11 +151,14 @@ def run(recording: str, output_png: str, title: str | None = None,
             xs.append(radius * (0.5 * (r.msg.position[0] + r.msg.position[1]) + theta))
             ts.append(t)
         if xs:
-            ax_travel.plot(ts, xs, style, lw=1.0, label=label)
-    if ax_travel.lines:
-        ax_travel.legend(loc='upper right', fontsize=8)
-    ax_travel.set_ylabel('wheel travel [m]')
+            ax.plot(ts, xs, style, lw=1.0, label=label)
+    if ax.lines:
+        ax.legend(loc='upper right', fontsize=8)
+    ax.set_ylabel('wheel travel [m]')
 
+
+def _plot_mode(ax, data) -> None:
+    """The controller's mode and its motor cut-offs (/balance_controller/status)."""
     status = data.get('/balance_controller/status', [])
     if status:
         modes, cuts, times = [], [], []
@@ -171,14 +171,34 @@ def run(recording: str, output_png: str, title: str | None = None,
                 cut = not _truthy(entries['motors_enabled'])
             cuts.append(None if cut is None else _truthy(cut))
         names = sorted(set(modes))
-        ax_mode.step(times, [names.index(m) for m in modes], where='post', label='mode')
-        ax_mode.set_yticks(range(len(names)), names)
+        ax.step(times, [names.index(m) for m in modes], where='post', label='mode')
+        ax.set_yticks(range(len(names)), names)
         cut_times = [t for t, c in zip(times, cuts) if c]
         if cut_times:
-            ax_mode.plot(cut_times, [-0.3] * len(cut_times), 'r|', ms=8, label='motors cut')
-            ax_mode.legend(loc='upper right', fontsize=8)
-    ax_mode.set_ylabel('controller')
-    ax_mode.set_xlabel('sim time [s]')
+            ax.plot(cut_times, [-0.3] * len(cut_times), 'r|', ms=8, label='motors cut')
+            ax.legend(loc='upper right', fontsize=8)
+    ax.set_ylabel('controller')
+    ax.set_xlabel('sim time [s]')
+
+
+def run(recording: str, output_png: str, title: str | None = None,
+        events: list | None = None) -> str:
+    """Write the figure of ``recording`` to ``output_png``; returns the PNG path.
+
+    ``events``: optional [(time, label)] drawn as vertical lines (switches, pushes, kills).
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    data = rec.load(recording)
+    fig, axes = plt.subplots(5, 1, figsize=FIGSIZE, sharex=True)
+    ax_tilt, ax_bias, ax_duty, ax_travel, ax_mode = axes
+    _plot_tilt(ax_tilt, data, rec.channel_types(recording))
+    _plot_bias(ax_bias, data)
+    _plot_duty(ax_duty, data)
+    _plot_travel(ax_travel, data)
+    _plot_mode(ax_mode, data)
     for t, label in events or []:
         for ax in axes:
             ax.axvline(t, color='C3', lw=0.8, ls=':')
