@@ -277,34 +277,78 @@ def figures_rest(plt, plant, budget: Budget, seed: int, output_dir: str, files, 
 # Figures 8 and 9: the two P0 cases
 
 
+def _p0_case(case: str, p0: float, gyro, accel, theta_acc, dt: float):
+    """Kalman filter of one P0 case over the held samples: (angle, P00, P11, P01) per sample.
+
+    Case '1' starts from the zero state (``p0`` in rad^2) on the tilted sensor, case '2' from
+    the filter's own start-up; NaN where the filter gives no estimate yet.
+    """
+    from bb_kalman.tilt_kalman import TiltKalman
+    kf = TiltKalman(p0=p0)
+    n = len(gyro)
+    est = np.full(n, np.nan)
+    p00 = np.full(n, np.nan)
+    p11 = np.full(n, np.nan)
+    p01 = np.full(n, np.nan)
+    if case == '1':
+        kf.initialise(0.0, 0.0)                     # zero state on a tilted sensor
+    for k in range(n):
+        if case == '1':
+            kf.step(gyro[k], theta_acc[k], dt)
+            ok = True
+        else:                                       # start-up: 50 still samples
+            ok = kf.update(gyro[k], accel[k, 0], accel[k, 2], dt)
+        if ok:
+            est[k] = kf.angle
+            p00[k] = kf.p00
+            p11[k] = kf.p11
+            p01[k] = kf.p01
+    return est, p00, p11, p01
+
+
+def _plot_p0_case(plt, case: str, t, theta_acc, result, output_dir: str, name: str,
+                  files) -> None:
+    """Figure 8 (case '1') or 9 (case '2'): the estimate and the covariances over time."""
+    from bb_kalman.tilt_kalman import DEG2
+    true_deg = math.degrees(P0_TILT)
+    est, p00, p11, p01 = result
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 5.0), sharex=True)
+    tp, ep, p00p, p11p, p01p = t, est, p00, p11, p01
+    if case == '1':       # the initial state, before the first sample
+        tp = np.concatenate([[0.0], t])
+        ep = np.concatenate([[0.0], est])
+        p00p = np.concatenate([[SEED_P0_CASE1 * DEG2], p00])
+        p11p = np.concatenate([[SEED_P0_CASE1 * DEG2], p11])
+        p01p = np.concatenate([[np.nan], p01])
+    ax1.plot(t, np.degrees(theta_acc), '.', ms=2, color='0.6', label='accelerometer angle')
+    ax1.plot(tp, np.degrees(ep), 'C0-', label='Kalman filter')
+    ax1.axhline(true_deg, color='k', lw=0.8, ls='--', label='true tilt')
+    ax1.set_ylabel('angle [deg]')
+    p0 = SEED_P0_CASE1 if case == '1' else SEED_P0_CASE2
+    how = 'state [0, 0]' if case == '1' else 'state from 50 still samples'
+    ax1.set_title(f'Fig. {8 if case == "1" else 9} (sim): case {case}, '
+                  f'P0 = {p0:g} I deg$^2$, {how}')
+    ax1.legend(fontsize=8, loc='lower right')
+    ax1.grid(True, alpha=0.3)
+    ax2.semilogy(tp, p00p / DEG2, label='P00 [deg$^2$]')
+    ax2.semilogy(tp, p11p / DEG2, label='P11 [(deg/s)$^2$]')
+    ax2.semilogy(tp, np.abs(p01p) / DEG2, label='|P01| [deg$^2$/s]')
+    ax2.set_xlabel('time [s]')
+    ax2.legend(fontsize=8)
+    ax2.grid(True, alpha=0.3, which='both')
+    ax1.set_xlim(0, t[-1])
+    _save(fig, output_dir, name, files)
+
+
 def figures_p0(plt, plant, budget: Budget, seed: int, output_dir: str, files, values) -> list:
-    from bb_kalman.tilt_kalman import DEG2, TiltKalman
+    from bb_kalman.tilt_kalman import DEG2
     rows = []
     t, gyro, accel, _, _ = _held_imu(plant, P0_TILT, budget.p0_duration, seed)
     theta_acc = _pitch(accel)
     dt = 1.0 / SENSOR_RATE
     true_deg = math.degrees(P0_TILT)
-    results = {}
-    for case, p0 in (('1', SEED_P0_CASE1), ('2', SEED_P0_CASE2)):
-        kf = TiltKalman(p0=p0 * DEG2)
-        est = np.full(len(t), np.nan)
-        p00 = np.full(len(t), np.nan)
-        p11 = np.full(len(t), np.nan)
-        p01 = np.full(len(t), np.nan)
-        if case == '1':
-            kf.initialise(0.0, 0.0)                     # zero state on a tilted sensor
-        for k in range(len(t)):
-            if case == '1':
-                kf.step(gyro[k], theta_acc[k], dt)
-                ok = True
-            else:                                       # start-up: 50 still samples
-                ok = kf.update(gyro[k], accel[k, 0], accel[k, 2], dt)
-            if ok:
-                est[k] = kf.angle
-                p00[k] = kf.p00
-                p11[k] = kf.p11
-                p01[k] = kf.p01
-        results[case] = (est, p00, p11, p01)
+    results = {case: _p0_case(case, p0 * DEG2, gyro, accel, theta_acc, dt)
+               for case, p0 in (('1', SEED_P0_CASE1), ('2', SEED_P0_CASE2))}
     est1, p00_1, p11_1, _ = results['1']
     err1 = np.degrees(est1) - true_deg
     conv1 = _settle_time(t, err1, 0.05 * true_deg)        # from the initial state at t = 0
@@ -320,33 +364,7 @@ def figures_p0(plt, plant, budget: Budget, seed: int, output_dir: str, files, va
                   case2_max_err_deg=float(np.max(np.abs(err2))),
                   case2_first_err_deg=float(err2[0]))
     for case, name in (('1', 'seed_fig08_p0_case1.png'), ('2', 'seed_fig09_p0_case2.png')):
-        est, p00, p11, p01 = results[case]
-        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 5.0), sharex=True)
-        tp, ep, p00p, p11p, p01p = t, est, p00, p11, p01
-        if case == '1':       # the initial state, before the first sample
-            tp = np.concatenate([[0.0], t])
-            ep = np.concatenate([[0.0], est])
-            p00p = np.concatenate([[SEED_P0_CASE1 * DEG2], p00])
-            p11p = np.concatenate([[SEED_P0_CASE1 * DEG2], p11])
-            p01p = np.concatenate([[np.nan], p01])
-        ax1.plot(t, np.degrees(theta_acc), '.', ms=2, color='0.6', label='accelerometer angle')
-        ax1.plot(tp, np.degrees(ep), 'C0-', label='Kalman filter')
-        ax1.axhline(true_deg, color='k', lw=0.8, ls='--', label='true tilt')
-        ax1.set_ylabel('angle [deg]')
-        p0 = SEED_P0_CASE1 if case == '1' else SEED_P0_CASE2
-        how = 'state [0, 0]' if case == '1' else 'state from 50 still samples'
-        ax1.set_title(f'Fig. {8 if case == "1" else 9} (sim): case {case}, '
-                      f'P0 = {p0:g} I deg$^2$, {how}')
-        ax1.legend(fontsize=8, loc='lower right')
-        ax1.grid(True, alpha=0.3)
-        ax2.semilogy(tp, p00p / DEG2, label='P00 [deg$^2$]')
-        ax2.semilogy(tp, p11p / DEG2, label='P11 [(deg/s)$^2$]')
-        ax2.semilogy(tp, np.abs(p01p) / DEG2, label='|P01| [deg$^2$/s]')
-        ax2.set_xlabel('time [s]')
-        ax2.legend(fontsize=8)
-        ax2.grid(True, alpha=0.3, which='both')
-        ax1.set_xlim(0, t[-1])
-        _save(fig, output_dir, name, files)
+        _plot_p0_case(plt, case, t, theta_acc, results[case], output_dir, name, files)
     rows.append(Row('8', f'case 1 (P0 = 10 I, state 0, sensor at {true_deg:.0f} deg): time to '
                     'reach and stay within 5 % of the tilt', f'about {SEED_CASE1_CONVERGENCE} s',
                     _fmt_time(conv1)))
@@ -442,8 +460,73 @@ def _fmt_rig(m) -> str:
             f'{m["level"]:.3f}')
 
 
-def figures_rig(plt, budget: Budget, seed: int, output_dir: str, files, values) -> list:
+def _plot_rig_tuning(plt, number: str, name: str, labels: dict, t, shown, runs: dict, data,
+                     output_dir: str, png: str, files) -> None:
+    """Figures 10-13: one tuning against the sketch's, on both gyro ranges (``runs``: the rig
+    results by range, '1000' then '250'; ``data``: estimates by (range, tuning))."""
+    fig, axes = plt.subplots(2, 1, figsize=(7.5, 5.6), sharex=True, sharey=True)
+    for ax, (gyro_case, r) in zip(axes, runs.items()):
+        ax.plot(t[shown], np.degrees(r.accel_angle[shown]), '.', ms=1.5, color='0.65',
+                label='accelerometer angle')
+        ax.plot(t[shown], np.degrees(r.tilt[shown]), 'k-', lw=0.8, label='true tilt')
+        ax.plot(t[shown], np.degrees(data[(gyro_case, 'sketch')][shown]), 'C0-', lw=1.0,
+                label=labels['sketch'])
+        ax.plot(t[shown], np.degrees(data[(gyro_case, name)][shown]), 'C3-', lw=1.2,
+                label=labels[name])
+        ax.set_ylabel('angle [deg]')
+        ax.set_ylim(-45, 45)
+        ax.grid(True, alpha=0.3)
+        what = ('gyro +-1000 deg/s (project default)' if gyro_case == '1000' else
+                'gyro +-250 deg/s (the seed\'s register value), clipped readings used')
+        ax.set_title(what, fontsize=9)
+    handles, names = axes[0].get_legend_handles_labels()
+    fig.legend(handles, names, loc='lower center', ncol=4, fontsize=7)
+    axes[1].set_xlabel('time since the rig started [s]')
+    fig.suptitle(f'Fig. {number} (sim): effect of {name} on a rig square wave', fontsize=11)
+    _save(fig, output_dir, png, files, rect=(0, 0.05, 1, 1))
+
+
+def _figure_16(plt, res, release: float, t, shown, kf, m_kf, output_dir: str, files,
+               values) -> list:
+    """Figure 16: the complementary filter against the Kalman filter ``kf`` (sketch tuning,
+    metrics ``m_kf``) on the same rig samples ``res``; its table rows."""
     from bb_kalman.complementary import ComplementaryTilt
+    rows = []
+    cf, _ = _replay(res, ComplementaryTilt)
+    m_cf = _rig_metrics(res, release, cf)
+    diff = np.degrees(kf - cf)[res.t >= release]
+    rms_diff = float(np.sqrt(np.nanmean(diff ** 2)))
+    values.update(cf_rms=m_cf['rms'], kf_rms=m_kf['rms'], kf_cf_rms_diff=rms_diff)
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 5.2), sharex=True,
+                                   gridspec_kw=dict(height_ratios=(2, 1)))
+    ax1.plot(t[shown], np.degrees(res.accel_angle[shown]), '.', ms=1.5, color='0.65',
+             label='accelerometer angle')
+    ax1.plot(t[shown], np.degrees(res.tilt[shown]), 'k-', lw=0.8, label='true tilt')
+    ax1.plot(t[shown], np.degrees(kf[shown]), 'C0-', lw=1.0, label='Kalman (sketch tuning)')
+    ax1.plot(t[shown], np.degrees(cf[shown]), 'C2--', lw=1.0,
+             label='complementary (tau = 0.0844 s)')
+    ax1.set_ylabel('angle [deg]')
+    ax1.legend(fontsize=7, loc='upper right', ncol=2)
+    ax1.grid(True, alpha=0.3)
+    ax1.set_title('Fig. 16 (sim): Kalman vs complementary filter on the rig (no DMP)')
+    ax2.plot(t[shown], np.degrees(kf - res.tilt)[shown], 'C0-', lw=0.8, label='Kalman - truth')
+    ax2.plot(t[shown], np.degrees(cf - res.tilt)[shown], 'C2-', lw=0.8,
+             label='complementary - truth')
+    ax2.set_ylabel('error [deg]')
+    ax2.set_xlabel('time since the rig started [s]')
+    ax2.set_ylim(-3, 3)
+    ax2.legend(fontsize=7)
+    ax2.grid(True, alpha=0.3)
+    _save(fig, output_dir, 'seed_fig16_kalman_vs_complementary.png', files)
+    rows.append(Row('16', 'Kalman (sketch tuning): ' + METRIC_NAMES, 'KF and CF very similar',
+                    _fmt_rig(m_kf)))
+    rows.append(Row('16', 'complementary (tau = 0.0844 s): ' + METRIC_NAMES, '-',
+                    _fmt_rig(m_cf)))
+    rows.append(Row('16', 'RMS difference Kalman - complementary', '-', f'{rms_diff:.2f} deg'))
+    return rows
+
+
+def figures_rig(plt, budget: Budget, seed: int, output_dir: str, files, values) -> list:
     from bb_kalman.tilt_kalman import (
         DEFAULT_Q_ANGLE, DEFAULT_R, SEED_Q_ANGLE_DEG, SEED_R_DEG, TiltKalman)
     rows = []
@@ -480,26 +563,8 @@ def figures_rig(plt, budget: Budget, seed: int, output_dir: str, files, values) 
             ('12', 'high Q_angle', 'seed_fig12_high_q_angle.png'),
             ('13', 'low Q_angle', 'seed_fig13_low_q_angle.png'))
     for number, name, png in figs:
-        fig, axes = plt.subplots(2, 1, figsize=(7.5, 5.6), sharex=True, sharey=True)
-        for ax, (gyro_case, r) in zip(axes, (('1000', res), ('250', res250))):
-            ax.plot(t[shown], np.degrees(r.accel_angle[shown]), '.', ms=1.5, color='0.65',
-                    label='accelerometer angle')
-            ax.plot(t[shown], np.degrees(r.tilt[shown]), 'k-', lw=0.8, label='true tilt')
-            ax.plot(t[shown], np.degrees(data[(gyro_case, 'sketch')][shown]), 'C0-', lw=1.0,
-                    label=labels['sketch'])
-            ax.plot(t[shown], np.degrees(data[(gyro_case, name)][shown]), 'C3-', lw=1.2,
-                    label=labels[name])
-            ax.set_ylabel('angle [deg]')
-            ax.set_ylim(-45, 45)
-            ax.grid(True, alpha=0.3)
-            what = ('gyro +-1000 deg/s (project default)' if gyro_case == '1000' else
-                    'gyro +-250 deg/s (the seed\'s register value), clipped readings used')
-            ax.set_title(what, fontsize=9)
-        handles, names = axes[0].get_legend_handles_labels()
-        fig.legend(handles, names, loc='lower center', ncol=4, fontsize=7)
-        axes[1].set_xlabel('time since the rig started [s]')
-        fig.suptitle(f'Fig. {number} (sim): effect of {name} on a rig square wave', fontsize=11)
-        _save(fig, output_dir, png, files, rect=(0, 0.05, 1, 1))
+        _plot_rig_tuning(plt, number, name, labels, t, shown, {'1000': res, '250': res250},
+                         data, output_dir, png, files)
     for number, name in (('10-13', 'sketch'), ('10', 'high R'), ('11', 'low R'),
                          ('12', 'high Q_angle'), ('13', 'low Q_angle')):
         seed_says = {
@@ -518,40 +583,8 @@ def figures_rig(plt, budget: Budget, seed: int, output_dir: str, files, values) 
     rows.append(Row('10-13', 'rig samples dropped as saturated (accelerometer at +-2 g in the '
                     'edges)', '-', f'{d} of {n}'))
 
-    # Figure 16: Kalman vs complementary, same samples
-    cf, _ = _replay(res, ComplementaryTilt)
-    kf = data[('1000', 'sketch')]
-    m_cf = _rig_metrics(res, release, cf)
-    m_kf = metrics[('1000', 'sketch')]
-    diff = np.degrees(kf - cf)[res.t >= release]
-    rms_diff = float(np.sqrt(np.nanmean(diff ** 2)))
-    values.update(cf_rms=m_cf['rms'], kf_rms=m_kf['rms'], kf_cf_rms_diff=rms_diff)
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 5.2), sharex=True,
-                                   gridspec_kw=dict(height_ratios=(2, 1)))
-    ax1.plot(t[shown], np.degrees(res.accel_angle[shown]), '.', ms=1.5, color='0.65',
-             label='accelerometer angle')
-    ax1.plot(t[shown], np.degrees(res.tilt[shown]), 'k-', lw=0.8, label='true tilt')
-    ax1.plot(t[shown], np.degrees(kf[shown]), 'C0-', lw=1.0, label='Kalman (sketch tuning)')
-    ax1.plot(t[shown], np.degrees(cf[shown]), 'C2--', lw=1.0,
-             label='complementary (tau = 0.0844 s)')
-    ax1.set_ylabel('angle [deg]')
-    ax1.legend(fontsize=7, loc='upper right', ncol=2)
-    ax1.grid(True, alpha=0.3)
-    ax1.set_title('Fig. 16 (sim): Kalman vs complementary filter on the rig (no DMP)')
-    ax2.plot(t[shown], np.degrees(kf - res.tilt)[shown], 'C0-', lw=0.8, label='Kalman - truth')
-    ax2.plot(t[shown], np.degrees(cf - res.tilt)[shown], 'C2-', lw=0.8,
-             label='complementary - truth')
-    ax2.set_ylabel('error [deg]')
-    ax2.set_xlabel('time since the rig started [s]')
-    ax2.set_ylim(-3, 3)
-    ax2.legend(fontsize=7)
-    ax2.grid(True, alpha=0.3)
-    _save(fig, output_dir, 'seed_fig16_kalman_vs_complementary.png', files)
-    rows.append(Row('16', 'Kalman (sketch tuning): ' + METRIC_NAMES, 'KF and CF very similar',
-                    _fmt_rig(m_kf)))
-    rows.append(Row('16', 'complementary (tau = 0.0844 s): ' + METRIC_NAMES, '-',
-                    _fmt_rig(m_cf)))
-    rows.append(Row('16', 'RMS difference Kalman - complementary', '-', f'{rms_diff:.2f} deg'))
+    rows += _figure_16(plt, res, release, t, shown, data[('1000', 'sketch')],
+                       metrics[('1000', 'sketch')], output_dir, files, values)
     return rows
 
 
@@ -595,29 +628,9 @@ def _loop_metrics(t, theta, u, x, t0: float = 0.0) -> dict:
                 fall=float(t[m][fell[0]] - t0) if len(fell) else None)
 
 
-def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) -> list:
-    from bb_control import lqr as lqr_mod
-    from bb_description import linear_model as model_mod
-    from bb_bringup.batch import BatchConfig
-    rows = []
-    robot = _robot()
-    x0 = np.array([0.0, 0.0, SEED_INITIAL_TILT, 0.0])
-    derived = model_mod.linearized_model(robot)
-    matlab = model_mod.report_matlab_model(robot)
-    k_matlab = lqr_mod.design_continuous(matlab).K.reshape(4)
-    k_derived = lqr_mod.design_continuous(derived).K.reshape(4)
-    seed_k = np.array(SEED_K)
-    dur = budget.lqr_duration
-    lin = {
-        'seed K, seed MATLAB model': _linear_response(matlab.A, matlab.B, seed_k, x0, dur),
-        'project K, derived model': _linear_response(derived.A, derived.B, k_derived, x0, dur),
-        'seed K, derived model': _linear_response(derived.A, derived.B, seed_k, x0, dur),
-    }
-    cl_seed_on_derived = np.linalg.eigvals(derived.A - derived.B @ seed_k.reshape(1, 4))
-    release = 0.3
-    cfg = BatchConfig(duration=release + dur, initial_tilt=SEED_INITIAL_TILT,
-                      release_time=release, seed=seed, imu_seed=seed, controller='lqr',
-                      stop_when_fallen=True)
+def _lqr_closed_loop(cfg, robot, seed_k, release: float) -> dict:
+    """The PyBullet (batch) runs of Figures 28-29: {label: (t, states, voltage, result, K)},
+    ``t`` from the release, states [x, x_dot, theta, theta_dot]."""
     sim = {}
     (sketch_label, _), (high_r_label, high_r) = _estimators()
     for name, gain, est in (('project LQR, ' + sketch_label, None, {}),
@@ -628,7 +641,11 @@ def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) 
         xd = np.gradient(res.x, res.t)
         xs = np.column_stack([res.x, xd, res.tilt, res.tilt_rate])
         sim[name] = (t, xs, res.duty * robot.supply_voltage, res, k_used)
-    # where the PyBullet voltage chatter comes from: the same run with other encoders
+    return sim
+
+
+def _chatter_by_encoder(cfg, robot, high_r: dict, release: float) -> dict:
+    """{encoder: (voltage chatter [V], fell)} of the high-R run with two other encoders."""
     chatter = {}
     for enc_name, enc in (('100000 counts/rev, 10-sample speed window (the default window)',
                            dict(counts_per_rev=100000, reverse_edge_offset=0.0)),
@@ -639,18 +656,15 @@ def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) 
                                                     encoder=enc))
         u = res.duty[res.t >= release] * robot.supply_voltage
         chatter[enc_name] = (float(np.std(np.diff(u)) / math.sqrt(2.0)), res.fell)
-    values['chatter_by_encoder'] = chatter
-    values['k_matlab_lqr'] = k_matlab.tolist()
-    values['k_derived_lqr'] = k_derived.tolist()
-    values['k_discrete'] = sim['project LQR, ' + sketch_label][4].tolist()
+    return chatter
+
+
+def _plot_lqr(plt, lin: dict, sim: dict, styles: dict, output_dir: str, files) -> None:
+    """Figures 28 (states) and 29 (voltage): the linear responses ``lin`` beside the PyBullet
+    runs ``sim`` (see :func:`_lqr_closed_loop`)."""
     # Figure 28: states
     names = ('x [m]', 'x_dot [m/s]', 'theta [rad]', 'theta_dot [rad/s]')
     fig, axes = plt.subplots(4, 1, figsize=(7.5, 8.0), sharex=True)
-    styles = {'seed K, seed MATLAB model': ('C1', '-'), 'project K, derived model': ('C0', '-'),
-              'seed K, derived model': ('C3', ':'),
-              'project LQR, ' + sketch_label: ('C2', '--'),
-              'project LQR, ' + high_r_label: ('C2', '-'),
-              'seed K, ' + high_r_label: ('C4', '--')}
     for i, ax in enumerate(axes):
         for name, (t, xs, u) in lin.items():
             c, ls = styles[name]
@@ -688,6 +702,11 @@ def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) 
     ax.set_title('Fig. 29 (sim): input voltage (PyBullet: duty x 12 V, clamped)')
     _save(fig, output_dir, 'seed_fig29_lqr_voltage.png', files)
 
+
+def _lqr_rows(lin: dict, sim: dict, chatter: dict, k_matlab, k_derived, cl_seed_on_derived,
+              dur: float, high_r_label: str, values: dict) -> list:
+    """The table rows of Figures 28-29 (and their figures into ``values``)."""
+    rows = []
     rows.append(Row('28', 'LQR gain (Q = I, R = 1) of the seed\'s MATLAB script, as written',
                     '[1.0000 0.1129 -37.7177 -1.4959]',
                     '[' + ' '.join(f'{k:.4f}' for k in k_matlab) + ']'))
@@ -725,6 +744,46 @@ def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) 
                         f'{enc_name}: voltage chatter', '-',
                         'falls' if fell else f'{ch:.2f} V'))
     return rows
+
+
+def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) -> list:
+    from bb_control import lqr as lqr_mod
+    from bb_description import linear_model as model_mod
+    from bb_bringup.batch import BatchConfig
+    robot = _robot()
+    x0 = np.array([0.0, 0.0, SEED_INITIAL_TILT, 0.0])
+    derived = model_mod.linearized_model(robot)
+    matlab = model_mod.report_matlab_model(robot)
+    k_matlab = lqr_mod.design_continuous(matlab).K.reshape(4)
+    k_derived = lqr_mod.design_continuous(derived).K.reshape(4)
+    seed_k = np.array(SEED_K)
+    dur = budget.lqr_duration
+    lin = {
+        'seed K, seed MATLAB model': _linear_response(matlab.A, matlab.B, seed_k, x0, dur),
+        'project K, derived model': _linear_response(derived.A, derived.B, k_derived, x0, dur),
+        'seed K, derived model': _linear_response(derived.A, derived.B, seed_k, x0, dur),
+    }
+    cl_seed_on_derived = np.linalg.eigvals(derived.A - derived.B @ seed_k.reshape(1, 4))
+    release = 0.3
+    cfg = BatchConfig(duration=release + dur, initial_tilt=SEED_INITIAL_TILT,
+                      release_time=release, seed=seed, imu_seed=seed, controller='lqr',
+                      stop_when_fallen=True)
+    (sketch_label, _), (high_r_label, high_r) = _estimators()
+    sim = _lqr_closed_loop(cfg, robot, seed_k, release)
+    # where the PyBullet voltage chatter comes from: the same run with other encoders
+    chatter = _chatter_by_encoder(cfg, robot, high_r, release)
+    values['chatter_by_encoder'] = chatter
+    values['k_matlab_lqr'] = k_matlab.tolist()
+    values['k_derived_lqr'] = k_derived.tolist()
+    values['k_discrete'] = sim['project LQR, ' + sketch_label][4].tolist()
+    styles = {'seed K, seed MATLAB model': ('C1', '-'), 'project K, derived model': ('C0', '-'),
+              'seed K, derived model': ('C3', ':'),
+              'project LQR, ' + sketch_label: ('C2', '--'),
+              'project LQR, ' + high_r_label: ('C2', '-'),
+              'seed K, ' + high_r_label: ('C4', '--')}
+    _plot_lqr(plt, lin, sim, styles, output_dir, files)
+    return _lqr_rows(lin, sim, chatter, k_matlab, k_derived, cl_seed_on_derived, dur,
+                     high_r_label, values)
 
 
 # ---------------------------------------------------------------------------------------------
