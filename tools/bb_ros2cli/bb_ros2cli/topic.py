@@ -216,6 +216,15 @@ def wait_for_msg_class(direct: graph.DirectNode, topic_name: str):
 # ---------------------------------------------------------------------------------------------
 
 def add_arguments(subparsers) -> None:
+    """The ``ros2 topic`` verbs, in ros2cli's order, with ros2cli's options and help texts."""
+    _add_graph_verbs(subparsers)
+    _add_echo(subparsers)
+    _add_rate_verbs(subparsers)
+    _add_pub(subparsers)
+
+
+def _add_graph_verbs(subparsers) -> None:
+    """``list``, ``info``, ``type``, ``find``: what the graph knows."""
     p = subparsers.add_parser('list', help='Output a list of available topics')
     p.add_argument('-t', '--show-types', action='store_true',
                    help='Additionally show the topic type')
@@ -254,6 +263,8 @@ def add_arguments(subparsers) -> None:
     graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=find_main)
 
+
+def _add_echo(subparsers) -> None:
     p = subparsers.add_parser('echo', help='Output messages from a topic')
     p.add_argument('topic_name', help="Name of the ROS topic to listen to (e.g. '/chatter')")
     p.add_argument('message_type', nargs='?',
@@ -292,6 +303,9 @@ def add_arguments(subparsers) -> None:
     graph.add_strategy_arguments(p)
     p.set_defaults(verb_main=echo_main)
 
+
+def _add_rate_verbs(subparsers) -> None:
+    """``hz`` and ``bw``: rates and bandwidth of a topic."""
     p = subparsers.add_parser('hz', help='Print the average receiving rate to screen')
     p.add_argument('topic_name', help="Name of the ROS topic to listen to (e.g. '/chatter')")
     p.add_argument('--window', '-w', dest='window_size', type=positive_int,
@@ -317,6 +331,8 @@ def add_arguments(subparsers) -> None:
     graph.add_spin_time_argument(p)
     p.set_defaults(verb_main=bw_main)
 
+
+def _add_pub(subparsers) -> None:
     p = subparsers.add_parser('pub', help='Publish a message to a topic')
     p.add_argument('topic_name', help="Name of the ROS topic to publish to (e.g. '/chatter')")
     p.add_argument('message_type', help="Type of the ROS message (e.g. 'std_msgs/String')")
