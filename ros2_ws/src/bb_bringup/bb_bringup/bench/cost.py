@@ -29,7 +29,6 @@ def _time(fn, number: int, repeat: int) -> float:
 def _cases(robot, rate: float, physics_rate: float):
     """{name: zero-argument callable doing one step}; missing cores are left out with a reason."""
     import numpy as np
-    dt = 1.0 / rate
     cases, missing = {}, {}
     rng = np.random.default_rng(0)
     gyro = rng.normal(0.0, 0.01, 1024)
@@ -40,6 +39,17 @@ def _cases(robot, rate: float, physics_rate: float):
         i[0] = (i[0] + 1) & 1023
         return i[0]
 
+    inputs = (gyro, acc, i, nxt)   # cycled through by every case, one sample per call
+    for add in (_estimator_cases, _controller_cases, _model_cases):
+        add(robot, rate, physics_rate, rng, inputs, cases, missing)
+    return cases, missing
+
+
+def _estimator_cases(robot, rate: float, physics_rate: float, rng, inputs, cases: dict,
+                     missing: dict) -> None:
+    """The tilt filters, as the estimator node calls them."""
+    gyro, acc, i, nxt = inputs
+    dt = 1.0 / rate
     try:
         from bb_kalman.tilt_kalman import TiltKalman, TiltKalmanMatrix
         kf = TiltKalman(init_samples=1)
@@ -61,6 +71,13 @@ def _cases(robot, rate: float, physics_rate: float):
         cases['complementary'] = lambda: cf.step(gyro[nxt()], acc[i[0]], dt)
     except (ImportError, TypeError) as exc:
         missing['complementary'] = str(exc)
+
+
+def _controller_cases(robot, rate: float, physics_rate: float, rng, inputs, cases: dict,
+                      missing: dict) -> None:
+    """The control laws and the controller core, as the controller node calls them."""
+    gyro, acc, i, nxt = inputs
+    dt = 1.0 / rate
     try:
         from bb_control.lqr import LqrController, design_discrete
         from bb_description.linear_model import linearized_model
@@ -91,6 +108,14 @@ def _cases(robot, rate: float, physics_rate: float):
             cases[f'controller core step ({mode})'] = ctl
     except (ImportError, TypeError) as exc:
         missing['controller'] = str(exc)
+
+
+def _model_cases(robot, rate: float, physics_rate: float, rng, inputs, cases: dict,
+                 missing: dict) -> None:
+    """The sim's and the sensor nodes' models: motor, MPU-6050, encoder, the plant."""
+    import numpy as np
+    gyro, acc, i, nxt = inputs
+    dt = 1.0 / rate
     try:
         from bb_sim.motor import GearMotor
         mk = dict(km=robot.motor_km, ke=robot.motor_ke, resistance=robot.motor_resistance,
@@ -126,7 +151,6 @@ def _cases(robot, rate: float, physics_rate: float):
         cases['plant sensor period (steps + sample)'] = per_period
     except ImportError as exc:
         missing['plant'] = str(exc)
-    return cases, missing
 
 
 def run(number: int = 2000, repeat: int = 7, rate: float = 200.0, physics_rate: float = 1000.0,

@@ -95,28 +95,15 @@ class Recorder:
         self.node.destroy_node()
 
 
-def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
-                 controller: str = 'lqr', seed: int = 0, initial_tilt: float = 0.0,
-                 sensor_rate: float = 200.0, physics_rate: float = 1000.0,
-                 executor: str = 'events', full: bool = False, sim_params: dict | None = None,
-                 sim_first: bool = False, lockstep_timeout: float = LOCKSTEP_TIMEOUT,
-                 estimator_params: dict | None = None, heard_span: bool = False,
-                 composed: bool = False, timeout: float = 120.0, progress=print) -> dict:
-    """Run the graph in lockstep for ``duration`` sim seconds; returns what was recorded.
-
-    Keys: ``rtf`` (sim s per wall s between the first and the last /clock), ``wall``,
-    ``sim_span``, the recorder's lists (``tilt``, ``est_stamps``, ``sim_tilt``, ``sim_joint``,
-    ``pwm``, ``clock``) when ``full``, and the last ``/sim/status`` and controller status.
-    ``composed``: the same nodes and parameters in one component container (bb_bringup.container).
-    """
-    import json
-    import rclpy
-    from rclpy.context import Context
+def _lockstep_commands(duration, estimator, controller, seed, initial_tilt, sensor_rate,
+                       physics_rate, sim_params, sim_first, lockstep_timeout, estimator_params,
+                       heard_span, composed):
+    """The command lines of :func:`run_lockstep`'s graph: ({role: cmd}, the sim's cmd);
+    ``composed``: one container under the sim's role instead of the four node processes."""
     from bb_bringup import graph_testing as bbt
     from bb_description.robot_params import default_path
     from bb_bringup.bench.latency import ESTIMATORS, CONTROLLERS, _find_encoder_package
 
-    env = bbt.graph_env(domain_id, {'BB_EXECUTOR': executor})
     robot = default_path()
     common = dict(params={'use_sim_time': True}, params_files=[robot])
     cmds = {
@@ -141,6 +128,50 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
             raise ValueError('sim_first needs the sim in a process of its own')
         cmds = {'sim': _container_command(estimator, controller, seed, estimator_params, sp,
                                           robot)}
+    return cmds, sim_cmd
+
+
+def _lockstep_output(rec, procs) -> dict:
+    """What :func:`run_lockstep` returns, from its recorder and node processes."""
+    import json
+    out = {'clock': rec.clock, 'tilt': rec.tilt, 'est_stamps': rec.est_stamps,
+           'raw': rec.raw,
+           'sim_tilt': rec.sim_tilt, 'sim_joint': rec.sim_joint, 'pwm': rec.pwm}
+    st = {k: json.loads(v) for k, v in rec.status.items()}
+    out['status'] = st
+    if len(rec.clock) >= 2:
+        # speed over the run after the first answered sample (the start waits for DDS)
+        c = rec.clock
+        i0 = 1 if len(c) > 2 else 0
+        wall = c[-1][0] - c[i0][0]
+        span = (c[-1][1] - c[i0][1]) * 1e-9
+        out.update(wall=wall, sim_span=span, rtf=span / wall if wall > 0 else float('nan'))
+    out['logs'] = {role: p.output()[-3000:] for role, p in procs.items()}
+    return out
+
+
+def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
+                 controller: str = 'lqr', seed: int = 0, initial_tilt: float = 0.0,
+                 sensor_rate: float = 200.0, physics_rate: float = 1000.0,
+                 executor: str = 'events', full: bool = False, sim_params: dict | None = None,
+                 sim_first: bool = False, lockstep_timeout: float = LOCKSTEP_TIMEOUT,
+                 estimator_params: dict | None = None, heard_span: bool = False,
+                 composed: bool = False, timeout: float = 120.0, progress=print) -> dict:
+    """Run the graph in lockstep for ``duration`` sim seconds; returns what was recorded.
+
+    Keys: ``rtf`` (sim s per wall s between the first and the last /clock), ``wall``,
+    ``sim_span``, the recorder's lists (``tilt``, ``est_stamps``, ``sim_tilt``, ``sim_joint``,
+    ``pwm``, ``clock``) when ``full``, and the last ``/sim/status`` and controller status.
+    ``composed``: the same nodes and parameters in one component container (bb_bringup.container).
+    """
+    import rclpy
+    from rclpy.context import Context
+    from bb_bringup import graph_testing as bbt
+
+    env = bbt.graph_env(domain_id, {'BB_EXECUTOR': executor})
+    cmds, sim_cmd = _lockstep_commands(
+        duration, estimator, controller, seed, initial_tilt, sensor_rate, physics_rate,
+        sim_params, sim_first, lockstep_timeout, estimator_params, heard_span, composed)
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain_id)
     procs = {}
@@ -170,20 +201,7 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
             _check(procs, deadline, f'sim time did not reach {duration} s')
             rec.spin_for(0.05)
         rec.spin_for(0.3)   # the last messages
-        out = {'clock': rec.clock, 'tilt': rec.tilt, 'est_stamps': rec.est_stamps,
-               'raw': rec.raw,
-               'sim_tilt': rec.sim_tilt, 'sim_joint': rec.sim_joint, 'pwm': rec.pwm}
-        st = {k: json.loads(v) for k, v in rec.status.items()}
-        out['status'] = st
-        if len(rec.clock) >= 2:
-            # speed over the run after the first answered sample (the start waits for DDS)
-            c = rec.clock
-            i0 = 1 if len(c) > 2 else 0
-            wall = c[-1][0] - c[i0][0]
-            span = (c[-1][1] - c[i0][1]) * 1e-9
-            out.update(wall=wall, sim_span=span, rtf=span / wall if wall > 0 else float('nan'))
-        out['logs'] = {role: p.output()[-3000:] for role, p in procs.items()}
-        return out
+        return _lockstep_output(rec, procs)
     finally:
         if rec is not None:
             rec.close()
