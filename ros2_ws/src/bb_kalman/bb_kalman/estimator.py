@@ -324,6 +324,46 @@ class EstimatorRunner:
         """Start again from the start-up (counters are kept)."""
         self._restart()
 
+    def _time_step(self, stamp_ns: int, now_ns: int | None):
+        """The time step of a sample from its stamp: ``(dt [s], event, coast)``, or None when
+        the sample is dropped (``last_event`` and its counter set).
+
+        ``event`` is a restart (EV_REINIT_GAP, EV_REINIT_BACK) or None; ``coast``: a gap after
+        the start-up, stepped over by ``max_gap`` without a restart.
+        """
+        if self._last_ns is None:
+            return 0.0, None, False                       # the first sample only starts the clock
+        c = self.counters
+        event = None
+        coast = False
+        d = stamp_ns - self._last_ns
+        dn = None if now_ns is None or self._last_now_ns is None else \
+            now_ns - self._last_now_ns                    # how far the receiver's clock moved
+        if dn is not None and d > dn + self._tolerance_ns:
+            self._bad_run += 1
+            if self._bad_run < BAD_STAMP_RESYNC:          # one strange stamp: not believed
+                self.last_event = EV_BAD_STAMP
+                c['dropped_bad_stamp'] += 1
+                return None
+        self._bad_run = 0
+        if d > self._max_gap_ns:
+            if self.estimator.initialised:                # coast over the gap, no restart
+                coast = True
+                c['gaps'] += 1
+                d = self._max_gap_ns
+            else:
+                event = EV_REINIT_GAP
+        elif d < -self._max_gap_ns and (dn is None or dn < -self._max_gap_ns):
+            event = EV_REINIT_BACK                        # time jumped back, the clock too
+        elif d <= 0:
+            self._backward_run = self._backward_run + 1 if d < 0 else 0
+            if self._backward_run < BACKWARD_RUN_REINIT:
+                self.last_event = EV_STALE
+                c['dropped_stale_stamp'] += 1
+                return None
+            event = EV_REINIT_BACK
+        return d * 1e-9, event, coast
+
     def process(self, stamp_ns: int, gyro, accel, now_ns: int | None = None) -> bool:
         """Feed one raw sample; return True when an estimate for it is available.
 
@@ -348,40 +388,12 @@ class EstimatorRunner:
             self.last_event = reason                  # EV_NONFINITE, EV_SATURATED, EV_FREEFALL
             c['dropped_' + reason] += 1
             return False
-        event = None
-        coast = False
         if not now_ns:
             now_ns = None
-        if self._last_ns is None:
-            dt = 0.0                                      # the first sample only starts the clock
-        else:
-            d = stamp_ns - self._last_ns
-            dn = None if now_ns is None or self._last_now_ns is None else \
-                now_ns - self._last_now_ns                # how far the receiver's clock moved
-            if dn is not None and d > dn + self._tolerance_ns:
-                self._bad_run += 1
-                if self._bad_run < BAD_STAMP_RESYNC:      # one strange stamp: not believed
-                    self.last_event = EV_BAD_STAMP
-                    c['dropped_bad_stamp'] += 1
-                    return False
-            self._bad_run = 0
-            if d > self._max_gap_ns:
-                if self.estimator.initialised:            # coast over the gap, no restart
-                    coast = True
-                    c['gaps'] += 1
-                    d = self._max_gap_ns
-                else:
-                    event = EV_REINIT_GAP
-            elif d < -self._max_gap_ns and (dn is None or dn < -self._max_gap_ns):
-                event = EV_REINIT_BACK                    # time jumped back, the clock too
-            elif d <= 0:
-                self._backward_run = self._backward_run + 1 if d < 0 else 0
-                if self._backward_run < BACKWARD_RUN_REINIT:
-                    self.last_event = EV_STALE
-                    c['dropped_stale_stamp'] += 1
-                    return False
-                event = EV_REINIT_BACK
-            dt = d * 1e-9
+        step = self._time_step(stamp_ns, now_ns)
+        if step is None:
+            return False
+        dt, event, coast = step
         if event is not None:
             c[event] += 1
             self._restart()
