@@ -410,6 +410,66 @@ def _container_command(estimator: str, controller: str, sim_params: dict) -> lis
     return container.command(components, params, [default_path()])
 
 
+def _wait_for_the_graph(node, procs, connect_timeout: float, spin) -> None:
+    """Until the four graph nodes listen to the sim and the controller publishes (or one
+    exited, or ``connect_timeout`` passed: RuntimeError)."""
+    deadline = time.monotonic() + connect_timeout
+    while not (node.count_subscribers('/sim/imu') >= 1
+               and node.count_subscribers('/sim/joint_states') >= 1
+               and node.count_publishers('/wheel_pwm') >= 1):
+        for role, p in procs.items():
+            if p.poll() is not None:
+                raise RuntimeError(f'{role} exited with {p.poll()}:\n{p.output()[-2000:]}')
+        if time.monotonic() > deadline:
+            raise RuntimeError(f'sim_node variant: nodes not in the graph within '
+                               f'{connect_timeout} s')
+        spin(0.05)
+
+
+def _cpu_marker(ps: dict, start: float, end: float, state: dict, cpu_marks: dict):
+    """A /sim/status callback: keeps ``state['sim_time']`` and, when sim time first reaches
+    ``start`` and ``end``, marks (wall time, CPU seconds of each process in ``ps``)."""
+    import json
+
+    def on_status(msg):
+        with contextlib.suppress(ValueError, KeyError, TypeError):
+            t = float(json.loads(msg.data)['sim_time'])
+            state['sim_time'] = t
+            for mark, at in (('start', start), ('end', end)):
+                if mark not in cpu_marks and t >= at:
+                    cpu_marks[mark] = (time.monotonic(),
+                                       {r: _cpu_seconds(p) for r, p in ps.items()})
+    return on_status
+
+
+def _sim_node_figures(log: str, start: float, end: float, cpu_marks: dict, procs: dict,
+                      rate: float, executor: str, seconds: float, composed: bool) -> dict:
+    """The figures of :func:`measure_sim_node` from its timing log and CPU marks."""
+    from bb_sim.loop_timing import latencies_ms, read_log
+    kind = 'composed' if composed else 'sim_node'
+    rows = [r for r in read_log(log) if start <= r[0] * 1e-9 < end]
+    lat = latencies_ms(rows)
+    n = len(rows)
+    missed = sum(1 for r in rows if r[2] is None)
+    out = summary(lat)
+    out.update(samples=n, missed=missed, missed_pct=100.0 * missed / n if n else math.nan,
+               extra_answers=0, late_publish=0)
+    if n > 1:
+        out['achieved_rate'] = (n - 1) / ((rows[-1][1] - rows[0][1]) / 1e9)
+    if 'start' in cpu_marks and 'end' in cpu_marks:
+        (w0, c0), (w1, c1) = cpu_marks['start'], cpu_marks['end']
+        cpu = {r: 100.0 * (c1[r] - c0[r]) / (w1 - w0) for r in c1}
+    else:
+        cpu = {r: math.nan for r in procs}
+    if composed:   # one process: the nodes and the sim together
+        cpu = {'container': cpu.get('sim', math.nan)}
+    out.update(kind=kind, rate=rate, executor=executor, seconds=seconds, cpu=cpu,
+               cpu_nodes=(math.nan if composed else
+                          sum(v for k, v in cpu.items() if k != 'sim')),
+               cpu_total=sum(cpu.values()), plant='sim_node (PyBullet, real time)')
+    return out
+
+
 def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str = 'events',
                      estimator: str = 'kalman', controller: str = 'lqr', warmup: float = 1.0,
                      lead: float = 2.0, connect_timeout: float = 30.0, composed: bool = False,
@@ -427,7 +487,6 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
     between the ``/sim/status`` messages that bracket it (every 0.25 s of sim time), so it
     covers the window to about 0.25 s.
     """
-    import json
     import tempfile
 
     import psutil
@@ -436,7 +495,6 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
     from rclpy.node import Node
     from std_msgs.msg import String
     from bb_bringup import graph_testing as bbt
-    from bb_sim.loop_timing import latencies_ms, read_log
     from bb_description.robot_params import default_path
     from bb_common.node_runtime import make_executor
 
@@ -469,29 +527,11 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
     try:
         for role in () if composed else ('imu', 'encoders', 'estimator', 'controller'):
             procs[role] = bbt.NodeProcess(cmds[role], env, name=f'simnode-{role}')
-        deadline = time.monotonic() + connect_timeout
-        while not composed and not (node.count_subscribers('/sim/imu') >= 1
-                   and node.count_subscribers('/sim/joint_states') >= 1
-                   and node.count_publishers('/wheel_pwm') >= 1):
-            for role, p in procs.items():
-                if p.poll() is not None:
-                    raise RuntimeError(f'{role} exited with {p.poll()}:\n{p.output()[-2000:]}')
-            if time.monotonic() > deadline:
-                raise RuntimeError(f'sim_node variant: nodes not in the graph within '
-                                   f'{connect_timeout} s')
-            spin(0.05)
+        if not composed:
+            _wait_for_the_graph(node, procs, connect_timeout, spin)
         ps = {}
-
-        def on_status(msg):
-            with contextlib.suppress(ValueError, KeyError, TypeError):
-                t = float(json.loads(msg.data)['sim_time'])
-                state['sim_time'] = t
-                for mark, at in (('start', start), ('end', end)):
-                    if mark not in cpu_marks and t >= at:
-                        cpu_marks[mark] = (time.monotonic(),
-                                           {r: _cpu_seconds(p) for r, p in ps.items()})
-
-        node.create_subscription(String, '/sim/status', on_status, 10)
+        node.create_subscription(String, '/sim/status',
+                                 _cpu_marker(ps, start, end, state, cpu_marks), 10)
         procs['sim'] = bbt.NodeProcess(
             _container_command(estimator, controller, sim_params) if composed else cmds['sim'],
             env, name=f'{kind}-sim')
@@ -504,27 +544,8 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
         if procs['sim'].poll() != 0:
             raise RuntimeError(f'sim_node exited with {procs["sim"].poll()}:\n'
                                f'{procs["sim"].output()[-2000:]}')
-        rows = [r for r in read_log(log) if start <= r[0] * 1e-9 < end]
-        lat = latencies_ms(rows)
-        n = len(rows)
-        missed = sum(1 for r in rows if r[2] is None)
-        out = summary(lat)
-        out.update(samples=n, missed=missed, missed_pct=100.0 * missed / n if n else math.nan,
-                   extra_answers=0, late_publish=0)
-        if n > 1:
-            out['achieved_rate'] = (n - 1) / ((rows[-1][1] - rows[0][1]) / 1e9)
-        if 'start' in cpu_marks and 'end' in cpu_marks:
-            (w0, c0), (w1, c1) = cpu_marks['start'], cpu_marks['end']
-            cpu = {r: 100.0 * (c1[r] - c0[r]) / (w1 - w0) for r in c1}
-        else:
-            cpu = {r: math.nan for r in procs}
-        if composed:   # one process: the nodes and the sim together
-            cpu = {'container': cpu.get('sim', math.nan)}
-        out.update(kind=kind, rate=rate, executor=executor, seconds=seconds, cpu=cpu,
-                   cpu_nodes=(math.nan if composed else
-                              sum(v for k, v in cpu.items() if k != 'sim')),
-                   cpu_total=sum(cpu.values()), plant='sim_node (PyBullet, real time)')
-        return out
+        return _sim_node_figures(log, start, end, cpu_marks, procs, rate, executor, seconds,
+                                 composed)
     finally:
         for p in procs.values():
             p.stop()
