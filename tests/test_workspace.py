@@ -167,7 +167,6 @@ LONG_FUNCTIONS_BEING_SPLIT = {
     ('ros2_ws/src/bb_bringup/bb_bringup/batch.py', 'periods'),
     ('ros2_ws/src/bb_sim/bb_sim/sim_node.py', '__init__'),
     ('ros2_ws/src/bb_sim/bb_sim/sim_node.py', '_run'),
-    ('ros2_ws/src/bb_control/bb_control/controller_node.py', '_declare_parameters'),
 }
 
 

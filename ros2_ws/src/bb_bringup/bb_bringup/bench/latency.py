@@ -470,6 +470,17 @@ def _sim_node_figures(log: str, start: float, end: float, cpu_marks: dict, procs
     return out
 
 
+def _wait_for_the_sim_end(sim, timeout: float, state: dict, spin) -> None:
+    """Until the sim process ended (RuntimeError if it failed or ran past ``timeout``)."""
+    deadline = time.monotonic() + timeout
+    while sim.poll() is None:
+        if time.monotonic() > deadline:
+            raise RuntimeError(f'sim_node did not end (sim time {state["sim_time"]:.2f} s)')
+        spin(0.05)
+    if sim.poll() != 0:
+        raise RuntimeError(f'sim_node exited with {sim.poll()}:\n{sim.output()[-2000:]}')
+
+
 def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str = 'events',
                      estimator: str = 'kalman', controller: str = 'lqr', warmup: float = 1.0,
                      lead: float = 2.0, connect_timeout: float = 30.0, composed: bool = False,
@@ -536,14 +547,7 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
             _container_command(estimator, controller, sim_params) if composed else cmds['sim'],
             env, name=f'{kind}-sim')
         ps.update({role: psutil.Process(p.proc.pid) for role, p in procs.items()})
-        deadline = time.monotonic() + connect_timeout + end * 3
-        while procs['sim'].poll() is None:
-            if time.monotonic() > deadline:
-                raise RuntimeError(f'sim_node did not end (sim time {state["sim_time"]:.2f} s)')
-            spin(0.05)
-        if procs['sim'].poll() != 0:
-            raise RuntimeError(f'sim_node exited with {procs["sim"].poll()}:\n'
-                               f'{procs["sim"].output()[-2000:]}')
+        _wait_for_the_sim_end(procs['sim'], connect_timeout + end * 3, state, spin)
         return _sim_node_figures(log, start, end, cpu_marks, procs, rate, executor, seconds,
                                  composed)
     finally:
