@@ -164,9 +164,7 @@ def test_package_tests_run_alone(pkg):
 # list is emptied as their work is merged.
 MAX_FUNCTION_LINES = 80
 LONG_FUNCTIONS_BEING_SPLIT = {
-    ('ros2_ws/src/bb_bringup/bb_bringup/batch.py', 'periods'),
     ('ros2_ws/src/bb_sim/bb_sim/sim_node.py', '__init__'),
-    ('ros2_ws/src/bb_sim/bb_sim/sim_node.py', '_run'),
 }
 
 
