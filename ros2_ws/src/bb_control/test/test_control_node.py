@@ -321,7 +321,7 @@ def test_pending_estimate_uses_the_newest_joint_state_after_its_timeout(rig):
 
 
 def test_lqr_gain_parameter_runs_a_given_gain(rig):
-    """`ros2 param set /balance_controller lqr_gain "[...]"` runs that gain (the seed's here);
+    """`ros2 param set /balance_controller lqr_gain "[...]"` runs that gain (the report's here);
     an empty array goes back to the designed gain; a wrong one is refused, the gain kept."""
     robot = load_robot_params()
     ref = BalanceController(robot, mode='lqr')
@@ -355,7 +355,7 @@ def test_lqr_gain_parameter_runs_a_given_gain(rig):
         res = rig.set_params(lqr_gain=bad)
         assert not res[0].successful, f'lqr_gain={bad!r} accepted'
         assert reason in res[0].reason, res[0].reason
-    run(2)                                       # still the seed's gain
+    run(2)                                       # still the report's gain
     res = rig.set_params(lqr_gain=[])
     assert res[0].successful, res[0].reason
     ref.set_lqr_gain([])

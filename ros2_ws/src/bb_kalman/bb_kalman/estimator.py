@@ -1,7 +1,7 @@
 """What every tilt estimator of bb_kalman shares (no rclpy).
 
-- :class:`TiltEstimator`: the interface of a 1-axis tilt filter (the seed's Kalman filter,
-  the complementary filter) plus the seed's start-up sequence (section 3.4.5): the first
+- :class:`TiltEstimator`: the interface of a 1-axis tilt filter (the report's Kalman filter,
+  the complementary filter) plus the report's start-up sequence (section 3.4.5): the first
   ``init_samples`` samples are taken with the sensor held still; the gyro bias starts as their
   mean rate and the angle as the accelerometer pitch of their mean specific force. Nothing is
   estimated before that: :meth:`TiltEstimator.update` returns ``False`` until it is done.
@@ -21,7 +21,7 @@ from bb_kalman.accel_angle import (
     gyro_limit)
 
 DEFAULT_INIT_SAMPLES = 50
-"""Stationary samples averaged at start-up (the seed's ``zero_calculation()``: 50 samples)."""
+"""Stationary samples averaged at start-up (the report's ``zero_calculation()``: 50 samples)."""
 
 DEFAULT_INIT_MAX_RATE_STD = 0.05
 """rad/s (2.9 deg/s): a start-up whose gyro rates spread more than this was not stationary.
@@ -32,7 +32,7 @@ a wrong bias. Such a start-up is discarded and begun again.
 """
 
 DEFAULT_MAX_GAP = 0.1
-"""s (20 periods at the seed's 200 Hz): a longer stamp gap is a gap in the data. After the
+"""s (20 periods at the report's 200 Hz): a longer stamp gap is a gap in the data. After the
 start-up the filter coasts over it (one step of at most ``max_gap``: its covariance grows, the
 gyro rate is not extrapolated further); during the start-up it restarts the start-up."""
 
@@ -66,7 +66,7 @@ def check_init_samples(n) -> int:
 
 
 class StationaryStats:
-    """Statistics of the start-up samples: means and sample variances (seed eqs. 29-30)."""
+    """Statistics of the start-up samples: means and sample variances (report eqs. 29-30)."""
 
     __slots__ = ('n', 'theta_acc', 'bias', 'theta_acc_var', 'rate_var')
 
@@ -84,7 +84,7 @@ class StationaryStats:
 
 
 class TiltEstimator:
-    """Base class: a 1-axis tilt filter with the seed's stationary start-up.
+    """Base class: a 1-axis tilt filter with the report's stationary start-up.
 
     Subclasses implement :meth:`initialise` (set the state), :meth:`step` (one filter step from a
     gyro rate, an accelerometer angle and dt) and the read-outs :attr:`angle`, :attr:`bias`,

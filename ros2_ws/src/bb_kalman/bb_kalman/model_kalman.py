@@ -1,6 +1,6 @@
 """A full-state Kalman filter on the robot's linear model: what the accelerometer really measures.
 
-Pure numpy/scipy (no rclpy). The seed's filters take ``atan2(-ax, az)`` for the tilt, which is
+Pure numpy/scipy (no rclpy). The report's filters take ``atan2(-ax, az)`` for the tilt, which is
 right only when gravity is the only specific force. On a balancing robot the IMU, at height
 ``h`` above the axle, measures (body frame, exact for the planar rigid body)::
 
@@ -23,7 +23,7 @@ rule).
 
 Noise from stated figures (:class:`ModelKalmanNoise`): the gyro and accelerometer white noise
 densities of the MPU-6050 datasheet (per-sample variance ``rho^2 fs / 2`` plus the LSB's
-``q^2 / 12``), the seed's bias random walk (``Q_gyro``), the encoder's tick, and the model's
+``q^2 / 12``), the report's bias random walk (``Q_gyro``), the encoder's tick, and the model's
 uncertainty as a voltage error ``voltage_sigma`` (8-bit PWM) and a disturbance force density on
 the body (the model's one-step error measured against the simulated plant).
 
@@ -64,10 +64,10 @@ DATASHEET_ACCEL_NOISE_DENSITY = 400e-6 * STANDARD_GRAVITY
 """MPU-6050 datasheet: 400 ug/sqrt(Hz) [m/s^2/sqrt(Hz)]."""
 DATASHEET_GYRO_NOISE_DENSITY = 0.005 * DEG
 """MPU-6050 datasheet: 0.005 deg/s/sqrt(Hz) [rad/s/sqrt(Hz)]."""
-SEED_BIAS_WALK = math.sqrt(0.01) * DEG
-"""rad/s/sqrt(s): the random walk the seed's Q_gyro = 0.01 (deg/s)^2/s stands for."""
+REPORT_BIAS_WALK = math.sqrt(0.01) * DEG
+"""rad/s/sqrt(s): the random walk the report's Q_gyro = 0.01 (deg/s)^2/s stands for."""
 ENCODER_COUNTS_PER_REV = 562
-"""The seed's encoders: 562 counts per wheel revolution (rising edges of A, 47:1 gearbox)."""
+"""The report's encoders: 562 counts per wheel revolution (rising edges of A, 47:1 gearbox)."""
 PWM_VOLTAGE_SIGMA = 12.0 / 255.0 / math.sqrt(12.0)
 """V: the command's quantisation on the report's drive (8-bit PWM, 255 steps of 12 V):
 one step / sqrt(12) = 0.0136 V, the voltage error the model's input carries."""
@@ -111,7 +111,7 @@ class ModelKalmanNoise:
 
     accel_noise_density: float = DATASHEET_ACCEL_NOISE_DENSITY
     gyro_noise_density: float = DATASHEET_GYRO_NOISE_DENSITY
-    bias_walk: float = SEED_BIAS_WALK
+    bias_walk: float = REPORT_BIAS_WALK
     encoder_counts_per_rev: int = ENCODER_COUNTS_PER_REV
     voltage_sigma: float = PWM_VOLTAGE_SIGMA
     force_density: float = DISTURBANCE_FORCE_DENSITY
@@ -138,7 +138,7 @@ class ModelKalmanNoise:
     def encoder_variance(self) -> float:
         """Variance of the counted wheel angle [rad^2]: ``tick^2 / 12 + (tick / 4)^2``.
 
-        A tick's quantisation, plus the counter's hysteresis: the seed's decoding counts the
+        A tick's quantisation, plus the counter's hysteresis: the report's decoding counts the
         rising edge of A going forward and the other edge, half a tick away, going back, so the
         reading's mean moves by +-tick/4 with the direction. Both wheels turn alike while
         balancing, so their mean is no better than one wheel.

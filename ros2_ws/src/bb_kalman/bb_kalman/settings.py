@@ -21,7 +21,7 @@ from bb_kalman.estimator import (
 from bb_kalman.model_kalman import (
     DATASHEET_ACCEL_NOISE_DENSITY, DATASHEET_GYRO_NOISE_DENSITY, DEFAULT_COMMAND_TIMEOUT,
     DEFAULT_GATE, DEFAULT_MAX_REJECTIONS, DISTURBANCE_FORCE_DENSITY, ENCODER_COUNTS_PER_REV,
-    PWM_VOLTAGE_SIGMA, SEED_BIAS_WALK)
+    PWM_VOLTAGE_SIGMA, REPORT_BIAS_WALK)
 from bb_kalman.tilt_kalman import DEFAULT_P0, DEFAULT_Q_ANGLE, DEFAULT_Q_BIAS, DEFAULT_R
 
 NODE_NAME = 'tilt_estimator'
@@ -84,7 +84,7 @@ MODEL = (
     Param('gyro_noise_density', DATASHEET_GYRO_NOISE_DENSITY,
           'gyro white noise (MPU-6050 datasheet 0.005 deg/s/sqrt(Hz))', 'rad/s/sqrt(Hz)',
           range=(0.0, 1.0)),
-    Param('bias_walk', SEED_BIAS_WALK,
+    Param('bias_walk', REPORT_BIAS_WALK,
           'gyro bias random walk (the report\'s Q_gyro 0.01 (deg/s)^2/s)', 'rad/s/sqrt(s)',
           range=(0.0, 1.0)),
     Param('encoder_counts_per_rev', ENCODER_COUNTS_PER_REV,

@@ -39,17 +39,17 @@ from bb_kalman.estimator import (
 DEG2 = (math.pi / 180.0) ** 2
 """rad^2 per deg^2: the factor that converts the report's degree tuning to radians."""
 
-SEED_Q_ANGLE_DEG = 0.03   # deg^2/s   (sketch: #define Q_angle 0.03)
-SEED_Q_GYRO_DEG = 0.01    # (deg/s)^2/s (sketch: #define Q_gyro 0.01)
-SEED_R_DEG = 0.05         # deg^2     (sketch: #define R 0.05; measured 0.0527 in section 3.4.6)
-SEED_P0_CASE1_DEG = 10.0  # case 1 (Figure 8): zero state, large P0
-SEED_P0_CASE2_DEG = 0.05  # case 2 (Figure 9): good initial state, small P0
-SEED_P0_SKETCH_DEG = 5.0  # the sketch's P_00 = P_11 = 5 with a good initial state
+REPORT_Q_ANGLE_DEG = 0.03   # deg^2/s   (sketch: #define Q_angle 0.03)
+REPORT_Q_GYRO_DEG = 0.01    # (deg/s)^2/s (sketch: #define Q_gyro 0.01)
+REPORT_R_DEG = 0.05         # deg^2     (sketch: #define R 0.05; measured 0.0527 in section 3.4.6)
+REPORT_P0_CASE1_DEG = 10.0  # case 1 (Figure 8): zero state, large P0
+REPORT_P0_CASE2_DEG = 0.05  # case 2 (Figure 9): good initial state, small P0
+REPORT_P0_SKETCH_DEG = 5.0  # the sketch's P_00 = P_11 = 5 with a good initial state
 
-DEFAULT_Q_ANGLE = SEED_Q_ANGLE_DEG * DEG2   # rad^2/s
-DEFAULT_Q_BIAS = SEED_Q_GYRO_DEG * DEG2     # (rad/s)^2/s
-DEFAULT_R = SEED_R_DEG * DEG2               # rad^2
-DEFAULT_P0 = SEED_P0_SKETCH_DEG * DEG2      # rad^2 (both diagonal entries of P0)
+DEFAULT_Q_ANGLE = REPORT_Q_ANGLE_DEG * DEG2   # rad^2/s
+DEFAULT_Q_BIAS = REPORT_Q_GYRO_DEG * DEG2     # (rad/s)^2/s
+DEFAULT_R = REPORT_R_DEG * DEG2               # rad^2
+DEFAULT_P0 = REPORT_P0_SKETCH_DEG * DEG2      # rad^2 (both diagonal entries of P0)
 
 
 class TiltKalman(TiltEstimator):

@@ -11,13 +11,13 @@ import pytest
 
 from bb_kalman.estimator import DEFAULT_INIT_SAMPLES
 from bb_kalman.tilt_kalman import (
-    DEFAULT_P0, DEFAULT_Q_ANGLE, DEFAULT_Q_BIAS, DEFAULT_R, DEG2, SEED_P0_CASE1_DEG,
-    SEED_P0_CASE2_DEG, SEED_Q_ANGLE_DEG, SEED_Q_GYRO_DEG, SEED_R_DEG, TiltKalman, TiltKalmanMatrix,
+    DEFAULT_P0, DEFAULT_Q_ANGLE, DEFAULT_Q_BIAS, DEFAULT_R, DEG2, REPORT_P0_CASE1_DEG,
+    REPORT_P0_CASE2_DEG, REPORT_Q_ANGLE_DEG, REPORT_Q_GYRO_DEG, REPORT_R_DEG, TiltKalman, TiltKalmanMatrix,
     steady_state_gain)
 
 DT = 0.005                      # the report's loop: 200 Hz
 G = 9.81
-ACC_SIGMA = math.radians(math.sqrt(SEED_R_DEG))   # accelerometer-angle noise of the report's R
+ACC_SIGMA = math.radians(math.sqrt(REPORT_R_DEG))   # accelerometer-angle noise of the report's R
 GYRO_SIGMA = math.radians(0.05)                   # deg/s white gyro noise per sample
 
 
@@ -61,10 +61,10 @@ def test_default_tuning_is_the_seeds_in_radians():
 def test_unit_conversion_keeps_the_gain_and_scales_the_output():
     """Degree filter with the report's numbers vs radian filter with them times (pi/180)^2."""
     rng = np.random.default_rng(7)
-    deg = TiltKalman(SEED_Q_ANGLE_DEG, SEED_Q_GYRO_DEG, SEED_R_DEG)
+    deg = TiltKalman(REPORT_Q_ANGLE_DEG, REPORT_Q_GYRO_DEG, REPORT_R_DEG)
     rad = TiltKalman(DEFAULT_Q_ANGLE, DEFAULT_Q_BIAS, DEFAULT_R)
-    deg.initialise(3.0, 0.4, p0=SEED_P0_CASE1_DEG)
-    rad.initialise(math.radians(3.0), math.radians(0.4), p0=SEED_P0_CASE1_DEG * DEG2)
+    deg.initialise(3.0, 0.4, p0=REPORT_P0_CASE1_DEG)
+    rad.initialise(math.radians(3.0), math.radians(0.4), p0=REPORT_P0_CASE1_DEG * DEG2)
     worst_gain = worst_angle = worst_p = 0.0
     for _ in range(20_000):
         u, z, dt = rng.normal(0, 30.0), rng.normal(0, 10.0), rng.uniform(0.004, 0.006)
@@ -77,7 +77,7 @@ def test_unit_conversion_keeps_the_gain_and_scales_the_output():
     assert worst_angle < 1e-12, f'radian output != degree output * pi/180 by {worst_angle:.3g} rad'
     assert worst_p < 1e-9, f'P00 not scaled by (pi/180)^2: relative error {worst_p:.3g}'
     # and the steady-state gain is one number for both unit systems
-    k_deg, _ = steady_state_gain(DT, SEED_Q_ANGLE_DEG, SEED_Q_GYRO_DEG, SEED_R_DEG)
+    k_deg, _ = steady_state_gain(DT, REPORT_Q_ANGLE_DEG, REPORT_Q_GYRO_DEG, REPORT_R_DEG)
     k_rad, _ = steady_state_gain(DT)
     assert k_deg == pytest.approx(k_rad, abs=1e-12)
 
@@ -85,7 +85,7 @@ def test_unit_conversion_keeps_the_gain_and_scales_the_output():
 def test_steady_state_gain_at_200hz():
     (k0, k1), p = steady_state_gain(DT)
     # the filter itself, run from P0 = case 1 for 20 s, ends at the same gain
-    kf = TiltKalman(p0=SEED_P0_CASE1_DEG * DEG2)
+    kf = TiltKalman(p0=REPORT_P0_CASE1_DEG * DEG2)
     kf.initialise(0.0, 0.0)
     for _ in range(4000):
         kf.step(0.0, 0.0, DT)
@@ -106,7 +106,7 @@ def test_case1_large_p0_zero_state_converges_within_0p2s():
     """Report Figure 8: P0 = 10 (deg^2) and a zero state on a sensor tilted 10 deg."""
     tilt, bias = math.radians(10.0), math.radians(0.5)
     acc, gyro = _stationary_run(1, tilt, bias)
-    kf = TiltKalman(p0=SEED_P0_CASE1_DEG * DEG2)
+    kf = TiltKalman(p0=REPORT_P0_CASE1_DEG * DEG2)
     kf.initialise(0.0, 0.0)
     err = np.empty(acc.size)
     for k in range(acc.size):
@@ -119,7 +119,7 @@ def test_case1_large_p0_zero_state_converges_within_0p2s():
     assert math.degrees(err[0]) < 10.0, 'the first step did not move towards the accelerometer'
     # P takes far longer than the angle (report: about 2 s): P00 within 5 % of steady state
     (_, _), p_ss = steady_state_gain(DT)
-    kf2 = TiltKalman(p0=SEED_P0_CASE1_DEG * DEG2)
+    kf2 = TiltKalman(p0=REPORT_P0_CASE1_DEG * DEG2)
     kf2.initialise(0.0, 0.0)
     p00 = np.empty(acc.size)
     for k in range(acc.size):
@@ -134,7 +134,7 @@ def test_case2_small_p0_good_initial_state_starts_on_target():
     """Report Figure 9: P0 = 0.05 (deg^2), angle from the accelerometer, bias from 50 samples."""
     tilt, bias = math.radians(-7.0), math.radians(0.8)
     acc, gyro = _stationary_run(2, tilt, bias)
-    kf = TiltKalman(p0=SEED_P0_CASE2_DEG * DEG2)
+    kf = TiltKalman(p0=REPORT_P0_CASE2_DEG * DEG2)
     for k in range(DEFAULT_INIT_SAMPLES - 1):
         assert not kf.update(gyro[k], *accel_of(acc[k]), DT), f'estimate before sample {k + 1}'
     k = DEFAULT_INIT_SAMPLES - 1
@@ -235,7 +235,7 @@ def test_bias_estimate_converges_to_a_constant_gyro_bias():
     rate = math.radians(10.0) * 2 * math.pi * 0.5 * np.cos(2 * math.pi * 0.5 * t)
     gyro = rate + bias + rng.normal(0, GYRO_SIGMA, n)
     acc = theta + rng.normal(0, ACC_SIGMA, n)
-    kf = TiltKalman(p0=SEED_P0_CASE1_DEG * DEG2)
+    kf = TiltKalman(p0=REPORT_P0_CASE1_DEG * DEG2)
     kf.initialise(0.0, 0.0)
     est = np.empty(n)
     ang = np.empty(n)

@@ -135,7 +135,7 @@ def test_imu_height_is_modelled(h):
     f = ModelKalman(ROBOT.replace(imu_height=h))
     errs, _ = _closed_loop(f, 1000, h=h)
     rms = math.degrees(np.sqrt(np.mean(errs[200:] ** 2)))
-    # measured: 0.28, 0.23, 0.45 deg (the seed filter falls at 0.15 m and above on the sim)
+    # measured: 0.28, 0.23, 0.45 deg (the report's filter falls at 0.15 m and above on the sim)
     assert rms < 0.6, f'IMU at {h} m: tilt error {rms:.3f} deg RMS'
 
 

@@ -8,7 +8,7 @@ from bb_description.robot_params import load_robot_params
 
 from bb_sim.motor import GearMotor
 
-SEED_DATASHEET_STALL_TORQUE = 0.611  # N m, Pololu 47:1 datasheet figure quoted by the report
+REPORT_DATASHEET_STALL_TORQUE = 0.611  # N m, Pololu 47:1 datasheet figure quoted by the report
 
 
 def make_motor(**kw):
@@ -28,9 +28,9 @@ def test_stall_torque_and_no_load_speed_follow_from_km_ke_r():
     assert no_load == pytest.approx(expected, rel=1e-12)
     # The figures beside the report's datasheet (reported, not required to agree: the report's
     # K_m, K_e, R were estimated separately and give a lower stall torque than the datasheet).
-    ratio = stall / SEED_DATASHEET_STALL_TORQUE
+    ratio = stall / REPORT_DATASHEET_STALL_TORQUE
     msg = (f'stall torque K_m V/R = {stall:.4f} N m vs datasheet '
-           f'{SEED_DATASHEET_STALL_TORQUE} N m '
+           f'{REPORT_DATASHEET_STALL_TORQUE} N m '
            f'(ratio {ratio:.3f}); no-load speed {no_load:.2f} rad/s = '
            f'{no_load * 60 / (2 * math.pi):.1f} rpm')
     print(msg)

@@ -1,8 +1,8 @@
-"""Smoke test of scripts/seed_figures.py: a reduced-budget run into a temporary directory.
+"""Smoke test of scripts/report_figures.py: a reduced-budget run into a temporary directory.
 
 Checks that every figure is written (a PNG, small enough for the docs) and that the key figures
-it computes are sane: the IMU model reproduces the seed's measured accelerometer variance and a
-gyro drift of a few degrees in 30 s, the seed's MATLAB model reproduces the seed's LQR gain, the
+it computes are sane: the IMU model reproduces the report's measured accelerometer variance and a
+gyro drift of a few degrees in 30 s, the report's MATLAB model reproduces the report's LQR gain, the
 P0 cases behave as the filter's closed form says, and the closed-loop runs produce finite
 results. No timing assertions.
 """
@@ -14,19 +14,19 @@ import sys
 import pytest
 
 
-from bb_bringup import seed_figures
+from bb_bringup import report_figures
 
-PNGS = ('seed_fig03_gyro_drift.png', 'seed_fig05_accel_noise.png', 'seed_fig08_p0_case1.png',
-        'seed_fig09_p0_case2.png', 'seed_fig10_high_r.png', 'seed_fig11_low_r.png',
-        'seed_fig12_high_q_angle.png', 'seed_fig13_low_q_angle.png',
-        'seed_fig16_kalman_vs_complementary.png', 'seed_fig28_lqr_states.png',
-        'seed_fig29_lqr_voltage.png', 'seed_fig30_pid_backlash.png')
+PNGS = ('report_fig03_gyro_drift.png', 'report_fig05_accel_noise.png', 'report_fig08_p0_case1.png',
+        'report_fig09_p0_case2.png', 'report_fig10_high_r.png', 'report_fig11_low_r.png',
+        'report_fig12_high_q_angle.png', 'report_fig13_low_q_angle.png',
+        'report_fig16_kalman_vs_complementary.png', 'report_fig28_lqr_states.png',
+        'report_fig29_lqr_voltage.png', 'report_fig30_pid_backlash.png')
 
 
 @pytest.fixture(scope='module')
 def quick(tmp_path_factory):
-    out = tmp_path_factory.mktemp('seed_figures')
-    result = seed_figures.run(str(out), quick=True, verbose=False)
+    out = tmp_path_factory.mktemp('report_figures')
+    result = report_figures.run(str(out), quick=True, verbose=False)
     return out, result
 
 
@@ -48,7 +48,7 @@ def test_table_has_rows_for_every_figure(quick):
     figures = {r.figure for r in result['rows']}
     for fig in ('3', '5', '8', '9', '10', '11', '12', '13', '16', '28', '28-29', '30'):
         assert fig in figures, f'no row for figure {fig}: {sorted(figures)}'
-    assert result['table'].startswith('| fig. | quantity | seed report | simulation |')
+    assert result['table'].startswith('| fig. | quantity | report | simulation |')
     assert result['table'].count('\n') == len(result['rows']) + 1
 
 
@@ -76,16 +76,16 @@ def test_p0_cases(quick):
 
 def test_lqr_figures(quick):
     v = quick[1]['values']
-    assert v['k_matlab_lqr'] == pytest.approx(list(seed_figures.SEED_K), abs=1e-3), \
+    assert v['k_matlab_lqr'] == pytest.approx(list(report_figures.REPORT_K), abs=1e-3), \
         v['k_matlab_lqr']
-    seed_case = v['linear: seed K, seed MATLAB model']
-    assert seed_case['fall'] is None and seed_case['settle'] < 1.0, seed_case
-    assert seed_case['peak_v'] < 12.0, seed_case
+    report_case = v['linear: report K, report MATLAB model']
+    assert report_case['fall'] is None and report_case['settle'] < 1.0, report_case
+    assert report_case['peak_v'] < 12.0, report_case
     assert v['linear: project K, derived model']['fall'] is None, \
         v['linear: project K, derived model']
-    # the seed's gain leaves an unstable pole on the derived model: it diverges
-    assert v['linear: seed K, derived model']['fall'] is not None, \
-        v['linear: seed K, derived model']
+    # the report's gain leaves an unstable pole on the derived model: it diverges
+    assert v['linear: report K, derived model']['fall'] is not None, \
+        v['linear: report K, derived model']
     for key, m in v.items():
         if key.startswith('pybullet: '):
             assert m['fall'] is not None or math.isfinite(m['peak_v']), (key, m)
@@ -104,6 +104,6 @@ def test_rig_and_closed_loop_results_are_finite(quick):
 
 def test_main_rejects_an_unknown_figure(capsys):
     with pytest.raises(SystemExit) as exc:
-        seed_figures.main(['--figures', '99'])
+        report_figures.main(['--figures', '99'])
     assert exc.value.code == 2
     assert 'invalid choice' in capsys.readouterr().err

@@ -1,29 +1,29 @@
 #!/usr/bin/env python3
-"""Regenerate the seed report's figures from simulated runs, beside the numbers it reports.
+"""Regenerate the report's figures from simulated runs, beside the numbers it reports.
 
-    scripts/seed_figures.py                    # all figures into docs/figures/, table on stdout
-    scripts/seed_figures.py --quick -o /tmp/f  # reduced budget (what the smoke test runs)
+    scripts/report_figures.py                    # all figures into docs/figures/, table on stdout
+    scripts/report_figures.py --quick -o /tmp/f  # reduced budget (what the smoke test runs)
 
 Every figure comes from the project's own cores with fixed seeds (nothing is read from the
-seed report at run time; its reported numbers are the ``SEED_*`` constants below):
+report at run time; its reported numbers are the ``REPORT_*`` constants below):
 
 - Figure 3, gyro drift at rest: the PyBullet plant held still, its ideal IMU signals through the
-  MPU-6050 model, the gyro rate integrated as the seed's eq. 5 (no bias removed), and with the
+  MPU-6050 model, the gyro rate integrated as the report's eq. 5 (no bias removed), and with the
   bias of the 50 start-up samples removed;
 - Figure 5, accelerometer angle noise at rest: ``atan2(-ax, az)`` of the same held run; its
-  variance over 900 samples (eq. 29) against the seed's R = 0.0527 deg^2, and over many seeds;
+  variance over 900 samples (eq. 29) against the report's R = 0.0527 deg^2, and over many seeds;
 - Figures 8 and 9, the two P0 cases of the Kalman filter on a sensor held tilted;
 - Figures 10-13, high/low R and high/low Q_angle on a square wave of the sim's rig mode
   (``bb_bringup.batch`` with ``rig``), the raw IMU samples replayed through each tuning; a second
-  rig run has the gyro at the +-250 deg/s the seed's register write actually selected;
+  rig run has the gyro at the +-250 deg/s the report's register write actually selected;
 - Figure 16, Kalman vs complementary filter on the same rig samples;
 - Figures 28 and 29, the LQR states and voltage from 0.15 rad: on the linear models
-  (``bb_description.linear_model``) with the seed's gain and with the project's, and in the PyBullet
+  (``bb_description.linear_model``) with the report's gain and with the project's, and in the PyBullet
   simulation on the batch path (the graph's cores in lockstep);
 - Figure 30, PID (and LQR) with a motor dead zone and gear backlash, in the PyBullet simulation.
 
-The script prints one table (figure, quantity, seed report, simulation) that
-``docs/seed_figures.md`` quotes. Matplotlib runs with the Agg backend.
+The script prints one table (figure, quantity, report, simulation) that
+``docs/report_figures.md`` quotes. Matplotlib runs with the Agg backend.
 """
 
 from __future__ import annotations
@@ -40,27 +40,27 @@ import numpy as np
 DEFAULT_OUTPUT_DIR = os.path.join('docs', 'figures')   # relative to the working directory
 DEFAULT_SEED = 0
 DPI = 100
-SENSOR_RATE = 200.0           # Hz: the seed's loop (5 ms)
+SENSOR_RATE = 200.0           # Hz: the report's loop (5 ms)
 DEG = math.pi / 180.0
 
-# --- what the seed report says (its numbers, typed in here; nothing is read at run time) ----
-SEED_R_DEG2 = 0.0527          # section 3.4.6: variance of the resting accelerometer angle
-SEED_R_SAMPLES = 900          # ... from 900 samples
-SEED_P0_CASE1 = 10.0          # deg^2 (Figure 8): zero state on a tilted sensor
-SEED_P0_CASE2 = 0.05          # deg^2 (Figure 9): good initial state
-SEED_CASE1_CONVERGENCE = 0.2  # s: "takes about 0.2 seconds to converge"
-SEED_CASE1_P_SETTLE = 2.0     # s: "the elements in P take about 2 seconds to stabilise"
-SEED_K = (1.0000, 0.1129, -37.7177, -1.4959)   # eq. 59, V per (m, m/s, rad, rad/s)
-SEED_INITIAL_TILT = 0.15      # rad, the Simulink case of Figures 28-29
-SEED_PID_AMPLITUDE_DEG = 4.0  # Figure 30: oscillation of about +-4 deg (USB cable attached)
+# --- what the report says (its numbers, typed in here; nothing is read at run time) ----
+REPORT_R_DEG2 = 0.0527          # section 3.4.6: variance of the resting accelerometer angle
+REPORT_R_SAMPLES = 900          # ... from 900 samples
+REPORT_P0_CASE1 = 10.0          # deg^2 (Figure 8): zero state on a tilted sensor
+REPORT_P0_CASE2 = 0.05          # deg^2 (Figure 9): good initial state
+REPORT_CASE1_CONVERGENCE = 0.2  # s: "takes about 0.2 seconds to converge"
+REPORT_CASE1_P_SETTLE = 2.0     # s: "the elements in P take about 2 seconds to stabilise"
+REPORT_K = (1.0000, 0.1129, -37.7177, -1.4959)   # eq. 59, V per (m, m/s, rad, rad/s)
+REPORT_INITIAL_TILT = 0.15      # rad, the Simulink case of Figures 28-29
+REPORT_PID_AMPLITUDE_DEG = 4.0  # Figure 30: oscillation of about +-4 deg (USB cable attached)
 
-# --- choices of this script (stated in docs/seed_figures.md) ---------------------------------
-P0_TILT = 10.0 * DEG          # rad: the tilted sensor of the P0 cases (the seed gives none)
+# --- choices of this script (stated in docs/report_figures.md) ---------------------------------
+P0_TILT = 10.0 * DEG          # rad: the tilted sensor of the P0 cases (the report gives none)
 RIG_AMPLITUDE = 30.0 * DEG    # rad: rig square wave, +-30 deg ...
 RIG_PERIOD = 2.0              # s: ... every 2 s (edges take 0.1 s, up to 305 deg/s)
-SEED_GYRO_RANGE_DPS = 250     # what GYRO_CONFIG = 0x02 selects (docs/sensors.md)
+REPORT_GYRO_RANGE_DPS = 250     # what GYRO_CONFIG = 0x02 selects (docs/sensors.md)
 TUNING_FACTOR = 100.0         # "high" = 100 x the sketch's value, "low" = 1/100
-# Dead zone: the seed's motor-characterisation sketch (Appendix 3) adds an offset of 10 PWM
+# Dead zone: the report's motor-characterisation sketch (Appendix 3) adds an offset of 10 PWM
 # counts of 255 to every command to get the wheel turning: 10/255 = 0.039 duty (0.47 V).
 DEAD_ZONE = 10.0 / 255.0
 # Backlash of a worn spur gearbox at the wheel: 3 deg (total play), and a badly worn 6 deg.
@@ -227,7 +227,7 @@ def figures_rest(plt, plant, budget: Budget, seed: int, output_dir: str, files, 
     ax.set_title('Fig. 3 (sim): integrated gyro of the MPU-6050 model at rest')
     ax.grid(True, alpha=0.3)
     ax.legend(loc='upper left', fontsize=8)
-    _save(fig, output_dir, 'seed_fig03_gyro_drift.png', files)
+    _save(fig, output_dir, 'report_fig03_gyro_drift.png', files)
     rows.append(Row('3', f'gyro angle at rest after 30 s (eq. 5, seed {seed})',
                     'climbs steadily (no number given)', f'{drift30:.2f} deg'))
     rows.append(Row('3', f'same, {len(many)} seeds: mean +- std',
@@ -238,11 +238,11 @@ def figures_rest(plt, plant, budget: Budget, seed: int, output_dir: str, files, 
                     '-', f'{values["drift30_corr_rms_deg"]:.2f} deg'))
 
     # Figure 5: the accelerometer angle of the same held run
-    pitch = np.degrees(_pitch(accel[:SEED_R_SAMPLES]))
+    pitch = np.degrees(_pitch(accel[:REPORT_R_SAMPLES]))
     var = float(np.var(pitch, ddof=1))                    # eq. 29-30
     variances = [var]
     for s in range(seed + 1, seed + budget.noise_seeds):
-        _, a = _mpu_at_rest(ideal, SEED_R_SAMPLES, s)
+        _, a = _mpu_at_rest(ideal, REPORT_R_SAMPLES, s)
         variances.append(float(np.var(np.degrees(_pitch(a)), ddof=1)))
     variances = np.array(variances)
     values.update(accel_var_deg2=var, accel_var_mean_deg2=float(np.mean(variances)),
@@ -250,7 +250,7 @@ def figures_rest(plt, plant, budget: Budget, seed: int, output_dir: str, files, 
                   accel_var_max_deg2=float(np.max(variances)))
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(8.0, 3.4),
                                    gridspec_kw=dict(width_ratios=(2.2, 1)))
-    tt = t[:SEED_R_SAMPLES]
+    tt = t[:REPORT_R_SAMPLES]
     ax1.plot(tt, pitch, lw=0.7)
     ax1.set_xlabel('time [s]')
     ax1.set_ylabel('atan2(-ax, az) [deg]')
@@ -258,15 +258,15 @@ def figures_rest(plt, plant, budget: Budget, seed: int, output_dir: str, files, 
     ax1.grid(True, alpha=0.3)
     ax2.hist(pitch - np.mean(pitch), bins=30, density=True, alpha=0.6, label='simulated')
     xs = np.linspace(-1.0, 1.0, 200)
-    sd = math.sqrt(SEED_R_DEG2)
+    sd = math.sqrt(REPORT_R_DEG2)
     ax2.plot(xs, np.exp(-0.5 * (xs / sd) ** 2) / (sd * math.sqrt(2 * math.pi)), 'k-',
              label='N(0, 0.0527 deg$^2$)')
     ax2.set_xlabel('deviation [deg]')
     ax2.set_title(f'variance {var:.4f} deg$^2$', fontsize=9)
     ax2.legend(fontsize=7)
-    _save(fig, output_dir, 'seed_fig05_accel_noise.png', files)
+    _save(fig, output_dir, 'report_fig05_accel_noise.png', files)
     rows.append(Row('5', f'variance of the resting accelerometer angle, 900 samples (seed {seed})',
-                    f'{SEED_R_DEG2} deg^2', f'{var:.4f} deg^2'))
+                    f'{REPORT_R_DEG2} deg^2', f'{var:.4f} deg^2'))
     rows.append(Row('5', f'same, {len(variances)} seeds: mean (min to max)', '-',
                     f'{np.mean(variances):.4f} ({np.min(variances):.4f} to '
                     f'{np.max(variances):.4f}) deg^2'))
@@ -317,14 +317,14 @@ def _plot_p0_case(plt, case: str, t, theta_acc, result, output_dir: str, name: s
     if case == '1':       # the initial state, before the first sample
         tp = np.concatenate([[0.0], t])
         ep = np.concatenate([[0.0], est])
-        p00p = np.concatenate([[SEED_P0_CASE1 * DEG2], p00])
-        p11p = np.concatenate([[SEED_P0_CASE1 * DEG2], p11])
+        p00p = np.concatenate([[REPORT_P0_CASE1 * DEG2], p00])
+        p11p = np.concatenate([[REPORT_P0_CASE1 * DEG2], p11])
         p01p = np.concatenate([[np.nan], p01])
     ax1.plot(t, np.degrees(theta_acc), '.', ms=2, color='0.6', label='accelerometer angle')
     ax1.plot(tp, np.degrees(ep), 'C0-', label='Kalman filter')
     ax1.axhline(true_deg, color='k', lw=0.8, ls='--', label='true tilt')
     ax1.set_ylabel('angle [deg]')
-    p0 = SEED_P0_CASE1 if case == '1' else SEED_P0_CASE2
+    p0 = REPORT_P0_CASE1 if case == '1' else REPORT_P0_CASE2
     how = 'state [0, 0]' if case == '1' else 'state from 50 still samples'
     ax1.set_title(f'Fig. {8 if case == "1" else 9} (sim): case {case}, '
                   f'P0 = {p0:g} I deg$^2$, {how}')
@@ -348,7 +348,7 @@ def figures_p0(plt, plant, budget: Budget, seed: int, output_dir: str, files, va
     dt = 1.0 / SENSOR_RATE
     true_deg = math.degrees(P0_TILT)
     results = {case: _p0_case(case, p0 * DEG2, gyro, accel, theta_acc, dt)
-               for case, p0 in (('1', SEED_P0_CASE1), ('2', SEED_P0_CASE2))}
+               for case, p0 in (('1', REPORT_P0_CASE1), ('2', REPORT_P0_CASE2))}
     est1, p00_1, p11_1, _ = results['1']
     err1 = np.degrees(est1) - true_deg
     conv1 = _settle_time(t, err1, 0.05 * true_deg)        # from the initial state at t = 0
@@ -363,14 +363,14 @@ def figures_p0(plt, plant, budget: Budget, seed: int, output_dir: str, files, va
     values.update(case1_convergence_s=conv1, case1_p_settle_s=settle_p,
                   case2_max_err_deg=float(np.max(np.abs(err2))),
                   case2_first_err_deg=float(err2[0]))
-    for case, name in (('1', 'seed_fig08_p0_case1.png'), ('2', 'seed_fig09_p0_case2.png')):
+    for case, name in (('1', 'report_fig08_p0_case1.png'), ('2', 'report_fig09_p0_case2.png')):
         _plot_p0_case(plt, case, t, theta_acc, results[case], output_dir, name, files)
     rows.append(Row('8', f'case 1 (P0 = 10 I, state 0, sensor at {true_deg:.0f} deg): time to '
-                    'reach and stay within 5 % of the tilt', f'about {SEED_CASE1_CONVERGENCE} s',
+                    'reach and stay within 5 % of the tilt', f'about {REPORT_CASE1_CONVERGENCE} s',
                     _fmt_time(conv1)))
     rows.append(Row('8', 'case 1: error after the first sample', '-', f'{first_err:+.2f} deg'))
     rows.append(Row('8', 'case 1: P00 and P11 within 5 % of their final values',
-                    f'about {SEED_CASE1_P_SETTLE} s', _fmt_time(settle_p, 2)))
+                    f'about {REPORT_CASE1_P_SETTLE} s', _fmt_time(settle_p, 2)))
     rows.append(Row('9', 'case 2 (P0 = 0.05 I, state from the start-up): first estimate error '
                     f'(at {first2:.3f} s)', 'starts on the accelerometer angle',
                     f'{err2[0]:+.3f} deg'))
@@ -477,7 +477,7 @@ def _plot_rig_tuning(plt, number: str, name: str, labels: dict, t, shown, runs: 
         ax.set_ylim(-45, 45)
         ax.grid(True, alpha=0.3)
         what = ('gyro +-1000 deg/s (project default)' if gyro_case == '1000' else
-                'gyro +-250 deg/s (the seed\'s register value), clipped readings used')
+                'gyro +-250 deg/s (the report\'s register value), clipped readings used')
         ax.set_title(what, fontsize=9)
     handles, names = axes[0].get_legend_handles_labels()
     fig.legend(handles, names, loc='lower center', ncol=4, fontsize=7)
@@ -517,7 +517,7 @@ def _figure_16(plt, res, release: float, t, shown, kf, m_kf, output_dir: str, fi
     ax2.set_ylim(-3, 3)
     ax2.legend(fontsize=7)
     ax2.grid(True, alpha=0.3)
-    _save(fig, output_dir, 'seed_fig16_kalman_vs_complementary.png', files)
+    _save(fig, output_dir, 'report_fig16_kalman_vs_complementary.png', files)
     rows.append(Row('16', 'Kalman (sketch tuning): ' + METRIC_NAMES, 'KF and CF very similar',
                     _fmt_rig(m_kf)))
     rows.append(Row('16', 'complementary (tau = 0.0844 s): ' + METRIC_NAMES, '-',
@@ -528,10 +528,10 @@ def _figure_16(plt, res, release: float, t, shown, kf, m_kf, output_dir: str, fi
 
 def figures_rig(plt, budget: Budget, seed: int, output_dir: str, files, values) -> list:
     from bb_kalman.tilt_kalman import (
-        DEFAULT_Q_ANGLE, DEFAULT_R, SEED_Q_ANGLE_DEG, SEED_R_DEG, TiltKalman)
+        DEFAULT_Q_ANGLE, DEFAULT_R, REPORT_Q_ANGLE_DEG, REPORT_R_DEG, TiltKalman)
     rows = []
     res, release = _rig_run(budget, seed)
-    res250, _ = _rig_run(budget, seed, imu=dict(gyro_range_dps=SEED_GYRO_RANGE_DPS))
+    res250, _ = _rig_run(budget, seed, imu=dict(gyro_range_dps=REPORT_GYRO_RANGE_DPS))
     f = TUNING_FACTOR
     tunings = {
         'sketch': {},
@@ -541,10 +541,10 @@ def figures_rig(plt, budget: Budget, seed: int, output_dir: str, files, values) 
         'low Q_angle': dict(q_angle=DEFAULT_Q_ANGLE / f),
     }
     labels = {
-        'sketch': f'sketch tuning (R {SEED_R_DEG}, Q_angle {SEED_Q_ANGLE_DEG})',
-        'high R': f'R = {SEED_R_DEG * f:g} deg$^2$', 'low R': f'R = {SEED_R_DEG / f:g} deg$^2$',
-        'high Q_angle': f'Q_angle = {SEED_Q_ANGLE_DEG * f:g} deg$^2$/s',
-        'low Q_angle': f'Q_angle = {SEED_Q_ANGLE_DEG / f:g} deg$^2$/s',
+        'sketch': f'sketch tuning (R {REPORT_R_DEG}, Q_angle {REPORT_Q_ANGLE_DEG})',
+        'high R': f'R = {REPORT_R_DEG * f:g} deg$^2$', 'low R': f'R = {REPORT_R_DEG / f:g} deg$^2$',
+        'high Q_angle': f'Q_angle = {REPORT_Q_ANGLE_DEG * f:g} deg$^2$/s',
+        'low Q_angle': f'Q_angle = {REPORT_Q_ANGLE_DEG / f:g} deg$^2$/s',
     }
     data = {}
     metrics = {}
@@ -559,9 +559,9 @@ def figures_rig(plt, budget: Budget, seed: int, output_dir: str, files, values) 
     values['rig'] = {f'{g}/{n}': m for (g, n), m in metrics.items()}
     t = res.t - release
     shown = t >= -0.05
-    figs = (('10', 'high R', 'seed_fig10_high_r.png'), ('11', 'low R', 'seed_fig11_low_r.png'),
-            ('12', 'high Q_angle', 'seed_fig12_high_q_angle.png'),
-            ('13', 'low Q_angle', 'seed_fig13_low_q_angle.png'))
+    figs = (('10', 'high R', 'report_fig10_high_r.png'), ('11', 'low R', 'report_fig11_low_r.png'),
+            ('12', 'high Q_angle', 'report_fig12_high_q_angle.png'),
+            ('13', 'low Q_angle', 'report_fig13_low_q_angle.png'))
     for number, name, png in figs:
         _plot_rig_tuning(plt, number, name, labels, t, shown, {'1000': res, '250': res250},
                          data, output_dir, png, files)
@@ -628,14 +628,14 @@ def _loop_metrics(t, theta, u, x, t0: float = 0.0) -> dict:
                 fall=float(t[m][fell[0]] - t0) if len(fell) else None)
 
 
-def _lqr_closed_loop(cfg, robot, seed_k, release: float) -> dict:
+def _lqr_closed_loop(cfg, robot, report_k, release: float) -> dict:
     """The PyBullet (batch) runs of Figures 28-29: {label: (t, states, voltage, result, K)},
     ``t`` from the release, states [x, x_dot, theta, theta_dot]."""
     sim = {}
     (sketch_label, _), (high_r_label, high_r) = _estimators()
     for name, gain, est in (('project LQR, ' + sketch_label, None, {}),
                             ('project LQR, ' + high_r_label, None, high_r),
-                            ('seed K, ' + high_r_label, seed_k, high_r)):
+                            ('report K, ' + high_r_label, report_k, high_r)):
         res, k_used = _batch_balance(dataclasses.replace(cfg, estimator_params=dict(est)), gain)
         t = res.t - release
         xd = np.gradient(res.x, res.t)
@@ -682,7 +682,7 @@ def _plot_lqr(plt, lin: dict, sim: dict, styles: dict, output_dir: str, files) -
     axes[0].legend(fontsize=6.5, loc='upper right')
     axes[-1].set_xlabel('time since release [s]')
     fig.suptitle('Fig. 28 (sim): states from theta = 0.15 rad', fontsize=11)
-    _save(fig, output_dir, 'seed_fig28_lqr_states.png', files)
+    _save(fig, output_dir, 'report_fig28_lqr_states.png', files)
     # Figure 29: voltage
     fig, ax = plt.subplots(figsize=(7.5, 3.8))
     for name, (t, xs, u) in lin.items():
@@ -700,26 +700,26 @@ def _plot_lqr(plt, lin: dict, sim: dict, styles: dict, output_dir: str, files) -
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=6.5, loc='upper right')
     ax.set_title('Fig. 29 (sim): input voltage (PyBullet: duty x 12 V, clamped)')
-    _save(fig, output_dir, 'seed_fig29_lqr_voltage.png', files)
+    _save(fig, output_dir, 'report_fig29_lqr_voltage.png', files)
 
 
 def _lqr_rows(lin: dict, sim: dict, chatter: dict, k_matlab, k_derived, cl_seed_on_derived,
               dur: float, high_r_label: str, values: dict) -> list:
     """The table rows of Figures 28-29 (and their figures into ``values``)."""
     rows = []
-    rows.append(Row('28', 'LQR gain (Q = I, R = 1) of the seed\'s MATLAB script, as written',
+    rows.append(Row('28', 'LQR gain (Q = I, R = 1) of the report\'s MATLAB script, as written',
                     '[1.0000 0.1129 -37.7177 -1.4959]',
                     '[' + ' '.join(f'{k:.4f}' for k in k_matlab) + ']'))
     rows.append(Row('28', 'LQR gain of the derived model (continuous)', '-',
                     '[' + ' '.join(f'{k:.4f}' for k in k_derived) + ']'))
-    rows.append(Row('28', 'closed-loop poles of the seed K on the derived model', '-',
+    rows.append(Row('28', 'closed-loop poles of the report K on the derived model', '-',
                     ', '.join(f'{p.real:.2f}' + (f'{p.imag:+.2f}j' if abs(p.imag) > 1e-9 else '')
                               for p in sorted(cl_seed_on_derived, key=lambda p: p.real))))
     for name, (t, xs, u) in lin.items():
         m = _loop_metrics(t, xs[:, 2], u, xs[:, 0])
         values['linear: ' + name] = m
         seed_says = ('back to upright within a fraction of a second, abs(V) < 12 V'
-                     if name.startswith('seed K, seed') else '-')
+                     if name.startswith('report K, report') else '-')
         rows.append(Row('28-29', f'linear, {name}: theta within 1 deg / peak abs(V) / x at '
                         f'{dur:g} s', seed_says,
                         f'{_fmt_time(m["settle"])} / {m["peak_v"]:.1f} V / {m["final_x"]:+.3f} m'
@@ -751,36 +751,36 @@ def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) 
     from bb_description import linear_model as model_mod
     from bb_bringup.batch import BatchConfig
     robot = _robot()
-    x0 = np.array([0.0, 0.0, SEED_INITIAL_TILT, 0.0])
+    x0 = np.array([0.0, 0.0, REPORT_INITIAL_TILT, 0.0])
     derived = model_mod.linearized_model(robot)
     matlab = model_mod.report_matlab_model(robot)
     k_matlab = lqr_mod.design_continuous(matlab).K.reshape(4)
     k_derived = lqr_mod.design_continuous(derived).K.reshape(4)
-    seed_k = np.array(SEED_K)
+    report_k = np.array(REPORT_K)
     dur = budget.lqr_duration
     lin = {
-        'seed K, seed MATLAB model': _linear_response(matlab.A, matlab.B, seed_k, x0, dur),
+        'report K, report MATLAB model': _linear_response(matlab.A, matlab.B, report_k, x0, dur),
         'project K, derived model': _linear_response(derived.A, derived.B, k_derived, x0, dur),
-        'seed K, derived model': _linear_response(derived.A, derived.B, seed_k, x0, dur),
+        'report K, derived model': _linear_response(derived.A, derived.B, report_k, x0, dur),
     }
-    cl_seed_on_derived = np.linalg.eigvals(derived.A - derived.B @ seed_k.reshape(1, 4))
+    cl_seed_on_derived = np.linalg.eigvals(derived.A - derived.B @ report_k.reshape(1, 4))
     release = 0.3
-    cfg = BatchConfig(duration=release + dur, initial_tilt=SEED_INITIAL_TILT,
+    cfg = BatchConfig(duration=release + dur, initial_tilt=REPORT_INITIAL_TILT,
                       release_time=release, seed=seed, imu_seed=seed, controller='lqr',
                       stop_when_fallen=True)
     (sketch_label, _), (high_r_label, high_r) = _estimators()
-    sim = _lqr_closed_loop(cfg, robot, seed_k, release)
+    sim = _lqr_closed_loop(cfg, robot, report_k, release)
     # where the PyBullet voltage chatter comes from: the same run with other encoders
     chatter = _chatter_by_encoder(cfg, robot, high_r, release)
     values['chatter_by_encoder'] = chatter
     values['k_matlab_lqr'] = k_matlab.tolist()
     values['k_derived_lqr'] = k_derived.tolist()
     values['k_discrete'] = sim['project LQR, ' + sketch_label][4].tolist()
-    styles = {'seed K, seed MATLAB model': ('C1', '-'), 'project K, derived model': ('C0', '-'),
-              'seed K, derived model': ('C3', ':'),
+    styles = {'report K, report MATLAB model': ('C1', '-'), 'project K, derived model': ('C0', '-'),
+              'report K, derived model': ('C3', ':'),
               'project LQR, ' + sketch_label: ('C2', '--'),
               'project LQR, ' + high_r_label: ('C2', '-'),
-              'seed K, ' + high_r_label: ('C4', '--')}
+              'report K, ' + high_r_label: ('C4', '--')}
     _plot_lqr(plt, lin, sim, styles, output_dir, files)
     return _lqr_rows(lin, sim, chatter, k_matlab, k_derived, cl_seed_on_derived, dur,
                      high_r_label, values)
@@ -792,9 +792,9 @@ def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) 
 
 def _estimators():
     """(label, estimator_params) of the two Kalman tunings of the closed-loop figures."""
-    from bb_kalman.tilt_kalman import DEFAULT_R, SEED_R_DEG
-    return (('Kalman, sketch tuning (R = %g deg^2)' % SEED_R_DEG, {}),
-            ('Kalman, R = %g deg^2' % (SEED_R_DEG * TUNING_FACTOR),
+    from bb_kalman.tilt_kalman import DEFAULT_R, REPORT_R_DEG
+    return (('Kalman, sketch tuning (R = %g deg^2)' % REPORT_R_DEG, {}),
+            ('Kalman, R = %g deg^2' % (REPORT_R_DEG * TUNING_FACTOR),
              dict(r=DEFAULT_R * TUNING_FACTOR)))
 
 
@@ -874,7 +874,7 @@ def figures_pid(plt, budget: Budget, seed: int, output_dir: str, files, values) 
     axes[2].set_xlabel('time since release [s]')
     fig.suptitle('Fig. 30 (sim): dead zone and gear backlash, released at '
                  f'{math.degrees(PID_INITIAL_TILT):.1f} deg (dashed: +-4 deg)', fontsize=11)
-    _save(fig, output_dir, 'seed_fig30_pid_backlash.png', files)
+    _save(fig, output_dir, 'report_fig30_pid_backlash.png', files)
     return rows
 
 
@@ -883,7 +883,7 @@ def figures_pid(plt, budget: Budget, seed: int, output_dir: str, files, values) 
 
 def format_table(rows) -> str:
     """The rows as a markdown table."""
-    lines = ['| fig. | quantity | seed report | simulation |', '|---|---|---|---|']
+    lines = ['| fig. | quantity | report | simulation |', '|---|---|---|---|']
     for r in rows:
         cells = (str(c).replace('|', '\\|') for c in (r.figure, r.quantity, r.seed, r.sim))
         lines.append('| ' + ' | '.join(cells) + ' |')
