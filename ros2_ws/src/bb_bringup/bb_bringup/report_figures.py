@@ -567,7 +567,7 @@ def figures_rig(plt, budget: Budget, seed: int, output_dir: str, files, values) 
                          data, output_dir, png, files)
     for number, name in (('10-13', 'sketch'), ('10', 'high R'), ('11', 'low R'),
                          ('12', 'high Q_angle'), ('13', 'low Q_angle')):
-        seed_says = {
+        report_says = {
             'sketch': 'converges fast, noise filtered (Fig. 15)',
             'high R': 'slow, smooth curves, smaller amplitude than the motion',
             'low R': 'close to the accelerometer, noisier',
@@ -577,7 +577,7 @@ def figures_rig(plt, budget: Budget, seed: int, output_dir: str, files, values) 
         m1 = metrics[('1000', name)]
         m2 = metrics[('250', name)]
         rows.append(Row(number, f'{labels[name].replace("$^2$", "^2")}: ' + METRIC_NAMES,
-                        seed_says, f'+-1000: {_fmt_rig(m1)}; +-250: {_fmt_rig(m2)}'))
+                        report_says, f'+-1000: {_fmt_rig(m1)}; +-250: {_fmt_rig(m2)}'))
     rows.append(Row('10-13', 'accelerometer angle alone: ' + METRIC_NAMES, '-', _fmt_rig(acc_m)))
     d, n = values['rig_dropped_1000']
     rows.append(Row('10-13', 'rig samples dropped as saturated (accelerometer at +-2 g in the '
@@ -703,7 +703,7 @@ def _plot_lqr(plt, lin: dict, sim: dict, styles: dict, output_dir: str, files) -
     _save(fig, output_dir, 'report_fig29_lqr_voltage.png', files)
 
 
-def _lqr_rows(lin: dict, sim: dict, chatter: dict, k_matlab, k_derived, cl_seed_on_derived,
+def _lqr_rows(lin: dict, sim: dict, chatter: dict, k_matlab, k_derived, cl_report_on_derived,
               dur: float, high_r_label: str, values: dict) -> list:
     """The table rows of Figures 28-29 (and their figures into ``values``)."""
     rows = []
@@ -714,14 +714,14 @@ def _lqr_rows(lin: dict, sim: dict, chatter: dict, k_matlab, k_derived, cl_seed_
                     '[' + ' '.join(f'{k:.4f}' for k in k_derived) + ']'))
     rows.append(Row('28', 'closed-loop poles of the report K on the derived model', '-',
                     ', '.join(f'{p.real:.2f}' + (f'{p.imag:+.2f}j' if abs(p.imag) > 1e-9 else '')
-                              for p in sorted(cl_seed_on_derived, key=lambda p: p.real))))
+                              for p in sorted(cl_report_on_derived, key=lambda p: p.real))))
     for name, (t, xs, u) in lin.items():
         m = _loop_metrics(t, xs[:, 2], u, xs[:, 0])
         values['linear: ' + name] = m
-        seed_says = ('back to upright within a fraction of a second, abs(V) < 12 V'
+        report_says = ('back to upright within a fraction of a second, abs(V) < 12 V'
                      if name.startswith('report K, report') else '-')
         rows.append(Row('28-29', f'linear, {name}: theta within 1 deg / peak abs(V) / x at '
-                        f'{dur:g} s', seed_says,
+                        f'{dur:g} s', report_says,
                         f'{_fmt_time(m["settle"])} / {m["peak_v"]:.1f} V / {m["final_x"]:+.3f} m'
                         if m['fall'] is None else
                         f'diverges (abs(theta) > 0.785 rad at {m["fall"]:.2f} s)'))
@@ -763,7 +763,7 @@ def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) 
         'project K, derived model': _linear_response(derived.A, derived.B, k_derived, x0, dur),
         'report K, derived model': _linear_response(derived.A, derived.B, report_k, x0, dur),
     }
-    cl_seed_on_derived = np.linalg.eigvals(derived.A - derived.B @ report_k.reshape(1, 4))
+    cl_report_on_derived = np.linalg.eigvals(derived.A - derived.B @ report_k.reshape(1, 4))
     release = 0.3
     cfg = BatchConfig(duration=release + dur, initial_tilt=REPORT_INITIAL_TILT,
                       release_time=release, seed=seed, imu_seed=seed, controller='lqr',
@@ -782,7 +782,7 @@ def figures_lqr(plt, budget: Budget, seed: int, output_dir: str, files, values) 
               'project LQR, ' + high_r_label: ('C2', '-'),
               'report K, ' + high_r_label: ('C4', '--')}
     _plot_lqr(plt, lin, sim, styles, output_dir, files)
-    return _lqr_rows(lin, sim, chatter, k_matlab, k_derived, cl_seed_on_derived, dur,
+    return _lqr_rows(lin, sim, chatter, k_matlab, k_derived, cl_report_on_derived, dur,
                      high_r_label, values)
 
 
@@ -846,9 +846,9 @@ def figures_pid(plt, budget: Budget, seed: int, output_dir: str, files, values) 
             ax.plot(t[t >= 0], th[t >= 0], lw=0.9, label=name)
             if why is None and ctrl == 'pid' and dz > 0 and bl == BACKLASH:
                 why = (name, est_label, t, res)
-            seed_says = ('+-4 deg with the USB cable, falls without it'
+            report_says = ('+-4 deg with the USB cable, falls without it'
                          if (dz > 0 and bl > 0 and ctrl == 'pid') else '-')
-            rows.append(Row('30', f'{name}; {est_label}', seed_says, outcome))
+            rows.append(Row('30', f'{name}; {est_label}', report_says, outcome))
         ax.set_title(est_label.replace('^2', '$^2$'), fontsize=9)
         ax.axhline(4, color='k', lw=0.5, ls='--')
         ax.axhline(-4, color='k', lw=0.5, ls='--')

@@ -7,7 +7,7 @@ from bb_control.controller import BalanceController, gain_problem
 REPORT_K = [1.0, 0.1129, -37.7177, -1.4959]
 
 
-def test_the_designed_gain_is_safe_the_seed_and_a_huge_one_are_not():
+def test_the_designed_gain_is_safe_the_report_gain_and_a_huge_one_are_not():
     robot = load_robot_params()
     ctrl = BalanceController(robot, mode='lqr')
     assert gain_problem(robot, ctrl.K) is None and ctrl.lqr_gain_stable()

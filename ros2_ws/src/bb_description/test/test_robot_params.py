@@ -7,7 +7,7 @@ import pytest
 from bb_description.robot_params import RobotParams, load_robot_params
 
 
-def test_defaults_are_the_seed_table_4():
+def test_defaults_are_the_report_table_4():
     p = load_robot_params()
     assert (p.body_mass, p.wheel_mass, p.body_inertia, p.wheel_radius, p.wheel_inertia,
             p.com_height, p.motor_ke, p.motor_km, p.motor_resistance, p.motor_friction,

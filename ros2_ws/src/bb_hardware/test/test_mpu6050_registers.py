@@ -60,7 +60,7 @@ def test_intended_configuration_writes():
         ChipConfig(profile='nonsense')
 
 
-def test_seed_sketch_profile_writes_the_sketch_bytes_and_reads_with_its_slip():
+def test_report_sketch_profile_writes_the_sketch_bytes_and_reads_with_its_slip():
     cfg = ChipConfig(profile='report_sketch')
     writes = [(w.address, w.register, w.value) for w in cfg.writes()]
     assert writes == [(0x68, SMPLRT_DIV, 0x00), (0x1A, 0x00, 0x00), (0x68, PWR_MGMT_1, 0x00),

@@ -108,7 +108,7 @@ def test_full_quadrature_count_is_floor_of_the_angle_in_ticks():
         assert np.allclose(pos / tick, expected), f'u={u}: {pos / tick} vs {expected}'
 
 
-def test_seed_decoder_exact_ticks_forward_backward_and_dither():
+def test_report_decoder_exact_ticks_forward_backward_and_dither():
     tick = 2 * math.pi / 562
     m = EncoderModel(EncoderConfig(), n=1)
     seq = [  # (ticks, expected count)
