@@ -159,13 +159,10 @@ def test_package_tests_run_alone(pkg):
         'a conftest.py at the root would be what package tests silently rely on'
 
 
-# Functions longer than MAX_FUNCTION_LINES that other engineers are splitting right now
-# (issue 11). Shrink only: an entry whose function got short (or went) fails below, so the
-# list is emptied as their work is merged.
+# Functions longer than MAX_FUNCTION_LINES allowed for a while (none now). Shrink only: an entry
+# whose function got short (or went) fails below.
 MAX_FUNCTION_LINES = 80
-LONG_FUNCTIONS_BEING_SPLIT = {
-    ('ros2_ws/src/bb_sim/bb_sim/sim_node.py', '__init__'),
-}
+LONG_FUNCTIONS_BEING_SPLIT: set = set()
 
 
 def test_no_function_is_longer_than_80_lines():

@@ -254,6 +254,23 @@ class SimNode(Node):
         self.episode = Episode(self.plant, self._gate, episode_settings(self.cfg),
                                note=self._note, lock=self._gate_lock)
 
+        self._create_interfaces(ready_topics)
+        self._init_shared_state()
+        try:
+            self.timing = LoopTiming(timing_log)
+        except OSError as exc:
+            raise ValueError(f'timing_log {timing_log!r}: {exc}') from exc
+        self._thread = threading.Thread(target=self._run, name='sim', daemon=True)
+        self._thread.start()
+        cfg = self.cfg
+        timing = 'lockstep' if cfg['lockstep'] else f'real time x{cfg["rate_factor"]:g}'
+        self.get_logger().info(
+            f'sim: {cfg["mode"]} mode, {timing}, physics {cfg["physics_rate"]:g} Hz, samples '
+            f'{cfg["sensor_rate"]:g} Hz, initial tilt {cfg["initial_tilt"]:g} rad held for '
+            f'{cfg["release_time"]:g} s')
+
+    def _create_interfaces(self, ready_topics: list) -> None:
+        """The sample messages, publishers, subscriptions and services of the sim."""
         # Messages reused for every sample (no per-sample allocation of the big ones).
         self._clock_msg = Clock()
         self._imu_msg = Imu()
@@ -284,6 +301,8 @@ class SimNode(Node):
         self.create_service(Trigger, '/sim/reset', self._on_reset)
         self.create_service(Trigger, '/sim/push', self._on_push)
 
+    def _init_shared_state(self) -> None:
+        """State the executor's callbacks and the sim thread share, and the counters."""
         # Shared with the sim thread (plain attributes: assignments are atomic in CPython).
         self._command_seq = 0            # every /wheel_pwm received, valid or not
         self._wake = threading.Event()
@@ -302,18 +321,6 @@ class SimNode(Node):
         self._answered_once = False
         self._now_ns = 0                 # sim time of the plant's present state [ns]
         self._last_sample_ns = None
-        try:
-            self.timing = LoopTiming(timing_log)
-        except OSError as exc:
-            raise ValueError(f'timing_log {timing_log!r}: {exc}') from exc
-        self._thread = threading.Thread(target=self._run, name='sim', daemon=True)
-        self._thread.start()
-        cfg = self.cfg
-        timing = 'lockstep' if cfg['lockstep'] else f'real time x{cfg["rate_factor"]:g}'
-        self.get_logger().info(
-            f'sim: {cfg["mode"]} mode, {timing}, physics {cfg["physics_rate"]:g} Hz, samples '
-            f'{cfg["sensor_rate"]:g} Hz, initial tilt {cfg["initial_tilt"]:g} rad held for '
-            f'{cfg["release_time"]:g} s')
 
     # -- parameters ----------------------------------------------------------------------------
     def _unsafe_problem(self, values: dict, changed: dict, p99_ms: float | None) -> str | None:
