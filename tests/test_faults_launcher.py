@@ -29,6 +29,7 @@ FAKE = [sys.executable, os.path.join(HERE, 'launcher_fake_node.py')]
 SAMPLE = 0.005    # s, the stand-in sim's period
 
 pytestmark = pytest.mark.timeout(240)
+NODES_GONE_WITHIN = 2.0   # s after the launcher's SIGKILL
 
 
 def fake_commands():
@@ -188,6 +189,26 @@ def _child(pid: int, needle: str, timeout: float) -> psutil.Process:
     raise AssertionError(f'no child {needle} of {pid} within {timeout} s')
 
 
+def _ended(p: psutil.Process) -> bool:
+    """The process has ended: gone, or a zombie. An orphan's exit status waits for PID 1 to
+    collect it, which on this machine's container init takes 1.1-1.9 s more (measured): not
+    the node's time."""
+    try:
+        return p.status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
+
+
+def _wait_ended(procs, timeout: float) -> list:
+    """Wait (polling, 10 ms) until every process has ended; those still running."""
+    deadline = time.monotonic() + timeout
+    running = list(procs)
+    while running and time.monotonic() < deadline:
+        running = [p for p in running if not _ended(p)]
+        time.sleep(0.01)
+    return running
+
+
 class ClockWatch:
     """The newest /clock of a domain, heard by a node of the test's own context."""
 
@@ -246,8 +267,9 @@ def test_sigkill_of_the_launcher_ends_its_nodes_and_leaves_a_readable_recording(
         proc.send_signal(signal.SIGKILL)
         t0 = time.monotonic()
         proc.wait(timeout=10)
-        gone, alive = psutil.wait_procs(nodes, timeout=10)
+        alive = _wait_ended(nodes, timeout=10)
         took = time.monotonic() - t0
+        gone, alive = psutil.wait_procs(alive, timeout=10)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -256,6 +278,10 @@ def test_sigkill_of_the_launcher_ends_its_nodes_and_leaves_a_readable_recording(
         p.kill()
     assert len(nodes) == 5, [n.cmdline()[:2] for n in nodes]
     assert not alive, f'{len(alive)} of 5 nodes still running {took:.1f} s after the SIGKILL'
+    # each node ends on its SIGTERM at once (bb_common.node_runtime): 0.45 s at most for all
+    # five in 7 runs at load 7-18 (docs/launcher.md); 2 s is the target of issue 13
+    assert took <= NODES_GONE_WITHIN, \
+        f'the nodes took {took:.2f} s to end after the SIGKILL (target {NODES_GONE_WITHIN} s)'
     data = recording.load(path)    # unfinished file: read up to its last flushed chunk
     counts = {t: len(v) for t, v in data.items()}
     assert not recording.is_finished(path)

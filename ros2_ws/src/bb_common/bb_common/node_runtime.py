@@ -10,6 +10,15 @@ SIGINT and SIGTERM end the spin loop quietly: the handlers only set a flag (the 
 at least every ``POLL`` seconds), so no KeyboardInterrupt is ever raised inside a callback (the
 EventsExecutor would log it as a FATAL exception in that callback).
 
+SIGTERM is also what every node gets when its launcher dies (the parent-death signal of
+``bb_bringup.launcher.processes``), all at once on a loaded machine: the node is then destroyed
+(its ``destroy_node`` zeroes what it drives, e.g. the controller's last ``/wheel_pwm``), the
+context shut down and destroyed (the DDS participant goes, with its shared-memory files), and
+the process ends at once with ``os._exit``, without the interpreter's finalisation: that
+finalisation (module teardown, garbage collection of numpy, scipy, pybullet) took 0.2-0.4 s of
+the 0.3-0.5 s a node needed to end after a SIGTERM here, and five nodes end together
+(docs/launcher.md). SIGINT (Ctrl-C, the launcher's teardown) ends the ordinary way.
+
 A node whose constructor raises ``ValueError`` (a bad parameter) exits with status 2 after
 logging the reason, so a launcher can tell a refused configuration from a crash.
 The run-time half of that rule (a change refused with the reason, nothing changed) is
@@ -18,6 +27,7 @@ The run-time half of that rule (a change refused with the reason, nothing change
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
@@ -32,10 +42,26 @@ EXIT_BAD_PARAMETER = 2
 POLL = 0.1  # s: longest a stop request waits for the spin loop
 
 _stop = threading.Event()
+_stop_signal: list[int] = []   # the signal that asked for the stop (first one)
 
 
 def _request_stop(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
+    if not _stop_signal:
+        _stop_signal.append(signum)
     _stop.set()
+
+
+def _exit_now(status: int) -> None:
+    """End the process now (after a SIGTERM): the context destroyed, streams flushed,
+    ``os._exit`` (no interpreter finalisation)."""
+    import logging
+    with contextlib.suppress(Exception):
+        rclpy.get_default_context().destroy()    # the DDS participant and its shm files
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(status)
 
 
 def make_executor(context=None):
@@ -72,12 +98,19 @@ def spin_nodes(nodes, executor=None, poll: float = POLL) -> None:
 def stop_on_signals() -> None:
     """SIGINT and SIGTERM end :func:`spin` quietly (see module docstring)."""
     _stop.clear()
+    _stop_signal.clear()
     signal.signal(signal.SIGINT, _request_stop)
     signal.signal(signal.SIGTERM, _request_stop)
 
 
-def run_node(factory: Callable[..., object], args=None, **kwargs) -> int:
-    """Init rclpy, build ``factory(**kwargs)``, spin it, and always shut down cleanly."""
+def run_node(factory: Callable[..., object], args=None, *,
+             finish: Callable[[object, int], int] | None = None, **kwargs) -> int:
+    """Init rclpy, build ``factory(**kwargs)``, spin it, and always shut down cleanly.
+
+    ``finish(node, status)`` (node None if it was never built) gives the final exit status
+    once the node is destroyed, also on a SIGTERM, after which the process ends at once
+    (see the module docstring).
+    """
     stop_on_signals()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
@@ -95,4 +128,9 @@ def run_node(factory: Callable[..., object], args=None, **kwargs) -> int:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    if finish is not None:
+        status = finish(node, status)
+    if _stop_signal and _stop_signal[0] == signal.SIGTERM and \
+            threading.current_thread() is threading.main_thread():
+        _exit_now(status)
     return status

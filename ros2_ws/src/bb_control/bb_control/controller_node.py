@@ -59,6 +59,7 @@ from bb_control.controller import MODES, BalanceController, SafetyLimits
 from bb_control.pid import PidGains
 
 WARN_PERIOD = 5.0                  # s between repeated warnings of one kind
+STOP_ACK_WAIT = 0.2                # wall s the last zero on the way out waits to be acknowledged
 
 _PID_KEYS = tuple(f'pid.{k}' for k in core.DEFAULT_PID)
 _GAIN_MAX = 1e4
@@ -299,6 +300,19 @@ class BalanceControllerNode(Node):
             self.get_logger().info(text)
         else:
             self._warn(kind, text)
+
+    def destroy_node(self):
+        """Motors to zero on the way out (shutdown, SIGINT, SIGTERM, the launcher's death): a
+        last ``[0, 0]``, labelled as every command (so the sim's arbitration takes it), waited
+        for at most STOP_ACK_WAIT s to be acknowledged."""
+        from rclpy.duration import Duration
+        try:
+            if self.context.ok():
+                self._publish(0.0)
+                self.pub.wait_for_all_acked(Duration(seconds=STOP_ACK_WAIT))
+        except Exception:  # noqa: BLE001 - stopping must go on whatever the middleware says
+            pass
+        return super().destroy_node()
 
     def _on_episode(self, ep) -> None:
         number = self.episode.number

@@ -428,3 +428,30 @@ def test_blind_answers_wait_for_the_estimators_word(rig):
     rig.wait(lambda: len(rig.pwm) > n, 5.0, 'no answer after a skipped sample')
     want = ref.step(0.05, -0.2, 0.02, 1.1, t * 1e-9).duty
     assert rig.pwm[-1][0] == pytest.approx(want, abs=1e-9), (rig.pwm[-1], want)
+
+def test_on_sigterm_it_zeroes_the_motors_labelled_and_exits(ros_env, test_node):
+    """SIGTERM (what the launcher's death sends) while driving: the last /wheel_pwm is a zero
+    named balance_controller (the sim's arbitration takes it), and the node exits 0."""
+    import os
+    import signal
+    node, executor = test_node
+    labels = []
+    reliable1 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                           reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(
+        Float64MultiArray, '/wheel_pwm',
+        lambda m: labels.append(m.layout.dim[0].label if m.layout.dim else ''), reliable1)
+    with bbt.start_node('bb_control', 'lqr_node', ros_env,
+                        params={'use_sim_time': True, 'arm_delay': 0.0}) as proc:
+        rig = Rig(node, executor, proc)
+        t = rig.warm_up(T0_NS)
+        for _ in range(5):
+            assert rig.sample(t, 0.1, 0.0) != 0.0   # driving
+            t += PERIOD_NS
+        n = len(rig.pwm)
+        os.killpg(proc.proc.pid, signal.SIGTERM)
+        bbt.wait_for(lambda: proc.poll() is not None and len(rig.pwm) > n, 10.0, executor,
+                     describe=lambda: f'exit {proc.poll()}, pwm after SIGTERM {rig.pwm[n:]}')
+        assert proc.poll() == 0, proc.output()[-2000:]
+    assert rig.pwm[-1] == [0.0, 0.0], rig.pwm[n:]
+    assert labels[-1] == 'balance_controller', labels[-3:]

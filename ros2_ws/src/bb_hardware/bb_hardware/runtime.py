@@ -24,20 +24,18 @@ def stop_with(node, message: str) -> None:
     signal.raise_signal(signal.SIGTERM)
 
 
-def run_hardware_node(node_class, args=None) -> int:
-    built = []
-
-    def factory():
-        built.append(node_class())
-        return built[-1]
-
-    try:
-        status = run_node(factory, args)
-    except DeviceError as exc:
-        print(f'[ERROR] {exc}', file=sys.stderr)
-        return EXIT_DEVICE
-    fatal = getattr(built[-1], 'fatal', None) if built else None
+def _device_status(node, status: int) -> int:
+    """EXIT_DEVICE (the device named) if the node stopped itself for a device error."""
+    fatal = getattr(node, 'fatal', None)
     if fatal:
         print(f'[ERROR] {fatal}', file=sys.stderr)
         return EXIT_DEVICE
     return status
+
+
+def run_hardware_node(node_class, args=None) -> int:
+    try:
+        return run_node(node_class, args, finish=_device_status)
+    except DeviceError as exc:
+        print(f'[ERROR] {exc}', file=sys.stderr)
+        return EXIT_DEVICE

@@ -699,11 +699,13 @@ class SimNode(Node):
         return super().destroy_node()
 
 
+def _failure_status(node, status: int) -> int:
+    """1 if the sim thread failed (it shut the node down), else the runner's status."""
+    return 1 if status == 0 and SimNode.failure is not None else status
+
+
 def main(args=None):
-    status = run_node(SimNode, args)
-    if status == 0 and SimNode.failure is not None:
-        status = 1
-    sys.exit(status)
+    sys.exit(run_node(SimNode, args, finish=_failure_status))
 
 
 if __name__ == '__main__':
