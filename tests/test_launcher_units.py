@@ -323,3 +323,86 @@ def test_both_launchers_share_the_terminal_pieces():
     assert line == '  t =   2.50 / 10.00 s   tilt  +1.50 deg   mode lqr '
     open_ended = terminal.Progress(False, math.inf).line(2.5, None, 'pid', held='ARMED: let go')
     assert open_ended == '  t =   2.50 s   tilt n/a   mode pid    ARMED: let go'
+
+
+def _reference_figures(true_tilt, est_tilt, release, fall_angle, sim_time, duration):
+    """The figures as the launcher computed them from whole lists before issue 13 (a second,
+    independent formulation of summary.TiltFigures)."""
+    end = duration + 1e-9
+    true_tilt = [s for s in true_tilt if s[0] <= end]
+    after = [(t, th) for t, th in true_tilt if t >= release]
+    fell = next((t for t, th in after if abs(th) >= fall_angle), None)
+    until = [(t, th) for t, th in after if fell is None or t < fell]
+    tail_start = release + 0.5 * max(0.0, min(sim_time, duration) - release)
+    tail = [th for t, th in until if t >= tail_start]
+    band = math.radians(summary.SETTLE_BAND_DEG)
+    outs = [t for t, th in until if abs(th) > band]
+    later = [t for t, _ in until if outs and t > outs[-1]]
+    settle = None if fell is not None or not until else (
+        0.0 if not outs else (later[0] - release if later else None))
+    truth = {round(t, 6): th for t, th in true_tilt}
+    errors = [e - truth[round(t, 6)] for t, e in est_tilt if t <= end and round(t, 6) in truth]
+
+    def rms(v):
+        return math.degrees(math.sqrt(sum(x * x for x in v) / len(v))) if v else None
+    return {'fell_at': fell, 'settle_time': settle, 'rms_tilt_deg': rms([th for _, th in until]),
+            'rms_tilt_tail_deg': rms(tail), 'rms_estimation_error_deg': rms(errors),
+            'peak_tilt_deg': math.degrees(max(abs(th) for _, th in until)) if until else None}
+
+
+@pytest.mark.parametrize('falls', [False, True])
+def test_streaming_figures_equal_the_whole_list_ones_and_stay_bounded(falls):
+    import random
+    rng = random.Random(13)
+    dt, n = 0.005, 8000 if not falls else 3000            # 40 s (or 15 s) at 200 Hz
+    truth = []
+    for k in range(n):
+        t = round(k * dt, 6)
+        th = 0.15 if t < 0.55 else 0.15 * math.exp(-(t - 0.55) / 0.4) + rng.gauss(0, 0.01)
+        if falls and t > 9.0:
+            th = min(1.6, 0.05 * math.exp(2.0 * (t - 9.0)))
+        truth.append((t, th))
+    est = [(t, th + rng.gauss(0, 0.002)) for t, th in truth]
+    rng.shuffle(est_window := est[100:140])          # estimates out of order, within 0.2 s
+    est[100:140] = est_window
+    duration = n * dt - 1.0
+    sim_time = duration - (3.0 if falls else 0.0)
+    want = _reference_figures(truth, est, 0.55, 0.785, sim_time, duration)
+    # exact while one sample per bin; bounded (and at bin resolution) with 64 bins
+    for max_bins, tol in ((summary.MAX_BINS, 1e-9), (64, None)):
+        f = summary.TiltFigures(duration, 0.785, max_bins=max_bins)
+        for (t, th), (te, e) in zip(truth, est):
+            f.add_truth(t, th)
+            f.add_estimate(te, e)
+        got = f.figures(0.55, sim_time)
+        assert len(f.truth) <= max_bins
+        assert len(f._truth_by_stamp) <= 2 * summary.PAIR_WINDOW / dt + 2
+        if tol is not None:
+            for key, value in want.items():
+                assert got[key] == pytest.approx(value, abs=tol), (key, got[key], value)
+        else:    # merged bins: boundaries on bin edges (bins of n / 64 samples)
+            width = f.truth.width * dt
+            assert got['rms_estimation_error_deg'] == pytest.approx(
+                want['rms_estimation_error_deg'], abs=1e-9)       # not binned
+            if falls:   # the bin of the fall is left out of the figures before it
+                assert abs(got['fell_at'] - want['fell_at']) <= width
+                before = max(abs(th) for t, th in truth if 0.55 <= t < want['fell_at'] - width)
+                assert math.degrees(before) <= got['peak_tilt_deg'] <= want['peak_tilt_deg']
+            else:
+                assert got['fell_at'] is None
+                assert abs(got['settle_time'] - want['settle_time']) <= width
+                # the bin of the release is left out (it holds samples of the hold)
+                later = max(abs(th) for t, th in truth if t >= 0.55 + width)
+                assert math.degrees(later) <= got['peak_tilt_deg'] <= want['peak_tilt_deg']
+                assert got['rms_tilt_tail_deg'] == pytest.approx(want['rms_tilt_tail_deg'],
+                                                                 rel=0.1)
+
+
+def test_the_launcher_keeps_a_bounded_window_of_samples():
+    from bb_bringup.launcher.monitor import Samples
+    s = Samples(2, maxlen=100)
+    for i in range(1000):
+        s.append((i, -i))
+    assert 100 <= len(s) < 200 and s.total == 1000 and s[-1] == (999, -999)
+    assert [t for t, _ in s.since(990)] == list(range(990, 1000))
+    assert Series(window=100).true_tilt.maxlen == 100

@@ -23,7 +23,8 @@ Sub-commands (figures and definitions: docs/benchmarks.md):
   each, idle and with one core busy (stayed-up counts), and a live run with ``ros2`` commands
   against the graph (stale-estimate cuts beside a quiet run).
 - ``soak`` (not part of ``all``): one real-time run of the launcher (default 10 minutes of sim
-  time, ``--duration``), the RSS of the launcher and of every node sampled over time (growth in
+  time, ``--duration``; ``--lockstep`` for the run in lockstep), the RSS of the launcher and of
+  every node sampled over time (growth in
   MB per 100 s), the timeouts and drops from the nodes' status topics.
 - ``discovery``: how long a fresh participant needs to see the five nodes (names) and their
   topics, idle and with one core busy, with the workspace's Fast DDS profile beside Fast DDS's
@@ -362,7 +363,7 @@ def run_gym(quick: bool = False, progress=print) -> dict:
 def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates=RATES,
         seconds: float | None = None, executor: str = EXECUTOR, progress=print,
         runs: int = LIVE_RUNS, duration: float | None = None,
-        tries: int | None = None, loads=(0, 1)) -> dict:
+        tries: int | None = None, loads=(0, 1), lockstep: bool = False) -> dict:
     """Run the chosen benchmarks; returns ``{'machine': ..., name: figures, 'errors': ...}``."""
     from bb_bringup.bench import control, cost, discovery, estimation
     results = {'machine': common.machine(), 'errors': {}}
@@ -394,7 +395,7 @@ def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates
             elif name == 'soak':
                 from bb_bringup.bench import soak
                 r = run_soak(domain, duration or (10.0 if quick else SOAK_DURATION),
-                             progress=progress)
+                             lockstep=lockstep, progress=progress)
                 reports[name] = soak.report(r)
             elif name == 'discovery':
                 r = run_discovery(domain, tries, quick, progress)
@@ -454,6 +455,8 @@ def main(argv=None) -> int:
                    help=f'executor of every node and relay (BB_EXECUTOR; default {EXECUTOR})')
     p.add_argument('--duration', type=float, default=None,
                    help=f'soak: sim seconds of the run (default {SOAK_DURATION:g})')
+    p.add_argument('--lockstep', action='store_true',
+                   help='soak: the run in lockstep (memory figures without real-time falls)')
     p.add_argument('--tries', type=int, default=None,
                    help='discovery: fresh participants per configuration and load '
                         '(default 50; --quick 2)')
@@ -465,7 +468,7 @@ def main(argv=None) -> int:
     if a.tries is not None and a.tries < 1:
         p.error('--tries must be at least 1')
     res = run(commands, a.quick, a.domain, a.rates, a.seconds, a.executor, runs=a.runs,
-              duration=a.duration, tries=a.tries, loads=tuple(a.loads))
+              duration=a.duration, tries=a.tries, loads=tuple(a.loads), lockstep=a.lockstep)
     print()
     for name in commands:
         print(f'== {name} ' + '=' * (70 - len(name)))

@@ -75,6 +75,10 @@ DISCOVERY_PERIOD = 0.5       # s wall time between looks for new topics (status 
 # this of the duration (waited for up to SIM_END_WAIT s wall); earlier, it is a node failure.
 SIM_END_TOLERANCE = 0.05     # s of sim time
 SIM_END_WAIT = 2.0           # s wall
+#: Samples of each kind the launcher keeps for RunResult.series (60 s at 200 Hz; the figures
+#: are computed as the samples come, whatever the run's length): memory stays flat.
+SERIES_WINDOW = 12000
+SOLE_SENDER_WAIT = 1.0       # s wall, teardown: for the stopped controller to leave /wheel_pwm
 
 EXIT_OK, EXIT_FELL, EXIT_USAGE, EXIT_NODE_FAILED, EXIT_STALLED, EXIT_NOT_DONE = 0, 1, 2, 3, 4, 5
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
@@ -100,7 +104,7 @@ class RunResult:
     plot: str | None = None
     log_dir: str | None = None
     failures: list = field(default_factory=list)
-    series: object = None    # bb_bringup.launcher.monitor.Series: the samples the figures come from
+    series: object = None    # bb_bringup.launcher.monitor.Series: the newest SERIES_WINDOW samples
 
     @property
     def ok(self) -> bool:
@@ -564,7 +568,8 @@ class _Launch:
         rclpy.init(context=ctx, domain_id=self.domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
         stack.callback(ctx.try_shutdown)
-        self.monitor = Monitor(ctx, recorder)
+        self.monitor = Monitor(ctx, recorder, series_window=SERIES_WINDOW,
+                               figures=summary_mod.TiltFigures(opts.duration, opts.fall_angle))
         stack.callback(self.monitor.close)
         if os.environ.get('BB_EXECUTOR', 'events') == 'single':
             self.executor = SingleThreadedExecutor(context=ctx)
@@ -796,12 +801,12 @@ class _Launch:
                                          f'subscribed again')
         true_tilt = monitor.series.true_tilt
         released_at = _released_at(monitor)
-        while released_at is not None and self._scanned < len(true_tilt) and \
-                self.fell_at is None:
-            ts, th = true_tilt[self._scanned]
-            if ts >= released_at and abs(th) >= self.opts.fall_angle:
-                self.fell_at = ts
-            self._scanned += 1
+        if released_at is not None and self.fell_at is None:
+            for ts, th in true_tilt.since(self._scanned):
+                if ts >= released_at and abs(th) >= self.opts.fall_angle:
+                    self.fell_at = ts
+                    break
+            self._scanned = true_tilt.total
         if self.fell_at is not None and self.opts.stop_on_fall and \
                 t >= self.fell_at + FALL_GRACE:
             return 'fell'
@@ -850,16 +855,28 @@ class _Launch:
                 self.not_done.append(f'push at {at:g} s: /sim/push not available')
 
     def teardown(self) -> None:
-        """Motors at zero, the sim first, then the controller, then everybody else. The zero
-        goes out again once both have stopped, so it is the last command (the controller may
-        still have answered a sample in between)."""
+        """Motors at zero in a way the sim's command arbitration accepts: the controller stops
+        first (its last command on the way out is a zero labelled as all its commands); once
+        it is gone from /wheel_pwm, the launcher is the only sender and its unlabelled zero is
+        taken (the sim's rule for a sole publisher) -- also after a controller that died with a
+        non-zero last command; the sim's command_timeout is the backstop. Then everybody else.
+        Composed (--composed), the container goes first: it destroys its nodes, the
+        controller's zero included."""
         monitor = self.monitor
         if monitor is None or self.graph is None:
             return
-        monitor.publish_zero()
-        self.spin(0.05)
-        self.graph.stop_all(first=(CONTAINER, 'sim', 'balance_controller'),
-                            between=lambda: (monitor.publish_zero(), self.spin(0.1)))
+
+        def zero_as_sole_sender():
+            deadline = time.monotonic() + SOLE_SENDER_WAIT
+            while monitor.command_senders() > 1 and time.monotonic() < deadline:
+                self.spin(0.02)
+            deadline = time.monotonic() + SOLE_SENDER_WAIT
+            while True:   # until the zero is heard back (it is then on the wire and recorded)
+                monitor.publish_zero()
+                self.spin(0.1)
+                if monitor.last_command == [0.0, 0.0] or time.monotonic() > deadline:
+                    break
+        self.graph.stop_all(first=(CONTAINER, 'balance_controller'), between=zero_as_sole_sender)
         self.spin(0.05)   # what was still in flight goes into the recording
         for s in monitor.switch_results:
             if s['ok'] is None:
@@ -887,10 +904,9 @@ class _Launch:
         """The run's figures (the summary's and --summary-json's content)."""
         opts, monitor = self.opts, self.monitor
         released_at = _released_at(monitor)
-        figures = summary_mod.compute(
-            monitor.series, duration=opts.duration,
+        figures = monitor.figures.figures(
             release_time=math.inf if released_at is None else released_at,
-            fall_angle=opts.fall_angle, sim_time=monitor.sim_time)
+            sim_time=monitor.sim_time)
         figures['released_at'] = released_at
         if released_at is None:
             self.warnings.append('the robot was never released: '

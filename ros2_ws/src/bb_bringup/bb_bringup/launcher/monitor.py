@@ -6,11 +6,13 @@ for the recording, and decodes the few it needs for the run's figures. Sim time 
 ``/clock`` it heard, never a header stamp (a stamp is what a publisher claims: one far off is
 recorded and counted in :attr:`Monitor.strange_stamps`, nothing else); the figures use the
 stamped samples (``/sim/imu``, ``/imu/data``), so they never depend on the order messages
-arrive in. The samples are kept in ``array('d')`` columns (8 bytes a value), so a long run's
-memory grows by about 50 bytes per sample, not 450. It also performs the
+arrive in. The figures are computed as the samples come (``summary.TiltFigures``, bounded
+memory); of the samples themselves the launcher keeps the newest ``series_window`` (in
+``array('d')`` columns, 8 bytes a value), so a long run's memory stays flat. It also performs the
 run's scheduled controller switches (``mode`` through
-``/balance_controller/set_parameters``, as ``ros2 param set`` does) and can publish ``[0, 0]``
-on ``/wheel_pwm`` when the launcher stops a failed graph.
+``/balance_controller/set_parameters``, as ``ros2 param set`` does) and publishes an unlabelled
+``[0, 0]`` on ``/wheel_pwm`` at the teardown, once the controller has left the topic (the sim
+takes an unlabelled command only from a sole sender).
 
 Nothing here blocks: the launcher spins the node's executor in its own loop.
 """
@@ -134,18 +136,32 @@ def _number(text):
 
 
 class Samples:
-    """An append-only sequence of float tuples of one width, stored as ``array('d')`` columns.
+    """A sequence of float tuples of one width, stored as ``array('d')`` columns.
 
     Reads like a list of tuples (``len``, iteration, ``s[i]``, ``s[-1]``, slices) at 8 bytes a
-    value instead of about 140 bytes a tuple of two Python floats in a list.
+    value instead of about 140 bytes a tuple of two Python floats in a list. With ``maxlen`` it
+    keeps only the newest ``maxlen`` to ``2 maxlen`` samples (the oldest are dropped in blocks),
+    so a long run's memory stays bounded; :attr:`total` counts every sample ever appended and
+    :meth:`since` reads from such an absolute index on.
     """
 
-    def __init__(self, width: int):
+    def __init__(self, width: int, maxlen: int | None = None):
         self._cols = tuple(array('d') for _ in range(width))
+        self.maxlen = maxlen
+        self.total = 0
 
     def append(self, item) -> None:
         for col, value in zip(self._cols, item):
             col.append(value)
+        self.total += 1
+        if self.maxlen is not None and len(self._cols[0]) >= 2 * self.maxlen:
+            for col in self._cols:
+                del col[:self.maxlen]
+
+    def since(self, index: int):
+        """The samples of absolute index ``index`` on (those still held)."""
+        start = max(0, index - (self.total - len(self)))
+        return zip(*(col[start:] for col in self._cols))
 
     def __len__(self) -> int:
         return len(self._cols[0])
@@ -162,29 +178,58 @@ class Samples:
         return f'Samples({list(self)!r})'
 
 
+class _Values(array):
+    """``array('d')`` of the newest ``maxlen`` to ``2 maxlen`` values (all without maxlen)."""
+
+    def __new__(cls, maxlen: int | None = None):
+        obj = super().__new__(cls, 'd')
+        obj.maxlen = maxlen
+        return obj
+
+    def append(self, value) -> None:
+        super().append(value)
+        if self.maxlen is not None and len(self) >= 2 * self.maxlen:
+            del self[:self.maxlen]
+
+
 @dataclass
 class Series:
-    """What the monitor keeps for the figures (sim time [s] per sample)."""
-    true_tilt: Samples = field(default_factory=lambda: Samples(2))  # (stamp, rad) /sim/imu
-    est_tilt: Samples = field(default_factory=lambda: Samples(2))   # (stamp, rad) /imu/data
-    sim_tilt_values: array = field(default_factory=lambda: array('d'))  # every /sim/tilt
-    tilt_values: array = field(default_factory=lambda: array('d'))      # every /tilt
-    pwm: Samples = field(default_factory=lambda: Samples(3))  # (t, left, right) /wheel_pwm
+    """What the monitor keeps of the samples (sim time [s] per sample): with ``window``, the
+    newest ``window`` samples of each kind at least (the figures come from
+    :class:`bb_bringup.launcher.summary.TiltFigures`, fed as the samples come)."""
+    window: int | None = None
+    true_tilt: Samples = None   # (stamp, rad) /sim/imu
+    est_tilt: Samples = None    # (stamp, rad) /imu/data
+    sim_tilt_values: array = None   # every /sim/tilt
+    tilt_values: array = None       # every /tilt
+    pwm: Samples = None          # (t, left, right) /wheel_pwm
     status: dict = field(default_factory=dict)      # topic -> newest flattened message
     status_text: dict = field(default_factory=dict)  # topic -> newest message as decoded
     diagnostics: dict = field(default_factory=dict)  # /diagnostics status name -> flattened
+
+    def __post_init__(self):
+        w = self.window
+        self.true_tilt = Samples(2, w) if self.true_tilt is None else self.true_tilt
+        self.est_tilt = Samples(2, w) if self.est_tilt is None else self.est_tilt
+        self.sim_tilt_values = _Values(w) if self.sim_tilt_values is None \
+            else self.sim_tilt_values
+        self.tilt_values = _Values(w) if self.tilt_values is None else self.tilt_values
+        self.pwm = Samples(3, w) if self.pwm is None else self.pwm
 
 
 class Monitor:
     """The launcher's node (in its own context), see the module docstring."""
 
-    def __init__(self, context, recorder=None, node_name: str = 'balance_launcher'):
+    def __init__(self, context, recorder=None, node_name: str = 'balance_launcher',
+                 figures=None, series_window: int | None = None):
         self.node = Node(node_name, context=context,
                          parameter_overrides=[Parameter('use_sim_time', value=True)])
         self.recorder = recorder
-        self.series = Series()
+        self.series = Series(window=series_window)
+        self.figures = figures   # summary.TiltFigures fed with every sample, or None
         self.sim_time = 0.0            # newest /clock [s]
         self.clock_received = False
+        self.last_command = None       # data of the newest /wheel_pwm heard
         self.counts: dict[str, int] = {}
         self.strange_stamps: dict[str, int] = {}   # topic -> stamps off sim time (counted)
         self.switch_results: list[dict] = []
@@ -295,11 +340,16 @@ class Monitor:
             # The tilt of a sample at the sample's own stamp: pitch of the orientation (equal to
             # /sim/tilt and /tilt to 1e-10 rad), so pairs never depend on arrival order.
             out = series.true_tilt if topic == '/sim/imu' else series.est_tilt
+            feed = None if self.figures is None else (
+                self.figures.add_truth if topic == '/sim/imu' else self.figures.add_estimate)
 
             def on_oriented(raw):
                 msg = deserialize_message(raw, cls)
                 t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                out.append((t, pitch_from_quaternion(msg.orientation)))
+                th = pitch_from_quaternion(msg.orientation)
+                out.append((t, th))
+                if feed is not None:
+                    feed(t, th)
                 self._record(topic, raw, int(msg.header.stamp.sec) * 1_000_000_000
                              + int(msg.header.stamp.nanosec))
             return on_oriented
@@ -313,8 +363,11 @@ class Monitor:
         if topic == '/wheel_pwm':
             def on_pwm(raw):
                 data = list(deserialize_message(raw, cls).data)
+                self.last_command = data
                 if len(data) >= 2:
                     series.pwm.append((self.sim_time, float(data[0]), float(data[1])))
+                    if self.figures is not None:
+                        self.figures.add_duty(self.sim_time, float(data[0]), float(data[1]))
                 self._record(topic, raw, None)
             return on_pwm
         if topic in CONTRACT_TOPICS:
@@ -359,6 +412,11 @@ class Monitor:
         msg = import_message('std_msgs/msg/Float64MultiArray')()
         msg.data = [0.0, 0.0]
         self._zero_pub.publish(msg)
+
+    def command_senders(self) -> int:
+        """Publishers on /wheel_pwm the launcher sees, its own included (1: only itself)."""
+        sub = self._subs.get('/wheel_pwm')
+        return sub.get_publisher_count() if sub is not None else 1
 
     def sim_connected(self) -> bool:
         """The launcher hears the sim's samples and the sim hears the launcher's /wheel_pwm."""
