@@ -202,9 +202,13 @@ def make_estimator(cfg: BatchConfig, robot: RobotParams):
     from bb_kalman.estimator import EstimatorRunner
     from bb_kalman.model_kalman import ModelKalman
     from bb_kalman.tilt_kalman import TiltKalman
+    from bb_kalman.tuning import tuning_problem
     p = dict(cfg.estimator_params)
     runner_keys = ('accel_range_g', 'gyro_range_dps', 'max_gap')
     runner_kw = {k: p.pop(k) for k in runner_keys if k in p}
+    problem = None if p.pop('allow_unsafe_tuning', False) else tuning_problem(cfg.estimator, p)
+    if problem:   # the estimator node's rule (bb_kalman.tuning)
+        raise ValueError(f'estimator_params: {problem}; set allow_unsafe_tuning to run it anyway')
     if cfg.estimator == 'kalman':
         f = TiltKalman(**p)
     elif cfg.estimator == 'complementary':

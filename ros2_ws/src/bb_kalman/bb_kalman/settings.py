@@ -23,6 +23,7 @@ from bb_kalman.model_kalman import (
     DEFAULT_GATE, DEFAULT_MAX_REJECTIONS, DISTURBANCE_FORCE_DENSITY, ENCODER_COUNTS_PER_REV,
     PWM_VOLTAGE_SIGMA, REPORT_BIAS_WALK)
 from bb_kalman.tilt_kalman import DEFAULT_P0, DEFAULT_Q_ANGLE, DEFAULT_Q_BIAS, DEFAULT_R
+from bb_kalman.tuning import tuning_problem
 
 NODE_NAME = 'tilt_estimator'
 
@@ -56,6 +57,11 @@ COMMON = (
     Param('gyro_range_dps', DEFAULT_GYRO_RANGE_DPS,
           'gyro full scale; a sample with an axis at full scale is dropped', 'deg/s',
           range=(0.0, 10000.0), read_only=True),
+    _Param('allow_unsafe_tuning', False,
+           'accept a filter tuning that is valid but makes the estimate diverge or useless '
+           '(bb_kalman.tuning: no positive-definite steady-state Riccati solution, an error that '
+           'decays slower than 60 s, an accelerometer weight >= 0.5 per sample); false: '
+           'refused with the reason'),
 )
 
 KALMAN = (
@@ -110,8 +116,22 @@ MODEL = (
           'flow) before it is used without', 's', range=(0.0, 1.0)),
 )
 
-#: The parameters of each filter kind's node. A rule between a filter's parameters (e.g. a
-#: tuning that would make it diverge) goes into its table's ``validate(values)`` hook.
-PARAMS = {'kalman': ParamTable(COMMON + KALMAN),
-          'complementary': ParamTable(COMMON + COMPLEMENTARY),
-          'model': ParamTable(COMMON + MODEL)}
+#: node parameter name -> the core's name, where they differ (bb_kalman.tuning judges cores)
+CORE_NAMES = {'r_measure': 'r'}
+
+
+def unsafe_tuning(kind: str, values: dict) -> str | None:
+    """Why the node parameter ``values`` of an estimator of ``kind`` are a dangerous tuning
+    (:func:`bb_kalman.tuning.tuning_problem`), or None (also when ``allow_unsafe_tuning``)."""
+    if values.get('allow_unsafe_tuning'):
+        return None
+    problem = tuning_problem(kind, {CORE_NAMES.get(k, k): v for k, v in values.items()})
+    return None if problem is None else f'{problem}; set allow_unsafe_tuning true to run it anyway'
+
+
+#: The parameters of each filter kind's node. A rule between a filter's parameters (a tuning
+#: that would make it diverge, bb_kalman.tuning) is its table's ``validate(values)`` hook.
+PARAMS = {'kalman': ParamTable(COMMON + KALMAN, partial(unsafe_tuning, 'kalman')),
+          'complementary': ParamTable(COMMON + COMPLEMENTARY,
+                                      partial(unsafe_tuning, 'complementary')),
+          'model': ParamTable(COMMON + MODEL, partial(unsafe_tuning, 'model'))}

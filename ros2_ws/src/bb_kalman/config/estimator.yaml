@@ -12,6 +12,7 @@ tilt_estimator:
     stamp_tolerance: 0.1             # s; a stamp this far off the node's clock is dropped
     accel_range_g: 2.0               # MPU-6050 accelerometer full scale [g]
     gyro_range_dps: 1000.0           # MPU-6050 gyro full scale [deg/s]
+    allow_unsafe_tuning: false       # true: accept a tuning bb_kalman.tuning refuses
     # Kalman filter (kalman_node)
     q_angle: 9.138522593601256e-06   # rad^2/s       = 0.03 deg^2/s   (report's Q_angle)
     q_bias: 3.0461741978670857e-06   # (rad/s)^2/s   = 0.01 (deg/s)^2/s (report's Q_gyro)

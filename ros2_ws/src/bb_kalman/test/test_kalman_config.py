@@ -19,6 +19,10 @@ def test_validation_refuses_nonsense(kind):
     table = PARAMS[kind]
     assert table.problem(table.defaults()) is None
     for spec in table:
+        if isinstance(spec.default, bool):     # a switch: only a bool
+            assert spec.problem(True) is None and spec.problem(False) is None
+            assert spec.problem(1.5) is not None
+            continue
         assert spec.problem(float('nan') if isinstance(spec.default, float) else 1.5) is not None
         assert 'must be > 0' in spec.problem(0 * spec.default)
         assert spec.problem(-1 * spec.default) is not None
