@@ -294,3 +294,21 @@ def test_sigkill_of_the_launcher_ends_its_nodes_and_leaves_a_readable_recording(
     left = [b for b in owned if not b.startswith('fastrtps_port')
             and os.path.exists(os.path.join(shm.SHM_DIR, b))]
     assert not left, f'segments of the dead nodes left in /dev/shm: {left}'
+
+
+# -- auto-reset ----------------------------------------------------------------------------------
+def test_auto_reset_runs_on_after_falls_and_counts_them(ros_domain):
+    """--auto-reset (lockstep): a robot released at 0.6 rad falls in every episode; the sim
+    resets itself after each fall, the graph starts again, the run lasts its whole duration,
+    the summary counts falls and resets, and the exit status says it fell."""
+    result = balance.run(lockstep=True, initial_tilt=0.6, duration=6.0, auto_reset=True,
+                         domain_id=ros_domain, quiet=True)
+    f = result.figures
+    assert result.ended_by == 'duration', result.summary
+    assert result.exit_code == balance.EXIT_FELL and not f['stayed_up'], result.summary
+    assert f['falls'] >= 2 and f['resets'] >= 1, result.summary
+    assert f['auto_resets'] == f['resets'] and f['episode'] == f['resets'], f
+    assert f['falls'] in (f['resets'], f['resets'] + 1), f   # the last fall may be too late
+    assert f['fell_at'] is not None and f['fell_at'] < 1.5, f          # the first episode's
+    assert f"{f['falls']} falls, {f['resets']} resets" in result.summary, result.summary
+    assert 'STAYED UP' not in result.summary

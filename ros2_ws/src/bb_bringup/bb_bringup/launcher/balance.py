@@ -9,7 +9,8 @@ small rclpy node that hears the whole graph: it records it (``--record``), shows
 performs scheduled controller switches, and ends the run when sim time reaches ``--duration``.
 A short summary ends every run; ``--summary-json`` writes the same figures for programs.
 
-Exit status: 0 the run did what was asked and the robot stayed up; 1 the robot fell; 2 bad
+Exit status: 0 the run did what was asked and the robot stayed up; 1 the robot fell (with
+``--auto-reset``: at least once, whatever came after the resets); 2 bad
 options; 3 a node failed (died or refused to start; the summary says which and why);
 4 the graph stalled (sim time stopped advancing); 5 a requested switch/push/kill failed;
 130/143 interrupted by SIGINT/SIGTERM.
@@ -191,7 +192,7 @@ LAUNCHER_OWNED = {
             'gui': '--gui', 'motor_dead_zone': '--dead-zone', 'gear_backlash': '--backlash',
             'rate_factor': '--rate-factor', 'release_time': 'Options.release_time',
             'duration': '--duration', 'push_time': '--push', 'push_impulse': '--push',
-            'push_height': '--push'},
+            'push_height': '--push', 'auto_reset': '--auto-reset'},
     'imu': {'seed': '--seed'},
     'balance_controller': {'fall_angle': 'Options.fall_angle', 'arm_time': '--arm-time',
                            'arm_delay': 'Options.release_time'},
@@ -269,6 +270,7 @@ class Options:
     fall_angle: float = FALL_ANGLE
     arm_time: float = 0.0                           # s: the controller does not arm before
     stop_on_fall: bool = True
+    auto_reset: bool = False                        # after a fall: the sim resets, run goes on
     progress: bool | None = None                    # None: only when stdout is a terminal
     log_dir: str | None = None                      # None: a temporary folder, kept on failure
     params: dict = field(default_factory=dict)      # extra {node: {param: value}}
@@ -381,6 +383,8 @@ def run_parameters(opts: Options) -> dict:
         sim['lockstep_timeout'] = START_GATE_TIMEOUT
         sim['startup_nodes'] = ','.join(hardware_mod.startup_nodes(STARTUP_NODES,
                                                                    opts.hardware))
+    if opts.auto_reset:   # the sim resets itself auto_reset_delay after a fall (/sim/episode)
+        sim['auto_reset'] = True
     if opts.pushes:   # the first push by parameters (exact in sim time), later ones by service
         t, impulse, height = opts.pushes[0]
         sim.update(push_time=float(t), push_impulse=float(impulse), push_height=float(height))
@@ -548,6 +552,7 @@ class _Launch:
         self.executor = None
         self.specs: list[NodeSpec] = []
         self.pushes_done: list[dict] = []
+        self.first_release = None    # sim time of the first episode's release (figures from it)
         show_progress = opts.progress if opts.progress is not None else sys.stdout.isatty()
         self.progress = Progress(show_progress and not opts.quiet, opts.duration)
 
@@ -807,8 +812,10 @@ class _Launch:
                     self.fell_at = ts
                     break
             self._scanned = true_tilt.total
-        if self.fell_at is not None and self.opts.stop_on_fall and \
-                t >= self.fell_at + FALL_GRACE:
+        if released_at is not None and self.first_release is None:
+            self.first_release = released_at
+        if self.fell_at is not None and self.opts.stop_on_fall and not self.opts.auto_reset \
+                and t >= self.fell_at + FALL_GRACE:
             return 'fell'
         return None
 
@@ -903,7 +910,8 @@ class _Launch:
     def figures(self) -> dict:
         """The run's figures (the summary's and --summary-json's content)."""
         opts, monitor = self.opts, self.monitor
-        released_at = _released_at(monitor)
+        released_at = self.first_release if self.first_release is not None \
+            else _released_at(monitor)
         figures = monitor.figures.figures(
             release_time=math.inf if released_at is None else released_at,
             sim_time=monitor.sim_time)
@@ -913,6 +921,9 @@ class _Launch:
                                  + str(monitor.series.status.get(SIM_STATUS, {}).get(
                                      'data.release', 'no /sim/status heard')))
         figures.update(_status_figures(monitor))
+        figures.update(_reset_figures(monitor, opts))
+        if figures['falls']:   # a run with a fall (and resets after it) did not stay up
+            figures['stayed_up'] = False
         if self.ended_by == 'sim_unheard':
             self.warnings.append('the sim ran its whole duration but the launcher heard none '
                                  'of its samples (DDS matching failed): no figures')
@@ -1009,6 +1020,18 @@ def bad_input_counters(status: dict, diagnostics: dict) -> dict:
     return out
 
 
+def _reset_figures(monitor, opts) -> dict:
+    """Falls and resets the sim counted (its /sim/status), and whether the robot was up at
+    the end of the run (its last true tilt within the fall angle)."""
+    sim = monitor.series.status.get(SIM_STATUS, {})
+    last = monitor.series.true_tilt[-1][1] if monitor.series.true_tilt else None
+    return {'auto_reset': bool(opts.auto_reset), 'falls': int(sim.get('data.falls') or 0),
+            'resets': int(sim.get('data.resets') or 0),
+            'auto_resets': int(sim.get('data.auto_resets') or 0),
+            'episode': sim.get('data.episode'),
+            'up_at_end': None if last is None else abs(last) < opts.fall_angle}
+
+
 def _status_figures(monitor) -> dict:
     """Lockstep timeouts, dropped messages and every bad input from the nodes' status topics
     (None if absent), and the stamps off sim time the launcher heard."""
@@ -1085,6 +1108,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f'ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else {DEFAULT_DOMAIN_ID})')
     p.add_argument('--no-stop-on-fall', dest='stop_on_fall', action='store_false',
                    help=f'keep running after a fall (default: stop {FALL_GRACE} s after it)')
+    p.add_argument('--auto-reset', action='store_true',
+                   help='long unattended runs: after a fall the sim resets itself (its '
+                        'auto_reset), the graph starts again as at the start, the run goes on; '
+                        'the summary counts falls and resets (exit status 1 if it ever fell)')
     p.add_argument('--progress', action='store_true', default=None,
                    help='show the progress line even when stdout is not a terminal')
     p.add_argument('--log-dir', help='keep the node logs and parameter file here')

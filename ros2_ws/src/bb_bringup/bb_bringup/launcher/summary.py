@@ -288,6 +288,12 @@ def format_summary(figures: dict) -> str:
     ]
     if 'bad_inputs_total' in figures or figures.get('strange_stamps_total'):
         lines.append(f'  bad input       {bad_input_text(figures)}')
+    if figures.get('auto_reset') or figures.get('resets'):
+        up = figures.get('up_at_end')
+        lines.append(f"  resets          {figures.get('falls', 0)} falls, "
+                     f"{figures.get('resets', 0)} resets ({figures.get('auto_resets', 0)} "
+                     f"automatic); up at the end: "
+                     f"{'n/a' if up is None else 'yes' if up else 'no'}")
     for s in figures.get('switches', []):
         lines.append(f"  switch          t = {s['time']:.2f} s -> {s['mode']}: "
                      f"{'ok' if s.get('ok') else 'FAILED ' + str(s.get('reason', ''))}")
