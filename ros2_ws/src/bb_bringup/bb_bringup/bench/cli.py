@@ -23,9 +23,9 @@ Sub-commands (figures and definitions: docs/benchmarks.md):
   each, idle and with one core busy (stayed-up counts), and a live run with ``ros2`` commands
   against the graph (stale-estimate cuts beside a quiet run).
 - ``soak`` (not part of ``all``): one real-time run of the launcher (default 10 minutes of sim
-  time, ``--duration``; ``--lockstep`` for the run in lockstep), the RSS of the launcher and of
-  every node sampled over time (growth in
-  MB per 100 s), the timeouts and drops from the nodes' status topics.
+  time, ``--duration``; ``--lockstep`` for a lockstep run), the RSS of the launcher and of every
+  node sampled over time (growth in MB per 100 s), the timeouts and drops from the nodes'
+  status topics.
 - ``discovery``: how long a fresh participant needs to see the five nodes (names) and their
   topics, idle and with one core busy, with the workspace's Fast DDS profile beside Fast DDS's
   defaults (docs/discovery.md).
