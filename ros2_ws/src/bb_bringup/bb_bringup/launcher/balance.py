@@ -881,7 +881,7 @@ class _Launch:
             while True:   # until the zero is heard back (it is then on the wire and recorded)
                 monitor.publish_zero()
                 self.spin(0.1)
-                if monitor.last_command == [0.0, 0.0] or time.monotonic() > deadline:
+                if monitor.last_command == ('', [0.0, 0.0]) or time.monotonic() > deadline:
                     break
         self.graph.stop_all(first=(CONTAINER, 'balance_controller'), between=zero_as_sole_sender)
         self.spin(0.05)   # what was still in flight goes into the recording

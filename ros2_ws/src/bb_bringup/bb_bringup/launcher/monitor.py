@@ -229,7 +229,7 @@ class Monitor:
         self.figures = figures   # summary.TiltFigures fed with every sample, or None
         self.sim_time = 0.0            # newest /clock [s]
         self.clock_received = False
-        self.last_command = None       # data of the newest /wheel_pwm heard
+        self.last_command = None       # (sender label, data) of the newest /wheel_pwm heard
         self.counts: dict[str, int] = {}
         self.strange_stamps: dict[str, int] = {}   # topic -> stamps off sim time (counted)
         self.switch_results: list[dict] = []
@@ -362,8 +362,9 @@ class Monitor:
             return on_value
         if topic == '/wheel_pwm':
             def on_pwm(raw):
-                data = list(deserialize_message(raw, cls).data)
-                self.last_command = data
+                msg = deserialize_message(raw, cls)
+                data = list(msg.data)
+                self.last_command = (msg.layout.dim[0].label if msg.layout.dim else '', data)
                 if len(data) >= 2:
                     series.pwm.append((self.sim_time, float(data[0]), float(data[1])))
                     if self.figures is not None:
