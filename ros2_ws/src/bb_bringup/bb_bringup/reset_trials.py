@@ -131,8 +131,10 @@ def _standing(probe: Probe, episode: int, settle: float, band: float):
     rel = st['released_at']
     tilts = [abs(th) for t, th in probe.tilt if t >= rel + 0.5]
     peak = max(tilts, default=0.0)
-    if peak > band or st.get('falls', 0) > probe.falls_before:
+    if st.get('falls', 0) > probe.falls_before:
         return True, peak
+    # the whole settle window (an excursion beyond band fails the trial but is watched to
+    # its end, so that the line says whether the robot fell or caught itself)
     return st['sim_time'] >= rel + settle, peak
 
 
@@ -171,8 +173,11 @@ def wait_standing(probe: Probe, graph, episode: int, settle: float = SETTLE,
     if dead:
         raise RuntimeError(f'{dead[0].name} exited: {dead[0].log_tail()}')
     _, peak = _standing(probe, episode, settle, band)
-    recovered = ok and peak <= band and probe.status.get('falls', 0) == probe.falls_before
-    return recovered, peak, '' if ok else f'timeout: {probe.status.get("release")}'
+    fell = probe.status.get('falls', 0) > probe.falls_before
+    recovered = ok and peak <= band and not fell
+    note = (f'timeout: {probe.status.get("release")}' if not ok else 'fell' if fell else
+            f'caught itself, beyond {math.degrees(band):.1f} deg' if peak > band else '')
+    return recovered, peak, note
 
 
 def knock_over(probe: Probe) -> None:
@@ -215,7 +220,7 @@ def run(trials: int = TRIALS, lockstep: bool = False, estimator: str = 'kalman',
                 raise RuntimeError(f'the first episode did not balance: {st}')
             if i == trials:
                 break
-            if not while_balancing:
+            if not while_balancing and note != 'fell':   # (a fallen robot needs no push)
                 knock_over(probe)
             reset_wall = time.monotonic()
             if not auto_reset and not probe.call(probe.reset_client):
