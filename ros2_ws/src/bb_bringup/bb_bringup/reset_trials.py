@@ -216,8 +216,10 @@ def run(trials: int = TRIALS, lockstep: bool = False, estimator: str = 'kalman',
                 say(f'trial {i:3d}: episode {episode} {"recovered" if recovered else "FAILED"}'
                     f', released {release_wall:.2f} s (wall) after the reset, max |tilt| '
                     f'{math.degrees(peak):.2f} deg {note}')
-            elif not recovered:
-                raise RuntimeError(f'the first episode did not balance: {st}')
+            elif not recovered:   # the start is no trial: reported, then reset as any other
+                say(f'start: episode 0 did not balance ({note or "beyond the band"}; the sim '
+                    f'answered {st.get("loop", {}).get("total", {}).get("answered")} of '
+                    f'{st.get("loop", {}).get("total", {}).get("samples")} samples in time)')
             if i == trials:
                 break
             if not while_balancing and note != 'fell':   # (a fallen robot needs no push)
