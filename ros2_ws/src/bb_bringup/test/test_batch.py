@@ -132,3 +132,16 @@ def test_complementary_and_pid_run(short_run):
     assert np.array_equal(r.raw_accel[:first_ctl + 1], short_run.raw_accel[:first_ctl + 1],
                           equal_nan=True)
     assert math.isfinite(r.final_state['tilt'])
+
+
+def test_the_batch_path_refuses_the_estimator_tunings_the_node_refuses():
+    """bb_kalman.tuning, as the estimator node applies it."""
+    from bb_bringup.batch import BatchConfig, make_estimator
+    from bb_description.robot_params import load_robot_params
+    robot = load_robot_params()
+    with pytest.raises(ValueError, match='not above the sample period'):
+        make_estimator(BatchConfig(estimator='complementary',
+                                   estimator_params={'time_constant': 0.004}), robot)
+    f, _ = make_estimator(BatchConfig(estimator='complementary', estimator_params={
+        'time_constant': 0.004, 'allow_unsafe_tuning': True}), robot)
+    assert f.time_constant == 0.004

@@ -1,5 +1,6 @@
 """Dangerous-but-valid filter tunings are refused with the reason (bb_kalman.tuning), at
-start-up and on `ros2 param set`, unless allow_unsafe_tuning; the batch path applies the same."""
+start-up and on `ros2 param set`, unless allow_unsafe_tuning (the batch path applies the same:
+bb_bringup/test/test_batch.py)."""
 
 import math
 
@@ -64,18 +65,6 @@ def test_the_override_and_the_node_names():
     bad = {'q_angle': 1.0, 'q_bias': 1.0, 'r_measure': 1e-12}     # the node's names
     assert 'allow_unsafe_tuning true' in unsafe_tuning('kalman', bad)
     assert unsafe_tuning('kalman', dict(bad, allow_unsafe_tuning=True)) is None
-
-
-def test_the_batch_path_refuses_the_same_tunings():
-    from bb_bringup.batch import BatchConfig, make_estimator
-    from bb_description.robot_params import load_robot_params
-    robot = load_robot_params()
-    with pytest.raises(ValueError, match='not above the sample period'):
-        make_estimator(BatchConfig(estimator='complementary',
-                                   estimator_params={'time_constant': 0.004}), robot)
-    f, _ = make_estimator(BatchConfig(estimator='complementary', estimator_params={
-        'time_constant': 0.004, 'allow_unsafe_tuning': True}), robot)
-    assert f.time_constant == 0.004
 
 
 def test_the_node_refuses_a_diverging_tuning_at_start_and_on_param_set(ros_env, test_node):
