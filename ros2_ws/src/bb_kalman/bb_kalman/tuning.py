@@ -31,10 +31,10 @@ NOMINAL_PERIOD = 0.005
 """s: the sample period the tuning is judged at (the sim's and the report's 200 Hz loop)."""
 
 MAX_ERROR_TIME_CONSTANT = 60.0
-"""s: the slowest error mode must decay faster than this (the seed tuning: 1.73 s)."""
+"""s: the slowest error mode must decay faster than this (the report's tuning: 1.73 s)."""
 
 MAX_ACCEL_WEIGHT = 0.5
-"""Largest accelerometer weight per sample (the seed tuning: K0 = 0.056)."""
+"""Largest accelerometer weight per sample (the report's tuning: K0 = 0.056)."""
 
 #: The parameters each kind of filter is judged on (the cores' names).
 CHECKED = {'kalman': ('q_angle', 'q_bias', 'r'), 'complementary': ('time_constant',),

@@ -23,7 +23,7 @@ def test_the_riccati_solution_equals_the_filters_own_recursion():
     (k0, k1), p_post = steady_state_gain(DT)
     p, k, rho = kalman_steady_state(DEFAULT_Q_ANGLE, DEFAULT_Q_BIAS, DEFAULT_R, DT)
     assert k == pytest.approx([k0, k1], rel=1e-6)
-    assert k0 == pytest.approx(0.05595, abs=1e-5)            # the seed's K0 at 200 Hz
+    assert k0 == pytest.approx(0.05595, abs=1e-5)            # the report's K0 at 200 Hz
     tau = -DT / math.log(rho)
     assert 1.0 < tau < 3.0, tau                               # 1.73 s
 
@@ -33,7 +33,7 @@ def test_the_seed_tunings_pass():
     assert complementary_problem(DEFAULT_TIME_CONSTANT) is None
     assert tuning_problem('kalman', {}) is None and tuning_problem('complementary', {}) is None
     assert tuning_problem('model', {'bias_walk': 1e-3}) is None
-    # 100x either way of the seed's Q/R still converges in seconds
+    # 100x either way of the report's Q/R still converges in seconds
     assert kalman_problem(100 * DEFAULT_Q_ANGLE, DEFAULT_Q_BIAS, DEFAULT_R) is None
     assert kalman_problem(DEFAULT_Q_ANGLE, DEFAULT_Q_BIAS, 100 * DEFAULT_R) is None
 
