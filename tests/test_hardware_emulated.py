@@ -41,6 +41,10 @@ def test_balances_on_emulated_hardware_in_lockstep(ros_domain, tmp_path):
 REAL_TIME_RATE = 0.5
 
 
+# Tried at most twice: in 1 CI run of many on an idle machine the controller was matched with the
+# encoder node yet heard none of its /joint_states for the whole run (the launcher re-subscribed
+# too), so the body was never released: the delivery fault of docs/launcher.md, not a fall.
+@pytest.mark.flaky(reruns=1)
 def test_balances_on_emulated_hardware_in_real_time(ros_domain, tmp_path):
     r = balance.run(domain_id=ros_domain, hardware='emulated', lockstep=False, quiet=True,
                     duration=5.0, initial_tilt=0.15, rate_factor=REAL_TIME_RATE,

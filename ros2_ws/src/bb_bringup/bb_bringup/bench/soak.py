@@ -74,6 +74,8 @@ def run(domain: int, duration: float = 600.0, period: float = 5.0, warmup: float
                 next_sample += period
                 for p in [launcher] + launcher.children():
                     try:
+                        if p.status() == psutil.STATUS_ZOMBIE:
+                            continue    # ended, not yet reaped: no memory left to sample
                         mb = p.memory_info().rss / 1e6
                     except psutil.Error:
                         continue
