@@ -116,6 +116,12 @@ class UsageError(ValueError):
     """An option value that makes no sense (exit status 2)."""
 
 
+def missing_nodes_failure(missing) -> dict:
+    """The failure record of nodes that did not appear in the graph within STARTUP_TIMEOUT."""
+    return {'node': ', '.join(sorted(missing)), 'exit_code': None, 'log_tail': '',
+            'reason': f'not in the graph after {STARTUP_TIMEOUT:.0f} s'}
+
+
 def _signal_name(signum: int) -> str:
     """``SIGKILL`` for 9; ``signal N`` for a number Python has no name for."""
     try:
@@ -689,9 +695,7 @@ class _Launch:
                                      + f' after {MATCH_TIMEOUT:.0f} s')
                 break
             if time.monotonic() > deadline:
-                self.failures.append({'node': ', '.join(sorted(wanted - names)),
-                                      'exit_code': None, 'log_tail': '',
-                                      'reason': f'not in the graph after {STARTUP_TIMEOUT:.0f} s'})
+                self.failures.append(missing_nodes_failure(wanted - names))
                 return 'node_failed'
         return 'start'
 

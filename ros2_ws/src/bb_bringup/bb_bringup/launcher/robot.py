@@ -277,9 +277,7 @@ class _RobotRun:
                 self.t0 = time.time()
                 return 'running'
             if time.monotonic() > deadline:
-                self.failures.append({'node': ', '.join(sorted(wanted - names)),
-                                      'exit_code': None, 'log_tail': '',
-                                      'reason': f'not in the graph after {STARTUP_TIMEOUT:.0f} s'})
+                self.failures.append(balance.missing_nodes_failure(wanted - names))
                 return 'node_failed'
         return 'interrupted'
 
