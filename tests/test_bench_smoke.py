@@ -20,6 +20,19 @@ def _quiet(*_args, **_kwargs):
     pass
 
 
+def test_margin_smoke():
+    from bb_bringup.bench import margin
+    res = margin.run(quick=True, progress=_quiet)
+    assert res['periods'] == [0, 3]
+    rows = {r['compensation']: r['cells'] for r in res['rows']}
+    assert set(rows) == {False, True}
+    # on time both balance; three periods late only the compensated controller does
+    assert not rows[False][0][0]['fell'] and not rows[True][0][0]['fell']
+    assert not rows[True][3][0]['fell']
+    text = margin.report(res)
+    assert '| lqr + kalman | off (baseline) |' in text and '3 (15 ms)' in text, text
+
+
 @pytest.mark.timeout(240)
 def test_latency_smoke(ros_domain):
     res = bench.run_latency(ros_domain, rates=(200.0,), seconds=1.0, warmup=0.2,

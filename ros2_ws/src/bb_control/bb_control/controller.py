@@ -12,6 +12,12 @@ wheels RELATIVE TO THE BODY (encoders), and the sample time ``t`` [s]. It forms
 applied voltage and model; the estimator's tilt and rate with their offsets removed); the
 safety checks use the estimator's tilt.
 
+Latency (``latency_compensation``, on by default; :mod:`bb_control.latency`): given a ``clock``
+(the node's), the core measures each estimate's age when it steps and, from half a period on,
+carries the state forward to now with the model and the voltages it sent meanwhile, so that
+live the command fits the state it acts on. Without a clock (the batch path) or in lockstep
+(the sim waits: the age is 0) nothing changes.
+
 Safety, in this order, each cut sets the duty to 0, resets the controllers and records a reason:
 
 1. a non-finite input -> ``'non-finite input'``;
@@ -42,6 +48,7 @@ import math
 import numpy as np
 
 from bb_control import lqr as lqr_mod
+from bb_control.latency import CommandHistory, LatencyPredictor
 from bb_description.linear_model import linearized_model
 from bb_control.observer import StateObserver
 from bb_control.pid import PidGains, TiltPid
@@ -64,6 +71,9 @@ DEFAULT_LQR_DISCRETE = True
 # voltage, the encoder angle and the estimate with its offsets removed, bb_control/observer.py)
 # or 'encoder' (the estimated tilt, r (phi_dot + theta_dot) from the encoders' speed).
 DEFAULT_SPEED_SOURCE = 'observer'
+# Carry the state forward by the estimate's age when it steps (bb_control/latency.py): live, the
+# loop's latency otherwise topples the robot (docs/control.md, "Latency"); in lockstep the age is 0.
+DEFAULT_LATENCY_COMPENSATION = True
 # PID retuned on the batch path with the observer's state (docs/control.md, "Tuning the PID"):
 # the centre of a region of (kp, kd) where none of the start-up variants falls.
 DEFAULT_PID = dict(kp=70.0, ki=10.0, kd=3.0, i_limit=0.2, k_x=0.15, k_v=0.6, max_tilt_ref=0.1)
@@ -169,7 +179,9 @@ class BalanceController:
                  control_period: float = DEFAULT_CONTROL_PERIOD,
                  lqr_discrete: bool = DEFAULT_LQR_DISCRETE,
                  blend_time: float = DEFAULT_BLEND_TIME,
-                 speed_source: str = DEFAULT_SPEED_SOURCE):
+                 speed_source: str = DEFAULT_SPEED_SOURCE,
+                 latency_compensation: bool = DEFAULT_LATENCY_COMPENSATION,
+                 clock=None):
         if mode not in MODES:
             raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
         if speed_source not in SPEED_SOURCES:
@@ -182,8 +194,16 @@ class BalanceController:
         self.lqr_discrete = bool(lqr_discrete)
         self.blend_time = float(blend_time)
         self.speed_source = speed_source
-        self.observer = StateObserver(linearized_model(robot), self.control_period,
-                                       robot.wheel_radius)
+        model = linearized_model(robot)
+        self.observer = StateObserver(model, self.control_period, robot.wheel_radius)
+        # latency: `clock()` [s] is the time now (the node's clock); None (the batch path,
+        # lockstep) = every estimate is fresh when it steps
+        self.clock = clock
+        self.latency_compensation = bool(latency_compensation)
+        self._history = CommandHistory()
+        self._predictor = LatencyPredictor(*model.discretize(self.control_period),
+                                           self.control_period)
+        self.latency_periods = 0     # periods the last step carried its state forward
         self.speed_estimate = 0.0      # the travel speed the controllers used last, m/s
         self._lqr = None
         self.lqr_gain_given = False    # True: the LQR runs a gain given by set_lqr_gain()
@@ -204,7 +224,8 @@ class BalanceController:
         self.x_ref = 0.0
         self._blend_offset = 0.0
         self._blend_rate = 0.0
-        self.counters = dict(steps=0, cuts=0, falls=0, rearms=0, switches=0, saturated=0)
+        self.counters = dict(steps=0, cuts=0, falls=0, rearms=0, switches=0, saturated=0,
+                             predicted=0)
 
     # ---------------------------------------------------------------- configuration
     def set_lqr_weights(self, q_diag, r) -> None:
@@ -333,6 +354,8 @@ class BalanceController:
         self.last_duty = 0.0
         self.last_t = None
         self._last_state = None
+        self._history.clear()
+        self.latency_periods = 0
         self._reset_controllers(0.0)
 
     # ---------------------------------------------------------------- stepping
@@ -346,8 +369,17 @@ class BalanceController:
         self.saturated = False
         self.last_voltage = 0.0
         self.last_duty = 0.0
+        self._sent(0.0)
         self._reset_controllers(self.x_ref)
         return StepResult(0.0, 0.0, reason, False)
+
+    def _now(self) -> float | None:
+        return self.clock() if self.clock is not None and self.latency_compensation else None
+
+    def _sent(self, voltage: float) -> None:
+        now = self._now()
+        if now is not None:
+            self._history.add(now, voltage)
 
     def check_timeout(self, now: float) -> str | None:
         """The reason the motors must be off at time ``now`` [s] for lack of input, or None.
@@ -384,7 +416,8 @@ class BalanceController:
         values = (theta, theta_dot, phi, phi_dot, t)
         if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
             return self._cut('non-finite input')
-        dt = 0.0 if self.last_t is None else t - self.last_t
+        t_prev = self.last_t
+        dt = 0.0 if t_prev is None else t - t_prev
         if dt < 0:
             dt = 0.0
         self.last_t = t
@@ -415,16 +448,26 @@ class BalanceController:
             else:
                 return self._cut('fallen' if self.fallen else 'not armed')
         self.cut_reason = None
+        lag = self._predictor.periods(t, self._now(), lim.input_timeout)   # 0 in lockstep
         if self.speed_source == 'observer':
             # the voltage applied since the last sample is the last one sent (0 after a cut)
             steps = max(1, int(round(dt / self.control_period))) if dt > 0 else 1
-            xhat = self.observer.update(self.last_voltage, [x, theta, theta_dot],
+            u_prev = self.last_voltage
+            if lag and t_prev is not None:
+                u_prev = self._history.in_effect(t_prev)     # sent late: what acted then
+            xhat = self.observer.update(u_prev, [x, theta, theta_dot],
                                         steps=steps, x_dot_init=x_dot)
             # the observer's travel, speed and tilt replace the differenced encoder speed and
             # the estimator's tilt; the rate stays the estimator's (measured on the batch
             # path: the observer's rate, or the rate minus the observed offset, give a larger
             # steady tilt RMS, 0.31-0.37 deg instead of 0.22 deg for lqr+kalman)
             x, x_dot, theta = float(xhat[0]), float(xhat[1]), float(xhat[2])
+        self.latency_periods = lag
+        if lag:
+            # the command acts `lag` periods after the sample: control the state of then
+            x, x_dot, theta, theta_dot = self._predictor.predict(
+                [x, x_dot, theta, theta_dot], t, lag, self._history)
+            self.counters['predicted'] += 1
         self.speed_estimate = x_dot
         self._last_state = [x, x_dot, theta, theta_dot]
         if self.mode == 'lqr':
@@ -444,6 +487,7 @@ class BalanceController:
             self.counters['saturated'] += 1
         self.last_voltage = max(-vmax, min(vmax, u))
         self.last_duty = lqr_mod.voltage_to_duty(u, vmax)
+        self._sent(self.last_voltage)
         return StepResult(self.last_duty, u, None, self.saturated)
 
     def status(self) -> dict:
@@ -456,4 +500,6 @@ class BalanceController:
                     speed_estimate=self.speed_estimate, lqr_gain=[float(k) for k in self._lqr.K],
                     lqr_gain_given=self.lqr_gain_given,
                     estimate_offsets=list(self.observer.offsets),
+                    latency_compensation=self.latency_compensation,
+                    latency_periods=self.latency_periods,
                     pid_integral=self._pid.integral, counters=dict(self.counters))

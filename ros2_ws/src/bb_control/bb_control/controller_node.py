@@ -152,6 +152,9 @@ PARAMS = ParamTable((
           '(travel, speed and tilt from the model, applied voltage, encoder angle and the '
           'estimate with its offsets removed) or "encoder" (estimated tilt, encoder speed)',
           choices=core.SPEED_SOURCES),
+    Param('latency_compensation', core.DEFAULT_LATENCY_COMPENSATION, 'carry the state '
+          'forward by the estimate\'s age (node clock minus sample stamp) with the model and '
+          'the commands sent meanwhile (docs/control.md, "Latency"); 0 in lockstep'),
     Param('lqr_gain', [], 'LQR gain K to run instead of the designed one, u = -K x, V per '
           '[m, m/s, rad, rad/s], 4 numbers (e.g. the report\'s [1.0, 0.1129, -37.7177, '
           '-1.4959]); empty (default) = designed from lqr.q_diag/lqr.r', type='any',
@@ -180,7 +183,9 @@ class BalanceControllerNode(Node):
             pid_gains=_pid_values(values), lqr_q_diag=values['lqr.q_diag'],
             lqr_r=values['lqr.r'], control_period=values['control_period'],
             lqr_discrete=values['lqr.discrete'], blend_time=values['blend_time'],
-            speed_source=values['speed_source'])
+            speed_source=values['speed_source'],
+            latency_compensation=values['latency_compensation'],
+            clock=lambda: self.get_clock().now().nanoseconds * 1e-9)
         gain = self._gain_list(values['lqr_gain'])
         problem = self._gain_danger(gain, values['allow_unstable_gain'])
         if problem:
@@ -268,6 +273,7 @@ class BalanceControllerNode(Node):
         if any(new[k] != self.values[k] for k in _PID_KEYS):
             self.ctrl.set_pid_gains(_pid_values(new))
         self.ctrl.blend_time = float(new['blend_time'])
+        self.ctrl.latency_compensation = bool(new['latency_compensation'])
         if new['speed_source'] != self.ctrl.speed_source:
             self.ctrl.speed_source = new['speed_source']
             self.ctrl.observer.reset()

@@ -3,7 +3,7 @@
 
     scripts/bench.py all                 # everything (several minutes)
     scripts/bench.py latency --rates 200 1000 --seconds 20
-    scripts/bench.py simspeed | cost | estimation | control
+    scripts/bench.py simspeed | cost | estimation | control | margin
     scripts/bench.py discovery --tries 100
     scripts/bench.py all --quick         # a tiny budget (the smoke test runs this)
     scripts/bench.py soak --duration 600  # one long real-time run, memory per process
@@ -19,6 +19,8 @@ Sub-commands (figures and definitions: docs/benchmarks.md):
   run with a drifting gyro bias (batch path);
 - ``control``: settle time, largest recoverable tilt (beside the full-voltage bound), largest
   push, steady RMS tilt and duty, with ideal motors and with the report's dead zone and backlash;
+- ``margin``: how many sample periods late the controller's answers can act before the robot
+  falls (batch path, ``bb_bringup.delayed``), with its latency compensation on beside off;
 - ``live`` (not part of ``all``): the README's shell recipe and the launcher's default, ``--runs`` times
   each, idle and with one core busy (stayed-up counts), and a live run with ``ros2`` commands
   against the graph (stale-estimate cuts beside a quiet run).
@@ -52,8 +54,8 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 from bb_bringup.bench import common
 
-COMMANDS = ('latency', 'simspeed', 'cost', 'estimation', 'control', 'discovery', 'sweep',
-            'gym')
+COMMANDS = ('latency', 'simspeed', 'cost', 'estimation', 'control', 'margin', 'discovery',
+            'sweep', 'gym')
 EXTRA_COMMANDS = ('soak', 'live')   # run only when asked for by name
 SOAK_DURATION = 600.0        # s of sim time (real time: as many of wall time)
 RATES = (200.0, 1000.0)
@@ -388,6 +390,10 @@ def run(commands=COMMANDS, quick: bool = False, domain: int | None = None, rates
             elif name == 'control':
                 r = run_control(quick, progress)
                 reports[name] = control.report(r)
+            elif name == 'margin':
+                from bb_bringup.bench import margin
+                r = margin.run(quick, progress)
+                reports[name] = margin.report(r)
             elif name == 'live':
                 r = run_live(domain, runs, seconds or (5.0 if quick else LIVE_CLI_SECONDS),
                              progress, loads)
