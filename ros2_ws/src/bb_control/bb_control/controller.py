@@ -204,6 +204,7 @@ class BalanceController:
         self._predictor = LatencyPredictor(*model.discretize(self.control_period),
                                            self.control_period)
         self.latency_periods = 0     # periods the last step carried its state forward
+        self.latency_periods_max = 0  # the most since the start (or restart)
         self.speed_estimate = 0.0      # the travel speed the controllers used last, m/s
         self._lqr = None
         self.lqr_gain_given = False    # True: the LQR runs a gain given by set_lqr_gain()
@@ -355,7 +356,7 @@ class BalanceController:
         self.last_t = None
         self._last_state = None
         self._history.clear()
-        self.latency_periods = 0
+        self.latency_periods = self.latency_periods_max = 0
         self._reset_controllers(0.0)
 
     # ---------------------------------------------------------------- stepping
@@ -468,6 +469,7 @@ class BalanceController:
             x, x_dot, theta, theta_dot = self._predictor.predict(
                 [x, x_dot, theta, theta_dot], t, lag, self._history)
             self.counters['predicted'] += 1
+            self.latency_periods_max = max(self.latency_periods_max, lag)
         self.speed_estimate = x_dot
         self._last_state = [x, x_dot, theta, theta_dot]
         if self.mode == 'lqr':
@@ -502,4 +504,5 @@ class BalanceController:
                     estimate_offsets=list(self.observer.offsets),
                     latency_compensation=self.latency_compensation,
                     latency_periods=self.latency_periods,
+                    latency_periods_max=self.latency_periods_max,
                     pid_integral=self._pid.integral, counters=dict(self.counters))

@@ -1036,6 +1036,24 @@ def _reset_figures(monitor, opts) -> dict:
             'up_at_end': None if last is None else abs(last) < opts.fall_angle}
 
 
+def _loop_figures(status: dict) -> dict:
+    """Real time: the samples answered late (after the next one, the sim's count), the
+    estimates the controller carried forward for their age and by how many periods at most,
+    and its stale-estimate cuts (None where a status is absent)."""
+    sim = status.get(SIM_STATUS, {})
+    ctrl = status.get('/balance_controller/status', {})
+
+    def count(values, *keys):
+        found = [values[k] for k in keys if isinstance(values.get(k), (int, float))]
+        return int(sum(found)) if found else (0 if values else None)
+    return {'samples': sim.get('data.loop.total.samples'),
+            'late_answers': sim.get('data.loop.total.missed'),
+            'carried_forward': ctrl.get('data.counters.predicted'),
+            'latency_periods_max': ctrl.get('data.latency_periods_max'),
+            'stale_cuts': count(ctrl, 'data.counters.zero_stale_estimate',
+                                'data.counters.watchdog_cuts')}
+
+
 def _status_figures(monitor) -> dict:
     """Lockstep timeouts, dropped messages and every bad input from the nodes' status topics
     (None if absent), and the stamps off sim time the launcher heard."""
@@ -1051,6 +1069,7 @@ def _status_figures(monitor) -> dict:
     bad = bad_input_counters(monitor.series.status, monitor.series.diagnostics)
     strange = dict(monitor.strange_stamps)
     return {'lockstep_timeouts': timeouts, 'messages_dropped': dropped if found else None,
+            **_loop_figures(monitor.series.status),
             'status': {k: v for k, v in monitor.series.status.items()},
             'bad_inputs': bad,
             'bad_inputs_total': sum(sum(c.values()) for c in bad.values()) if bad else None,

@@ -255,6 +255,23 @@ def bad_input_text(figures: dict) -> str:
     return text
 
 
+def loop_text(figures: dict) -> str:
+    """The loop's line: lockstep timeouts, or live the late answers, the estimates the
+    controller carried forward for their age, its stale-estimate cuts; dropped messages."""
+    dropped = f"messages dropped {_fmt(figures.get('messages_dropped'))}"
+    if figures.get('lockstep'):
+        return (f"  lockstep        {_fmt(figures.get('lockstep_timeouts'))} timeouts;  "
+                f"{dropped}")
+    late = ''
+    if figures.get('samples') is not None:      # the sim's count (a robot has no sim)
+        late = (f"{_fmt(figures.get('late_answers'))} of {_fmt(figures.get('samples'))} "
+                f"samples answered after the next one; ")
+    return (f"  loop            {late}{_fmt(figures.get('carried_forward'))} estimates "
+            f"carried forward for their age (at most "
+            f"{_fmt(figures.get('latency_periods_max'))} periods); "
+            f"{_fmt(figures.get('stale_cuts'))} stale-estimate cuts;  {dropped}")
+
+
 def format_summary(figures: dict) -> str:
     """A few lines a person reads at a glance."""
     ended = figures.get('ended_by')
@@ -283,8 +300,7 @@ def format_summary(figures: dict) -> str:
         f"  estimate        RMS error {_fmt(figures.get('rms_estimation_error_deg'), ' deg', 3)}"
         f" ({figures.get('estimates', 0)} estimates)",
         f"  peak duty       {_fmt(figures.get('peak_duty'), '', 3)}",
-        f"  lockstep        {_fmt(figures.get('lockstep_timeouts'))} timeouts;  "
-        f"messages dropped {_fmt(figures.get('messages_dropped'))}",
+        loop_text(figures),
     ]
     if 'bad_inputs_total' in figures or figures.get('strange_stamps_total'):
         lines.append(f'  bad input       {bad_input_text(figures)}')
