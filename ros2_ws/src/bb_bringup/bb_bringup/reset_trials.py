@@ -58,7 +58,9 @@ class Result:
         return sum(t.recovered for t in self.trials)
 
 
-def node_specs(lockstep: bool, estimator: str, seed: int, sim_params: dict) -> list:
+def node_specs(lockstep: bool, estimator: str, seed: int, sim_params: dict,
+               node_params: dict | None = None) -> list:
+    """The five nodes; ``node_params`` ``{node: {name: value}}`` set on top (``--param``)."""
     from bb_description.robot_params import default_path
     base = ['--params-file', default_path(), '-p', 'use_sim_time:=true']
     sim = {'lockstep': lockstep, 'seed': seed, 'status_period': 0.05,
@@ -69,6 +71,7 @@ def node_specs(lockstep: bool, estimator: str, seed: int, sim_params: dict) -> l
                                    ('balance_controller', 'bb_control', 'lqr_node')):
         args = list(base)
         params = sim if name == 'sim' else {'seed': seed} if name == 'imu' else {}
+        params = {**params, **(node_params or {}).get(name, {})}
         for k, v in params.items():
             v = str(v).lower() if isinstance(v, bool) else v
             args += ['-p', f'{k}:={v}']
@@ -140,7 +143,8 @@ def _standing(probe: Probe, episode: int, settle: float, band: float):
 
 @contextlib.contextmanager
 def running_graph(lockstep: bool = False, estimator: str = 'kalman', seed: int = 0,
-                  domain_id: int | None = None, sim_params: dict | None = None):
+                  domain_id: int | None = None, sim_params: dict | None = None,
+                  node_params: dict | None = None):
     """The five nodes and the script's :class:`Probe`, for a ``with`` block: (probe, graph)."""
     import rclpy
     from rclpy.context import Context
@@ -150,11 +154,12 @@ def running_graph(lockstep: bool = False, estimator: str = 'kalman', seed: int =
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     env['PYTHONUNBUFFERED'] = '1'
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=int(env.get('ROS_DOMAIN_ID', '0')))
+    rclpy.init(args=[], context=ctx,            # not sys.argv: --param is no remap rule
+               domain_id=int(env.get('ROS_DOMAIN_ID', '0')))
     probe = Probe(ctx)
     try:
         with NodeGraph(env, tempfile.mkdtemp(prefix='bb-reset-trials-')) as graph:
-            for spec in node_specs(lockstep, estimator, seed, sim_params or {}):
+            for spec in node_specs(lockstep, estimator, seed, sim_params or {}, node_params):
                 graph.start(spec)
             yield probe, graph
     finally:
@@ -193,7 +198,8 @@ def knock_over(probe: Probe) -> None:
 def run(trials: int = TRIALS, lockstep: bool = False, estimator: str = 'kalman', seed: int = 0,
         while_balancing: bool = False, settle: float = SETTLE, band: float = BAND,
         domain_id: int | None = None, sim_params: dict | None = None,
-        auto_reset: bool = False, quiet: bool = False) -> Result:
+        auto_reset: bool = False, quiet: bool = False,
+        node_params: dict | None = None) -> Result:
     """Run ``trials`` reset trials (see the module docstring); the per-trial figures.
 
     ``auto_reset``: the sim resets by itself after the fall (its ``auto_reset`` parameter)
@@ -204,7 +210,8 @@ def run(trials: int = TRIALS, lockstep: bool = False, estimator: str = 'kalman',
     params = dict(sim_params or {})
     if auto_reset:
         params.update(auto_reset=True, auto_reset_delay=0.5)
-    with running_graph(lockstep, estimator, seed, domain_id, params) as (probe, graph):
+    with running_graph(lockstep, estimator, seed, domain_id, params,
+                       node_params) as (probe, graph):
         episode = 0
         for i in range(trials + 1):
             recovered, peak, note = wait_standing(probe, graph, episode, settle, band)
@@ -251,9 +258,21 @@ def main(argv=None) -> int:
                    help='reset a balancing robot instead of a fallen one')
     p.add_argument('--auto-reset', action='store_true',
                    help='let the sim reset by itself after the fall (its auto_reset parameter)')
+    p.add_argument('--param', action='append', default=[], metavar='NODE:NAME:=VALUE',
+                   help='set a parameter of one node (sim, imu, encoders, tilt_estimator, '
+                        'balance_controller), e.g. balance_controller:latency_compensation:=false;'
+                        ' repeatable')
     a = p.parse_args(argv)
+    from bb_bringup.launcher.balance import UsageError, parse_param
+    node_params: dict = {}
+    try:
+        for text in a.param:
+            node, name, value = parse_param(text)
+            node_params.setdefault(node, {})[name] = value
+    except UsageError as exc:
+        p.error(str(exc))
     result = run(a.trials, a.lockstep, a.estimator, a.seed, a.while_balancing,
-                 auto_reset=a.auto_reset)
+                 auto_reset=a.auto_reset, node_params=node_params)
     return 0 if result.recovered == len(result.trials) else 1
 
 
