@@ -159,12 +159,18 @@ class EncoderGpioNode(Node):
 
     def _start_emulation(self, angles, q) -> None:
         """Pins to the wheel's position, counters at the joint's angle (the simulated
-        encoders' zero is the joint's zero), speed window restarted."""
+        encoders' zero is the joint's zero), speed window restarted.
+
+        The pins are driven before the lock is taken: a level that changes is an edge, and
+        the mock pins call the edge handler, which takes the lock, at once in this thread
+        (with the lock held here, the node hung for good). The counters are set after."""
+        for pins, qi in zip(self.pins, q):
+            level = state_at(qi)
+            pins.drive('a', level[0])
+            pins.drive('b', level[1])
+            pins.forget_history()
         with self._lock:
-            for pins, dec, s, a, qi in zip(self.pins, self.decoders, self.sign, angles, q):
-                level = state_at(qi)
-                pins.drive('a', level[0])
-                pins.drive('b', level[1])
+            for pins, dec, s, a in zip(self.pins, self.decoders, self.sign, angles):
                 dec.reset(pins.state())
                 dec.count = s * math.floor(a / self.tick)
         self.speed.reset()

@@ -224,3 +224,58 @@ def test_encoder_gpio_node_counts_mock_edges_as_the_encoder_model(ros_env, test_
             assert np.allclose(msg.position, pos, rtol=0, atol=1e-12), (k, msg.position, pos)
             assert np.allclose(msg.velocity, vel, rtol=0, atol=1e-9), (k, msg.velocity, vel)
         assert abs(received[-1].position[0] - motion(149)[0]) < 2 * math.pi / 562 * 1.01
+
+
+def test_encoder_gpio_node_starts_and_restarts_on_any_wheel_angle(ros_env, test_node):
+    """The emulation puts the mock pins at the wheel's position on the first sample and after a
+    sim reset. A position whose A/B levels differ from the pins' (pulled-up, A = B = 1) makes
+    edges there; the node must go on counting (it hung: the edge callback waited for the lock
+    its own start held, and /joint_states stopped for good)."""
+    node, executor = test_node
+    received = []
+    node.create_subscription(JointState, '/joint_states', received.append,
+                             qos_profile_sensor_data)
+    pub = node.create_publisher(JointState, '/sim/joint_states', qos_profile_sensor_data)
+    names = ['left_wheel_joint', 'right_wheel_joint']
+    tick = 2 * math.pi / 562
+
+    def sample(t, left, right):
+        msg = stamp(JointState(), t)
+        msg.name = names
+        msg.position = [left, right]
+        return msg
+
+    with start_node('bb_hardware', 'encoder_gpio_node', ros_env,
+                    params={'device': 'emulated'}) as proc:
+        wait_for(lambda: pub.get_subscription_count() >= 1, 20.0, executor, processes=[proc])
+        # the first sample heard: just behind the zero (A low, B high), repeated until heard
+        start = (-1e-9, -0.6 * tick)
+        for k in range(40):     # 12 s at most: a hung node answers none
+            pub.publish(sample(1_000_000_000 + k * STEP_NS, *start))
+            try:
+                wait_for(lambda: received, 0.3, executor, processes=[proc])
+                break
+            except AssertionError:
+                continue
+        assert received, 'no /joint_states for a first sample behind the zero'
+        model = EncoderModel(EncoderConfig(counts_per_rev=562, reverse_edge_offset=0.0))  # x1
+        t0 = t_of(received[-1])
+        for restart, base in ((False, t0), (True, 500_000_000)):   # then a sim reset
+            model.reset()
+            for k in range(40):
+                left, right = start[0] - 0.01 * k, start[1] + 0.013 * k
+                if restart:
+                    left, right = left + 1.5 * tick, right - 2.3 * tick
+                if k == 0 and not restart:
+                    msg = received[-1]     # the sample already answered above
+                else:
+                    before = len(received)
+                    pub.publish(sample(base + k * STEP_NS, left, right))
+                    wait_for(lambda: len(received) > before, 5.0, executor, processes=[proc],
+                             describe=lambda: f'no /joint_states for sample {k} '
+                                              f'(restart {restart})')
+                    msg = received[-1]
+                pos, _ = model.update((left, right), None if k == 0 else STEP_NS * 1e-9)
+                assert t_of(msg) == base + k * STEP_NS, (restart, k)
+                assert np.allclose(msg.position, pos, rtol=0, atol=1e-12), \
+                    (restart, k, list(msg.position), pos)
