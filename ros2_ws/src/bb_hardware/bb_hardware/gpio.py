@@ -75,6 +75,13 @@ class MotorPins:
         return ChannelOutput(int(bool(self.dir_a.pin.state)), int(bool(self.dir_b.pin.state)),
                              float(self.pwm.pin.state))
 
+    def forget_history(self) -> None:
+        """Mock pins record every state change (two per command on the PWM pin: 800 a second
+        at 200 Hz, 230 MB an hour); drop the record (emulation)."""
+        for d in self._devices:
+            if hasattr(d.pin, 'clear_states'):
+                d.pin.clear_states()
+
     def close(self) -> None:
         if len(self._devices) == 3:
             try:

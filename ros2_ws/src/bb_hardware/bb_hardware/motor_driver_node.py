@@ -104,6 +104,8 @@ class MotorDriverNode(Node):
             msg.data = [output_duty(ch.read(), inv) for ch, inv in zip(self.channels,
                                                                        self.invert)]
             self.emulated_pub.publish(msg)
+            for ch in self.channels:
+                ch.forget_history()
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         reason = wheel_command_error(msg.data)

@@ -41,3 +41,18 @@ def test_a_channel_refuses_a_duty_it_cannot_drive(bad):
 def test_good_commands_pass():
     assert wheel_command_error([1.0, -1.0]) is None
     assert wheel_command_error((0.0, 0.5)) is None
+
+
+def test_mock_motor_pins_drive_the_duty_and_keep_no_history():
+    from bb_hardware.gpio import MotorPins, make_factory
+    pins = MotorPins('left', (17, 27, 12), 1000.0, make_factory('mock'))
+    try:
+        for k in range(2000):      # 10 s of commands at 200 Hz, both directions
+            duty = 0.4 * math.sin(0.01 * k)
+            pins.set(channel_output(duty))
+            assert output_duty(pins.read()) == pytest.approx(duty, abs=1e-12)
+            pins.forget_history()
+        held = [len(d.pin.states) for d in (pins.dir_a, pins.dir_b, pins.pwm)]
+        assert max(held) <= 1, held
+    finally:
+        pins.close()
