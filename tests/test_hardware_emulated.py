@@ -34,16 +34,15 @@ def test_balances_on_emulated_hardware_in_lockstep(ros_domain, tmp_path):
     assert 'emulated (mock pins)' in logs['motor_driver']
 
 
-#: Real time (free-running: the sim steps on the wall clock and never waits for an answer) at
-#: half speed, 10 ms of wall time per 5 ms sample: on this shared 2-core machine (load 7 to 12
-#: while several suites run) the x1 graph missed 16-37 % of its samples and fell in 5 of 5
-#: emulated and 3 of 5 simulated-sensor runs; at 0.5 it stayed up in 3 of 3 (docs/hardware.md).
-REAL_TIME_RATE = 0.5
+#: Real time at x1 (free-running: the sim steps on the wall clock and never waits for an answer),
+#: as a user runs it. Whether it stays up depends on the CPU share the graph gets on this shared
+#: 2-core machine, which a test cannot control (docs/hardware.md, "Real time at x1": 8 of 10 at
+#: load 5-9 from other sessions, 10 of 10 when the graph's processes had the CPU first), so the
+#: test is tried at most twice, as tests/test_live.py's x1 runs are. The run that never released
+#: (no /joint_states at all) was the encoder node hanging on its first sample: fixed.
+REAL_TIME_RATE = 1.0
 
 
-# Tried at most twice: in 1 CI run of many on an idle machine the controller was matched with the
-# encoder node yet heard none of its /joint_states for the whole run (the launcher re-subscribed
-# too), so the body was never released: the delivery fault of docs/launcher.md, not a fall.
 @pytest.mark.flaky(reruns=1)
 def test_balances_on_emulated_hardware_in_real_time(ros_domain, tmp_path):
     r = balance.run(domain_id=ros_domain, hardware='emulated', lockstep=False, quiet=True,
