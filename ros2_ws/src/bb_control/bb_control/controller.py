@@ -410,6 +410,32 @@ class BalanceController:
         """Motors off for ``reason`` (controllers reset)."""
         return self._cut(reason)
 
+    def _controlled_state(self, x, x_dot, theta, theta_dot, t, t_prev, dt) -> tuple:
+        """The state the controllers act on: the observer's (``speed_source`` observer), carried
+        forward by the estimate's age (see the module docstring)."""
+        lag = self._predictor.periods(t, self._now(), self.limits.input_timeout)  # 0: lockstep
+        if self.speed_source == 'observer':
+            # the voltage applied since the last sample is the last one sent (0 after a cut)
+            steps = max(1, int(round(dt / self.control_period))) if dt > 0 else 1
+            u_prev = self.last_voltage
+            if lag and t_prev is not None:
+                u_prev = self._history.in_effect(t_prev)     # sent late: what acted then
+            xhat = self.observer.update(u_prev, [x, theta, theta_dot],
+                                        steps=steps, x_dot_init=x_dot)
+            # the observer's travel, speed and tilt replace the differenced encoder speed and
+            # the estimator's tilt; the rate stays the estimator's (measured on the batch
+            # path: the observer's rate, or the rate minus the observed offset, give a larger
+            # steady tilt RMS, 0.31-0.37 deg instead of 0.22 deg for lqr+kalman)
+            x, x_dot, theta = float(xhat[0]), float(xhat[1]), float(xhat[2])
+        self.latency_periods = lag
+        if lag:
+            # the command acts `lag` periods after the sample: control the state of then
+            x, x_dot, theta, theta_dot = self._predictor.predict(
+                [x, x_dot, theta, theta_dot], t, lag, self._history)
+            self.counters['predicted'] += 1
+            self.latency_periods_max = max(self.latency_periods_max, lag)
+        return x, x_dot, theta, theta_dot
+
     def step(self, theta: float, theta_dot: float, phi: float, phi_dot: float,
              t: float) -> StepResult:
         """One control step for the estimate of sample time ``t`` [s] (see module docstring)."""
@@ -449,27 +475,8 @@ class BalanceController:
             else:
                 return self._cut('fallen' if self.fallen else 'not armed')
         self.cut_reason = None
-        lag = self._predictor.periods(t, self._now(), lim.input_timeout)   # 0 in lockstep
-        if self.speed_source == 'observer':
-            # the voltage applied since the last sample is the last one sent (0 after a cut)
-            steps = max(1, int(round(dt / self.control_period))) if dt > 0 else 1
-            u_prev = self.last_voltage
-            if lag and t_prev is not None:
-                u_prev = self._history.in_effect(t_prev)     # sent late: what acted then
-            xhat = self.observer.update(u_prev, [x, theta, theta_dot],
-                                        steps=steps, x_dot_init=x_dot)
-            # the observer's travel, speed and tilt replace the differenced encoder speed and
-            # the estimator's tilt; the rate stays the estimator's (measured on the batch
-            # path: the observer's rate, or the rate minus the observed offset, give a larger
-            # steady tilt RMS, 0.31-0.37 deg instead of 0.22 deg for lqr+kalman)
-            x, x_dot, theta = float(xhat[0]), float(xhat[1]), float(xhat[2])
-        self.latency_periods = lag
-        if lag:
-            # the command acts `lag` periods after the sample: control the state of then
-            x, x_dot, theta, theta_dot = self._predictor.predict(
-                [x, x_dot, theta, theta_dot], t, lag, self._history)
-            self.counters['predicted'] += 1
-            self.latency_periods_max = max(self.latency_periods_max, lag)
+        x, x_dot, theta, theta_dot = self._controlled_state(x, x_dot, theta, theta_dot, t,
+                                                            t_prev, dt)
         self.speed_estimate = x_dot
         self._last_state = [x, x_dot, theta, theta_dot]
         if self.mode == 'lqr':
