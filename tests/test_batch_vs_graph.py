@@ -7,8 +7,8 @@ the true tilt /sim/tilt of every sample, and the final wheel state.
 
 The graph's start-up is a race, not data flow: the sim publishes its first samples before
 DDS has matched every subscription (each node starts with the first sample it hears), and
-the controller's very first estimate may reach it after its sample's joint states, which it
-has then answered [0, 0] ("no estimate"). Which sample
+while the controller has heard nothing from the estimator it answers joint states [0, 0] at
+once ("no estimate"), so its very first estimate may come too late for its sample. Which sample
 each node started with and the first sample the controller computed a command for are read
 off the graph run (:func:`start_up_of`) and given to the batch run. Everything after that is
 data flow, and the comparison is exact (to the last bit): any difference is a difference of
@@ -73,11 +73,16 @@ def test_batch_path_reproduces_the_lockstep_graph(ros_domain):
         else:
             why = unclean_start(g, period_ns)
         if why is None:
+            starts = start_up_of(g, period_ns)
+            if starts['first_encoder_sample'] >= starts['first_estimator_sample']:
+                # the sim timed out only on the samples before the estimator's first
+                # /imu/data: how many more the encoders missed is not observable
+                why = f'the encoders started after the estimator ({starts})'
+        if why is None:
             break
         attempts.append(why)
     else:
         pytest.fail(f'no clean start-up of the graph in {ATTEMPTS} runs: {attempts}')
-    starts = start_up_of(g, period_ns)
     cfg = dict(duration=DURATION, initial_tilt=INITIAL_TILT, seed=SEED, imu_seed=SEED,
                sensor_rate=RATE)
     b = batch.run(batch.BatchConfig(**cfg, **starts))
@@ -133,8 +138,10 @@ def start_up_of(g: dict, period_ns: int) -> dict:
     """The outcomes of the graph's start-up races, read off its run (see module docstring).
 
     - the encoders' (and the controller's) first sample: the sim counts the samples it had
-      to time out on before the first answer (before its first estimate the controller answers
-      every joint state at once);
+      to time out on before the first answer (until it hears the estimator the controller
+      answers every joint state at once; a sample with an estimator message but no joint state
+      is answered after ``pending_timeout``, so the count is exact only while it is below the
+      estimator's first sample);
     - the first sample the controller computed a command for: the sample time its core first
       became ready (``ready_since`` in its status: the first estimate it took);
     - the imu node's first sample: the one whose batch run gives the graph's first raw sample

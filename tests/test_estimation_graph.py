@@ -25,6 +25,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 from bb_bringup.launcher import balance
 from bb_bringup.launcher import recording
+from bb_common.quaternion import has_orientation
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -38,6 +39,11 @@ def stamped(records) -> dict[int, object]:
     return {r.msg.header.stamp.sec * 10**9 + r.msg.header.stamp.nanosec: r.msg for r in records}
 
 
+def estimates(records) -> dict[int, object]:
+    """The /imu/data with an estimate (not REP-145's "no estimate" of the start-up)."""
+    return {t: m for t, m in stamped(records).items() if has_orientation(m)}
+
+
 def test_kalman_bias_converges_to_the_simulated_bias(ros_domain, tmp_path):
     path = str(tmp_path / 'run.mcap')
     r = balance.run(domain_id=ros_domain, lockstep=True, quiet=True, estimator='kalman',
@@ -46,7 +52,11 @@ def test_kalman_bias_converges_to_the_simulated_bias(ros_domain, tmp_path):
     assert r.exit_code == 0 and r.figures['stayed_up'], r.summary
     rec = recording.load(path, topics=['/imu/data_raw', '/imu/data', '/sim/imu',
                                        '/tilt_estimator/gyro_bias'])
-    raw, est, true = (stamped(rec[t]) for t in ('/imu/data_raw', '/imu/data', '/sim/imu'))
+    raw, true = (stamped(rec[t]) for t in ('/imu/data_raw', '/sim/imu'))
+    est = estimates(rec['/imu/data'])
+    # one /imu/data per raw sample the estimator took, "no estimate" before its first estimate
+    marked = sorted(set(stamped(rec['/imu/data'])) - set(est))
+    assert marked and max(marked) < min(est) and set(stamped(rec['/imu/data'])) <= set(raw)
     common = sorted(set(raw) & set(est) & set(true))
     assert len(common) > 0.9 * DURATION * 200, (len(raw), len(est), len(true), len(common))
     t = np.array(common) * 1e-9

@@ -15,9 +15,10 @@ graph's data flow, arithmetic and seeds, so that a run gives the graph's numbers
 2. ``encoders``: count edges and estimate speeds (the first sample initialises, dt None);
 3. ``imu``: the first sample only starts the clock; later ones give an MPU-6050 reading with
    ``dt`` from the stamps;
-4. ``tilt_estimator``: ``runner.process(stamp, gyro, accel)``; from the end of its start-up on,
-   an estimate: tilt (sent as a quaternion and read back by the controller with ``asin``,
-   :func:`estimate_pitch`) and the bias-corrected rate; else its word that it skipped;
+4. ``tilt_estimator``: ``runner.process(stamp, gyro, accel)``; for every sample with a usable
+   stamp an ``/imu/data``: from the end of its start-up on an estimate (tilt sent as a
+   quaternion and read back by the controller with ``asin``, :func:`estimate_pitch`, and the
+   bias-corrected rate), else "no estimate";
 5. ``balance_controller``: the ``AnswerRule`` given the sample's messages in the lockstep
    graph's order (``/joint_states`` first, the shorter path; the race at the start is
    ``BatchConfig.lost_first_estimates``); when nothing answers, its wall timeouts fire (the
@@ -72,11 +73,12 @@ class BatchConfig:
     (first ``/imu/data_raw`` the estimator takes: not before ``first_imu_sample + 1``),
     ``first_encoder_sample`` (first ``/sim/joint_states`` of the encoders and so of the
     controller); None = from ``first_sample``.
-    ``lost_first_estimates``: 1 if the very first estimate reaches the controller after the
-    joint states of its sample (which the joint-state rule has then answered [0, 0], "no
-    estimate"; the estimate is noted but not used), 0 if it is taken; in the graph this is a
-    race between the two paths. Once an estimate is noted the order no longer matters, so
-    values above 1 act as 1.
+    ``lost_first_estimates``: 1 if the controller heard nothing from the estimator before its
+    very first estimate (its ``/imu/data`` link matched late, the start-up's "no estimate"
+    messages lost), so that the joint states of that sample were answered [0, 0] at once
+    ("no estimate"; the estimate is noted but not used), 0 if it is taken; in the graph this is
+    a race at the start. Once an estimate is noted the estimator is heard, so values above 1
+    act as 1.
     ``stop_when_fallen`` ends the run at the first sample beyond the controller's fall angle.
     ``imu`` / ``encoder`` / ``estimator_params`` / ``controller_params`` are keyword overrides
     of the cores' configurations.
@@ -280,30 +282,30 @@ class BatchGraph:
     def __exit__(self, *exc):
         self.close()
 
-    def _controller_answer(self, t_ns: int, joints, estimate, skipped: bool):
+    def _controller_answer(self, t_ns: int, joints, estimate, heard: bool):
         """``balance_controller`` on sample ``t_ns``: ``(duty, cut)`` of the first
         ``/wheel_pwm`` it publishes after the sample (what the sim takes), or None.
 
         The lockstep graph's order: ``/joint_states`` (the shorter path), then the estimator's
-        ``/imu/data`` or its word that it skipped the sample. The estimator reports skips, so
-        before its first estimate a joint state waits for it -- except in the start-up race
-        ``BatchConfig.lost_first_estimates``, where the joint state was answered [0, 0] at once.
-        When nothing came, the sim waits, and the controller's wall timeouts fire first.
+        ``/imu/data`` (``heard``: it published one; ``estimate`` None: "no estimate"). In the
+        start-up race ``BatchConfig.lost_first_estimates`` the controller hears none of the
+        "no estimate" messages before the first estimate. When nothing answered, the sim
+        waits, and the controller's wall timeouts fire first.
         """
         rule = self.rule
         if rule is None:
             return None
-        lost = (estimate is not None and rule.newest_est_ns is None
-                and self._lost < self.cfg.lost_first_estimates)
-        self._lost += lost
+        unheard = (heard and rule.newest_est_ns is None
+                   and self._lost < self.cfg.lost_first_estimates)
+        if unheard and estimate is not None:
+            self._lost += 1              # heard, after its joint state was answered at once
         answers = []
         if joints is not None:
             phi, phi_dot = wheel_means(WHEEL_JOINTS, joints[0], joints[1])
-            answers += rule.on_joint_states(t_ns, phi, phi_dot, reports_skips=not lost)
-        if estimate is not None:
-            answers += rule.on_estimate(t_ns, estimate_pitch(estimate[0]), float(estimate[1]))
-        elif skipped:
-            answers += rule.on_skipped(t_ns)
+            answers += rule.on_joint_states(t_ns, phi, phi_dot)
+        if heard and not (unheard and estimate is None):
+            answers += rule.on_estimate(t_ns, None if estimate is None else
+                                        (estimate_pitch(estimate[0]), float(estimate[1])))
         if not answers:
             answers = rule.on_wall_time(math.inf)
         return (answers[0].duty, answers[0].cut) if answers else None
@@ -344,8 +346,8 @@ class BatchGraph:
             s = plant.sample()
             episode.observe(s.tilt)
             rec.sample(k, t_ns, s)
-            joints, smp, estimate, skipped = self._sense(k, t_ns, s, rec)
-            answer = self._controller_answer(t_ns, joints, estimate, skipped)
+            joints, smp, estimate, heard = self._sense(k, t_ns, s, rec)
+            answer = self._controller_answer(t_ns, joints, estimate, heard)
             duty_sent = yield Period(k, t_ns, s, joints, estimate, smp, answer)
             if duty_sent is not None:
                 answer = (float(duty_sent), False)
@@ -370,8 +372,8 @@ class BatchGraph:
 
     def _sense(self, k: int, t_ns: int, s, rec: '_Records'):
         """``encoders``, ``imu`` and ``tilt_estimator`` on sample k: ``(joints, imu sample,
-        estimate, skipped)`` (None where the node published nothing; ``skipped``: the
-        estimator took the sample and gave no estimate)."""
+        estimate, heard)`` (None where the node published nothing; ``heard``: the estimator
+        published an ``/imu/data`` of the sample, with ``estimate`` or "no estimate")."""
         first_imu, first_est, first_enc = self.cfg.first_samples()
         joints = None
         if k >= first_enc:
@@ -401,13 +403,13 @@ class BatchGraph:
         if not self.runner.process(t_ns, gyro, accel):
             if not self.filter.initialised:
                 self.gate.update('estimator', False, s.t)
-            return joints, smp, None, True
+            return joints, smp, None, self.runner.stamp_usable
         theta = self.filter.angle
         if math.isnan(self._init_bias) and self.filter.stats is not None:
             self._init_bias = self.filter.stats.bias
         rec.estimate[k] = theta
         self.gate.update('estimator', True, s.t)
-        return joints, smp, (theta, self.runner.rate_y), False
+        return joints, smp, (theta, self.runner.rate_y), True
 
 
 class _Records:

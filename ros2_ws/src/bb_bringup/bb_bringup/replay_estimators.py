@@ -82,9 +82,10 @@ def recorded_truth(bag: str) -> list[tuple[float, float]]:
 
 
 def estimates_of(bag: str) -> list[tuple[float, float]]:
-    """(stamp s, estimated tilt rad) of a bag's /imu/data (the pitch of its orientation)."""
-    from bb_common.quaternion import pitch_from_quaternion
-    return [(recording.stamp(r.msg), pitch_from_quaternion(r.msg.orientation))
+    """(stamp s, estimated tilt rad) of a bag's /imu/data estimates (the pitch of the
+    orientation; the "no estimate" messages of the start-up and of dropped samples left out)."""
+    from bb_common.quaternion import imu_pitch
+    return [(recording.stamp(r.msg), imu_pitch(r.msg))
             for r in recording.load(bag, topics=['/imu/data']).get('/imu/data', [])]
 
 

@@ -5,6 +5,11 @@ pitch is the quaternion ``(x, y, z, w) = (0, sin(theta/2), 0, cos(theta/2))``; i
 back as the ZYX Euler angle ``asin(2 (w y - z x))``, which equals ``theta`` to rounding for
 ``|theta| < pi/2``. Every node, the batch path and the tools use these two functions, so the
 rounding is the same everywhere (the batch path is bit-identical with the graph).
+
+REP-145 marks an IMU message that carries no orientation with ``orientation_covariance[0] = -1``:
+the raw ``/imu/data_raw``, and an ``/imu/data`` of a sample the estimator has no estimate for
+(start-up, a dropped sample, re-initialisation). Readers take the tilt with :func:`imu_pitch`,
+which says None for such a message.
 """
 
 from __future__ import annotations
@@ -29,3 +34,17 @@ def pitch_from_xyzw(x: float, y: float, z: float, w: float) -> float:
 def pitch_from_quaternion(q) -> float:
     """Pitch about +y [rad] of a geometry_msgs/Quaternion (anything with x, y, z, w)."""
     return pitch_from_xyzw(q.x, q.y, q.z, q.w)
+
+
+NO_ESTIMATE = -1.0
+"""REP-145: element 0 of a covariance of an IMU message that has no estimate of that quantity."""
+
+
+def has_orientation(imu) -> bool:
+    """Whether a sensor_msgs/Imu carries an orientation (REP-145: covariance[0] is not -1)."""
+    return imu.orientation_covariance[0] != NO_ESTIMATE
+
+
+def imu_pitch(imu) -> float | None:
+    """Pitch about +y [rad] of a sensor_msgs/Imu's orientation; None when it carries none."""
+    return pitch_from_quaternion(imu.orientation) if has_orientation(imu) else None

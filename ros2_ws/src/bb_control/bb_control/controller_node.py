@@ -12,10 +12,11 @@ bias-corrected tilt rate) and ``/joint_states`` (mean angle and speed of ``left_
 
 Which sample each ``/wheel_pwm`` answers, and with what, is the pure
 :class:`bb_control.answering.AnswerRule` (the batch path runs the same class): each sample
-stamp is answered at most once, so lockstep is deterministic; ``/tilt_estimator/skipped``
-(std_msgs/Header, optional) is the estimator's word that it gives no estimate of a stamp;
-``pending_timeout``/``skip_timeout`` (wall clock) and a sim-time watchdog (every
-``watchdog_period``) cover inputs that never come.
+stamp is answered once, when the estimator's ``/imu/data`` and the ``/joint_states`` of that
+stamp are both in, so lockstep is deterministic. An ``/imu/data`` without an orientation
+(REP-145 ``orientation_covariance[0] = -1``: the estimator has no estimate of that sample) is
+answered without an estimate. ``pending_timeout``/``estimate_timeout`` (wall clock) and a
+sim-time watchdog (every ``watchdog_period``) cover messages that never come.
 
 A new sim episode (``/sim/episode``, optional, :mod:`bb_common.episode`: a reset) restarts the
 controller as at its start: not ready, not armed, ``arm_delay`` again once ready; inputs stamped
@@ -40,14 +41,14 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Imu, JointState
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, String
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
 from bb_common import episode as episodes
 from bb_common.joint_states import joint_state_error, wheel_means
 from bb_common.node_params import NodeParameters
 from bb_common.node_runtime import run_node
 from bb_common.parameters import Param, ParamTable
-from bb_common.quaternion import pitch_from_quaternion
+from bb_common.quaternion import imu_pitch
 from bb_common.readiness import ReadyPublisher
 from bb_common.robot_ros import declare_robot_params
 from bb_common.stamps import stamp_ns
@@ -133,9 +134,9 @@ PARAMS = ParamTable((
     Param('pending_timeout', answering.DEFAULT_PENDING_TIMEOUT, 'an estimate waiting for its '
           'joint state longer than this is computed with the newest joint state',
           's (wall clock)', range=(0.001, 1.0), read_only=True),
-    Param('skip_timeout', answering.DEFAULT_SKIP_TIMEOUT, 'before the first estimate, a joint '
-          'state waits this long for the estimator\'s word that it skipped the sample, then is '
-          'answered [0, 0] anyway',
+    Param('estimate_timeout', answering.DEFAULT_ESTIMATE_TIMEOUT, 'a joint state waiting '
+          'longer than this for the estimator\'s /imu/data of its stamp is answered without '
+          'an estimate (below the sim\'s lockstep_timeout)',
           's (wall clock)', range=(0.001, 10.0), read_only=True),
     Param('watchdog_period', 0.01, 'period of the sim-time watchdog', 's',
           range=(0.001, 1.0), read_only=True),
@@ -196,7 +197,7 @@ class BalanceControllerNode(Node):
 
         # Answering state: the rule (bb_control.answering), its counters beside the node's.
         self.rule = AnswerRule(self.ctrl, pending_timeout=values['pending_timeout'],
-                               skip_timeout=values['skip_timeout'], note=self._note)
+                               estimate_timeout=values['estimate_timeout'], note=self._note)
         self._warned = {}
         self.counters = collections.Counter()
         self._bad_reported = 0                            # bad joint states on /diagnostics
@@ -212,8 +213,6 @@ class BalanceControllerNode(Node):
         self.create_subscription(Imu, '/imu/data', self._on_imu, qos_profile_sensor_data)
         self.create_subscription(JointState, '/joint_states', self._on_joints,
                                  qos_profile_sensor_data)
-        self._skipped_sub = self.create_subscription(
-            Header, '/tilt_estimator/skipped', self._on_skipped, qos_profile_sensor_data)
         self._ready = ReadyPublisher(self)
         self._ready.update(False, 0, 'waiting for estimates on /imu/data and /joint_states')
         self.watchdog = self.create_timer(values['watchdog_period'], self._on_watchdog)
@@ -347,8 +346,9 @@ class BalanceControllerNode(Node):
         if self._old(t_ns):
             return
         self.counters['imu'] += 1
-        self._send(self.rule.on_estimate(t_ns, pitch_from_quaternion(msg.orientation),
-                                         float(msg.angular_velocity.y), time.monotonic()))
+        theta = imu_pitch(msg)            # None: no estimate of this sample (REP-145)
+        estimate = None if theta is None else (theta, float(msg.angular_velocity.y))
+        self._send(self.rule.on_estimate(t_ns, estimate, time.monotonic()))
 
     def _on_joints(self, msg: JointState) -> None:
         t_ns = stamp_ns(msg.header.stamp)
@@ -365,17 +365,7 @@ class BalanceControllerNode(Node):
         if self._old(t_ns):
             return
         phi, phi_dot = wheel_means(msg.name, msg.position, msg.velocity)
-        # an estimator that says which samples it skips is connected (ours does; one that
-        # does not is answered [0, 0] at once while there is no estimate)
-        reports_skips = self._skipped_sub.get_publisher_count() > 0
-        self._send(self.rule.on_joint_states(t_ns, phi, phi_dot, time.monotonic(),
-                                             reports_skips))
-
-    def _on_skipped(self, msg: Header) -> None:
-        t_ns = stamp_ns(msg.stamp)
-        if self._old(t_ns):
-            return
-        self._send(self.rule.on_skipped(t_ns, msg.frame_id))
+        self._send(self.rule.on_joint_states(t_ns, phi, phi_dot, time.monotonic()))
 
     def _on_pending_timer(self) -> None:
         self._send(self.rule.on_wall_time(time.monotonic()))

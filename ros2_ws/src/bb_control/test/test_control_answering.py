@@ -42,24 +42,28 @@ def duties(answers):
     return [(a.t_ns, a.duty, a.cut) for a in answers]
 
 
+NO = None      # the estimator's /imu/data of a sample it has no estimate for (REP-145)
+
+
 def test_each_stamp_is_answered_once_with_the_joint_state_of_its_stamp():
     core = Core()
     rule = AnswerRule(core)
-    # no estimate yet, no estimator that reports skips: joint states answered [0, 0] at once
+    # nothing heard from an estimator yet (none, or not started): answered [0, 0] at once
     assert duties(rule.on_joint_states(0, 0.0, 0.0)) == [(0, 0.0, True)]
     assert core.cuts == ['no estimate']
-    assert rule.on_estimate(0, 0.01, 0.0) == []            # stamp already answered ...
+    assert rule.on_estimate(0, (0.01, 0.0)) == []            # stamp already answered ...
     assert rule.newest_est_ns == 0 and rule.counters['duplicates'] == 1   # ... but noted
     # the estimate before its joint state: pending, answered when the joint state comes
-    assert rule.on_estimate(PERIOD, 0.02, 0.1) == []
+    assert rule.on_estimate(PERIOD, (0.02, 0.1)) == []
     assert duties(rule.on_joint_states(PERIOD, 2.0, 3.0)) == [(PERIOD, 0.5, False)]
     assert core.steps[-1] == (0.02, 0.1, 2.0, 3.0, PERIOD * 1e-9)
     # the joint state first, then the estimate: computed with the joint state of its stamp
     assert rule.on_joint_states(2 * PERIOD, 1.0, 0.0) == []
-    assert duties(rule.on_estimate(2 * PERIOD, 0.03, 0.0)) == [(2 * PERIOD, 0.5, False)]
+    assert duties(rule.on_estimate(2 * PERIOD, (0.03, 0.0))) == [(2 * PERIOD, 0.5, False)]
     assert core.steps[-1][2] == 1.0
-    assert rule.on_estimate(2 * PERIOD, 0.03, 0.0) == [] and rule.answered(2 * PERIOD)
-    # estimates stop: a joint state more than input_timeout after the newest estimate -> cut
+    assert rule.on_estimate(2 * PERIOD, (0.03, 0.0)) == [] and rule.answered(2 * PERIOD)
+    # the estimator falls silent: a joint state more than input_timeout after its newest
+    # message is answered with a cut at once
     assert rule.on_joint_states(12 * PERIOD, 0.0, 0.0) == []    # exactly 50 ms: not yet
     assert duties(rule.on_joint_states(13 * PERIOD, 0.0, 0.0)) == [(13 * PERIOD, 0.0, True)]
     assert core.cuts[-1] == 'stale estimate'
@@ -70,59 +74,94 @@ def test_an_estimate_waits_for_the_joint_state_of_its_stamp_or_the_newest_later(
     core = Core()
     rule = AnswerRule(core)
     rule.on_joint_states(0, 0.0, 0.0)
-    rule.on_estimate(PERIOD, 0.1, 0.0)                     # pending: no joint state of 5 ms
-    rule.on_estimate(3 * PERIOD, 0.3, 0.0)                 # a newer one: the older answered
+    rule.on_estimate(PERIOD, (0.1, 0.0))                   # pending: no joint state of 5 ms
+    rule.on_estimate(3 * PERIOD, (0.3, 0.0))               # a newer one: the older answered
     assert core.steps[-1] == (0.1, 0.0, 0.0, 0.0, PERIOD * 1e-9)   # with the newest (0 ms)
     # a later joint state answers the pending one with itself (no joint state of its stamp)
     assert duties(rule.on_joint_states(4 * PERIOD, 7.0, 8.0)) == [(3 * PERIOD, 0.5, False)]
     assert core.steps[-1][2:4] == (7.0, 8.0)
 
 
-def test_before_the_first_estimate_a_joint_state_waits_for_the_estimators_word():
+def test_during_the_start_up_each_sample_waits_for_the_estimators_no_estimate():
     core = Core()
-    rule = AnswerRule(core, skip_timeout=0.5)
-    assert rule.on_joint_states(0, 0.0, 0.0, wall=10.0, reports_skips=True) == []
-    assert duties(rule.on_skipped(0, 'initialising')) == [(0, 0.0, True)]
-    assert core.cuts == ['no estimate'] and rule.on_skipped(0) == []
-    # the next one waits too; the first estimate is then computed, not lost to the race
-    assert rule.on_joint_states(PERIOD, 1.0, 0.0, wall=10.0, reports_skips=True) == []
-    assert duties(rule.on_estimate(PERIOD, 0.02, 0.0)) == [(PERIOD, 0.5, False)]
-    # a word that never comes: answered skip_timeout (wall) later, counted
-    rule = AnswerRule(Core(), skip_timeout=0.5)
-    rule.on_joint_states(0, 0.0, 0.0, wall=10.0, reports_skips=True)
+    rule = AnswerRule(core, estimate_timeout=0.5)
+    rule.on_joint_states(0, 0.0, 0.0)                          # never heard: at once
+    assert rule.on_estimate(PERIOD, NO) == []                  # heard: calibrating, pending
+    assert duties(rule.on_joint_states(PERIOD, 0.0, 0.0, wall=10.0)) == [(PERIOD, 0.0, True)]
+    # from now on a joint state waits for the estimator's message of its stamp
+    assert rule.on_joint_states(2 * PERIOD, 0.0, 0.0, wall=10.0) == []
+    assert duties(rule.on_estimate(2 * PERIOD, NO)) == [(2 * PERIOD, 0.0, True)]
+    assert core.cuts == ['no estimate'] * 3 and rule.on_estimate(2 * PERIOD, NO) == []
+    # the first estimate is then computed, not lost to a race with its joint state
+    assert rule.on_joint_states(3 * PERIOD, 1.0, 0.0, wall=10.0) == []
+    assert duties(rule.on_estimate(3 * PERIOD, (0.02, 0.0))) == [(3 * PERIOD, 0.5, False)]
+    # a message that never comes (lost, dropped): answered estimate_timeout (wall) later,
+    # without an estimate (here the newest one, still fresh, is held), counted
+    assert rule.on_joint_states(4 * PERIOD, 2.0, 0.0, wall=10.0) == []
     assert rule.on_wall_time(10.5) == []
-    assert duties(rule.on_wall_time(10.51)) == [(0, 0.0, True)]
-    assert rule.counters['skip_timeouts'] == 1 and rule.on_wall_time(20.0) == []
+    assert duties(rule.on_wall_time(10.51)) == [(4 * PERIOD, 0.5, False)]
+    assert core.steps[-1] == (0.02, 0.0, 2.0, 0.0, 4 * PERIOD * 1e-9)
+    assert rule.counters['estimate_timeouts'] == 1 and rule.on_wall_time(20.0) == []
+    # ... but never after a newer sample was answered (no step back in time)
+    rule.on_joint_states(5 * PERIOD, 0.0, 0.0, wall=30.0)
+    rule.on_estimate(6 * PERIOD, (0.0, 0.0), wall=30.0)
+    rule.on_wall_time(30.03)                       # the pending estimate, newest joint state
+    assert rule.answered(6 * PERIOD) and rule.on_wall_time(31.0) == []
+    assert not rule.answered(5 * PERIOD)
 
 
-def test_a_skipped_sample_after_the_start_up_holds_the_newest_estimate_while_fresh():
+def test_a_sample_without_an_estimate_after_the_start_up_holds_the_newest_while_fresh():
     core = Core(input_timeout=0.05)
     rule = AnswerRule(core)
     rule.on_joint_states(0, 0.0, 0.0)
-    rule.on_estimate(0, 0.2, 0.4)                          # noted (0 answered by the cut)
+    rule.on_estimate(0, (0.2, 0.4))                        # noted (0 answered by the cut)
     rule.on_joint_states(PERIOD, 1.0, 2.0)
-    rule.on_skipped(PERIOD, 'saturated')
+    rule.on_estimate(PERIOD, NO)                           # e.g. a saturated sample
     assert core.steps[-1] == (0.2, 0.4, 1.0, 2.0, PERIOD * 1e-9)
     assert rule.counters['held_estimate'] == 1
-    # 50 ms after the newest estimate (not stale yet): the skip holds it once more
+    # the "no estimate" before its joint state: answered when the joint state comes
+    rule.on_estimate(2 * PERIOD, NO)
+    assert duties(rule.on_joint_states(2 * PERIOD, 3.0, 0.0)) == [(2 * PERIOD, 0.5, False)]
+    assert core.steps[-1][2] == 3.0 and rule.counters['held_estimate'] == 2
+    # 50 ms after the newest estimate (not stale yet): held once more
     rule.on_joint_states(10 * PERIOD, 0.0, 0.0)
-    assert duties(rule.on_skipped(10 * PERIOD)) == [(10 * PERIOD, 0.5, False)]
-    # 55 ms: the joint state itself is answered with a cut, the skip then finds it answered
-    assert duties(rule.on_joint_states(11 * PERIOD, 0.0, 0.0)) == [(11 * PERIOD, 0.0, True)]
-    assert rule.on_skipped(11 * PERIOD) == [] and core.cuts[-1] == 'stale estimate'
+    assert duties(rule.on_estimate(10 * PERIOD, NO)) == [(10 * PERIOD, 0.5, False)]
+    # 55 ms: older than input_timeout, answered with a cut (still in step: the estimator
+    # speaks, so the joint state waits for its message)
+    assert rule.on_joint_states(11 * PERIOD, 0.0, 0.0) == []
+    assert duties(rule.on_estimate(11 * PERIOD, NO)) == [(11 * PERIOD, 0.0, True)]
+    assert core.cuts[-1] == 'stale estimate'
+
+
+def test_a_lagging_estimator_is_heard_and_the_graph_falls_back_in_step():
+    core = Core()
+    rule = AnswerRule(core, estimate_timeout=0.5)
+    rule.on_joint_states(0, 0.0, 0.0)
+    rule.on_estimate(0, (0.1, 0.0))
+    rule.on_joint_states(PERIOD, 0.0, 0.0, wall=1.0)
+    rule.on_wall_time(1.6)                          # its message was late: held, answered
+    assert rule.answered(PERIOD) and rule.counters['estimate_timeouts'] == 1
+    assert rule.on_estimate(PERIOD, (0.2, 0.0)) == []      # late: not answered again ...
+    assert rule.newest_est_ns == PERIOD                    # ... but the newest estimate
+    assert rule.on_joint_states(2 * PERIOD, 0.0, 0.0, wall=2.0) == []   # waits for its own
+    assert duties(rule.on_estimate(2 * PERIOD, (0.3, 0.0))) == [(2 * PERIOD, 0.5, False)]
 
 
 def test_pending_timeout_computes_with_the_newest_joint_state_or_cuts_without_any():
     core = Core()
     rule = AnswerRule(core, pending_timeout=0.02)
-    rule.on_estimate(0, 0.1, 0.0, wall=1.0)
+    rule.on_estimate(0, (0.1, 0.0), wall=1.0)
     assert rule.on_wall_time(1.019) == []
     a = rule.on_wall_time(1.021)
     assert len(a) == 1 and a[0].cut and a[0].reason == 'non-finite input'   # NaN joints
-    rule.on_joint_states(PERIOD, 3.0, 4.0)                # stale? no: 5 ms after the estimate
-    rule.on_estimate(2 * PERIOD, 0.1, 0.0, wall=2.0)
-    assert duties(rule.on_wall_time(2.5)) == [(2 * PERIOD, 0.5, False)]
+    rule.on_joint_states(PERIOD, 3.0, 4.0, wall=2.0)      # waits for its estimator message
+    rule.on_estimate(2 * PERIOD, (0.1, 0.0), wall=2.0)     # ... that never comes
+    assert duties(rule.on_wall_time(2.03)) == [(2 * PERIOD, 0.5, False)]
     assert core.steps[-1][2:4] == (3.0, 4.0) and rule.counters['pending_timeouts'] == 2
+    assert rule.on_wall_time(3.0) == [] and not rule.answered(PERIOD)   # older: dropped
+    # a "no estimate" without its joint state: the same, without an estimate
+    rule.on_estimate(3 * PERIOD, NO, wall=3.0)
+    assert duties(rule.on_wall_time(3.5)) == [(3 * PERIOD, 0.5, False)]   # held, fresh
 
 
 def test_the_watchdog_cuts_only_when_estimates_joint_states_and_commands_all_stopped():
@@ -131,9 +170,9 @@ def test_the_watchdog_cuts_only_when_estimates_joint_states_and_commands_all_sto
     rule = AnswerRule(core, note=lambda kind, text: notes.append(kind))
     assert rule.on_sim_time(10 ** 9) is None              # no estimate ever: not its job
     rule.on_joint_states(0, 0.0, 0.0)
-    rule.on_estimate(0, 0.0, 0.0)
+    rule.on_estimate(0, (0.0, 0.0))
     rule.on_joint_states(PERIOD, 0.0, 0.0)
-    rule.on_estimate(PERIOD, 0.0, 0.0)
+    rule.on_estimate(PERIOD, (0.0, 0.0))
     rule.sent(PERIOD)
     assert rule.on_sim_time(PERIOD + 50 * MS) is None     # within input_timeout
     rule.on_joint_states(20 * PERIOD, 0.0, 0.0)           # joint states flow: their cut
@@ -152,44 +191,48 @@ def test_stamps_that_jump_back_restart_the_rule_and_the_core():
     rule = AnswerRule(core, note=lambda kind, text: notes.append(kind))
     t = 3 * 10 ** 9
     rule.on_joint_states(t, 0.0, 0.0)
-    rule.on_estimate(t, 0.0, 0.0)
-    rule.on_estimate(t - RESET_JUMP_NS, 0.0, 0.0)          # 1 s back: not a reset
+    rule.on_estimate(t, (0.0, 0.0))
+    rule.on_estimate(t - RESET_JUMP_NS, (0.0, 0.0))        # 1 s back: not a reset
     assert core.restarts == 0
     rule.on_joint_states(t - RESET_JUMP_NS - 1, 0.0, 0.0)  # more: a sim reset
     assert core.restarts == 1 and notes == ['reset'] and rule.counters['resets'] == 1
-    assert rule.newest_est_ns is None and not rule.answered(t)
+    assert rule.newest_est_ns is None and rule.newest_heard_ns is None
+    assert not rule.answered(t)
+    rule.on_estimate(2 * t, NO)                            # a "no estimate" jumps forward ...
+    rule.on_estimate(10, NO)                               # ... and back: a reset too
+    assert core.restarts == 2
 
 
 def test_answered_stamps_are_forgotten_only_beyond_the_history():
     rule = AnswerRule(Core())
     for k in range(ANSWERED_HISTORY + 1):
-        rule.on_joint_states(k * PERIOD, 0.0, 0.0)        # all cut: no estimate
+        rule.on_joint_states(k * PERIOD, 0.0, 0.0)        # all cut: no estimator heard
     assert not rule.answered(0) and rule.answered(PERIOD)
     assert rule.answered(ANSWERED_HISTORY * PERIOD)
 
 
 @pytest.mark.parametrize('seed', range(5))
 def test_random_orders_answer_each_sample_at_most_once_and_lockstep_exactly_once(seed):
-    # an independent statement of the rule's promise: whatever the order of the messages of
-    # a sample (joint state, estimate or skip), each stamp is answered at most once; in the
-    # lockstep order (joint state first) every sample is answered, its own answer first
+    # an independent statement of the rule's promise: whatever the order of the two messages
+    # of a sample (joint state, the estimator's estimate or "no estimate"), each stamp is
+    # answered at most once; in the lockstep order (joint state first) every sample is
+    # answered, its own answer first
     rng = random.Random(seed)
     rule = AnswerRule(Core(), note=None)
     seen = []
     for k in range(400):
         t = k * PERIOD
-        events = [('js', t), ('est', t) if k >= 50 and rng.random() > 0.05 else ('skip', t)]
+        est = (rng.uniform(-0.1, 0.1), 0.0) if k >= 50 and rng.random() > 0.05 else NO
+        events = [('js', t), ('est', t)]
         lockstep = rng.random() < 0.5
         if not lockstep:
             rng.shuffle(events)
         got = []
         for kind, st in events:
             if kind == 'js':
-                got += rule.on_joint_states(st, rng.uniform(-1, 1), 0.0, reports_skips=True)
-            elif kind == 'est':
-                got += rule.on_estimate(st, rng.uniform(-0.1, 0.1), 0.0)
+                got += rule.on_joint_states(st, rng.uniform(-1, 1), 0.0)
             else:
-                got += rule.on_skipped(st)
+                got += rule.on_estimate(st, est)
         seen += [a.t_ns for a in got]
         if lockstep:
             assert got and got[0].t_ns in (t, t - PERIOD), (k, got)
@@ -203,11 +246,13 @@ def test_with_the_real_core_the_duty_is_the_cores_for_the_samples_inputs():
     ctrl = BalanceController(robot, mode='lqr', limits=SafetyLimits(arm_delay=0.0))
     ref = BalanceController(robot, mode='lqr', limits=SafetyLimits(arm_delay=0.0))
     rule = AnswerRule(ctrl)
+    rule.on_joint_states(0, 0.0, 0.0)
+    rule.on_estimate(0, NO)                                # the estimator is heard
     for k in range(1, 40):
         t = k * PERIOD
         theta, phi = 0.02 * math.sin(k / 5.0), 0.1 * k
-        rule.on_joint_states(t, phi, 1.0, reports_skips=True)
-        (a,) = rule.on_estimate(t, theta, 0.0)
+        assert rule.on_joint_states(t, phi, 1.0) == []
+        (a,) = rule.on_estimate(t, (theta, 0.0))
         want = ref.step(theta, 0.0, phi, 1.0, t * 1e-9)
         assert a.duty == want.duty and a.ready == ref.ready and a.reason == want.cut_reason
     assert a.duty != 0.0
@@ -216,5 +261,5 @@ def test_with_the_real_core_the_duty_is_the_cores_for_the_samples_inputs():
 def test_timeouts_are_checked():
     with pytest.raises(ValueError, match='pending_timeout'):
         AnswerRule(Core(), pending_timeout=0.0)
-    with pytest.raises(ValueError, match='skip_timeout'):
-        AnswerRule(Core(), skip_timeout=math.nan)
+    with pytest.raises(ValueError, match='estimate_timeout'):
+        AnswerRule(Core(), estimate_timeout=math.nan)

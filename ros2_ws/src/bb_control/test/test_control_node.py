@@ -14,7 +14,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64MultiArray, Header, String
+from std_msgs.msg import Float64MultiArray, String
 
 from bb_common import testing as bbt
 from bb_description.robot_params import load_robot_params
@@ -364,15 +364,15 @@ def test_lqr_gain_parameter_runs_a_given_gain(rig):
              and not rig.status[-1]['lqr_gain_given'], 5.0, 'status back to the designed gain')
 
 
-# balance_controller waits for the estimator's word on a sample before answering it blind.
+# balance_controller answers a sample once it has the estimator's /imu/data of it.
 #
-# The estimator publishes ``/tilt_estimator/skipped`` (std_msgs/Header, the sample's stamp) for
-# every sample it gives no estimate for. With such an estimator connected, the controller answers
-# a joint state without an estimate only once the estimator said it skipped that stamp: during
-# the estimator's start-up that keeps a lockstep graph in step with the slower IMU -> estimator
-# chain, and after it a dropped sample is answered with the newest estimate held.
+# The estimator publishes one /imu/data per raw sample; for a sample it has no estimate of it
+# says so the REP-145 way (orientation_covariance[0] = -1). Once the controller has heard the
+# estimator, a joint state waits for that message: during the estimator's start-up that keeps
+# a lockstep graph in step with the slower IMU -> estimator chain, and after it a dropped
+# sample is answered with the newest estimate held.
 
-QUIET = 0.3   # s: how long "no answer yet" is checked for
+QUIET = 0.3   # s: how long "no answer yet" is checked for (< estimate_timeout, 0.5 s)
 
 
 def quiet_for(rig, seconds, n):
@@ -384,29 +384,39 @@ def quiet_for(rig, seconds, n):
     return False
 
 
-def test_blind_answers_wait_for_the_estimators_word(rig):
-    # No estimator that reports skips yet: joint states alone are answered [0, 0] at once.
-    # Once one has said it skipped a sample, they wait for its word.
-    t = rig.warm_up(T0_NS)
-    skipped = rig.node.create_publisher(Header, '/tilt_estimator/skipped',
-                                        qos_profile_sensor_data)
-    rig.wait(lambda: rig.node.count_subscribers('/tilt_estimator/skipped') >= 1, 20.0,
-             'controller not subscribed to /tilt_estimator/skipped')
+def send_no_estimate(rig, t_ns):
+    """The estimator's /imu/data of a sample it has no estimate for (REP-145)."""
+    m = Imu()
+    m.header.stamp = stamp(t_ns)
+    m.header.frame_id = 'imu_link'
+    m.orientation.w = 1.0
+    m.orientation_covariance[0] = -1.0
+    m.angular_velocity_covariance[0] = -1.0
+    rig.imu.publish(m)
 
-    # Start-up: a joint state alone is not answered until the estimator skipped its stamp.
+
+def test_answers_wait_for_the_estimators_message_of_the_sample(rig):
+    # Nothing heard from an estimator yet: joint states alone are answered [0, 0] at once.
+    # Once it was heard, they wait for its message of their stamp.
+    t = rig.warm_up(T0_NS)
     for _ in range(20):
+        send_no_estimate(rig, t)               # the start-up: "no estimate", then its joint state
         n = len(rig.pwm)
         rig.send_clock(t)
-        # the estimator's word on the previous (answered) sample: it reports skips
-        skipped.publish(Header(stamp=stamp(t - PERIOD_NS), frame_id='initialising'))
+        rig.send_js(t)
+        rig.wait(lambda: len(rig.pwm) > n, 5.0, 'no answer to a start-up sample')
+        assert rig.pwm[-1] == [0.0, 0.0], rig.pwm[-1]
+        t += PERIOD_NS
+        n = len(rig.pwm)
+        rig.send_clock(t)
         rig.send_js(t)
         if quiet_for(rig, QUIET, n):
             break
         t += PERIOD_NS                 # the controller had not matched the publisher yet
     else:
         pytest.fail(f'joint states kept being answered without waiting: {rig.pwm[-3:]}')
-    skipped.publish(Header(stamp=stamp(t), frame_id='initialising'))
-    rig.wait(lambda: len(rig.pwm) > n, 5.0, 'no answer after the estimator skipped the sample')
+    send_no_estimate(rig, t)
+    rig.wait(lambda: len(rig.pwm) > n, 5.0, 'no answer after the "no estimate" of the sample')
     assert rig.pwm[-1] == [0.0, 0.0], rig.pwm[-1]
     assert len(rig.pwm) == n + 1
     t += PERIOD_NS
@@ -419,15 +429,29 @@ def test_blind_answers_wait_for_the_estimators_word(rig):
     assert got == pytest.approx(want, abs=1e-9) and got != 0.0, (got, want)
     t += PERIOD_NS
 
-    # After the start-up a dropped sample is answered with the newest estimate held.
+    # After the start-up a dropped sample ("no estimate") holds the newest estimate.
     n = len(rig.pwm)
     rig.send_clock(t)
     rig.send_js(t, 0.02, 1.1)
-    assert quiet_for(rig, QUIET, n), 'answered before the estimate or the skip arrived'
-    skipped.publish(Header(stamp=stamp(t), frame_id='saturated'))
-    rig.wait(lambda: len(rig.pwm) > n, 5.0, 'no answer after a skipped sample')
+    assert quiet_for(rig, QUIET, n), 'answered before the estimator\'s message arrived'
+    send_no_estimate(rig, t)
+    rig.wait(lambda: len(rig.pwm) > n, 5.0, 'no answer after a "no estimate"')
     want = ref.step(0.05, -0.2, 0.02, 1.1, t * 1e-9).duty
     assert rig.pwm[-1][0] == pytest.approx(want, abs=1e-9), (rig.pwm[-1], want)
+    t += PERIOD_NS
+
+    # A message that never comes: answered after estimate_timeout (wall), the estimate held.
+    n = len(rig.pwm)
+    rig.send_clock(t)
+    rig.send_js(t, 0.03, 1.2)
+    assert quiet_for(rig, QUIET, n), 'answered before estimate_timeout'
+    rig.wait(lambda: len(rig.pwm) > n, 5.0, 'no answer after estimate_timeout')
+    want = ref.step(0.05, -0.2, 0.03, 1.2, t * 1e-9).duty
+    assert rig.pwm[-1][0] == pytest.approx(want, abs=1e-9), (rig.pwm[-1], want)
+    assert len(rig.pwm) == n + 1
+    rig.wait(lambda: rig.status and rig.status[-1]['counters'].get('estimate_timeouts') == 1,
+             5.0, 'estimate_timeouts counted')
+
 
 def test_on_sigterm_it_zeroes_the_motors_labelled_and_exits(ros_env, test_node):
     """SIGTERM (what the launcher's death sends) while driving: the last /wheel_pwm is a zero

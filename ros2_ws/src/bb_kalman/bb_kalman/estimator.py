@@ -324,6 +324,13 @@ class EstimatorRunner:
         """Start again from the start-up (counters are kept)."""
         self._restart()
 
+    @property
+    def stamp_usable(self) -> bool:
+        """Whether the last sample's stamp was usable: not dropped as ``stale_stamp`` (not newer
+        than the last accepted one) or ``bad_stamp`` (disbelieved). The estimator publishes an
+        ``imu/data`` of every such sample: its estimate, or REP-145's "no estimate"."""
+        return self.last_event not in (EV_STALE, EV_BAD_STAMP)
+
     def _time_step(self, stamp_ns: int, now_ns: int | None):
         """The time step of a sample from its stamp: ``(dt [s], event, coast)``, or None when
         the sample is dropped (``last_event`` and its counter set).

@@ -4,14 +4,15 @@ A thin shell around a pure filter (:mod:`bb_kalman.tilt_kalman` or :mod:`bb_kalm
 driven through :class:`bb_kalman.estimator.EstimatorRunner`:
 
 - subscribes ``imu/data_raw`` (sensor_msgs/Imu, sensor-data QoS); ``dt`` from the header stamps;
-- publishes, for each accepted sample after the start-up, with the raw sample's header:
-  ``tilt`` (std_msgs/Float64, rad), ``imu/data`` (sensor_msgs/Imu: pitch quaternion about +y,
-  bias-corrected rates, covariances from the filter, acceleration passed through) and
-  ``~/gyro_bias`` (std_msgs/Float64, rad/s, the filter's estimate of the y gyro bias);
-- publishes ``~/skipped`` (std_msgs/Header: the raw sample's stamp, ``frame_id`` = why) for each
-  sample that gives no estimate (start-up, dropped sample, re-initialisation), so that a
-  lockstep controller knows no estimate of that stamp will come and answers it at once, in
-  step (without it the controller cannot tell a slow estimator from one that skipped);
+- publishes ``imu/data`` (sensor_msgs/Imu) for every raw sample with a usable stamp (not one
+  dropped as stale or disbelieved, ``stale_stamp``/``bad_stamp``), stamped with the raw
+  sample's stamp: with an estimate, the pitch quaternion about +y, bias-corrected rates,
+  covariances from the filter, acceleration passed through; without one (start-up, a dropped
+  sample, re-initialisation) the REP-145 mark ``orientation_covariance[0] = -1`` and
+  ``angular_velocity_covariance[0] = -1`` (identity orientation, zero rates). So a lockstep
+  controller hears about every sample and answers it in step;
+- publishes, for each estimate only: ``tilt`` (std_msgs/Float64, rad) and ``~/gyro_bias``
+  (std_msgs/Float64, rad/s, the filter's estimate of the y gyro bias), after ``imu/data``;
 - publishes ``~/ready`` (bb_common.readiness: latched, OK once the start-up is over, WARN with
   what it waits for: calibrating, or a body that moves or lies beyond ``init_max_tilt``);
 - publishes a ``diagnostic_msgs/DiagnosticArray`` on ``/diagnostics`` once a second (status name
@@ -21,7 +22,7 @@ driven through :class:`bb_kalman.estimator.EstimatorRunner`:
   reset) restarts the start-up as at the node's start, says not-ready with the episode number,
   and drops the samples stamped before the episode's start (``dropped_old_episode``).
 
-Nothing is published on the data topics before the start-up is over. Topic names are relative
+Nothing but the marked ``imu/data`` is published before the start-up is over. Topic names are relative
 and the bias topic is private, so two estimators run side by side with remaps, e.g.
 ``-r __node:=tilt_cf -r /tilt:=/tilt_cf -r /imu/data:=/imu/data_cf``.
 """
@@ -37,13 +38,13 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64, Float64MultiArray, Header
+from std_msgs.msg import Float64, Float64MultiArray
 
 from bb_common import episode as episodes
 from bb_common.joint_states import REASONS as JOINT_STATE_REASONS
 from bb_common.joint_states import joint_state_error, wheel_means
 from bb_common.node_params import NodeParameters
-from bb_common.quaternion import quaternion_from_pitch
+from bb_common.quaternion import NO_ESTIMATE, quaternion_from_pitch
 from bb_common.readiness import ReadyPublisher
 from bb_common.stamps import stamp_ns
 
@@ -117,7 +118,6 @@ class EstimatorNode(Node):
         self._tilt_pub = self.create_publisher(Float64, 'tilt', qos_profile_sensor_data)
         self._imu_pub = self.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
         self._bias_pub = self.create_publisher(Float64, '~/gyro_bias', qos_profile_sensor_data)
-        self._skipped_pub = self.create_publisher(Header, '~/skipped', qos_profile_sensor_data)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._sub = self.create_subscription(Imu, 'imu/data_raw', self._on_imu,
                                              qos_profile_sensor_data)
@@ -275,7 +275,8 @@ class EstimatorNode(Node):
                 self._ready.update(False, stamp_ns(stamp), f.waiting or (
                     f'calibrating: {f.init_samples} still samples (tilt within '
                     f'{math.degrees(f.init_max_tilt):.0f} deg)'))
-            self._skipped_pub.publish(Header(stamp=stamp, frame_id=runner.last_event))
+            if runner.stamp_usable:
+                self._publish_no_estimate(msg)
             return
         f = self._filter
         self._ready.update(True, stamp_ns(stamp), 'estimating')
@@ -290,7 +291,7 @@ class EstimatorNode(Node):
             self.get_logger().error(f'filter state not finite (theta={theta}, bias={f.bias}); '
                                     're-initialising')
             runner.reset()
-            self._skipped_pub.publish(Header(stamp=stamp, frame_id='filter not finite'))
+            self._publish_no_estimate(msg)
             return
         if runner.last_event != EV_OUTPUT:
             self._report(runner.last_event, stamp)
@@ -321,6 +322,22 @@ class EstimatorNode(Node):
         self._imu_pub.publish(out)
         self._tilt_pub.publish(Float64(data=theta))
         self._bias_pub.publish(Float64(data=f.bias))
+
+    def _publish_no_estimate(self, raw: Imu) -> None:
+        """``imu/data`` of a raw sample without an estimate (REP-145: no orientation, no rate)."""
+        out = Imu()
+        out.header.stamp = raw.header.stamp
+        out.header.frame_id = raw.header.frame_id or DEFAULT_FRAME
+        out.orientation.w = 1.0
+        out.orientation_covariance[0] = NO_ESTIMATE
+        out.angular_velocity_covariance[0] = NO_ESTIMATE
+        a = raw.linear_acceleration
+        if math.isfinite(a.x) and math.isfinite(a.y) and math.isfinite(a.z):
+            out.linear_acceleration = a
+            out.linear_acceleration_covariance = raw.linear_acceleration_covariance
+        else:
+            out.linear_acceleration_covariance[0] = NO_ESTIMATE
+        self._imu_pub.publish(out)
 
     def _report(self, event: str, stamp) -> None:
         log = self.get_logger()

@@ -11,6 +11,7 @@ import time
 
 import pytest
 from bb_common import testing as bbt
+from bb_common.quaternion import has_orientation
 from bb_common.stamps import stamp_ns, to_stamp
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import qos_profile_sensor_data
@@ -32,19 +33,22 @@ class ImuProbe:
         self.topics = {'raw': raw, 'tilt': tilt, 'imu': imu, 'bias': bias}
         self.status_name = status_name
         self.pub = node.create_publisher(Imu, raw, qos_profile_sensor_data)
-        self.imu = {}        # stamp [ns] -> sensor_msgs/Imu received
+        self.imu = {}        # stamp [ns] -> sensor_msgs/Imu received with an estimate
+        self.no_estimate = {}  # stamp [ns] -> sensor_msgs/Imu marked "no estimate" (REP-145)
         self.tilt = []       # /tilt values in arrival order
         self.bias = []       # gyro_bias values
         self.diag = []       # key/value dicts of our node's diagnostic status
         self.sent = []
-        node.create_subscription(
-            Imu, imu, lambda m: self.imu.__setitem__(stamp_ns(m.header.stamp), m),
-            qos_profile_sensor_data)
+        node.create_subscription(Imu, imu, self._on_imu, qos_profile_sensor_data)
         node.create_subscription(Float64, tilt, lambda m: self.tilt.append(m.data),
                                  qos_profile_sensor_data)
         node.create_subscription(Float64, bias, lambda m: self.bias.append(m.data),
                                  qos_profile_sensor_data)
         node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
+
+    def _on_imu(self, msg):
+        out = self.imu if has_orientation(msg) else self.no_estimate
+        out[stamp_ns(msg.header.stamp)] = msg
 
     def _on_diag(self, msg):
         for s in msg.status:

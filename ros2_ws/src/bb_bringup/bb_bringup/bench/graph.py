@@ -18,6 +18,8 @@ from __future__ import annotations
 import contextlib
 import time
 
+from bb_common.quaternion import has_orientation
+
 LOCKSTEP_TIMEOUT = 3.0   # s wall: the sim's wait for the first answer (covers DDS matching)
 NODE_NAMES = ('imu', 'encoders', 'tilt_estimator', 'balance_controller')
 
@@ -44,7 +46,7 @@ class Recorder:
                               history=HistoryPolicy.KEEP_LAST)
         self.clock = []              # (wall monotonic, sim ns)
         self.tilt = []               # /tilt values (no stamp on Float64)
-        self.est_stamps = []         # /imu/data stamps (the estimates' samples)
+        self.est_stamps = []         # /imu/data stamps of the estimates (not "no estimate")
         self.raw = []                # /imu/data_raw: (stamp ns, gyro xyz, accel xyz)
         self.sim_tilt = []
         self.sim_joint = []          # (stamp ns, positions, velocities)
@@ -54,8 +56,7 @@ class Recorder:
         n.create_subscription(Clock, '/clock', self._on_clock, reliable)
         if full:
             n.create_subscription(Float64, '/tilt', lambda m: self.tilt.append(m.data), deep)
-            n.create_subscription(Imu, '/imu/data',
-                                  lambda m: self.est_stamps.append(_stamp(m)), deep)
+            n.create_subscription(Imu, '/imu/data', self._on_estimate, deep)
             n.create_subscription(Imu, '/imu/data_raw', self._on_raw, deep)
             n.create_subscription(Float64, '/sim/tilt',
                                   lambda m: self.sim_tilt.append(m.data), deep)
@@ -71,6 +72,10 @@ class Recorder:
 
     def _on_clock(self, msg) -> None:
         self.clock.append((time.monotonic(), msg.clock.sec * 1_000_000_000 + msg.clock.nanosec))
+
+    def _on_estimate(self, msg) -> None:
+        if has_orientation(msg):
+            self.est_stamps.append(_stamp(msg))
 
     def _on_raw(self, msg) -> None:
         g, a = msg.angular_velocity, msg.linear_acceleration

@@ -735,9 +735,9 @@ class _Launch:
         else:
             self.warnings.append('lockstep start: could not set the sim\'s lockstep_timeout '
                                  f'back to {LOCKSTEP_TIMEOUT:g} s')
-        # The first sample is the controller's to answer (it waits for the estimator's
-        # word on it, or skip_timeout): a zero from here could arrive after that sample
-        # was answered and be taken by the sim as the answer to the next one.
+        # The first sample is the controller's to answer (with the estimator's /imu/data of
+        # it, or at once while it has heard none): a zero from here could arrive after that
+        # sample was answered and be taken by the sim as the answer to the next one.
         return 'running'
 
     # -- the run -----------------------------------------------------------------------------

@@ -29,7 +29,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from bb_common.quaternion import pitch_from_quaternion
+from bb_common.quaternion import imu_pitch
 
 from bb_ros2cli.bagfile import qos_dict
 from bb_ros2cli.msgdefs import full_name, import_message
@@ -338,7 +338,9 @@ class Monitor:
             return on_clock
         if topic in ('/sim/imu', '/imu/data'):
             # The tilt of a sample at the sample's own stamp: pitch of the orientation (equal to
-            # /sim/tilt and /tilt to 1e-10 rad), so pairs never depend on arrival order.
+            # /sim/tilt and /tilt to 1e-10 rad), so pairs never depend on arrival order. An
+            # /imu/data without one (REP-145 covariance -1: no estimate of that sample) is
+            # recorded, not a figure.
             out = series.true_tilt if topic == '/sim/imu' else series.est_tilt
             feed = None if self.figures is None else (
                 self.figures.add_truth if topic == '/sim/imu' else self.figures.add_estimate)
@@ -346,10 +348,11 @@ class Monitor:
             def on_oriented(raw):
                 msg = deserialize_message(raw, cls)
                 t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                th = pitch_from_quaternion(msg.orientation)
-                out.append((t, th))
-                if feed is not None:
-                    feed(t, th)
+                th = imu_pitch(msg)
+                if th is not None:
+                    out.append((t, th))
+                    if feed is not None:
+                        feed(t, th)
                 self._record(topic, raw, int(msg.header.stamp.sec) * 1_000_000_000
                              + int(msg.header.stamp.nanosec))
             return on_oriented
