@@ -287,10 +287,11 @@ class BatchGraph:
         ``/wheel_pwm`` it publishes after the sample (what the sim takes), or None.
 
         The lockstep graph's order: ``/joint_states`` (the shorter path), then the estimator's
-        ``/imu/data`` (``heard``: it published one; ``estimate`` None: "no estimate"). In the
-        start-up race ``BatchConfig.lost_first_estimates`` the controller hears none of the
-        "no estimate" messages before the first estimate. When nothing answered, the sim
-        waits, and the controller's wall timeouts fire first.
+        ``/imu/data`` (``heard``: it published one; ``estimate`` None: "no estimate"). The
+        estimator is connected, so a joint state waits for its message; in the start-up race
+        ``BatchConfig.lost_first_estimates`` the controller's link is matched only at the first
+        estimate (none of the "no estimate" messages heard, joint states answered at once).
+        When nothing answered, the sim waits, and the controller's wall timeouts fire first.
         """
         rule = self.rule
         if rule is None:
@@ -302,7 +303,7 @@ class BatchGraph:
         answers = []
         if joints is not None:
             phi, phi_dot = wheel_means(WHEEL_JOINTS, joints[0], joints[1])
-            answers += rule.on_joint_states(t_ns, phi, phi_dot)
+            answers += rule.on_joint_states(t_ns, phi, phi_dot, estimator_connected=not unheard)
         if heard and not (unheard and estimate is None):
             answers += rule.on_estimate(t_ns, None if estimate is None else
                                         (estimate_pitch(estimate[0]), float(estimate[1])))

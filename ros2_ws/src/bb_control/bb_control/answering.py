@@ -9,13 +9,14 @@ Two inputs per sample t: the estimator's ``/imu/data`` of t -- it publishes one 
 sample, an estimate ``(theta, theta_dot)`` or "no estimate" (REP-145 covariance -1: start-up,
 a dropped sample, re-initialisation) -- and the ``/joint_states`` of t. The rule:
 
-- sample t is answered once, when both messages of t are there (whichever came first);
+- sample t is answered once, when both messages of t are there (whichever came first; a
+  joint state newer than t, already there, stands in for a missing one of t);
 - answered with the estimate if the message has one, else *without an estimate*: the newest
   estimate held while it is not older than ``input_timeout`` (a dropped sample), else [0, 0]
   (``no estimate`` while there never was one, ``stale estimate`` after);
-- a joint state is answered without an estimate at once when the estimator is silent: nothing
-  heard from it yet, or its newest message older than ``input_timeout`` (no estimator, one that
-  died, the very first sample, which the IMU only uses to start its clock);
+- a joint state is answered without an estimate at once when the estimator is silent: none
+  connected and nothing heard from it yet, or its newest message older than ``input_timeout``
+  (one that died);
 - stamps that jump back by more than :data:`RESET_JUMP_NS` (a sim reset, a replay) restart the
   rule and the core (:meth:`AnswerRule.restart`).
 
@@ -24,10 +25,11 @@ Fallbacks for a message that never comes (each stamp is still answered at most o
 - wall ``pending_timeout``: an estimator message whose joint state does not come (a lost
   ``/joint_states``) is answered with the newest joint state; an older one still waiting when
   a newer estimator message arrives is answered first, the same way;
-- wall ``estimate_timeout``: a joint state whose estimator message does not come (a lost or
-  dropped ``/imu/data``, an estimator that died less than ``input_timeout`` of sim time ago) is
-  answered without an estimate. In lockstep sim time stands still while the sim waits, so the
-  ``input_timeout`` test alone would never fire; ``estimate_timeout`` is below the sim's
+- wall ``estimate_timeout``: a joint state whose estimator message does not come is answered
+  without an estimate: the very first sample (the IMU only starts its clock on it, so the
+  estimator has no raw sample of it), a lost ``/imu/data``, an estimator that died less than
+  ``input_timeout`` of sim time ago. In lockstep sim time stands still while the sim waits, so
+  the ``input_timeout`` test alone would never fire; ``estimate_timeout`` is below the sim's
   lockstep timeout, so the sample still gets its own answer;
 - sim time (the watchdog, :meth:`AnswerRule.on_sim_time`): [0, 0] when the newest estimate is
   older than ``input_timeout`` and neither a joint state came nor a command was sent for
@@ -153,9 +155,13 @@ class AnswerRule:
             self._pending = (t_ns, estimate, wall)
         return out
 
-    def on_joint_states(self, t_ns: int, phi: float, phi_dot: float,
-                        wall: float = 0.0) -> list[Answer]:
-        """The mean wheel angle [rad] and speed [rad/s] of sample ``t_ns``."""
+    def on_joint_states(self, t_ns: int, phi: float, phi_dot: float, wall: float = 0.0,
+                        estimator_connected: bool = False) -> list[Answer]:
+        """The mean wheel angle [rad] and speed [rad/s] of sample ``t_ns``.
+
+        ``estimator_connected``: an estimator publishes ``/imu/data`` (matched), so that a
+        joint state waits for its message even before the first one was heard.
+        """
         self._check_jump(t_ns)
         self._joints[t_ns] = (phi, phi_dot)
         while len(self._joints) > JOINT_HISTORY:
@@ -166,7 +172,9 @@ class AnswerRule:
             return [self._answer_pending(use_newest=False)]
         if t_ns in self._answered_set:
             return []
-        if self.newest_heard_ns is None or t_ns - self.newest_heard_ns > self._timeout_ns():
+        heard = self.newest_heard_ns
+        if (heard is None and not estimator_connected) or \
+                (heard is not None and t_ns - heard > self._timeout_ns()):
             return [self._answer(t_ns, None, (phi, phi_dot))]     # the estimator is silent
         self._waiting = (t_ns, wall)     # its estimator message is on its way
         return []

@@ -210,7 +210,8 @@ class BalanceControllerNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.episode = episodes.EpisodeTracker()
         episodes.subscribe(self, self._on_episode)
-        self.create_subscription(Imu, '/imu/data', self._on_imu, qos_profile_sensor_data)
+        self._imu_sub = self.create_subscription(Imu, '/imu/data', self._on_imu,
+                                                 qos_profile_sensor_data)
         self.create_subscription(JointState, '/joint_states', self._on_joints,
                                  qos_profile_sensor_data)
         self._ready = ReadyPublisher(self)
@@ -365,7 +366,10 @@ class BalanceControllerNode(Node):
         if self._old(t_ns):
             return
         phi, phi_dot = wheel_means(msg.name, msg.position, msg.velocity)
-        self._send(self.rule.on_joint_states(t_ns, phi, phi_dot, time.monotonic()))
+        # with an estimator connected a joint state waits for its /imu/data (the start-up in
+        # step); with none it is answered [0, 0] at once
+        connected = self._imu_sub.get_publisher_count() > 0
+        self._send(self.rule.on_joint_states(t_ns, phi, phi_dot, time.monotonic(), connected))
 
     def _on_pending_timer(self) -> None:
         self._send(self.rule.on_wall_time(time.monotonic()))

@@ -85,7 +85,11 @@ def test_an_estimate_waits_for_the_joint_state_of_its_stamp_or_the_newest_later(
 def test_during_the_start_up_each_sample_waits_for_the_estimators_no_estimate():
     core = Core()
     rule = AnswerRule(core, estimate_timeout=0.5)
-    rule.on_joint_states(0, 0.0, 0.0)                          # never heard: at once
+    # an estimator connected, not heard yet: the first sample waits (the IMU only starts its
+    # clock on it, so no message of it comes), answered estimate_timeout (wall) later
+    assert rule.on_joint_states(0, 0.0, 0.0, wall=9.0, estimator_connected=True) == []
+    assert duties(rule.on_wall_time(9.51)) == [(0, 0.0, True)]
+    assert rule.counters['estimate_timeouts'] == 1
     assert rule.on_estimate(PERIOD, NO) == []                  # heard: calibrating, pending
     assert duties(rule.on_joint_states(PERIOD, 0.0, 0.0, wall=10.0)) == [(PERIOD, 0.0, True)]
     # from now on a joint state waits for the estimator's message of its stamp
@@ -101,7 +105,7 @@ def test_during_the_start_up_each_sample_waits_for_the_estimators_no_estimate():
     assert rule.on_wall_time(10.5) == []
     assert duties(rule.on_wall_time(10.51)) == [(4 * PERIOD, 0.5, False)]
     assert core.steps[-1] == (0.02, 0.0, 2.0, 0.0, 4 * PERIOD * 1e-9)
-    assert rule.counters['estimate_timeouts'] == 1 and rule.on_wall_time(20.0) == []
+    assert rule.counters['estimate_timeouts'] == 2 and rule.on_wall_time(20.0) == []
     # ... but never after a newer sample was answered (no step back in time)
     rule.on_joint_states(5 * PERIOD, 0.0, 0.0, wall=30.0)
     rule.on_estimate(6 * PERIOD, (0.0, 0.0), wall=30.0)

@@ -88,16 +88,19 @@ class Rig:
         return left
 
     def warm_up(self, t_ns):
-        """Joint states alone until one is answered (zero: no estimate): discovery done."""
+        """Joint states alone until one is answered (zero: no estimate): discovery done.
+
+        The test's /imu/data publisher is an estimator connected: each waits for its message
+        up to the controller's estimate_timeout (0.5 s wall), then is answered."""
         while True:
             n = len(self.pwm)
             self.send_clock(t_ns)
             self.send_js(t_ns)
             try:
-                self.wait(lambda: len(self.pwm) > n, 0.5)
+                self.wait(lambda: len(self.pwm) > n, 2.0)
             except AssertionError:
                 t_ns += PERIOD_NS
-                if t_ns > T0_NS + 40 * PERIOD_NS * 50:
+                if t_ns > T0_NS + 30 * PERIOD_NS:
                     raise
                 continue
             assert self.pwm[-1] == [0.0, 0.0], self.pwm[-1]

@@ -291,7 +291,7 @@ class Monitor:
             if sub is None or sub.get_publisher_count() < 1:
                 continue
             if topic in ESTIMATOR_TOPICS and self.sim_time < ESTIMATES_BY:
-                continue   # the estimator is silent while it initialises
+                continue   # /tilt is silent while the estimator initialises
             since = max(self._last_rx.get(topic, self._created.get(topic, now)),
                         self._revived.get(topic, -1.0e9))
             if now - since > silent_for:
