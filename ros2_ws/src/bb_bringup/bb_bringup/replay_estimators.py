@@ -85,8 +85,12 @@ def estimates_of(bag: str) -> list[tuple[float, float]]:
     """(stamp s, estimated tilt rad) of a bag's /imu/data estimates (the pitch of the
     orientation; the "no estimate" messages of the start-up and of dropped samples left out)."""
     from bb_common.quaternion import imu_pitch
-    return [(recording.stamp(r.msg), imu_pitch(r.msg))
-            for r in recording.load(bag, topics=['/imu/data']).get('/imu/data', [])]
+    out = []
+    for r in recording.load(bag, topics=['/imu/data']).get('/imu/data', []):
+        theta = imu_pitch(r.msg)
+        if theta is not None:
+            out.append((recording.stamp(r.msg), theta))
+    return out
 
 
 def _start(cmd, log_path, env):

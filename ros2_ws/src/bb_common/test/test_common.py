@@ -5,7 +5,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from bb_common.quaternion import pitch_from_quaternion, pitch_from_xyzw, quaternion_from_pitch
+from bb_common.quaternion import (NO_ESTIMATE, has_orientation, imu_pitch, pitch_from_quaternion,
+                                  pitch_from_xyzw, quaternion_from_pitch)
 from bb_common.stamps import NS_PER_S, sec_nanosec, stamp_ns, to_stamp
 
 
@@ -40,6 +41,16 @@ def test_pitch_of_a_yawed_quaternion_and_of_nan():
     assert pitch_from_xyzw(*q) == pytest.approx(0.2)
     assert math.isnan(pitch_from_xyzw(0.0, math.nan, 0.0, 1.0))
     assert pitch_from_xyzw(0.0, 1.0, 0.0, 1.0) == pytest.approx(math.pi / 2)   # clamped
+
+
+def test_an_imu_message_marked_no_estimate_has_no_pitch():
+    from sensor_msgs.msg import Imu
+    m = Imu()
+    m.orientation.y, m.orientation.w = math.sin(0.05), math.cos(0.05)
+    assert has_orientation(m) and imu_pitch(m) == pitch_from_quaternion(m.orientation)
+    assert imu_pitch(m) == pytest.approx(0.1, abs=1e-12)
+    m.orientation_covariance[0] = NO_ESTIMATE          # REP-145: no orientation
+    assert not has_orientation(m) and imu_pitch(m) is None
 
 
 def test_readiness_message_round_trip():
