@@ -53,6 +53,22 @@ def unclean_start(g: dict, period_ns: int) -> str | None:
     return None
 
 
+def wall_clock_answers(g: dict) -> str | None:
+    """Why this run's answers are not all data flow (None: they are).
+
+    The controller answers a sample by a wall-clock fallback when one of its two messages is
+    late on a loaded machine: an estimate that waited ``pending_timeout`` (20 ms) for its joint
+    state, or a joint state that waited ``estimate_timeout`` for its ``/imu/data`` beyond the
+    one of the first sample (which has no raw sample). Which sample and with what is the
+    wall clock's choice, so such a run is not compared (and the graph runs again).
+    """
+    c = g['status'].get('/balance_controller/status', {}).get('counters', {})
+    if c.get('pending_timeouts', 0) or c.get('estimate_timeouts', 0) > 1:
+        return (f'wall-clock answers: pending_timeouts {c.get("pending_timeouts", 0)}, '
+                f'estimate_timeouts {c.get("estimate_timeouts", 0)}')
+    return None
+
+
 @pytest.mark.timeout(240)
 def test_batch_path_reproduces_the_lockstep_graph(ros_domain):
     from bb_bringup.bench import graph
@@ -71,7 +87,7 @@ def test_batch_path_reproduces_the_lockstep_graph(ros_domain):
             why = (f'/tilt ({len(g["tilt"])}) and /imu/data ({len(g["est_stamps"])}) counts '
                    f'differ: the recorder lost messages')
         else:
-            why = unclean_start(g, period_ns)
+            why = unclean_start(g, period_ns) or wall_clock_answers(g)
         if why is None:
             starts = start_up_of(g, period_ns)
             if starts['first_encoder_sample'] >= starts['first_estimator_sample']:

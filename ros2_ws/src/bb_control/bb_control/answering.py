@@ -186,7 +186,7 @@ class AnswerRule:
             t_ns = self._waiting[0]
             self._waiting = None
             self.counters['estimate_timeouts'] += 1
-            out.append(self._answer(t_ns, None, self._joints[t_ns]))
+            out.append(self._answer(t_ns, None, self._joints.get(t_ns, (math.nan, math.nan))))
         if self._pending is not None and wall - self._pending[2] > self.pending_timeout:
             self.counters['pending_timeouts'] += 1
             out.append(self._answer_pending(use_newest=True))
