@@ -25,12 +25,14 @@ Fallbacks for a message that never comes (each stamp is still answered at most o
 - wall ``pending_timeout``: an estimator message whose joint state does not come (a lost
   ``/joint_states``) is answered with the newest joint state; an older one still waiting when
   a newer estimator message arrives is answered first, the same way;
-- wall ``estimate_timeout``: a joint state whose estimator message does not come is answered
-  without an estimate: the very first sample (the IMU only starts its clock on it, so the
-  estimator has no raw sample of it), a lost ``/imu/data``, an estimator that died less than
-  ``input_timeout`` of sim time ago. In lockstep sim time stands still while the sim waits, so
-  the ``input_timeout`` test alone would never fire; ``estimate_timeout`` is below the sim's
-  lockstep timeout, so the sample still gets its own answer;
+- wall ``estimate_timeout``: a joint state waiting for the estimator's *first* message is
+  answered without an estimate: the very first sample (the IMU only starts its clock on it, so
+  the estimator has no raw sample of it), an estimator connected that never publishes. In
+  lockstep sim time stands still while the sim waits, so the ``input_timeout`` test alone
+  would never fire; ``estimate_timeout`` is below the sim's lockstep timeout. Once the
+  estimator was heard, a joint state waits for its message as long as it takes: a lost one
+  leaves the sample to the sim's lockstep timeout (counted there), so a slow estimator on a
+  loaded machine never changes a lockstep run's answers unseen;
 - sim time (the watchdog, :meth:`AnswerRule.on_sim_time`): [0, 0] when the newest estimate is
   older than ``input_timeout`` and neither a joint state came nor a command was sent for
   ``input_timeout``: while joint states flow their answers are the cut, and no extra message
@@ -176,7 +178,8 @@ class AnswerRule:
         if (heard is None and not estimator_connected) or \
                 (heard is not None and t_ns - heard > self._timeout_ns()):
             return [self._answer(t_ns, None, (phi, phi_dot))]     # the estimator is silent
-        self._waiting = (t_ns, wall)     # its estimator message is on its way
+        if heard is None:
+            self._waiting = (t_ns, wall)     # waits for the estimator's first message
         return []
 
     def on_wall_time(self, wall: float) -> list[Answer]:

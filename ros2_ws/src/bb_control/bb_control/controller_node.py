@@ -134,9 +134,9 @@ PARAMS = ParamTable((
     Param('pending_timeout', answering.DEFAULT_PENDING_TIMEOUT, 'an estimate waiting for its '
           'joint state longer than this is computed with the newest joint state',
           's (wall clock)', range=(0.001, 1.0), read_only=True),
-    Param('estimate_timeout', answering.DEFAULT_ESTIMATE_TIMEOUT, 'a joint state waiting '
-          'longer than this for the estimator\'s /imu/data of its stamp is answered without '
-          'an estimate (below the sim\'s lockstep_timeout)',
+    Param('estimate_timeout', answering.DEFAULT_ESTIMATE_TIMEOUT, 'before the estimator\'s '
+          'first /imu/data, a joint state waiting longer than this for it is answered without '
+          'an estimate (the first sample; below the sim\'s lockstep_timeout)',
           's (wall clock)', range=(0.001, 10.0), read_only=True),
     Param('watchdog_period', 0.01, 'period of the sim-time watchdog', 's',
           range=(0.001, 1.0), read_only=True),

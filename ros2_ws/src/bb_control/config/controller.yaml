@@ -12,7 +12,7 @@ balance_controller:
     control_period: 0.005    # s: the discrete LQR is designed for this sample period
     blend_time: 0.2          # s: output blend after a mode switch
     pending_timeout: 0.02    # s (wall): an /imu/data waiting longer for its joint state uses the newest
-    estimate_timeout: 0.5    # s (wall): a joint state waiting longer for the /imu/data of its stamp is answered without an estimate
+    estimate_timeout: 0.5    # s (wall): before the estimator's first /imu/data, a joint state waiting longer for it is answered without an estimate
     watchdog_period: 0.01    # s (sim time)
     status_period: 0.2       # s (wall) between /balance_controller/status messages
     speed_source: observer   # state source: observer (model + voltage + encoder angle + estimate, offsets removed) | encoder (estimate + differenced ticks)

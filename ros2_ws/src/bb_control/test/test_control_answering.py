@@ -99,19 +99,19 @@ def test_during_the_start_up_each_sample_waits_for_the_estimators_no_estimate():
     # the first estimate is then computed, not lost to a race with its joint state
     assert rule.on_joint_states(3 * PERIOD, 1.0, 0.0, wall=10.0) == []
     assert duties(rule.on_estimate(3 * PERIOD, (0.02, 0.0))) == [(3 * PERIOD, 0.5, False)]
-    # a message that never comes (lost, dropped): answered estimate_timeout (wall) later,
-    # without an estimate (here the newest one, still fresh, is held), counted
+    # once heard, a joint state waits for its message however long it takes (a lost one is
+    # the lockstep sim's timeout, counted there): no wall clock decides an answer
     assert rule.on_joint_states(4 * PERIOD, 2.0, 0.0, wall=10.0) == []
-    assert rule.on_wall_time(10.5) == []
-    assert duties(rule.on_wall_time(10.51)) == [(4 * PERIOD, 0.5, False)]
-    assert core.steps[-1] == (0.02, 0.0, 2.0, 0.0, 4 * PERIOD * 1e-9)
-    assert rule.counters['estimate_timeouts'] == 2 and rule.on_wall_time(20.0) == []
-    # ... but never after a newer sample was answered (no step back in time)
-    rule.on_joint_states(5 * PERIOD, 0.0, 0.0, wall=30.0)
-    rule.on_estimate(6 * PERIOD, (0.0, 0.0), wall=30.0)
-    rule.on_wall_time(30.03)                       # the pending estimate, newest joint state
-    assert rule.answered(6 * PERIOD) and rule.on_wall_time(31.0) == []
-    assert not rule.answered(5 * PERIOD)
+    assert rule.on_wall_time(100.0) == [] and not rule.answered(4 * PERIOD)
+    assert duties(rule.on_estimate(4 * PERIOD, (0.02, 0.0))) == [(4 * PERIOD, 0.5, False)]
+    assert rule.counters['estimate_timeouts'] == 1
+    # the first sample's wait ends without an answer once a newer sample was answered (no
+    # step back in time)
+    other = AnswerRule(Core(), estimate_timeout=0.5)
+    other.on_joint_states(0, 0.0, 0.0, wall=9.0, estimator_connected=True)
+    other.on_estimate(PERIOD, NO, wall=9.0)
+    other.on_wall_time(9.03)                     # the pending message, newest joint state
+    assert other.answered(PERIOD) and other.on_wall_time(10.0) == [] and not other.answered(0)
 
 
 def test_a_sample_without_an_estimate_after_the_start_up_holds_the_newest_while_fresh():
@@ -139,16 +139,15 @@ def test_a_sample_without_an_estimate_after_the_start_up_holds_the_newest_while_
 
 def test_a_lagging_estimator_is_heard_and_the_graph_falls_back_in_step():
     core = Core()
-    rule = AnswerRule(core, estimate_timeout=0.5)
+    rule = AnswerRule(core)
     rule.on_joint_states(0, 0.0, 0.0)
     rule.on_estimate(0, (0.1, 0.0))
-    rule.on_joint_states(PERIOD, 0.0, 0.0, wall=1.0)
-    rule.on_wall_time(1.6)                          # its message was late: held, answered
-    assert rule.answered(PERIOD) and rule.counters['estimate_timeouts'] == 1
-    assert rule.on_estimate(PERIOD, (0.2, 0.0)) == []      # late: not answered again ...
-    assert rule.newest_est_ns == PERIOD                    # ... but the newest estimate
-    assert rule.on_joint_states(2 * PERIOD, 0.0, 0.0, wall=2.0) == []   # waits for its own
-    assert duties(rule.on_estimate(2 * PERIOD, (0.3, 0.0))) == [(2 * PERIOD, 0.5, False)]
+    rule.on_joint_states(12 * PERIOD, 0.0, 0.0)     # 60 ms on: silent, answered at once
+    assert rule.answered(12 * PERIOD)
+    assert rule.on_estimate(12 * PERIOD, (0.2, 0.0)) == []  # late: not answered again ...
+    assert rule.newest_est_ns == 12 * PERIOD               # ... but the newest estimate
+    assert rule.on_joint_states(13 * PERIOD, 0.0, 0.0) == []    # waits for its own
+    assert duties(rule.on_estimate(13 * PERIOD, (0.3, 0.0))) == [(13 * PERIOD, 0.5, False)]
 
 
 def test_pending_timeout_computes_with_the_newest_joint_state_or_cuts_without_any():

@@ -443,17 +443,15 @@ def test_answers_wait_for_the_estimators_message_of_the_sample(rig):
     assert rig.pwm[-1][0] == pytest.approx(want, abs=1e-9), (rig.pwm[-1], want)
     t += PERIOD_NS
 
-    # A message that never comes: answered after estimate_timeout (wall), the estimate held.
+    # Once the estimator was heard a joint state waits for its /imu/data however long it takes
+    # (past estimate_timeout): no wall clock decides a lockstep answer.
     n = len(rig.pwm)
     rig.send_clock(t)
     rig.send_js(t, 0.03, 1.2)
-    assert quiet_for(rig, QUIET, n), 'answered before estimate_timeout'
-    rig.wait(lambda: len(rig.pwm) > n, 5.0, 'no answer after estimate_timeout')
-    want = ref.step(0.05, -0.2, 0.03, 1.2, t * 1e-9).duty
-    assert rig.pwm[-1][0] == pytest.approx(want, abs=1e-9), (rig.pwm[-1], want)
-    assert len(rig.pwm) == n + 1
-    rig.wait(lambda: rig.status and rig.status[-1]['counters'].get('estimate_timeouts') == 1,
-             5.0, 'estimate_timeouts counted')
+    assert quiet_for(rig, 0.8, n), 'answered without the estimator\'s message'
+    got = rig.sample(t, 0.04, -0.1, 0.03, 1.2)
+    want = ref.step(0.04, -0.1, 0.03, 1.2, t * 1e-9).duty
+    assert got == pytest.approx(want, abs=1e-9), (got, want)
 
 
 def test_on_sigterm_it_zeroes_the_motors_labelled_and_exits(ros_env, test_node):
