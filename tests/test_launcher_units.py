@@ -119,6 +119,11 @@ def test_param_and_params_file_options(tmp_path):
                            params={'imu': {'accel_noise_density': 1e-3}}).validate()
     run = balance.run_parameters(opts)
     assert run['imu'] == {'seed': 0, 'accel_noise_density': 1e-3, 'gyro_bias_random_walk': 0.01}
+    # lockstep: the controller waits for the joint state of a stamp (it always comes)
+    assert 'pending_timeout' not in run['balance_controller']
+    locked = balance.run_parameters(balance.Options(lockstep=True).validate())
+    assert (locked['balance_controller']['pending_timeout'] == balance.LOCKSTEP_PENDING_TIMEOUT
+            < balance.LOCKSTEP_TIMEOUT)
 
     good = tmp_path / 'mine.yaml'
     good.write_text('/**:\n  ros__parameters:\n    robot:\n      imu_height: 0.15\n')

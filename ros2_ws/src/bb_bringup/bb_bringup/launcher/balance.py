@@ -68,6 +68,11 @@ START_GATE_TIMEOUT = 20.0    # s wall: the sim's lockstep_timeout until the laun
 STARTUP_NODES = ('imu', 'encoders', 'tilt_estimator', 'balance_controller', 'balance_launcher')
 GATE_SETTLE = 1.0            # s wall for the other nodes to match the sim, after the launcher
 LOCKSTEP_TIMEOUT = 1.0       # s wall: the sim's lockstep_timeout once running (its default)
+# s wall: in lockstep the joint state of an estimate's stamp always comes (the sim waits), so the
+# controller waits for it this long, not its live 20 ms, which a loaded machine exceeds: an
+# answer computed with another sample's joint state parts two same-seed runs. Below
+# LOCKSTEP_TIMEOUT, so a joint state really lost is still answered before the sim steps on.
+LOCKSTEP_PENDING_TIMEOUT = 0.5
 MATCH_TIMEOUT = 20.0         # s wall time for DDS to match the launcher with the nodes
 PUSH_HEIGHT = 0.15          # m above the axle, where a push hits the body (the sim's default)
 SIM_DURATION_MARGIN = 0.0    # s: the sim's own `duration` is the run's plus this
@@ -402,6 +407,8 @@ def run_parameters(opts: Options) -> dict:
                                'arm_time': float(opts.arm_time),
                                'arm_delay': float(opts.release_time)},
     }
+    if opts.lockstep:
+        params['balance_controller']['pending_timeout'] = LOCKSTEP_PENDING_TIMEOUT
     for node, values in hardware_mod.parameters(opts.hardware).items():
         params.setdefault(node, {}).update(values)
     for node, values in (opts.params or {}).items():
