@@ -96,13 +96,19 @@ class WindowedSpeed:
 
     def update(self, time: float, counts) -> np.ndarray:
         """Speed [rad/s] per channel after ``counts`` (integers) at ``time`` [s]."""
-        counts = np.array(counts, dtype=np.int64)
-        self._history.append((float(time), counts))
-        t0, c0 = self._history[0]
-        elapsed = float(time) - t0
+        return np.array(self.speeds(time, [int(c) for c in counts]), dtype=float)
+
+    def speeds(self, time: float, counts: list) -> list:
+        """:meth:`update` with ``counts`` a list of Python ints, the speeds a list of floats."""
+        time = float(time)
+        history = self._history
+        history.append((time, counts))
+        t0, c0 = history[0]
+        elapsed = time - t0
         if elapsed > 0.0:
-            return (counts - c0) * self.tick / elapsed   # eq. 41
-        return np.zeros(counts.shape)
+            tick = self.tick
+            return [(c - b) * tick / elapsed for c, b in zip(counts, c0)]   # eq. 41
+        return [0.0] * len(counts)
 
 
 class EncoderModel:
@@ -117,13 +123,34 @@ class EncoderModel:
 
     def reset(self) -> None:
         """Forget everything: the next sample initialises the counters again."""
-        self.counts: np.ndarray | None = None
-        self._u: np.ndarray | None = None
-        self._speed = WindowedSpeed(self.config.speed_window, self.config.tick)
+        self._counts: list | None = None     # Python ints, one per wheel
+        self._u: list | None = None          # the last angles in ticks
+        self._tick = self.config.tick
+        self._speed = WindowedSpeed(self.config.speed_window, self._tick)
         self._time = 0.0
 
-    def _ticks(self, angles: np.ndarray) -> np.ndarray:
-        return angles / self.config.tick
+    @property
+    def counts(self) -> np.ndarray | None:
+        """The counters (int64, one per wheel; None before the first sample)."""
+        return None if self._counts is None else np.array(self._counts, dtype=np.int64)
+
+    def _angles(self, angles) -> list:
+        """``angles`` as ``n`` finite floats (ValueError otherwise)."""
+        if isinstance(angles, (tuple, list)) and len(angles) == self.n:
+            try:
+                a = [float(v) for v in angles]
+            except (TypeError, ValueError):
+                a = None
+        else:
+            a = None
+        if a is None:
+            arr = np.asarray(angles, dtype=float).reshape(-1)
+            if arr.shape != (self.n,):
+                raise ValueError(f'angles must have {self.n} elements, got {arr.size}')
+            a = arr.tolist()
+        if not all(map(math.isfinite, a)):
+            raise ValueError(f'angles must be finite, got {a}')
+        return a
 
     def update(self, angles, dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Count the edges passed since the last sample and estimate the speeds.
@@ -142,24 +169,27 @@ class EncoderModel:
         velocity : ndarray, shape (n,)
             Windowed speed estimate [rad/s].
         """
-        a = np.asarray(angles, dtype=float).reshape(-1)
-        if a.shape != (self.n,):
-            raise ValueError(f'angles must have {self.n} elements, got {a.size}')
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f'angles must be finite, got {a.tolist()}')
-        u = self._ticks(a)
-        if self.counts is None:
-            self.counts = np.floor(u).astype(np.int64)
+        position, velocity = self.read(angles, dt)
+        return np.array(position), np.array(velocity)
+
+    def read(self, angles, dt: float | None = None) -> tuple[tuple, list]:
+        """:meth:`update` with the results as plain floats: ``(position, velocity)``, ``n``
+        floats each (the batch path's per-sample call; the same numbers)."""
+        tick = self._tick
+        u = [v / tick for v in self._angles(angles)]
+        floor = math.floor
+        if self._counts is None:
+            counts = [floor(x) for x in u]
             self._time = 0.0
         else:
             if dt is None or not math.isfinite(float(dt)) or float(dt) <= 0.0:
                 raise ValueError(f'dt must be finite and > 0 s after the first sample, got {dt!r}')
             d = self.config.reverse_edge_offset
-            u0 = self._u
-            up = np.floor(u) - np.floor(u0)              # integers in (u0, u]
-            down = np.floor(u0 - d) - np.floor(u - d)    # n + d in (u, u0]
-            self.counts = self.counts + np.where(u > u0, up, -down).astype(np.int64)
+            counts = [c + (floor(x) - floor(x0) if x > x0             # integers in (u0, u]
+                           else floor(x - d) - floor(x0 - d))          # -(n + d in (u, u0])
+                      for c, x, x0 in zip(self._counts, u, self._u)]
             self._time += float(dt)
+        self._counts = counts
         self._u = u
-        velocity = self._speed.update(self._time, self.counts)
-        return self.counts * self.config.tick, velocity
+        velocity = self._speed.speeds(self._time, counts)
+        return tuple(c * tick for c in counts), velocity

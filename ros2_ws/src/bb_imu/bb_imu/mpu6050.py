@@ -156,31 +156,66 @@ class Mpu6050Config:
         return self.gyro_sigma(dt) ** 2 + self.gyro_lsb ** 2 / 12.0
 
 
-@dataclasses.dataclass
 class ImuSample:
     """One MPU-6050 reading in SI units.
 
     ``linear_acceleration`` [m/s^2] and ``angular_velocity`` [rad/s] are (3,) arrays (x, y, z of
     the sensor frame); ``accel_saturated`` / ``gyro_saturated`` are (3,) bool arrays, True where
     the register hit the end of its range; ``accel_raw`` / ``gyro_raw`` are the register values.
+    The same values as plain Python numbers (the batch path's per-sample use, no array made):
+    ``accel`` and ``gyro`` (3 floats each), ``saturated``. The arrays are made on first access.
     """
 
-    linear_acceleration: np.ndarray
-    angular_velocity: np.ndarray
-    accel_raw: np.ndarray
-    gyro_raw: np.ndarray
-    accel_saturated: np.ndarray
-    gyro_saturated: np.ndarray
+    __slots__ = ('accel', 'gyro', '_a_raw', '_g_raw', '_a_sat', '_g_sat', '_arrays')
+
+    def __init__(self, linear_acceleration, angular_velocity, accel_raw, gyro_raw,
+                 accel_saturated, gyro_saturated):
+        self.accel = tuple(float(v) for v in linear_acceleration)
+        self.gyro = tuple(float(v) for v in angular_velocity)
+        self._a_raw = tuple(int(v) for v in accel_raw)
+        self._g_raw = tuple(int(v) for v in gyro_raw)
+        self._a_sat = tuple(bool(v) for v in accel_saturated)
+        self._g_sat = tuple(bool(v) for v in gyro_saturated)
+        self._arrays = None
+
+    @classmethod
+    def _of(cls, accel, gyro, a_raw, g_raw, a_sat, g_sat) -> 'ImuSample':
+        """From tuples of the right types (the model's own, unchecked construction)."""
+        s = cls.__new__(cls)
+        s.accel, s.gyro, s._a_raw, s._g_raw, s._a_sat, s._g_sat = (
+            accel, gyro, a_raw, g_raw, a_sat, g_sat)
+        s._arrays = None
+        return s
+
+    def _array(self, i: int) -> np.ndarray:
+        if self._arrays is None:
+            self._arrays = (np.array(self.accel), np.array(self.gyro),
+                            np.array(self._a_raw, dtype=np.int64),
+                            np.array(self._g_raw, dtype=np.int64),
+                            np.array(self._a_sat, dtype=bool), np.array(self._g_sat, dtype=bool))
+        return self._arrays[i]
+
+    linear_acceleration = property(lambda self: self._array(0))
+    angular_velocity = property(lambda self: self._array(1))
+    accel_raw = property(lambda self: self._array(2))
+    gyro_raw = property(lambda self: self._array(3))
+    accel_saturated = property(lambda self: self._array(4))
+    gyro_saturated = property(lambda self: self._array(5))
 
     @property
     def saturated(self) -> bool:
-        return bool(self.accel_saturated.any() or self.gyro_saturated.any())
+        return any(self._a_sat) or any(self._g_sat)
+
+    def __repr__(self) -> str:
+        return (f'ImuSample(linear_acceleration={list(self.accel)}, '
+                f'angular_velocity={list(self.gyro)}, saturated={self.saturated})')
 
 
 def quantise(value: np.ndarray, lsb: float) -> tuple[np.ndarray, np.ndarray]:
     """16-bit register for ``value`` (SI) with LSB ``lsb``.
 
     Returns (raw int array, saturated bool array: True where the register is at a limit).
+    :meth:`Mpu6050.sample` does the same per axis with floats (:func:`_register`).
     """
     counts = np.rint(np.asarray(value, dtype=float) / lsb)
     saturated = (counts <= RAW_MIN) | (counts >= RAW_MAX)
@@ -188,8 +223,40 @@ def quantise(value: np.ndarray, lsb: float) -> tuple[np.ndarray, np.ndarray]:
     return raw, saturated
 
 
+def _register(value: float, lsb: float) -> tuple[int, bool]:
+    """:func:`quantise` of one float: ``(register, saturated)``, the same numbers (``round``
+    rounds half to even as ``np.rint`` does)."""
+    c = value / lsb
+    if -40000.0 < c < 40000.0:
+        r = round(c)
+        if r <= RAW_MIN:
+            return RAW_MIN, True
+        if r >= RAW_MAX:
+            return RAW_MAX, True
+        return r, False
+    return (RAW_MAX, True) if c > 0.0 else (RAW_MIN, True)   # far beyond, or infinite
+
+
+def _floats3(value, name: str) -> tuple[float, float, float]:
+    """``value`` as 3 finite floats (:func:`_vector3`'s rule, without an array for the usual
+    3 plain numbers)."""
+    try:
+        if isinstance(value, np.ndarray):
+            raise TypeError
+        x, y, z = value
+        x, y, z = float(x), float(y), float(z)
+    except (TypeError, ValueError):
+        x, y, z = _vector3(value, name).tolist()     # arrays, other shapes, or the reason
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        raise ValueError(f'{name} must be finite, got {[x, y, z]}')
+    return x, y, z
+
+
 class Mpu6050:
-    """A seeded MPU-6050: call :meth:`sample` once per reading with the ideal motion and ``dt``."""
+    """A seeded MPU-6050: call :meth:`sample` once per reading with the ideal motion and ``dt``.
+
+    The configuration is read at construction and by :meth:`reset`.
+    """
 
     def __init__(self, config: Mpu6050Config | None = None):
         self.config = config or Mpu6050Config()
@@ -199,25 +266,33 @@ class Mpu6050:
         """Back to the state right after construction (same seed, same sequences)."""
         cfg = self.config
         rng_accel, rng_gyro, rng_walk, rng_bias = np.random.default_rng(cfg.seed).spawn(4)
-        self._rng_accel = rng_accel
-        self._rng_gyro = rng_gyro
-        self._rng_walk = rng_walk
-        self._accel_bias = np.array(cfg.accel_bias, dtype=float)
+        self._draw_accel = rng_accel.standard_normal
+        self._draw_gyro = rng_gyro.standard_normal
+        self._draw_walk = rng_walk.standard_normal
+        self._accel_bias = tuple(float(v) for v in cfg.accel_bias)
         # b_g(0) = configured constant + an optional seeded random constant
         self._gyro_bias = (np.array(cfg.gyro_bias, dtype=float)
-                           + cfg.gyro_bias_sigma * rng_bias.standard_normal(3))
+                           + cfg.gyro_bias_sigma * rng_bias.standard_normal(3)).tolist()
+        self._lsb = (cfg.accel_lsb, cfg.gyro_lsb)
+        self._dt = None           # the sample interval of the figures below
+        self._scales = None       # (walk step, accel sigma, gyro sigma) at self._dt
         self.time = 0.0
         self.samples = 0
 
     @property
     def gyro_bias(self) -> np.ndarray:
         """The gyro bias now [rad/s] (3,): constant part plus random walk (a copy)."""
-        return self._gyro_bias.copy()
+        return np.array(self._gyro_bias)
+
+    @property
+    def gyro_bias_y(self) -> float:
+        """The pitch axis' gyro bias now [rad/s] (``gyro_bias[1]`` without an array)."""
+        return self._gyro_bias[1]
 
     @property
     def accel_bias(self) -> np.ndarray:
         """The accelerometer bias [m/s^2] (3,) (a copy)."""
-        return self._accel_bias.copy()
+        return np.array(self._accel_bias)
 
     def sample(self, specific_force, angular_velocity, dt: float) -> ImuSample:
         """One reading.
@@ -236,29 +311,38 @@ class Mpu6050:
         -------
         ImuSample
         """
-        f = _vector3(specific_force, 'specific_force')
-        w = _vector3(angular_velocity, 'angular_velocity')
+        fx, fy, fz = _floats3(specific_force, 'specific_force')
+        wx, wy, wz = _floats3(angular_velocity, 'angular_velocity')
         dt = float(dt)
         if not math.isfinite(dt) or dt <= 0.0:
             raise ValueError(f'dt must be finite and > 0 s, got {dt!r}')
-        cfg = self.config
+        if dt != self._dt:
+            cfg = self.config
+            self._scales = (cfg.gyro_bias_random_walk * math.sqrt(dt), cfg.accel_sigma(dt),
+                            cfg.gyro_sigma(dt))
+            self._dt = dt
+        k_walk, s_a, s_g = self._scales
         # Every generator is drawn from at every sample, whatever the figures, so that the
-        # sequences depend only on the seed and the number of samples.
-        xi_a = self._rng_accel.standard_normal(3)
-        xi_g = self._rng_gyro.standard_normal(3)
-        xi_b = self._rng_walk.standard_normal(3)
-        self._gyro_bias = self._gyro_bias + cfg.gyro_bias_random_walk * math.sqrt(dt) * xi_b
-        a_true = f + self._accel_bias + cfg.accel_sigma(dt) * xi_a   # f + b_a + n_a
-        g_true = w + self._gyro_bias + cfg.gyro_sigma(dt) * xi_g     # w + b_g + n_g
-        a_raw, a_sat = quantise(a_true, cfg.accel_lsb)
-        g_raw, g_sat = quantise(g_true, cfg.gyro_lsb)
+        # sequences depend only on the seed and the number of samples. Plain floats from here
+        # on: the same IEEE operations, in the same order, as on (3,) arrays.
+        xa0, xa1, xa2 = self._draw_accel(3).tolist()
+        xg0, xg1, xg2 = self._draw_gyro(3).tolist()
+        xb0, xb1, xb2 = self._draw_walk(3).tolist()
+        b = self._gyro_bias
+        b = self._gyro_bias = [b[0] + k_walk * xb0, b[1] + k_walk * xb1, b[2] + k_walk * xb2]
+        ba = self._accel_bias
+        lsb_a, lsb_g = self._lsb
+        ax, sax = _register(fx + ba[0] + s_a * xa0, lsb_a)    # f + b_a + n_a
+        ay, say = _register(fy + ba[1] + s_a * xa1, lsb_a)
+        az, saz = _register(fz + ba[2] + s_a * xa2, lsb_a)
+        gx, sgx = _register(wx + b[0] + s_g * xg0, lsb_g)     # w + b_g + n_g
+        gy, sgy = _register(wy + b[1] + s_g * xg1, lsb_g)
+        gz, sgz = _register(wz + b[2] + s_g * xg2, lsb_g)
         self.time += dt
         self.samples += 1
-        return ImuSample(
-            linear_acceleration=a_raw * cfg.accel_lsb,
-            angular_velocity=g_raw * cfg.gyro_lsb,
-            accel_raw=a_raw, gyro_raw=g_raw,
-            accel_saturated=a_sat, gyro_saturated=g_sat)
+        return ImuSample._of((ax * lsb_a, ay * lsb_a, az * lsb_a),
+                             (gx * lsb_g, gy * lsb_g, gz * lsb_g),
+                             (ax, ay, az), (gx, gy, gz), (sax, say, saz), (sgx, sgy, sgz))
 
 
 def accel_pitch(linear_acceleration):
