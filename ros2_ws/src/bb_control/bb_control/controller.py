@@ -78,6 +78,9 @@ DEFAULT_LATENCY_COMPENSATION = True
 # the centre of a region of (kp, kd) where none of the start-up variants falls.
 DEFAULT_PID = dict(kp=70.0, ki=10.0, kd=3.0, i_limit=0.2, k_x=0.15, k_v=0.6, max_tilt_ref=0.1)
 
+_REAL = (int, float)         # the input types step() takes (bool and numpy float64 included)
+_isfinite = math.isfinite
+
 #: Cut reasons that mean the controller lacks valid input (it is not ready, see ``ready``).
 INPUT_CUTS = ('no estimate', 'stale estimate', 'non-finite input')
 
@@ -122,7 +125,7 @@ def lqr_gain(robot, q_diag=DEFAULT_LQR_Q_DIAG, r=DEFAULT_LQR_R,
     return lqr_mod.design_discrete(model, period, q_diag, r).K.reshape(4)
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class StepResult:
     """What one step produced: duty [-1, 1], voltage before clamping [V], and why if cut."""
 
@@ -420,13 +423,12 @@ class BalanceController:
             u_prev = self.last_voltage
             if lag and t_prev is not None:
                 u_prev = self._history.in_effect(t_prev)     # sent late: what acted then
-            xhat = self.observer.update(u_prev, [x, theta, theta_dot],
-                                        steps=steps, x_dot_init=x_dot)
             # the observer's travel, speed and tilt replace the differenced encoder speed and
             # the estimator's tilt; the rate stays the estimator's (measured on the batch
             # path: the observer's rate, or the rate minus the observed offset, give a larger
             # steady tilt RMS, 0.31-0.37 deg instead of 0.22 deg for lqr+kalman)
-            x, x_dot, theta = float(xhat[0]), float(xhat[1]), float(xhat[2])
+            x, x_dot, theta, _ = self.observer.estimate(u_prev, x, theta, theta_dot, steps,
+                                                        x_dot)
         self.latency_periods = lag
         if lag:
             # the command acts `lag` periods after the sample: control the state of then
@@ -440,8 +442,10 @@ class BalanceController:
              t: float) -> StepResult:
         """One control step for the estimate of sample time ``t`` [s] (see module docstring)."""
         self.counters['steps'] += 1
-        values = (theta, theta_dot, phi, phi_dot, t)
-        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+        if not (isinstance(theta, _REAL) and isinstance(theta_dot, _REAL)
+                and isinstance(phi, _REAL) and isinstance(phi_dot, _REAL)
+                and isinstance(t, _REAL) and _isfinite(theta) and _isfinite(theta_dot)
+                and _isfinite(phi) and _isfinite(phi_dot) and _isfinite(t)):
             return self._cut('non-finite input')
         t_prev = self.last_t
         dt = 0.0 if t_prev is None else t - t_prev

@@ -164,9 +164,22 @@ class LqrController:
         self.K = K
         self.supply_voltage = float(supply_voltage)
 
+    @property
+    def K(self) -> np.ndarray:
+        """The gain, shape (4,) [V per m, m/s, rad, rad/s]."""
+        return self._K
+
+    @K.setter
+    def K(self, K) -> None:
+        self._K = K
+        self._neg_K = -K          # -K, formed once: voltage() is called every sample
+
     def voltage(self, state) -> float:
         """Unsaturated voltage ``-K x`` [V]."""
-        return float(-self.K @ np.asarray(state, dtype=float).reshape(4))
+        x = np.asarray(state, dtype=float)
+        if x.shape != (4,):
+            x = x.reshape(4)
+        return float(self._neg_K @ x)
 
     def duty(self, state) -> float:
         """Duty in [-1, 1] for ``state`` = ``[x, x_dot, theta, theta_dot]``."""

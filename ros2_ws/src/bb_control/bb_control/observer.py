@@ -132,13 +132,21 @@ class StateObserver:
         ``[x, x_dot, theta, theta_dot]`` (a copy).
         """
         x, theta, rate = (float(v) for v in np.asarray(y, dtype=float).reshape(3))
-        meas = np.array([x - self.wheel_radius * theta, theta, rate])
+        return np.array(self.estimate(u_applied, x, theta, rate, steps, x_dot_init))
+
+    def estimate(self, u_applied: float, x: float, theta: float, rate: float, steps: int = 1,
+                 x_dot_init: float = 0.0) -> list:
+        """:meth:`update` with ``y`` as three numbers and the estimate as a list of 4 floats
+        (the controller's per-sample call)."""
+        x, theta, rate = float(x), float(theta), float(rate)
         if not self.initialized:
             self.xhat = np.array([x, float(x_dot_init), theta, rate, 0.0, 0.0])
             self.initialized = True
-            return self.xhat[:4].copy()
+            return self.xhat[:4].tolist()
+        meas = np.array([x - self.wheel_radius * theta, theta, rate])
+        bu = self.Bd[:, 0] * float(u_applied)
         prior = self.xhat
         for _ in range(max(1, int(steps))):
-            prior = self.Ad @ prior + self.Bd[:, 0] * float(u_applied)    # x- = Ad x + Bd u
+            prior = self.Ad @ prior + bu                                   # x- = Ad x + Bd u
         self.xhat = prior + self.L @ (meas - self.C @ prior)               # x = x- + L (y - C x-)
-        return self.xhat[:4].copy()
+        return self.xhat[:4].tolist()
