@@ -133,13 +133,13 @@ class BatchConfig:
         return imu, est, enc
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class Period:
     """What one sensor period ``k`` gave (:meth:`BatchGraph.periods`), before the sim steps.
 
     ``t_ns`` the sample's stamp; ``sample`` the plant's truth (:class:`bb_sim.plant.Sample`);
-    ``joints`` the encoders' ``(position, velocity)`` arrays (rad, rad/s; None before the
-    encoders' first sample); ``estimate`` ``(tilt, rate)`` the estimator published for this
+    ``joints`` the encoders' ``(position, velocity)``, one float per wheel each (rad, rad/s;
+    None before the encoders' first sample); ``estimate`` ``(tilt, rate)`` the estimator published for this
     sample (None if none); ``imu`` the MPU-6050 reading (None at the first sample, which
     only starts its clock); ``answer`` the controller's ``(duty, cut)`` (None: no answer).
     """
@@ -339,6 +339,8 @@ class BatchGraph:
         self._imu_last_ns = self._enc_last_ns = None
         self._lost = 0
         self._init_bias = math.nan
+        self._first = self.cfg.first_samples()    # (imu, estimator, encoders)
+        first_est = self._first[1]
         m = n
         for k in range(n):
             # sim: release, pushes, the sample (its truth on /sim/*)
@@ -359,7 +361,7 @@ class BatchGraph:
             else:
                 self.gate.update('controller', self.controller.ready, s.t)
                 episode.take_command((answer[0], answer[0]), t_ns)
-                if self._feeds and k >= self.cfg.first_samples()[1]:
+                if self._feeds and k >= first_est:
                     self.filter.set_command(answer[0])
                 rec.answer(k, answer)
             duty = episode.command(t_ns)[0]
@@ -375,13 +377,13 @@ class BatchGraph:
         """``encoders``, ``imu`` and ``tilt_estimator`` on sample k: ``(joints, imu sample,
         estimate, heard)`` (None where the node published nothing; ``heard``: the estimator
         published an ``/imu/data`` of the sample, with ``estimate`` or "no estimate")."""
-        first_imu, first_est, first_enc = self.cfg.first_samples()
+        first_imu, first_est, first_enc = self._first
         joints = None
         if k >= first_enc:
             # encoders (/sim/joint_states -> /joint_states); the first sample initialises
             dt = None if self._enc_last_ns is None else (t_ns - self._enc_last_ns) * 1e-9
             self._enc_last_ns = t_ns
-            joints = self.encoders.update(s.wheel_angle, dt)
+            joints = self.encoders.read(s.wheel_angle, dt)
             rec.encoder_angle[k] = self._mean_wheel_angle(joints[0])
         if k < first_imu:
             return joints, None, None, False
@@ -392,10 +394,8 @@ class BatchGraph:
         dt = (t_ns - self._imu_last_ns) * 1e-9
         self._imu_last_ns = t_ns
         smp = self.imu.sample(s.imu_specific_force, s.imu_angular_velocity, dt)
-        g, acc = smp.angular_velocity, smp.linear_acceleration
-        gyro = (float(g[0]), float(g[1]), float(g[2]))
-        accel = (float(acc[0]), float(acc[1]), float(acc[2]))
-        rec.raw(k, gyro, accel, float(self.imu.gyro_bias[1]))
+        gyro, accel = smp.gyro, smp.accel                  # 3 floats each
+        rec.raw(k, gyro, accel, self.imu.gyro_bias_y)
         if k < first_est:
             return joints, smp, None, False
         # tilt_estimator (/imu/data_raw -> /imu/data, /tilt)
@@ -414,20 +414,25 @@ class BatchGraph:
 
 
 class _Records:
-    """The per-sample records of one batch run (:class:`BatchResult`'s arrays)."""
+    """The per-sample records of one batch run (:class:`BatchResult`'s arrays).
+
+    Kept as Python lists while the run goes (a list item is set in a fraction of the time of
+    a numpy element) and made into the arrays by :meth:`result`.
+    """
 
     FLOATS = ('t', 'tilt', 'tilt_rate', 'x', 'estimate', 'accel_angle', 'gyro_y', 'duty',
               'bias', 'encoder_angle', 'command')
 
     def __init__(self, n: int):
+        nan = math.nan
         for name in self.FLOATS:
-            setattr(self, name, np.full(n, np.nan))
-        self.wheels = np.full((n, 2), np.nan)
-        self.raw_gyro = np.full((n, 3), np.nan)
-        self.raw_accel = np.full((n, 3), np.nan)
-        self.stamps = np.zeros(n, dtype=np.int64)
-        self.answered = np.zeros(n, dtype=bool)
-        self.cut = np.zeros(n, dtype=bool)
+            setattr(self, name, [nan] * n)
+        self.wheels = [(nan, nan)] * n
+        self.raw_gyro = [(nan, nan, nan)] * n
+        self.raw_accel = [(nan, nan, nan)] * n
+        self.stamps = [0] * n
+        self.answered = [False] * n
+        self.cut = [False] * n
         self.unanswered = 0
 
     def sample(self, k: int, t_ns: int, s) -> None:
@@ -447,13 +452,23 @@ class _Records:
         """The first ``m`` samples as a :class:`BatchResult`; ``s`` the plant's final sample."""
         final = dict(t=s.t, tilt=s.tilt, tilt_rate=s.tilt_rate, x=s.x, x_dot=s.x_dot,
                      wheel_angle=tuple(s.wheel_angle), wheel_speed=tuple(s.wheel_speed))
+
+        def floats(values):
+            return np.array(values[:m], dtype=float)
+
+        def rows(values, width):
+            return np.array(values[:m], dtype=float).reshape(m, width)
+
         return BatchResult(
-            t=self.t[:m], tilt=self.tilt[:m], tilt_rate=self.tilt_rate[:m], x=self.x[:m],
-            estimate=self.estimate[:m], accel_angle=self.accel_angle[:m],
-            gyro_y=self.gyro_y[:m], duty=self.duty[:m], answered=self.answered[:m],
-            cut=self.cut[:m], gyro_bias_true=self.bias[:m], wheel_angle=self.wheels[:m],
-            raw_gyro=self.raw_gyro[:m], raw_accel=self.raw_accel[:m], stamp_ns=self.stamps[:m],
-            encoder_angle=self.encoder_angle[:m], command=self.command[:m],
+            t=floats(self.t), tilt=floats(self.tilt), tilt_rate=floats(self.tilt_rate),
+            x=floats(self.x), estimate=floats(self.estimate),
+            accel_angle=floats(self.accel_angle), gyro_y=floats(self.gyro_y),
+            duty=floats(self.duty), answered=np.array(self.answered[:m], dtype=bool),
+            cut=np.array(self.cut[:m], dtype=bool), gyro_bias_true=floats(self.bias),
+            wheel_angle=rows(self.wheels, 2), raw_gyro=rows(self.raw_gyro, 3),
+            raw_accel=rows(self.raw_accel, 3),
+            stamp_ns=np.array(self.stamps[:m], dtype=np.int64),
+            encoder_angle=floats(self.encoder_angle), command=floats(self.command),
             init_bias=init_bias, fell=fall_time is not None, fall_time=fall_time,
             released_at=released_at, unanswered=self.unanswered, final_state=final)
 
