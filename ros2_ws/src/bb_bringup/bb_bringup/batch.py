@@ -342,15 +342,22 @@ class BatchGraph:
         self._first = self.cfg.first_samples()    # (imu, estimator, encoders)
         first_est = self._first[1]
         m = n
+        # the per-period calls, looked up once
+        before_period, stamp, observe = episode.before_period, episode.stamp, episode.observe
+        take_command, command = episode.take_command, episode.command
+        sample, step = plant.sample, plant.step_sensor_period
+        sense, controller_answer = self._sense, self._controller_answer
+        gate_update, controller = self.gate.update, self.controller
+        duties, stop_when_fallen = rec.duty, cfg.stop_when_fallen
         for k in range(n):
             # sim: release, pushes, the sample (its truth on /sim/*)
-            episode.before_period()
-            t_ns = episode.stamp()
-            s = plant.sample()
-            episode.observe(s.tilt)
+            before_period()
+            t_ns = stamp()
+            s = sample()
+            observe(s.tilt)
             rec.sample(k, t_ns, s)
-            joints, smp, estimate, heard = self._sense(k, t_ns, s, rec)
-            answer = self._controller_answer(t_ns, joints, estimate, heard)
+            joints, smp, estimate, heard = sense(k, t_ns, s, rec)
+            answer = controller_answer(t_ns, joints, estimate, heard)
             duty_sent = yield Period(k, t_ns, s, joints, estimate, smp, answer)
             if duty_sent is not None:
                 answer = (float(duty_sent), False)
@@ -359,17 +366,17 @@ class BatchGraph:
             if answer is None:
                 rec.unanswered += 1
             else:
-                self.gate.update('controller', self.controller.ready, s.t)
-                episode.take_command((answer[0], answer[0]), t_ns)
+                gate_update('controller', controller.ready, s.t)
+                take_command((answer[0], answer[0]), t_ns)
                 if self._feeds and k >= first_est:
                     self.filter.set_command(answer[0])
                 rec.answer(k, answer)
-            duty = episode.command(t_ns)[0]
-            rec.duty[k] = duty
-            if cfg.stop_when_fallen and episode.fell_at is not None:
+            duty = command(t_ns)[0]
+            duties[k] = duty
+            if stop_when_fallen and episode.fell_at is not None:
                 m = k + 1
                 break
-            plant.step_sensor_period(duty, duty)
+            step(duty, duty)
         self.result = rec.result(m, plant.sample(), self._init_bias, episode.fell_at,
                                  self.gate.released_at)
 

@@ -42,8 +42,23 @@ def wheel_means(names: Sequence[str], position: Sequence[float],
                 velocity: Sequence[float] = ()) -> tuple[float, float]:
     """(mean angle [rad], mean speed [rad/s]) of the wheel joints of a checked joint state
     (speed NaN without velocities)."""
-    names = list(names)
-    idx = [names.index(j) for j in WHEEL_JOINTS]
-    pos = sum(position[i] for i in idx) / len(idx)
-    vel = sum(velocity[i] for i in idx) / len(idx) if len(velocity) else math.nan
+    if names is WHEEL_JOINTS:
+        idx = _WHEEL_INDEX
+    else:
+        names = list(names)
+        idx = [names.index(j) for j in WHEEL_JOINTS]
+    pos = 0                           # sum(): from the integer 0, in the order of idx
+    for i in idx:
+        pos = pos + position[i]
+    pos = pos / len(idx)
+    if len(velocity):
+        vel = 0
+        for i in idx:
+            vel = vel + velocity[i]
+        vel = vel / len(idx)
+    else:
+        vel = math.nan
     return float(pos), float(vel)
+
+
+_WHEEL_INDEX = tuple(range(len(WHEEL_JOINTS)))    # the wheels' indices in WHEEL_JOINTS itself

@@ -146,7 +146,8 @@ class StateObserver:
         meas = np.array([x - self.wheel_radius * theta, theta, rate])
         bu = self.Bd[:, 0] * float(u_applied)
         prior = self.xhat
+        dot, ad = np.dot, self.Ad         # np.dot: the products of @ (BLAS), called faster
         for _ in range(max(1, int(steps))):
-            prior = self.Ad @ prior + bu                                   # x- = Ad x + Bd u
-        self.xhat = prior + self.L @ (meas - self.C @ prior)               # x = x- + L (y - C x-)
-        return self.xhat[:4].tolist()
+            prior = dot(ad, prior) + bu                                    # x- = Ad x + Bd u
+        self.xhat = prior + dot(self.L, meas - dot(self.C, prior))         # x = x- + L (y - C x-)
+        return self.xhat.tolist()[:4]

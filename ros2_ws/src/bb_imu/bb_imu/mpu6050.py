@@ -242,11 +242,13 @@ def _floats3(value, name: str) -> tuple[float, float, float]:
     3 plain numbers)."""
     try:
         if isinstance(value, np.ndarray):
-            raise TypeError
+            if value.shape != (3,):
+                raise TypeError
+            value = value.tolist()
         x, y, z = value
         x, y, z = float(x), float(y), float(z)
     except (TypeError, ValueError):
-        x, y, z = _vector3(value, name).tolist()     # arrays, other shapes, or the reason
+        x, y, z = _vector3(value, name).tolist()     # other shapes, or the reason it is bad
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         raise ValueError(f'{name} must be finite, got {[x, y, z]}')
     return x, y, z
