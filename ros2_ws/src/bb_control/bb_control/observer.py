@@ -96,6 +96,7 @@ class StateObserver:
         self.Ad[4, 5] = period                    # e_th' = e_r
         self.Bd = np.zeros((N_STATES, 1))
         self.Bd[:4] = bd
+        self._bd = self.Bd[:, 0]                  # Bd as a vector (a view)
         self.C = measurement_matrix(wheel_radius)
         G = np.zeros((N_STATES, 4))
         G[1, 0] = G[3, 1] = period                # white accelerations on x_dd and theta_dd
@@ -144,7 +145,7 @@ class StateObserver:
             self.initialized = True
             return self.xhat[:4].tolist()
         meas = np.array([x - self.wheel_radius * theta, theta, rate])
-        bu = self.Bd[:, 0] * float(u_applied)
+        bu = self._bd * float(u_applied)
         prior = self.xhat
         dot, ad = np.dot, self.Ad         # np.dot: the products of @ (BLAS), called faster
         for _ in range(max(1, int(steps))):

@@ -136,13 +136,12 @@ class EncoderModel:
 
     def _angles(self, angles) -> list:
         """``angles`` as ``n`` finite floats (ValueError otherwise)."""
+        a = None
         if isinstance(angles, (tuple, list)) and len(angles) == self.n:
             try:
                 a = [float(v) for v in angles]
             except (TypeError, ValueError):
-                a = None
-        else:
-            a = None
+                pass
         if a is None:
             arr = np.asarray(angles, dtype=float).reshape(-1)
             if arr.shape != (self.n,):
@@ -192,4 +191,4 @@ class EncoderModel:
         self._counts = counts
         self._u = u
         velocity = self._speed.speeds(self._time, counts)
-        return tuple(c * tick for c in counts), velocity
+        return tuple([c * tick for c in counts]), velocity

@@ -237,6 +237,19 @@ def _register(value: float, lsb: float) -> tuple[int, bool]:
     return (RAW_MAX, True) if c > 0.0 else (RAW_MIN, True)   # far beyond, or infinite
 
 
+_NOT_SATURATED = (False, False, False)
+
+
+def _registers(x: float, y: float, z: float, lsb: float) -> tuple[tuple, tuple]:
+    """:func:`_register` of three axes: ``((3 registers), (3 saturated flags))``."""
+    cx, cy, cz = x / lsb, y / lsb, z / lsb
+    if (-32766.0 < cx < 32766.0 and -32766.0 < cy < 32766.0
+            and -32766.0 < cz < 32766.0):            # well inside: no register at a limit
+        return (round(cx), round(cy), round(cz)), _NOT_SATURATED
+    (rx, sx), (ry, sy), (rz, sz) = _register(x, lsb), _register(y, lsb), _register(z, lsb)
+    return (rx, ry, rz), (sx, sy, sz)
+
+
 def _floats3(value, name: str) -> tuple[float, float, float]:
     """``value`` as 3 finite floats (:func:`_vector3`'s rule, without an array for the usual
     3 plain numbers)."""
@@ -334,17 +347,15 @@ class Mpu6050:
         b = self._gyro_bias = [b[0] + k_walk * xb0, b[1] + k_walk * xb1, b[2] + k_walk * xb2]
         ba = self._accel_bias
         lsb_a, lsb_g = self._lsb
-        ax, sax = _register(fx + ba[0] + s_a * xa0, lsb_a)    # f + b_a + n_a
-        ay, say = _register(fy + ba[1] + s_a * xa1, lsb_a)
-        az, saz = _register(fz + ba[2] + s_a * xa2, lsb_a)
-        gx, sgx = _register(wx + b[0] + s_g * xg0, lsb_g)     # w + b_g + n_g
-        gy, sgy = _register(wy + b[1] + s_g * xg1, lsb_g)
-        gz, sgz = _register(wz + b[2] + s_g * xg2, lsb_g)
+        a_raw, a_sat = _registers(fx + ba[0] + s_a * xa0, fy + ba[1] + s_a * xa1,
+                                  fz + ba[2] + s_a * xa2, lsb_a)          # f + b_a + n_a
+        g_raw, g_sat = _registers(wx + b[0] + s_g * xg0, wy + b[1] + s_g * xg1,
+                                  wz + b[2] + s_g * xg2, lsb_g)           # w + b_g + n_g
         self.time += dt
         self.samples += 1
-        return ImuSample._of((ax * lsb_a, ay * lsb_a, az * lsb_a),
-                             (gx * lsb_g, gy * lsb_g, gz * lsb_g),
-                             (ax, ay, az), (gx, gy, gz), (sax, say, saz), (sgx, sgy, sgz))
+        return ImuSample._of((a_raw[0] * lsb_a, a_raw[1] * lsb_a, a_raw[2] * lsb_a),
+                             (g_raw[0] * lsb_g, g_raw[1] * lsb_g, g_raw[2] * lsb_g),
+                             a_raw, g_raw, a_sat, g_sat)
 
 
 def accel_pitch(linear_acceleration):
