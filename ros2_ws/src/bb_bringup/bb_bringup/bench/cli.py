@@ -77,6 +77,7 @@ TARGET_COMPOSED_RATIO = 3.0
 TARGET_COMPOSED_CPU_200 = 15.0     # % of one core, the whole composed graph in real time
 TARGET_COMPOSED_MISSED_1000 = 0.1  # %
 TARGET_COMPOSED_P99_1000 = 1.0     # ms
+TARGET_BATCH_FRACTION = 0.7        # batch path / plant alone, x real time, same run
 LIVE_RUNS = 20                # live: runs of each kind and load
 LIVE_CLI_SECONDS = 60.0       # live: sim seconds of the run with CLI commands
 
@@ -228,13 +229,16 @@ def run_simspeed(domain: int | None = None, seconds: float = SIMSPEED_SECONDS,
     out['plant'] = {'realtime_factor': seconds / wall, 'wall_s': wall}
     progress('simspeed: batch path (all cores, one process) ...')
     kind, params = SIMSPEED_ESTIMATOR
-    with batch.BatchGraph(batch.BatchConfig(duration=seconds, sensor_rate=rate,
-                                            initial_tilt=0.05, estimator=kind,
-                                            estimator_params=dict(params))) as bg:
+    batch_cfg = batch.BatchConfig(duration=seconds, sensor_rate=rate, initial_tilt=0.05,
+                                  estimator=kind, estimator_params=dict(params))
+    with batch.BatchGraph(batch_cfg) as bg:
         t0 = time.perf_counter()      # the run only (not PyBullet's start-up)
-        bg.run()
+        batch_result = bg.run()
         wall = time.perf_counter() - t0
     out['batch'] = {'realtime_factor': seconds / wall, 'wall_s': wall}
+    progress('simspeed: bb_sim plant replaying the batch run (its bound) ...')
+    from bb_bringup.bench import batchspeed
+    out['batch_plant'] = batchspeed.replay(robot, batch_cfg, batch_result)
     for variant, composed in (('graph', False), ('composed', True)):
         progress(f'simspeed: node graph in lockstep{", composed" if composed else ""}, '
                  f'{seconds:g} sim s ...')
@@ -273,13 +277,25 @@ def report_simspeed(res: dict) -> str:
                                                     f"{k['wall_s']:.2f} s"])
     rows += [['batch path (same cores, one process)', f"{res['batch']['realtime_factor']:.1f}",
               ''],
-             ['bb_sim plant alone', f"{res['plant']['realtime_factor']:.1f}", ''],
-             ['bare PyBullet, same robot and per-step I/O', f"{b['realtime_factor']:.1f}",
-              f"{b['physics_steps_per_s']:.0f} physics steps/s"]]
+             ['bb_sim plant alone', f"{res['plant']['realtime_factor']:.1f}", '']]
+    bp = res.get('batch_plant')
+    if bp:
+        rows.append(['bb_sim plant replaying the batch run', f"{bp['realtime_factor']:.1f}",
+                     'the batch path\'s physics alone' + ('' if bp['same_trajectory']
+                                                          else ' (NOT the same motion)')])
+    rows.append(['bare PyBullet, same robot and per-step I/O', f"{b['realtime_factor']:.1f}",
+                 f"{b['physics_steps_per_s']:.0f} physics steps/s"])
     s = table(rows, ['at %g Hz samples, 1 kHz physics' % res['rate'], 'sim s / wall s', ''])
     s += (f'\n(LQR, {SIMSPEED_ESTIMATOR[0]} filter {SIMSPEED_ESTIMATOR[1]}, robot balancing '
           f'from 0.05 rad)')
     s += f"\ngraph / bare PyBullet: {g['realtime_factor'] / b['realtime_factor']:.3f}"
+    fraction = res['batch']['realtime_factor'] / res['plant']['realtime_factor']
+    s += '\n' + _verdict(fraction >= TARGET_BATCH_FRACTION,
+                         f'batch path / plant alone {fraction:.2f} >= {TARGET_BATCH_FRACTION}')
+    if bp:
+        s += (f"\n(bound: the plant on the batch run's motion / plant alone "
+              f"{bp['realtime_factor'] / res['plant']['realtime_factor']:.2f}; batch path / "
+              f"that plant {res['batch']['realtime_factor'] / bp['realtime_factor']:.2f})")
     s += '\n' + _verdict(g['realtime_factor'] >= TARGET_LOCKSTEP_RTF,
                          f"lockstep {g['realtime_factor']:.2f}x real time >= "
                          f"{TARGET_LOCKSTEP_RTF}x (lockstep timeouts: {g['lockstep_timeouts']})")
