@@ -139,9 +139,10 @@ class Period:
 
     ``t_ns`` the sample's stamp; ``sample`` the plant's truth (:class:`bb_sim.plant.Sample`);
     ``joints`` the encoders' ``(position, velocity)``, one float per wheel each (rad, rad/s;
-    None before the encoders' first sample); ``estimate`` ``(tilt, rate)`` the estimator published for this
-    sample (None if none); ``imu`` the MPU-6050 reading (None at the first sample, which
-    only starts its clock); ``answer`` the controller's ``(duty, cut)`` (None: no answer).
+    None before the encoders' first sample); ``estimate`` ``(tilt, rate)`` the estimator
+    published for this sample (None if none); ``imu`` the MPU-6050 reading (None at the first
+    sample, which only starts its clock); ``answer`` the controller's ``(duty, cut)`` (None:
+    no answer).
     """
 
     k: int

@@ -1,12 +1,20 @@
-"""What bounds the batch path's speed: the plant replaying the batch run's own trajectory.
+"""The batch path beside the plant alone, and what bounds it (``scripts/bench.py simspeed``).
 
-``simspeed`` compares the batch path with the plant alone (``step_sensor_period`` +
-``sample`` with zero duty, the robot standing still). A balancing robot costs PyBullet more
-per step than one at rest, so the batch path cannot reach the plant alone's speed even with
-cores that cost nothing. :func:`replay` measures that bound: a fresh plant held and released
-as in the batch run and driven with the batch run's duties, i.e. the batch run's physics with
-no sensor model, estimator, controller or episode around it. The replay must end in the
-batch run's final state (``same_trajectory``), or it measured another motion.
+:func:`compare` times, in turn and ``repeats`` times each (the fastest of each kept: the
+repetition least disturbed by the rest of a shared machine):
+
+- ``plant``: the plant alone, ``step_sensor_period`` + ``sample`` with zero duty (the robot
+  standing still);
+- ``batch``: the batch path (:class:`bb_bringup.batch.BatchGraph`, the run only);
+- ``batch_plant``: :func:`replay`, the batch run's own physics alone. A balancing robot costs
+  PyBullet more per step than one at rest, so the batch path cannot reach the plant alone's
+  speed even with cores that cost nothing: a fresh plant held and released as in the batch run
+  and driven with its duties, with no sensor model, estimator, controller or episode around
+  it. The replay must end in the batch run's final state (``same_trajectory``).
+
+Each gives sim seconds per wall second (``realtime_factor``) and per second of this process's
+CPU time (``cpu_factor``: on a loaded machine the wall clock also counts the time the process
+waited for a core; the CPU time does not).
 """
 
 from __future__ import annotations
@@ -14,9 +22,50 @@ from __future__ import annotations
 import time
 
 
+def _timed(fn) -> tuple[float, float, object]:
+    """``(wall s, CPU s, result)`` of ``fn()``."""
+    w0, c0 = time.perf_counter(), time.process_time()
+    out = fn()
+    return time.perf_counter() - w0, time.process_time() - c0, out
+
+
+def _figures(sim_s: float, wall: float, cpu: float) -> dict:
+    return {'realtime_factor': sim_s / wall, 'wall_s': wall,
+            'cpu_factor': sim_s / cpu if cpu > 0 else float('inf'), 'cpu_s': cpu}
+
+
+def compare(robot, cfg, repeats: int = 3) -> dict:
+    """``{'plant', 'batch', 'batch_plant'}`` figures (module docstring) of the batch run ``cfg``
+    (no pushes, no rig): the shortest wall and the shortest CPU time of ``repeats`` each."""
+    from bb_bringup import batch
+    from bb_sim.plant import Plant
+    n = int(round(cfg.duration * cfg.sensor_rate))
+    times = {'plant': [], 'batch': [], 'batch_plant': []}     # (wall s, CPU s) per repetition
+    same = True
+    for _ in range(repeats):
+        with Plant(robot, physics_rate=cfg.physics_rate, sensor_rate=cfg.sensor_rate) as plant:
+            plant.reset(0.0)
+
+            def alone():
+                for _ in range(n):
+                    plant.step_sensor_period(0.0, 0.0)
+                    plant.sample()
+            times['plant'].append(_timed(alone)[:2])
+        with batch.BatchGraph(cfg, robot) as graph:
+            wall, cpu, result = _timed(graph.run)      # the run only (not PyBullet's start-up)
+        times['batch'].append((wall, cpu))
+        r = replay(robot, cfg, result)
+        times['batch_plant'].append((r['wall_s'], r['cpu_s']))
+        same = same and r['same_trajectory']
+    out = {name: _figures(n / cfg.sensor_rate, min(w for w, _ in t), min(c for _, c in t))
+           for name, t in times.items()}
+    out['batch_plant']['same_trajectory'] = same
+    return out
+
+
 def replay(robot, cfg, result) -> dict:
     """Replay the plant of one batch run (:class:`bb_bringup.batch.BatchResult` of ``cfg``,
-    without pushes or rig): ``{'realtime_factor', 'wall_s', 'same_trajectory'}``."""
+    without pushes or rig): figures as :func:`compare`'s and ``same_trajectory``."""
     from bb_sim.plant import Plant
     if cfg.pushes or cfg.rig is not None:
         raise ValueError('replay: a run without pushes and rig')
@@ -28,14 +77,14 @@ def replay(robot, cfg, result) -> dict:
         plant.reset(cfg.initial_tilt)
         plant.hold(released is None or released > 0.0)
         half = 0.5 * plant.dt
-        t0 = time.perf_counter()
-        for d in duties:
-            if plant.held and released is not None and plant.t >= released - half:
-                plant.hold(False)            # the episode's release, at the same step
-            plant.sample()
-            plant.step_sensor_period(d, d)
-        wall = time.perf_counter() - t0
+
+        def run():
+            for d in duties:
+                if plant.held and released is not None and plant.t >= released - half:
+                    plant.hold(False)            # the episode's release, at the same step
+                plant.sample()
+                plant.step_sensor_period(d, d)
+        wall, cpu, _ = _timed(run)
         final = plant.sample()
     same = (final.tilt == result.final_state['tilt'] and final.x == result.final_state['x'])
-    return {'realtime_factor': len(duties) / cfg.sensor_rate / wall, 'wall_s': wall,
-            'same_trajectory': bool(same)}
+    return dict(_figures(len(duties) / cfg.sensor_rate, wall, cpu), same_trajectory=bool(same))

@@ -61,6 +61,7 @@ SOAK_DURATION = 600.0        # s of sim time (real time: as many of wall time)
 RATES = (200.0, 1000.0)
 LATENCY_SECONDS = 20.0
 SIMSPEED_SECONDS = 10.0
+SIMSPEED_REPEATS = 3         # plant alone / batch path / replay, in turn: the fastest of each
 EXECUTOR = 'events'
 
 # Targets of issue 7 (2-core machine).
@@ -216,29 +217,13 @@ def run_simspeed(domain: int | None = None, seconds: float = SIMSPEED_SECONDS,
     out = {'rate': rate, 'seconds': seconds}
     progress(f'simspeed: bare PyBullet, {seconds:g} sim s ...')
     out['bare'] = bare_pybullet.speed(robot, seconds, sensor_rate=rate)
-    progress('simspeed: bb_sim plant alone (step_sensor_period + sample) ...')
-    from bb_sim.plant import Plant
-    with Plant(robot, sensor_rate=rate) as plant:
-        plant.reset(0.0)
-        n = int(round(seconds * rate))
-        t0 = time.perf_counter()
-        for _ in range(n):
-            plant.step_sensor_period(0.0, 0.0)
-            plant.sample()
-        wall = time.perf_counter() - t0
-    out['plant'] = {'realtime_factor': seconds / wall, 'wall_s': wall}
-    progress('simspeed: batch path (all cores, one process) ...')
-    kind, params = SIMSPEED_ESTIMATOR
-    batch_cfg = batch.BatchConfig(duration=seconds, sensor_rate=rate, initial_tilt=0.05,
-                                  estimator=kind, estimator_params=dict(params))
-    with batch.BatchGraph(batch_cfg) as bg:
-        t0 = time.perf_counter()      # the run only (not PyBullet's start-up)
-        batch_result = bg.run()
-        wall = time.perf_counter() - t0
-    out['batch'] = {'realtime_factor': seconds / wall, 'wall_s': wall}
-    progress('simspeed: bb_sim plant replaying the batch run (its bound) ...')
+    progress(f'simspeed: bb_sim plant alone, the batch path, the plant replaying the batch '
+             f'run ({SIMSPEED_REPEATS} times each) ...')
     from bb_bringup.bench import batchspeed
-    out['batch_plant'] = batchspeed.replay(robot, batch_cfg, batch_result)
+    kind, params = SIMSPEED_ESTIMATOR
+    out.update(batchspeed.compare(robot, batch.BatchConfig(
+        duration=seconds, sensor_rate=rate, initial_tilt=0.05, estimator=kind,
+        estimator_params=dict(params)), repeats=SIMSPEED_REPEATS))
     for variant, composed in (('graph', False), ('composed', True)):
         progress(f'simspeed: node graph in lockstep{", composed" if composed else ""}, '
                  f'{seconds:g} sim s ...')
@@ -275,14 +260,15 @@ def report_simspeed(res: dict) -> str:
         rows.append(['node graph composed (1 process, 1 executor)',
                      f"{k['realtime_factor']:.2f}", f"{k['sim_s']:.2f} sim s in "
                                                     f"{k['wall_s']:.2f} s"])
+    def cpu(fig):
+        return f"{fig['cpu_factor']:.1f} per CPU s" if 'cpu_factor' in fig else ''
     rows += [['batch path (same cores, one process)', f"{res['batch']['realtime_factor']:.1f}",
-              ''],
-             ['bb_sim plant alone', f"{res['plant']['realtime_factor']:.1f}", '']]
+              cpu(res['batch'])],
+             ['bb_sim plant alone', f"{res['plant']['realtime_factor']:.1f}", cpu(res['plant'])]]
     bp = res.get('batch_plant')
     if bp:
         rows.append(['bb_sim plant replaying the batch run', f"{bp['realtime_factor']:.1f}",
-                     'the batch path\'s physics alone' + ('' if bp['same_trajectory']
-                                                          else ' (NOT the same motion)')])
+                     cpu(bp) + ('' if bp['same_trajectory'] else ' (NOT the same motion)')])
     rows.append(['bare PyBullet, same robot and per-step I/O', f"{b['realtime_factor']:.1f}",
                  f"{b['physics_steps_per_s']:.0f} physics steps/s"])
     s = table(rows, ['at %g Hz samples, 1 kHz physics' % res['rate'], 'sim s / wall s', ''])
@@ -292,10 +278,13 @@ def report_simspeed(res: dict) -> str:
     fraction = res['batch']['realtime_factor'] / res['plant']['realtime_factor']
     s += '\n' + _verdict(fraction >= TARGET_BATCH_FRACTION,
                          f'batch path / plant alone {fraction:.2f} >= {TARGET_BATCH_FRACTION}')
-    if bp:
-        s += (f"\n(bound: the plant on the batch run's motion / plant alone "
-              f"{bp['realtime_factor'] / res['plant']['realtime_factor']:.2f}; batch path / "
-              f"that plant {res['batch']['realtime_factor'] / bp['realtime_factor']:.2f})")
+    if 'cpu_factor' in res['batch']:
+        def ratio(a, b):
+            return f"{a['cpu_factor'] / b['cpu_factor']:.2f}"
+        s += (f"\n(per CPU second: batch path / plant alone {ratio(res['batch'], res['plant'])}"
+              + (f"; bound, the plant on the batch run's motion / plant alone "
+                 f"{ratio(bp, res['plant'])}; batch path / that plant {ratio(res['batch'], bp)}"
+                 if bp else '') + ')')
     s += '\n' + _verdict(g['realtime_factor'] >= TARGET_LOCKSTEP_RTF,
                          f"lockstep {g['realtime_factor']:.2f}x real time >= "
                          f"{TARGET_LOCKSTEP_RTF}x (lockstep timeouts: {g['lockstep_timeouts']})")
