@@ -179,19 +179,32 @@ def test_motor_driver_pins_follow_wheel_pwm_refuse_bad_commands_time_out_and_sto
         assert 'H-bridge: left pins [17, 27, 12]' in proc.output()
 
 
-def test_encoder_gpio_node_counts_mock_edges_as_the_encoder_model(ros_env, test_node):
-    node, executor = test_node
+WHEELS = ['left_wheel_joint', 'right_wheel_joint']
+
+
+def _joint_states_io(node):
+    """A /joint_states listener (the messages, in order) and a /sim/joint_states publisher."""
     received = []
     node.create_subscription(JointState, '/joint_states', received.append,
                              qos_profile_sensor_data)
-    pub = node.create_publisher(JointState, '/sim/joint_states', qos_profile_sensor_data)
-    names = ['left_wheel_joint', 'right_wheel_joint']
+    return received, node.create_publisher(JointState, '/sim/joint_states',
+                                           qos_profile_sensor_data)
 
-    def sample(t, left, right):
-        msg = stamp(JointState(), t)
-        msg.name = names
-        msg.position = [left, right]
-        return msg
+
+def _wheel_sample(t, left, right):
+    """A /sim/joint_states of both wheels at ``left``, ``right`` [rad], stamped ``t``."""
+    msg = stamp(JointState(), t)
+    msg.name = WHEELS
+    msg.position = [left, right]
+    return msg
+
+
+def test_encoder_gpio_node_counts_mock_edges_as_the_encoder_model(ros_env, test_node):
+    node, executor = test_node
+    received, pub = _joint_states_io(node)
+    names = WHEELS
+
+    sample = _wheel_sample
 
     def motion(k):   # rolling forward, the right wheel dithering back and forth
         return 0.02 * k + 0.3 * math.sin(0.05 * k), 0.004 * math.sin(0.4 * k)
@@ -232,18 +245,11 @@ def test_encoder_gpio_node_starts_and_restarts_on_any_wheel_angle(ros_env, test_
     edges there; the node must go on counting (it hung: the edge callback waited for the lock
     its own start held, and /joint_states stopped for good)."""
     node, executor = test_node
-    received = []
-    node.create_subscription(JointState, '/joint_states', received.append,
-                             qos_profile_sensor_data)
-    pub = node.create_publisher(JointState, '/sim/joint_states', qos_profile_sensor_data)
-    names = ['left_wheel_joint', 'right_wheel_joint']
+    received, pub = _joint_states_io(node)
+    names = WHEELS
     tick = 2 * math.pi / 562
 
-    def sample(t, left, right):
-        msg = stamp(JointState(), t)
-        msg.name = names
-        msg.position = [left, right]
-        return msg
+    sample = _wheel_sample
 
     with start_node('bb_hardware', 'encoder_gpio_node', ros_env,
                     params={'device': 'emulated'}) as proc:
