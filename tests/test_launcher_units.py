@@ -205,17 +205,20 @@ def test_figures_of_a_fall():
 
 
 def test_the_loop_line_says_how_late_the_graph_answered_live():
-    status = {'/sim/status': {'data.loop.total.samples': 2000, 'data.loop.total.missed': 431},
+    status = {'/sim/status': {'data.loop.total.samples': 2000, 'data.loop.total.missed': 431,
+                              'data.pace_slips': 2},
               '/balance_controller/status': {'data.counters.predicted': 404,
                                              'data.latency_periods_max': 3,
                                              'data.counters.zero_stale_estimate': 2,
                                              'data.counters.watchdog_cuts': 1}}
     f = balance._loop_figures(status)
-    assert f == {'samples': 2000, 'late_answers': 431, 'carried_forward': 404,
+    assert f == {'samples': 2000, 'late_answers': 431, 'pace_slips': 2, 'carried_forward': 404,
                  'latency_periods_max': 3, 'stale_cuts': 3}
     live = summary.loop_text({**f, 'lockstep': False, 'messages_dropped': 0})
-    assert ('431 of 2000 samples answered after the next one; 404 estimates carried forward '
-            'for their age (at most 3 periods); 3 stale-estimate cuts') in live, live
+    assert ("431 of 2000 samples answered after the next one; the sim's clock slipped 2 times; "
+            '404 estimates carried forward for their age (at most 3 periods); '
+            '3 stale-estimate cuts') in live, live
+    assert 'slipped' not in summary.loop_text({**f, 'pace_slips': 0, 'lockstep': False})
     assert 'timeouts' in summary.loop_text({**f, 'lockstep': True, 'lockstep_timeouts': 0})
     robot = balance._loop_figures({'/balance_controller/status': {'data.mode': 'lqr'}})  # no sim
     assert robot['samples'] is None and robot['stale_cuts'] == 0

@@ -125,18 +125,29 @@ class Pacer:
     """Real-time pacing: sim time runs ``factor`` times as fast as the wall clock.
 
     The reference ``(wall, sim_ns)`` is where the pace started; sim time ``sim_ns`` is due at
-    wall time ``wall0 + (sim_ns - sim0) / factor``. A sim that is more than
-    :attr:`BEHIND_MAX` wall seconds behind (an overloaded machine) does not try to catch up:
-    the reference restarts there. ``factor`` 0: as fast as possible (never waits).
+    wall time ``wall0 + (sim_ns - sim0) / factor``. A sim up to ``behind_max`` wall seconds
+    behind catches up (it does not wait); one further behind (its process did not get a core,
+    an overloaded machine) does not: the reference restarts there and sim time *slips*, as a
+    simulator's real-time factor drops when it cannot keep up. Catching up a long stall would
+    publish its samples in a burst, which no sensor does: the nodes downstream would take them
+    late, out of step with each other (the shorter path's first), and a controller would see
+    its estimate grow stale in sim time although nothing of the robot's was late.
+    ``slips`` and ``slipped_s`` count them. ``factor`` 0: as fast as possible (never waits).
     """
 
     SLEEP_MIN = 2e-4     # s: shorter waits are not slept
-    BEHIND_MAX = 0.5     # s: further behind, the reference restarts
+    BEHIND_MAX = 0.005   # s: further behind, the reference restarts (a 200 Hz sample period)
 
-    def __init__(self, factor: float = 1.0, wall: float = 0.0, sim_ns: int = 0):
+    def __init__(self, factor: float = 1.0, wall: float = 0.0, sim_ns: int = 0,
+                 behind_max: float = BEHIND_MAX):
         if not factor >= 0.0:
             raise ValueError(f'factor must be >= 0, got {factor!r}')
+        if not behind_max > 0.0:
+            raise ValueError(f'behind_max must be > 0 s, got {behind_max!r}')
         self.factor = float(factor)
+        self.behind_max = float(behind_max)
+        self.slips = 0
+        self.slipped_s = 0.0
         self.restart(wall, sim_ns)
 
     def restart(self, wall: float, sim_ns: int) -> None:
@@ -157,6 +168,8 @@ class Pacer:
         ahead = self.wall0 + (sim_ns - self.sim0_ns) * 1e-9 / self.factor - wall
         if ahead > self.SLEEP_MIN:
             return ahead
-        if ahead < -self.BEHIND_MAX:
+        if ahead < -self.behind_max:
+            self.slips += 1
+            self.slipped_s -= ahead
             self.restart(wall, sim_ns)
         return 0.0

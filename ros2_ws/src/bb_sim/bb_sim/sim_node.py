@@ -23,7 +23,9 @@ Timing
   the first /wheel_pwm ever received (the graph still starting, subscriptions not yet matched)
   are counted apart, as ``lockstep_startup_timeouts``;
 - real time: the physics steps are paced to the wall clock times ``rate_factor`` (0: as fast as
-  possible) and each /wheel_pwm is applied from the physics step after it arrived.
+  possible) and each /wheel_pwm is applied from the physics step after it arrived. A sim more
+  than ``catch_up_limit`` behind the wall clock lets sim time slip instead of catching up in a
+  burst of samples (``pace_slips``, ``pace_slipped_s`` in /sim/status; bb_sim.loop_timing.Pacer).
 
 Release: in balance mode the body is held still at ``initial_tilt`` from the start of each
 episode until every topic of ``ready_topics`` (default: the estimator's and the controller's
@@ -106,6 +108,9 @@ PARAMS = ParamTable((
     Param('pwm_bits', 0, 'duty quantisation: 0 off, 8 = the Arduino 8-bit PWM', range=(0, 16)),
     Param('rate_factor', 1.0, 'real-time mode: sim seconds per wall second (0: as fast as '
           'possible)', range=(0.0, 1000.0)),
+    Param('catch_up_limit', 0.005, 'real time: a sim further behind the wall clock than this '
+          'does not catch up (a burst of samples no sensor gives) but lets sim time slip '
+          '(counted: pace_slips)', 's, wall clock', range=(0.0001, 10.0), read_only=True),
     Param('lockstep_timeout', 1.0, 'lockstep: wall seconds to wait for /wheel_pwm before '
           'stepping anyway (counted)', range=(0.001, 60.0)),
     Param('command_timeout', 0.1, 'motors to zero when no valid /wheel_pwm for longer than this',
@@ -315,6 +320,7 @@ class SimNode(Node):
                          'refused_commands': 0, 'invalid_commands': 0, 'foreign_commands': 0,
                          'commands': 0, 'resets': 0, 'reset_ack_timeouts': 0}
         self._last_p99_ms = None         # the newest p99 answer latency of the loop [ms]
+        self._pacer: Pacer | None = None  # real-time pacing, from the first sample on
         self._cmd_publishers = (-1, 0)   # (matched /wheel_pwm publishers, nodes among them)
         self._episode = -1               # number of the current episode (0 at the start)
         self._reset_reason = 'reset'
@@ -525,6 +531,9 @@ class SimNode(Node):
             self._last_p99_ms = loop['p99_ms']     # what a rate_factor request is judged by
         status = dict(self.counters)
         status.update(self.episode.counters)
+        if self._pacer is not None:
+            status.update(pace_slips=self._pacer.slips,
+                          pace_slipped_s=round(self._pacer.slipped_s, 6))
         status.update(sim_time=round(self._now_ns * 1e-9, 6),
                       episode_time=round(self.plant.t, 6),
                       real_time_factor=round(rtf, 3), held=self.plant.held,
@@ -629,7 +638,8 @@ class SimNode(Node):
                 self._wait_for_graph()
             else:
                 self._wait_for_ready_links()
-            self._pacer = Pacer(self.cfg['rate_factor'], time.monotonic(), self._now_ns)
+            self._pacer = Pacer(self.cfg['rate_factor'], time.monotonic(), self._now_ns,
+                                behind_max=self.cfg['catch_up_limit'])
             self._status_at = (time.monotonic(), self._now_ns)   # (wall, sim ns) of the last
             self._next_status_ns = self._now_ns
             while not self._stop and self._period():

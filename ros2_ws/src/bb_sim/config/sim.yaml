@@ -16,6 +16,7 @@ sim:
     motor_inertia: 4.0e-06     # kg m^2, rotor side at the gearbox output (with backlash only)
     pwm_bits: 0                # 0: continuous duty; 8: Arduino 8-bit PWM
     rate_factor: 1.0           # real-time mode: sim s per wall s (0: as fast as possible)
+    catch_up_limit: 0.005      # wall s behind beyond which sim time slips (no burst; counted)
     lockstep_timeout: 1.0      # wall s to wait for /wheel_pwm in lockstep (counted)
     command_timeout: 0.1       # s (sim): motors off when no valid /wheel_pwm for longer
     push_time: -1.0            # s of episode time of a scheduled push (< 0: none)

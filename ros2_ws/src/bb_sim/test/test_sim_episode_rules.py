@@ -140,15 +140,42 @@ def test_a_released_body_beyond_fall_angle_falls_once_and_auto_resets_after_the_
 
 
 def test_the_pace_is_sim_time_over_the_rate_factor_without_catching_up():
-    pacer = Pacer(2.0, wall=10.0, sim_ns=0)
+    pacer = Pacer(2.0, wall=10.0, sim_ns=0, behind_max=0.5)
     assert pacer.delay(10.0, 1_000_000_000) == pytest.approx(0.5)       # 1 s sim at x2
     assert pacer.delay(10.4999, 1_000_000_000) == 0.0                   # < SLEEP_MIN
     assert pacer.delay(11.0, 1_000_000_000) == 0.0                      # behind: no wait
+    assert pacer.slips == 0
     assert pacer.delay(11.6, 1_000_000_000) == 0.0                      # far behind:
     assert pacer.delay(11.6, 1_200_000_000) == pytest.approx(0.1)       # ... from here
+    assert pacer.slips == 1 and pacer.slipped_s == pytest.approx(1.1)  # wall s behind
     pacer.set_factor(1.0, 20.0, 5_000_000_000)
     assert pacer.delay(20.0, 6_000_000_000) == pytest.approx(1.0)
     pacer.set_factor(0.0, 20.0, 6_000_000_000)
     assert pacer.delay(20.0, 9_000_000_000) == 0.0                      # as fast as it can
     with pytest.raises(ValueError):
         Pacer(-1.0)
+    with pytest.raises(ValueError, match='behind_max'):
+        Pacer(1.0, behind_max=0.0)
+
+
+def test_a_stall_longer_than_the_catch_up_limit_slips_instead_of_bursting():
+    """x1 at 1 kHz physics: after a 45 ms stall the default pacer resumes from where it is
+    (one step without a wait, then paced), where catching up would run 45 steps unpaced."""
+    def unpaced_steps(pacer, stall):
+        wall, ns, unpaced = 0.0, 0, 0
+        for k in range(200):
+            ns += 1_000_000
+            if k == 100:
+                wall += stall                    # the process got no core for a while
+            wait = pacer.delay(wall, ns)
+            unpaced += wait == 0.0
+            wall += max(wait, 0.0)
+        return unpaced
+    default = Pacer(1.0)
+    assert default.behind_max == Pacer.BEHIND_MAX == 0.005
+    assert unpaced_steps(default, 0.045) <= 2 and default.slips == 1
+    assert default.slipped_s == pytest.approx(0.045, abs=0.002)
+    catching_up = Pacer(1.0, behind_max=0.5)
+    assert unpaced_steps(catching_up, 0.045) >= 44 and catching_up.slips == 0
+    small = Pacer(1.0)
+    assert unpaced_steps(small, 0.003) <= 4 and small.slips == 0   # jitter: caught up

@@ -1044,9 +1044,10 @@ def _reset_figures(monitor, opts) -> dict:
 
 
 def _loop_figures(status: dict) -> dict:
-    """Real time: the samples answered late (after the next one, the sim's count), the
-    estimates the controller carried forward for their age and by how many periods at most,
-    and its stale-estimate cuts (None where a status is absent)."""
+    """Real time: the samples answered late (after the next one, the sim's count), the times
+    the sim let its clock slip (it fell behind the wall clock), the estimates the controller
+    carried forward for their age and by how many periods at most, and its stale-estimate
+    cuts (None where a status is absent)."""
     sim = status.get(SIM_STATUS, {})
     ctrl = status.get('/balance_controller/status', {})
 
@@ -1055,6 +1056,7 @@ def _loop_figures(status: dict) -> dict:
         return int(sum(found)) if found else (0 if values else None)
     return {'samples': sim.get('data.loop.total.samples'),
             'late_answers': sim.get('data.loop.total.missed'),
+            'pace_slips': sim.get('data.pace_slips'),
             'carried_forward': ctrl.get('data.counters.predicted'),
             'latency_periods_max': ctrl.get('data.latency_periods_max'),
             'stale_cuts': count(ctrl, 'data.counters.zero_stale_estimate',

@@ -266,6 +266,8 @@ def loop_text(figures: dict) -> str:
     if figures.get('samples') is not None:      # the sim's count (a robot has no sim)
         late = (f"{_fmt(figures.get('late_answers'))} of {_fmt(figures.get('samples'))} "
                 f"samples answered after the next one; ")
+    if figures.get('pace_slips'):
+        late += f"the sim's clock slipped {_fmt(figures.get('pace_slips'))} times; "
     return (f"  loop            {late}{_fmt(figures.get('carried_forward'))} estimates "
             f"carried forward for their age (at most "
             f"{_fmt(figures.get('latency_periods_max'))} periods); "
