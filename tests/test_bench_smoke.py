@@ -67,7 +67,7 @@ def test_simspeed_smoke(ros_domain):
 def test_cost_smoke():
     res = bench.run_cost(quick=True, progress=_quiet)
     assert not res['missing'], f'cores not timed: {res["missing"]}'
-    expected = ('kalman (scalar)', 'kalman (matrix)', 'complementary', 'pid',
+    expected = ('kalman (scalar)', 'kalman (matrix)', 'complementary', 'model (full state)', 'pid',
                 'lqr (duty = -K x)', 'mpu6050', 'encoder', 'motor (direct)')
     for name in expected:
         assert name in res['cores'], f'{name} missing from {sorted(res["cores"])}'

@@ -69,6 +69,8 @@ _KALMAN_TUNING = {'q_angle': 'q_angle', 'q_bias': 'q_bias', 'r_measure': 'r', 'p
 _MODEL_NOISE = ('accel_noise_density', 'gyro_noise_density', 'bias_walk',
                 'encoder_counts_per_rev', 'voltage_sigma', 'force_density')
 _MODEL_TUNING = {'gate': float, 'max_rejections': int, 'command_timeout': float}
+# the robot's drive train (bb_description.drive_train), ModelKalman.set_drive
+_MODEL_DRIVE = ('motor_dead_zone', 'gear_backlash')
 
 
 def make_filter(kind: str, values: dict, robot=None):
@@ -90,6 +92,8 @@ def make_filter(kind: str, values: dict, robot=None):
         f = ModelKalman(robot, noise=noise, gate=values['gate'],
                         max_rejections=values['max_rejections'],
                         command_timeout=values['command_timeout'],
+                        motor_dead_zone=values['motor_dead_zone'],
+                        gear_backlash=values['gear_backlash'],
                         init_samples=values['init_samples'],
                         init_max_rate_std=values['init_max_rate_std'])
     else:
@@ -163,6 +167,8 @@ class EstimatorNode(Node):
                 f.set_noise(**{name: value})
             elif name in _MODEL_TUNING and self._kind == 'model':
                 setattr(f, name, _MODEL_TUNING[name](value))
+            elif name in _MODEL_DRIVE and self._kind == 'model':
+                f.set_drive(**{name: float(value)})
             elif name == 'init_samples':
                 f.init_samples = int(value)
             elif name == 'init_max_rate_std':

@@ -13,13 +13,16 @@ docs/model.md) plus the gyro bias, and predicts ``f_x, f_z`` from it and the com
     s = [x, x_dot, theta, theta_dot, b, e]                    (m, m/s, rad, rad/s, rad/s, rad)
     s_dot = A s + B V + w                                     (A, B: the linear model; b constant)
     gyro     y_g = theta_dot + b + n_g                        (rad/s)
-    encoder  y_e = x / r - theta - e                          (rad, mean of both wheels)
+    encoder  x / r - theta = the edge a count change crossed   (rad, mean of both wheels)
     accel    y_a = [f_x, f_z](s, V) + n_a                     (m/s^2, linearised at the prediction)
 
 with ``x_dd, theta_dd`` in ``f`` the rows of ``A s + B V``. ``V`` is the voltage applied over the
-last sample interval: the last command (duty in [-1, 1], mean of both wheels) times the supply
-voltage, 0 when the command is older than ``command_timeout`` (the sim's and a motor driver's
-rule).
+last sample interval: the last command (duty in [-1, 1], mean of both wheels) through the robot's
+drive train (``bb_description.drive_train.motor_voltage``: clipped, 0 in the motor's dead zone,
+times the supply voltage), 0 when the command is older than ``command_timeout`` (the sim's and a
+motor driver's rule). With gear backlash (``gear_backlash`` > 0) the motors drive the wheels only
+while the gears are engaged (:class:`DrivePlay`): over a step engaged for the fraction ``f`` the
+model is ``A0 + f (A - A0)``, ``f B``, with ``A0`` the robot without its motors.
 
 Noise from stated figures (:class:`ModelKalmanNoise`): the gyro and accelerometer white noise
 densities of the MPU-6050 datasheet (per-sample variance ``rho^2 fs / 2`` plus the LSB's
@@ -27,9 +30,12 @@ densities of the MPU-6050 datasheet (per-sample variance ``rho^2 fs / 2`` plus t
 uncertainty as a voltage error ``voltage_sigma`` (8-bit PWM) and a disturbance force density on
 the body (the model's one-step error measured against the simulated plant).
 
-``e`` is the encoder reading's error (quantisation and the decoder's hysteresis): not white but
-a sawtooth of the wheel angle, so a state that decorrelates with travel (:meth:`ModelKalman.
-_step_matrices`). From the stationary start-up until the gyro or the encoder first show motion
+The encoder is read by its edges (:class:`EdgeTracker`): a count change locates the edge it
+crossed exactly, the report's decoder's miscounts (at reversals within a tick) are tracked, and
+between changes the angle is bounded by the neighbouring edges. ``encoder_model='reading'``
+keeps the earlier model: every reading, with ``y_e = x / r - theta - e`` and the reading's
+error ``e`` a state that decorrelates with travel (:meth:`ModelKalman._step_matrices`); with
+edges ``e`` is not measured. From the stationary start-up until the gyro or the encoder first show motion
 the body is *held* (a hand, the sim's hold): travel and tilt stay, speeds are zero, the command
 moves nothing, the accelerometer measures gravity alone (:attr:`ModelKalman.held`).
 :attr:`ModelKalman.record` and :func:`rts_smooth` give the fixed-interval smoother over the
@@ -52,7 +58,8 @@ import math
 import numpy as np
 import scipy.linalg
 
-from bb_description.linear_model import linearized_model
+from bb_description.drive_train import DriveTrain
+from bb_description.linear_model import _motor_coefficients, linearized_model
 from bb_kalman.estimator import (
     DEFAULT_INIT_MAX_RATE_STD, DEFAULT_INIT_SAMPLES, StationaryStats, TiltEstimator, _positive)
 
@@ -243,8 +250,173 @@ sawtooth's autocorrelation ``1 - 6 u + 6 u^2`` (u in ticks)."""
 ENCODER_READING_FLOOR = 1e-2
 """Ticks: the reading given its error is exact; this is only a numerical floor of its variance."""
 
-COUNTER_NAMES = ('accel_rejected', 'accel_forced', 'gyro_impulses', 'encoder_missing')
+REPORT_REVERSE_EDGE = 0.5
+"""Where, within a tick, the edge counted going backward lies: the report's decoder (an interrupt
+on the rising edge of channel A; section 5.5) counts +1 at integer ticks going forward and -1 at
+half ticks going back (``bb_imu.encoder``); 0 for a full-quadrature decoder."""
+RESYNC_MAX_TRAVEL = 0.25
+"""Ticks per interval below which a wheel is taken as dithering (the decoder's miscounts);
+only then may an edge far from the prediction move the tracker's frame."""
+ENCODER_MODELS = ('edges', 'reading')
+"""How the filter reads the counter: ``edges`` (the default): the position of the edge a count
+change crossed, with the decoder's miscounts tracked (:class:`EdgeTracker`); ``reading``: every
+reading, with its error a state ``e`` that decorrelates with travel (the earlier model)."""
+
+COUNTER_NAMES = ('accel_rejected', 'accel_forced', 'gyro_impulses', 'encoder_missing',
+                 'encoder_edges', 'encoder_miscounts', 'encoder_bounds', 'encoder_resyncs')
 """Counters of :class:`ModelKalman` (kept across re-initialisations)."""
+
+
+class EdgeTracker:
+    """What a count change says about the wheel angle, for a decoder that miscounts.
+
+    Let ``u`` be the wheel angle in ticks and ``c`` the counter. The decoder counts +1 where it
+    crosses an integer going forward and -1 where it crosses ``n + d`` going back (``d`` =
+    ``reverse_edge``). It starts at ``floor(u)``; a reversal between the two edges of a tick
+    (at a phase in ``(d, 1)``) is miscounted: forward to back ``c`` loses one, back to forward
+    it gains one. With ``k`` the miscounts so far, a count change locates the edge it crossed
+    exactly::
+
+        up   (c grew):    u = c - k                 (an integer edge)
+        down (c fell):    u = c - k + 1 - d         (an ``n + d`` edge)
+
+    and ``k`` can only have grown by 0 or 1 before a change up (a reversal from back to
+    forward past the tick's middle, then forward over the edge) and shrunk by 0 or 1 before a
+    change down: the two candidate edges are a tick apart, and the one nearer the filter's own
+    angle is taken (:meth:`edge`). Between changes the angle stays within the edges on either
+    side of the last one (:meth:`bounds`). No figure is tuned: ``d`` is the decoder's.
+    """
+
+    def __init__(self, reverse_edge: float = REPORT_REVERSE_EDGE):
+        if not 0.0 <= reverse_edge < 1.0:
+            raise ValueError(f'reverse_edge must be in [0, 1), got {reverse_edge!r}')
+        self.d = float(reverse_edge)
+        self.reset(None)
+
+    def reset(self, count) -> None:
+        """Start from the counter's first reading ``count`` [ticks] (``k`` = 0) or none."""
+        self.count = None if count is None else float(count)
+        self.k = 0.0
+        self.last_up = None           # direction of the last change (None: none yet)
+        self.last_edge = None         # ticks: the edge the last change crossed
+
+    def edge(self, count: float, u_pred: float):
+        """``(edge [ticks], miscounted)`` for a new reading ``count``, or None if unchanged.
+
+        ``u_pred``: the filter's predicted angle [ticks], which picks between the two edges a
+        change of direction leaves possible. ``count`` may be the mean of two counters (both
+        wheels turn alike): a change by half a count is one wheel crossing the edge a sample
+        before the other, and the edge is that wheel's (the count rounded in the direction of
+        the change); the other wheel's change in a later sample is the same edge again.
+        """
+        if self.count is None:
+            self.reset(count)
+            return None
+        if count == self.count:
+            return None
+        up = count > self.count
+        self.count = float(count)
+        count = math.ceil(count) if up else math.floor(count)    # the wheel that changed
+        off = 0.0 if up else 1.0 - self.d
+        step = 1.0 if up else -1.0                   # the miscount a reversal may have made
+        same, other = count - self.k + off, count - (self.k + step) + off
+        miscounted = abs(other - u_pred) < abs(same - u_pred)
+        if miscounted:
+            self.k += step
+        self.last_up = up
+        self.last_edge = count - self.k + off
+        return self.last_edge, miscounted
+
+    def shift(self, ticks: float) -> None:
+        """Move the tracker's frame by whole ``ticks`` (``k += ticks``): the filter's own
+        motion says the miscounts were not what the rule picked."""
+        self.k += ticks
+        if self.last_edge is not None:
+            self.last_edge -= ticks
+
+    def bounds(self):
+        """``(low, high)`` [ticks]: the next edges below and above the last one crossed (the
+        angle stays between them until the count changes), or None before the first change."""
+        if self.last_edge is None:
+            return None
+        u = self.last_edge + (1e-9 if self.last_up else -1e-9)
+        return math.floor(u - self.d) + self.d, math.floor(u) + 1.0
+
+
+PLAY_FRACTION_STEPS = 20
+"""The engaged fraction of a step is taken to 1/20 (5 % of a step's torque; the matrices of
+each fraction are computed once)."""
+
+
+class DrivePlay:
+    """The gearbox's play between the motor side and the wheel, for a motor side of no inertia.
+
+    The sim's gearmotor (``bb_sim.motor``, docs/simulator.md) has a dead band of total width
+    ``B`` between the gearbox's output (the motor side) and the wheel; the encoder reads the
+    wheel. Engaged on one side (``side = +-1``) the motor drives the wheel with
+    ``tau = c (w_free - w)`` (``w`` the wheel's speed relative to the body, ``w_free`` the speed
+    the motor turns at without load under the voltage: ``tau`` is zero there); the contact holds
+    while ``side * tau >= 0`` and opens when the torque reverses. Free, wheel and body get no
+    motor torque (the motor side's inertia, reflected to the output, is a tenth of a wheel's and
+    its time constant ``J_m / c`` 0.1 ms, so it takes ``w_free`` at once: the filter neglects it)
+    and the gap ``g = phi_motor - phi_wheel`` (``|g| <= B / 2``) moves at ``w_free - w`` until
+    it closes on a side.
+
+    :meth:`step` advances the play over one sample interval and returns the fraction of it
+    spent engaged; the filter's prediction takes the motor's torque for that fraction only.
+    The gap is uncertain: at the start uniform over the band (std ``B / sqrt(12)``), and while
+    free by the filter's wheel-speed error integrated over the time (its std ``sigma_w`` times
+    the time, taken fully correlated); engaged it is known (``+-B / 2``). That makes the moment
+    of engagement, and so the torque of the step, uncertain: :attr:`fraction_std`.
+    """
+
+    def __init__(self, backlash: float):
+        self.half = 0.5 * float(backlash)
+        self.reset()
+
+    def reset(self) -> None:
+        """Gap unknown within the band (mean centred, the sim's reset), not in contact."""
+        self.gap = 0.0
+        self.side = 0
+        self.gap_std = 2.0 * self.half / math.sqrt(12.0)
+        self.fraction_std = 0.0
+
+    @property
+    def active(self) -> bool:
+        return self.half > 0.0
+
+    def step(self, w_free: float, w: float, w_std: float, dt: float) -> float:
+        """Advance by ``dt`` [s]; the fraction of it engaged, in [0, 1].
+
+        ``w_free`` [rad/s]: the motor side's no-load speed under the step's voltage; ``w``,
+        ``w_std`` [rad/s]: the wheel's speed relative to the body and its std at the start.
+        """
+        self.fraction_std = 0.0
+        if not self.active:
+            return 1.0
+        rate = w_free - w                       # tau = c (w_free - w); the gap's rate when free
+        if self.side != 0:
+            if self.side * rate >= 0.0:
+                return 1.0
+            self.side = 0                       # the torque reversed: the contact opens
+            self.gap_std = 0.0
+        if rate == 0.0:
+            return 0.0
+        dist = (self.half - self.gap) if rate > 0.0 else (self.gap + self.half)
+        t_close = dist / abs(rate)
+        t_std = self.gap_std / abs(rate)
+
+        def engaged(t):                          # the step's fraction engaged, closing at t
+            return min(1.0, max(0.0, (dt - t) / dt))
+        self.fraction_std = 0.5 * (engaged(t_close - t_std) - engaged(t_close + t_std))
+        if t_close >= dt:
+            self.gap += rate * dt
+            self.gap_std += w_std * dt
+            return 0.0
+        self.side = 1 if rate > 0.0 else -1
+        self.gap = self.side * self.half
+        self.gap_std = 0.0
+        return (dt - t_close) / dt
 
 
 class ModelKalman(TiltEstimator):
@@ -265,6 +437,15 @@ class ModelKalman(TiltEstimator):
         s; a command older than this counts as 0 V.
     init_samples, init_max_rate_std
         Stationary start-up (:class:`~bb_kalman.estimator.TiltEstimator`).
+    encoder_model : {'edges', 'reading'}
+        How the counter is read (:data:`ENCODER_MODELS`).
+    reverse_edge : float
+        The decoder's backward edge within a tick (:data:`REPORT_REVERSE_EDGE`).
+    motor_dead_zone, gear_backlash : float
+        The robot's drive train (:class:`bb_description.drive_train.DriveTrain`; 0, 0: ideal
+        motors, the robot the launcher simulates by default): the voltage the filter predicts
+        with is the drive's (:func:`~bb_description.drive_train.motor_voltage`), and the
+        gearbox's play is :class:`DrivePlay`.
 
     Feed the other sensors before each IMU sample: :meth:`set_command` when a command arrives,
     :meth:`set_wheel_angle` with the encoder angle of the coming sample's stamp (used once).
@@ -274,14 +455,28 @@ class ModelKalman(TiltEstimator):
                  max_rejections: int = DEFAULT_MAX_REJECTIONS,
                  command_timeout: float = DEFAULT_COMMAND_TIMEOUT,
                  init_samples: int = DEFAULT_INIT_SAMPLES,
-                 init_max_rate_std: float = DEFAULT_INIT_MAX_RATE_STD):
+                 init_max_rate_std: float = DEFAULT_INIT_MAX_RATE_STD,
+                 encoder_model: str = 'edges', reverse_edge: float = REPORT_REVERSE_EDGE,
+                 motor_dead_zone: float = 0.0, gear_backlash: float = 0.0):
+        if encoder_model not in ENCODER_MODELS:
+            raise ValueError(f'encoder_model must be one of {ENCODER_MODELS}, got '
+                             f'{encoder_model!r}')
+        self.encoder_model = encoder_model
+        self.edges = EdgeTracker(reverse_edge)
         self.robot = robot
         self.noise = noise or ModelKalmanNoise()
         self.gate = _positive('gate', gate)
         self.max_rejections = int(_positive('max_rejections', max_rejections))
         self.command_timeout = _positive('command_timeout', command_timeout)
         self._A, self._B, self._G = _model_matrices(robot)
+        # the model with the motors disengaged (the gear's play): tau = kv V - kw phi_dot is
+        # B (V - kw / kv phi_dot), so A0 = A + B kw / kv [0, 1/r, 0, -1, 0]
+        kv, kw = _motor_coefficients(robot)
+        self._speed_per_volt = kv / kw                 # the motor's no-load speed per volt
+        self._phi_dot = np.array([0.0, 1.0 / robot.wheel_radius, 0.0, -1.0, 0.0])
+        self._A0 = self._A + np.outer(self._B, self._phi_dot) / self._speed_per_volt
         self._cache = {}
+        self.set_drive(motor_dead_zone, gear_backlash)
         self._duty = 0.0
         self._wheel = None              # encoder angle for the next sample (consumed)
         self._wheel_last = 0.0          # the newest encoder angle (start-up position)
@@ -297,6 +492,17 @@ class ModelKalman(TiltEstimator):
         names = {f.name for f in dataclasses.fields(ModelKalmanNoise)}
         noise = ModelKalmanNoise(**{k: kw.pop(k) for k in list(kw) if k in names})
         return cls(robot, noise=noise, **kw)
+
+    def set_drive(self, motor_dead_zone: float | None = None,
+                  gear_backlash: float | None = None) -> None:
+        """The robot's drive train (:class:`~bb_description.drive_train.DriveTrain`); a new
+        backlash restarts the play (gap unknown, not in contact)."""
+        old = getattr(self, 'drive', DriveTrain())
+        self.drive = DriveTrain(
+            dead_zone=old.dead_zone if motor_dead_zone is None else motor_dead_zone,
+            backlash=old.backlash if gear_backlash is None else gear_backlash)
+        if getattr(self, 'play', None) is None or self.play.half != 0.5 * self.drive.backlash:
+            self.play = DrivePlay(self.drive.backlash)
 
     def set_noise(self, **changes) -> None:
         """Change stated figures (:class:`ModelKalmanNoise` fields) at run time."""
@@ -325,7 +531,7 @@ class ModelKalman(TiltEstimator):
         """The voltage the filter takes as applied from now on [V]."""
         if self._cmd_t is None or self._t - self._cmd_t > self.command_timeout + 1e-9:
             return 0.0
-        return self._duty * self.robot.supply_voltage
+        return self.drive.voltage(self._duty, self.robot.supply_voltage)
 
     # -- TiltEstimator ----------------------------------------------------------------------
     def reset(self) -> None:
@@ -341,6 +547,10 @@ class ModelKalman(TiltEstimator):
         """True from the stationary start-up until the sensors first show motion: the body is
         held (a hand, a stand), not the free body of the model."""
         self._wheel_held = None
+        self.edges.reset(None)
+        self.play.reset()
+        self.engaged = 1.0
+        """The fraction of the last step the drive was engaged (1 without play)."""
 
     def start(self, stats: StationaryStats) -> None:
         r = self.robot.wheel_radius
@@ -349,10 +559,14 @@ class ModelKalman(TiltEstimator):
         n = stats.n
         self.initialise(stats.theta_acc, stats.bias)
         self.s[0] = r * (self._wheel_last + stats.theta_acc)
+        edges = self.encoder_model == 'edges'
+        if edges:       # the counter starts at floor(u): the angle is half a tick above it
+            self.edges.reset(self._ticks(self._wheel_last))
+            self.s[0] += 0.5 * r * tick
         # held still: position from the encoder, speeds zero to the gyro's noise, angle and
         # bias as good as the mean of n samples
         v_speed, v_rate = self._held_speed_variances(dt)
-        self.P = np.diag([(r * tick) ** 2, v_speed,
+        self.P = np.diag([(r * tick) ** 2 / (12.0 if edges else 1.0), v_speed,
                           max(stats.theta_acc_var, self.noise.accel_variance(dt) / 96.0) / n,
                           v_rate, max(stats.rate_var, self.noise.gyro_variance(dt)) / n,
                           self.noise.encoder_variance()])
@@ -373,9 +587,10 @@ class ModelKalman(TiltEstimator):
         Qd = np.diag([0.0, v_speed, 0.0, v_rate, self.noise.bias_walk ** 2 * dt])
         return Ad, np.zeros(5), Qd
 
-    def _step_matrices(self, dt: float):
+    def _step_matrices(self, dt: float, engaged: float = 1.0):
         """``(Ad, Bd, Qd)`` of one step of the whole state (the encoder's reading error
-        appended to the model's, or the held body's, five).
+        appended to the model's, or the held body's, five), the drive engaged for the fraction
+        ``engaged`` of it (:meth:`_matrices`).
 
         The reading error ``e`` (rad) of a counter is a sawtooth of the wheel angle: constant
         while the wheel stands, new after a tick of travel. Its autocorrelation over a travel
@@ -383,10 +598,12 @@ class ModelKalman(TiltEstimator):
         the filter takes: ``e' = rho e + w``, ``rho = exp(-6 |dphi| / tick)`` with ``|dphi|`` the
         predicted travel of the step, ``var(w) = var(e) (1 - rho^2)``.
         """
-        Ad5, Bd5, Qd5 = self._held_matrices(dt) if self.held else self._matrices(dt)
+        Ad5, Bd5, Qd5 = self._held_matrices(dt) if self.held else self._matrices(dt, engaged)
         r, tick = self.robot.wheel_radius, self.noise.encoder_tick
         travel = 0.0 if self.held else abs(self.s[1] / r - self.s[3]) * dt
-        rho = math.exp(-ENCODER_DECAY_PER_TICK * travel / tick)
+        # edges: e is not measured (its variance stays, it couples to nothing)
+        rho = 1.0 if self.encoder_model == 'edges' else \
+            math.exp(-ENCODER_DECAY_PER_TICK * travel / tick)
         Ad = np.zeros((N_STATES, N_STATES))
         Ad[:5, :5] = Ad5
         Ad[5, 5] = rho
@@ -414,13 +631,22 @@ class ModelKalman(TiltEstimator):
         if self.record is not None:
             self.record.append([Ad, s_prior.copy(), P_prior.copy(), self.s.copy(), self.P.copy()])
 
-    def _matrices(self, dt: float):
-        key = round(dt * 1e7)
+    def _matrices(self, dt: float, engaged: float = 1.0):
+        """``(Ad, Bd, Qd)`` of the model over ``dt``, the drive engaged for the fraction
+        ``engaged`` of it (to 1 / :data:`PLAY_FRACTION_STEPS`): the generator
+        ``A0 + f (A - A0)``, input ``f B`` (the motor's torque for that fraction of the step)."""
+        level = PLAY_FRACTION_STEPS if engaged >= 1.0 else round(engaged * PLAY_FRACTION_STEPS)
+        key = (round(dt * 1e7), level)
         m = self._cache.get(key)
         if m is None:
-            m = discretise(self._A, self._B, self._G, self.noise.force_density ** 2,
+            if level == PLAY_FRACTION_STEPS:
+                A, B = self._A, self._B
+            else:
+                f = level / PLAY_FRACTION_STEPS
+                A, B = self._A0 + f * (self._A - self._A0), f * self._B
+            m = discretise(A, B, self._G, self.noise.force_density ** 2,
                            self.noise.bias_walk ** 2, dt)
-            if len(self._cache) > 64:
+            if len(self._cache) > 256:
                 self._cache.clear()
             self._cache[key] = m
         return m
@@ -448,11 +674,27 @@ class ModelKalman(TiltEstimator):
     def step_sample(self, rate: float, ax: float, az: float, dt: float) -> None:
         if self.held and self._moves(rate, dt):
             self.held = False                            # released (or pushed off the stand)
-        Ad, Bd, Qd = self._step_matrices(dt)
         V = 0.0 if self.held else self.voltage
+        engaged, fraction_std = 1.0, 0.0
+        if self.play.active and self.held:
+            # held, the wheels stand on the ground while the motor side moves in its play
+            self.play.step(self.voltage * self._speed_per_volt, 0.0, 0.0, dt)
+        elif self.play.active:
+            # the gear's play: the part of the interval the motor drove the wheel
+            w = float(self._phi_dot @ self.s[:5])                 # phi_dot = x_dot / r - th_dot
+            w_std = math.sqrt(max(0.0, float(self._phi_dot @ self.P[:5, :5] @ self._phi_dot)))
+            engaged = self.play.step(V * self._speed_per_volt, w, w_std, dt)
+            fraction_std = self.play.fraction_std
+            torque_volts = V - w / self._speed_per_volt           # tau = kv (V - kw/kv phi_dot)
+        self.engaged = engaged
+        Ad, Bd, Qd = self._step_matrices(dt, engaged)
         # predict over the last interval with the voltage applied in it
         self.s = Ad @ self.s + Bd * V                    # s = Ad s + Bd V
         self.P = Ad @ self.P @ Ad.T + Qd + np.outer(Bd, Bd) * self.noise.voltage_sigma ** 2
+        if fraction_std > 0.0:
+            # the moment of engagement is uncertain: the step's torque by fraction_std of it
+            Bd1 = self._step_matrices(dt, 1.0)[1]
+            self.P += np.outer(Bd1, Bd1) * (fraction_std * torque_volts) ** 2
         self._t += dt
         nz = self.noise
         # gyro: rate = theta_dot + b; a jump beyond the gate is an impulse (push, impact)
@@ -467,7 +709,10 @@ class ModelKalman(TiltEstimator):
             self._record(Ad, self.s, self.P)
         self._update(nu, Hg, Rg, None, 1)
         # encoder: reading = x / r - theta - e (the reading error e a state)
-        if self._wheel is not None:
+        if self._wheel is not None and self.encoder_model == 'edges':
+            self._edge_update(dt)
+            self._wheel = None
+        elif self._wheel is not None:
             r = self.robot.wheel_radius
             He = np.array([[1.0 / r, 0.0, -1.0, 0.0, 0.0, -1.0]])
             nu = np.array([self._wheel - (self.s[0] / r - self.s[2] - self.s[5])])
@@ -477,7 +722,9 @@ class ModelKalman(TiltEstimator):
         else:
             self.counters['encoder_missing'] += 1
         # accelerometer: f = [a cos th + h th_dd - g sin th, a sin th + g cos th - h th_d^2]
-        f, Ha, bv = self.predicted_specific_force(self.s, V, free=not self.held)
+        f, Ha, bv = self.predicted_specific_force(
+            self.s, V, free=not self.held,
+            engaged=not self.play.active or self.play.side != 0)
         # the voltage error enters the measured acceleration directly as well
         bv = bv * nz.voltage_sigma
         Ra = np.eye(2) * nz.accel_variance(dt) + np.outer(bv, bv)
@@ -486,15 +733,78 @@ class ModelKalman(TiltEstimator):
         if self.record is not None:
             self.record[-1][3:] = [self.s.copy(), self.P.copy()]
 
-    def predicted_specific_force(self, s, voltage: float, free: bool = True):
+    def _ticks(self, phi: float) -> float:
+        """A counted wheel angle [rad] in ticks, to half a tick (the mean of two counters)."""
+        return round(2.0 * phi / self.noise.encoder_tick) / 2.0
+
+    def _edge_update(self, dt: float) -> None:
+        """Encoder update from the counter's edges (:class:`EdgeTracker`).
+
+        A count change crossed its edge somewhere in the last interval: at the sample the
+        angle is past it by ``phi_dot dt`` times a uniform fraction, so the measurement is
+        ``phi - phi_dot dt / 2 = edge`` with the variance ``(phi_dot dt)^2 / 12``; past a tick
+        of travel in the interval (several counts) the last edge is within the last tick:
+        ``phi -+ tick / 2 = edge``, variance ``tick^2 / 12``. While the wheel dithers (less than
+        :data:`RESYNC_MAX_TRAVEL` of a tick per interval, where the decoder miscounts), an edge
+        beyond the gate and more than half a tick from the prediction means the tracker's
+        miscount count is wrong, not the filter's motion: its frame is moved by the whole ticks
+        that put the edge nearest the prediction (``encoder_resyncs``). Without a
+        change the angle is only known to lie between the neighbouring edges: a prediction
+        beyond one is put back on it.
+        """
+        r, tick = self.robot.wheel_radius, self.noise.encoder_tick
+        phi = self.s[0] / r - self.s[2]                  # phi = x / r - theta
+        phid = self.s[1] / r - self.s[3]
+        floor = (ENCODER_READING_FLOOR * tick) ** 2
+        ev = self.edges.edge(self._ticks(self._wheel), phi / tick)
+        if ev is not None:
+            edge, miscounted = ev
+            self.counters['encoder_edges'] += 1
+            self.counters['encoder_miscounts'] += int(miscounted)
+            if abs(phid) * dt < tick:
+                H = np.array([[1.0 / r, -0.5 * dt / r, -1.0, 0.5 * dt, 0.0, 0.0]])
+                nu = np.array([edge * tick - (phi - 0.5 * phid * dt)])
+                R = (phid * dt) ** 2 / 12.0 + floor
+            else:
+                H = np.array([[1.0 / r, 0.0, -1.0, 0.0, 0.0, 0.0]])
+                nu = np.array([edge * tick - (phi - math.copysign(0.5 * tick, phid))])
+                R = tick * tick / 12.0 + floor
+            S = float(H[0] @ self.P @ H[0]) + R          # S = H P H' + R
+            if nu[0] * nu[0] > self.gate * S and abs(nu[0]) > 0.5 * tick \
+                    and abs(phid) * dt < RESYNC_MAX_TRAVEL * tick:
+                ticks = float(round(nu[0] / tick))
+                self.edges.shift(ticks)
+                nu = nu - ticks * tick
+                self.counters['encoder_resyncs'] += 1
+            self._update(nu, H, np.array([[R]]), None, 1)
+            return
+        b = self.edges.bounds()
+        if b is None:
+            return
+        lo, hi = b[0] * tick, b[1] * tick
+        if lo <= phi <= hi:
+            return
+        self.counters['encoder_bounds'] += 1
+        H = np.array([[1.0 / r, 0.0, -1.0, 0.0, 0.0, 0.0]])
+        nu = np.array([(lo if phi < lo else hi) - phi])
+        self._update(nu, H, np.array([[floor]]), None, 1)
+
+    def predicted_specific_force(self, s, voltage: float, free: bool = True,
+                                 engaged: bool = True):
         """What the accelerometer measures in state ``s`` under ``voltage``, and its Jacobians.
 
         Returns ``f`` (2,) = ``[a cos th + h th_dd - g sin th, a sin th + g cos th - h th_d^2]``
         [m/s^2] with ``a, th_dd`` the rows of ``A s + B V`` (0 for a held body, ``free``
-        False); ``df/ds`` (2 x len(s)); ``df/dV`` (2,).
+        False; the model without the motors, ``A0 s``, while the gear's play is open,
+        ``engaged`` False); ``df/ds`` (2 x len(s)); ``df/dV`` (2,).
         """
         h, g = self.robot.imu_height, self.robot.gravity
-        A, B = (self._A, self._B) if free else (np.zeros((5, 5)), np.zeros(5))
+        if not free:
+            A, B = np.zeros((5, 5)), np.zeros(5)
+        elif engaged:
+            A, B = self._A, self._B
+        else:
+            A, B = self._A0, np.zeros(5)
         a = float(A[1] @ s[:5] + B[1] * voltage)
         thdd = float(A[3] @ s[:5] + B[3] * voltage)
         th, thd = s[2], s[3]

@@ -3,7 +3,8 @@
 One :class:`bb_common.parameters.ParamTable` per filter kind (the common part plus the
 filter's own); the node declares from it (:class:`bb_common.node_params.NodeParameters`) and
 ``config/estimator.yaml`` repeats its defaults (a unit test keeps the two equal). All values SI /
-radians. Every number but the ranges' lower bounds of 0 must be > 0 (``positive``).
+radians. Every number but the ranges' lower bounds of 0 must be > 0 (``positive``), except
+the drive train's dead zone and backlash (0: ideal motors).
 """
 
 from __future__ import annotations
@@ -111,6 +112,13 @@ MODEL = (
     Param('command_timeout', DEFAULT_COMMAND_TIMEOUT,
           'a /wheel_pwm command older than this counts as 0 V', 's (sim time)',
           range=(0.0, 10.0)),
+    Param('motor_dead_zone', 0.0,
+          'the robot\'s motor dead zone: duty magnitude below which a motor gets no voltage (the '
+          'sim\'s motor_dead_zone; the report\'s drive train 10/255)', range=(0.0, 0.99),
+          positive=False),
+    Param('gear_backlash', 0.0,
+          'the robot\'s total gear play between motor and wheel (the sim\'s gear_backlash; the '
+          'report\'s drive train 0.05 rad)', 'rad', range=(0.0, 0.5), positive=False),
     Param('joint_state_wait', 0.02,
           'wall time an IMU sample waits for the /joint_states of its stamp (while joint states '
           'flow) before it is used without', 's', range=(0.0, 1.0)),

@@ -24,7 +24,10 @@ def test_validation_refuses_nonsense(kind):
             assert spec.problem(1.5) is not None
             continue
         assert spec.problem(float('nan') if isinstance(spec.default, float) else 1.5) is not None
-        assert 'must be > 0' in spec.problem(0 * spec.default)
-        assert spec.problem(-1 * spec.default) is not None
+        if spec.positive:
+            assert 'must be > 0' in spec.problem(0 * spec.default)
+            assert spec.problem(-1 * spec.default) is not None
+        else:       # the drive train's figures: 0 is the ideal drive, below 0 is nonsense
+            assert spec.problem(0.0) is None and spec.problem(-0.01) is not None
         assert spec.problem('x') is not None
         assert spec.problem(spec.range[1] * 2 + 1) is not None

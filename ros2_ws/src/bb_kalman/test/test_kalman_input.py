@@ -52,7 +52,17 @@ def test_check_sample_nonfinite_and_saturated():
 
 
 def _runner(kind='kalman', n=5, **kw):
-    est = TiltKalman(init_samples=n) if kind == 'kalman' else ComplementaryTilt(init_samples=n)
+    if kind.startswith('model'):    # the model filter, on ideal motors or the report's drive
+        from bb_description.drive_train import REPORT_DRIVE
+        from bb_description.robot_params import load_robot_params
+        from bb_kalman.model_kalman import ModelKalman
+        drive = dict(motor_dead_zone=REPORT_DRIVE.dead_zone,
+                     gear_backlash=REPORT_DRIVE.backlash) if kind == 'model, report drive' else {}
+        est = ModelKalman(load_robot_params(), init_samples=n, **drive)
+    elif kind == 'kalman':
+        est = TiltKalman(init_samples=n)
+    else:
+        est = ComplementaryTilt(init_samples=n)
     return EstimatorRunner(est, **kw)
 
 
@@ -155,7 +165,7 @@ def test_a_gap_after_the_start_up_is_coasted_over_and_one_in_it_restarts_it():
     assert r2.counters['reinit_back'] == 1 and r2.estimator.angle == pytest.approx(0.2)
 
 
-@pytest.mark.parametrize('kind', ['kalman', 'complementary'])
+@pytest.mark.parametrize('kind', ['kalman', 'complementary', 'model', 'model, report drive'])
 def test_output_never_nan_under_random_garbage(kind):
     rng = np.random.default_rng(99)
     r = _runner(kind, n=10)
@@ -171,6 +181,9 @@ def test_output_never_nan_under_random_garbage(kind):
             g[rng.integers(3)] = rng.choice([math.nan, math.inf, 1e9])
         if rng.random() < 0.05:
             a[rng.integers(3)] = rng.choice([math.nan, -math.inf, 1e9])
+        if kind.startswith('model'):     # its other inputs, garbage too (but finite: checked)
+            r.estimator.set_command(rng.normal(0.0, 2.0))
+            r.estimator.set_wheel_angle(rng.normal(0.0, 10.0))
         if r.process(t, tuple(g), tuple(a)):
             outputs += 1
             e = r.estimator
@@ -181,7 +194,7 @@ def test_output_never_nan_under_random_garbage(kind):
     assert outputs > 1000, f'only {outputs} estimates: {r.counters}'
 
 
-@pytest.mark.parametrize('kind', ['kalman', 'complementary'])
+@pytest.mark.parametrize('kind', ['kalman', 'complementary', 'model'])
 def test_motion_during_start_up_restarts_it(kind):
     """A robot falling during the start-up must not leave its fall rate as the gyro bias."""
     r = _runner(kind, n=50)

@@ -15,7 +15,8 @@ import scipy.linalg
 from bb_description.linear_model import linearized_model, nonlinear_derivatives, rk4_step
 from bb_kalman.estimator import EstimatorRunner
 from bb_kalman.model_kalman import (
-    ModelKalman, ModelKalmanNoise, _model_matrices, discretise, mean_duty, mean_wheel_angle)
+    PLAY_FRACTION_STEPS, DrivePlay, EdgeTracker, ModelKalman, ModelKalmanNoise, _model_matrices,
+    discretise, mean_duty, mean_wheel_angle)
 from bb_description.robot_params import load_robot_params
 
 DT = 0.005
@@ -81,9 +82,61 @@ def test_accelerometer_prediction_matches_the_exact_specific_force():
         assert abs(pred[0] - exact[0]) < 0.02 and abs(pred[1] - exact[1]) < 0.02, (pred, exact)
 
 
+class ReportCounter:
+    """The report's decoder, written from its rule (section 5.5): +1 where the wheel crosses an
+    integer tick going forward, -1 where it crosses ``n + 1/2`` going back; starts at
+    ``floor(u)``; the motion between two samples is taken as monotonic."""
+
+    def __init__(self, u0: float):
+        self.count, self.u = math.floor(u0), u0
+
+    def update(self, u: float) -> int:
+        if u > self.u:
+            self.count += math.floor(u) - math.floor(self.u)
+        else:
+            self.count -= math.floor(self.u - 0.5) - math.floor(u - 0.5)
+        self.u = u
+        return self.count
+
+
+class PlayPlant:
+    """The drive train of the sim's gearmotor written independently: a dead zone on the duty,
+    and the gear's play with a motor side of no inertia, stepped explicitly at 1 kHz as the sim
+    steps its motors: engaged (side +-1) the wheel gets the motor's torque while it pushes on
+    that side, free the gap moves at the motor's no-load speed minus the wheel's and the wheel
+    gets no torque (the voltage that makes the linear motor's torque zero)."""
+
+    def __init__(self, robot, dead_zone, backlash):
+        km, ke, res, b = robot.motor_km, robot.motor_ke, robot.motor_resistance, \
+            robot.motor_friction
+        self.spv = km / res / (km * ke / res + b)         # no-load speed per volt
+        self.robot, self.dz, self.half = robot, dead_zone, 0.5 * backlash
+        self.gap, self.side = 0.0, 0
+        self.v_eff = 0.0          # the voltage the linear motor would need for the torque now
+
+    def step(self, state, duty, dt, substeps=5):
+        v = 0.0 if abs(duty) < self.dz else float(np.clip(duty, -1, 1)) * \
+            self.robot.supply_voltage
+        h = dt / substeps
+        for _ in range(substeps):
+            w = state[1] / self.robot.wheel_radius - state[3]
+            rate = v * self.spv - w
+            if self.side != 0 and self.side * rate < 0.0:
+                self.side = 0
+            if self.side == 0:
+                self.gap += rate * h
+                if abs(self.gap) >= self.half:
+                    self.gap = math.copysign(self.half, self.gap)
+                    self.side = 1 if self.gap > 0 else -1
+            self.v_eff = v if self.side != 0 else w / self.spv
+            state = rk4_step(state, self.v_eff, h, self.robot)
+        return state
+
+
 def _closed_loop(filt, n, bias=0.01, seed=3, h=None, theta0=0.05, impulse_at=None,
-                 spike_at=None):
-    """LQR on the filter's estimate, nonlinear plant (RK4), seeded sensor noise."""
+                 spike_at=None, drive=None):
+    """LQR on the filter's estimate, nonlinear plant (RK4), seeded sensor noise; ``drive``
+    ``(dead_zone, backlash)``: the plant's drive train (:class:`PlayPlant`)."""
     robot = ROBOT if h is None else ROBOT.replace(imu_height=h)
     rng = np.random.default_rng(seed)
     lin = linearized_model(robot)
@@ -95,18 +148,20 @@ def _closed_loop(filt, n, bias=0.01, seed=3, h=None, theta0=0.05, impulse_at=Non
     K = np.linalg.solve(np.eye(1) + bd.T @ P @ bd, bd.T @ P @ ad)
     state = np.array([0.0, 0.0, theta0, 0.0])
     runner = EstimatorRunner(filt)
+    counter = ReportCounter((state[0] / robot.wheel_radius - state[2]) / tick)
+    plant = None if drive is None else PlayPlant(robot, *drive)
     v = 0.0
     errs, biases = [], []
     for k in range(n):
         t_ns = k * 5_000_000
         if impulse_at is not None and k == impulse_at:
             state[3] += 1.5                          # a push: the tilt rate jumps
-        fx, fz = specific_force(state, v, robot)
+        fx, fz = specific_force(state, v if plant is None else plant.v_eff, robot)
         if spike_at is not None and k == spike_at:
             fx += 12.0                               # an impact on the accelerometer
         gyro = (0.0, state[3] + bias + sg * rng.standard_normal(), 0.0)
         accel = (fx + sa * rng.standard_normal(), 0.0, fz + sa * rng.standard_normal())
-        phi = math.floor((state[0] / robot.wheel_radius - state[2]) / tick) * tick
+        phi = counter.update((state[0] / robot.wheel_radius - state[2]) / tick) * tick
         filt.set_wheel_angle(mean_wheel_angle((phi, phi)))
         if runner.process(t_ns, gyro, accel):
             errs.append(filt.angle - state[2])
@@ -117,7 +172,9 @@ def _closed_loop(filt, n, bias=0.01, seed=3, h=None, theta0=0.05, impulse_at=Non
             v = 0.0
         duty = v / robot.supply_voltage
         filt.set_command(mean_duty((duty, duty)))
-        if k >= 50:                                   # held still for the start-up
+        if k >= 50 and plant is not None:
+            state = plant.step(state, duty, DT)
+        elif k >= 50:                                 # held still for the start-up
             state = rk4_step(state, v, DT, robot)
     return np.array(errs), np.array(biases)
 
@@ -126,7 +183,8 @@ def test_closed_loop_tracks_tilt_and_bias_on_the_nonlinear_plant():
     f = ModelKalman(ROBOT)
     errs, biases = _closed_loop(f, 2000)
     rms = math.degrees(np.sqrt(np.mean(errs[200:] ** 2)))
-    assert rms < 0.1, f'tilt error {rms:.3f} deg RMS after 1 s'
+    # measured: 0.011 deg (the encoder read by its edges); 0.027 with encoder_model 'reading'
+    assert rms < 0.02, f'tilt error {rms:.3f} deg RMS after 1 s'
     assert abs(biases[-1] - 0.01) < 2e-3, f'bias {biases[-1]:.5f} vs 0.01 rad/s'
 
 
@@ -135,8 +193,9 @@ def test_imu_height_is_modelled(h):
     f = ModelKalman(ROBOT.replace(imu_height=h))
     errs, _ = _closed_loop(f, 1000, h=h)
     rms = math.degrees(np.sqrt(np.mean(errs[200:] ** 2)))
-    # measured: 0.28, 0.23, 0.45 deg (the report's filter falls at 0.15 m and above on the sim)
-    assert rms < 0.6, f'IMU at {h} m: tilt error {rms:.3f} deg RMS'
+    # measured: 0.15, 0.16, 0.27 deg (0.31, 0.22, 0.43 with encoder_model 'reading'; the
+    # report's filter fell at 0.15 m and above on the sim before the hold until ready)
+    assert rms < 0.4, f'IMU at {h} m: tilt error {rms:.3f} deg RMS'
 
 
 def test_an_accelerometer_spike_is_gated_and_a_push_does_not_move_the_bias():
@@ -270,3 +329,142 @@ def test_a_held_body_is_not_the_falling_model_until_the_sensors_show_motion():
     runner.process(300 * 5_000_000, (0.0, bias + 0.1, 0.0), (-g * math.sin(th), 0.0,
                                                              g * math.cos(th)))
     assert not f.held                          # released: the body moves
+
+
+def test_edge_tracker_locates_every_edge_of_a_miscounting_decoder():
+    """A wheel that dithers and creeps, read by the report's decoder (which miscounts at
+    reversals): at every count change the tracker's edge is where the wheel is, to the travel
+    of one sample, although the count itself drifts by ticks; between changes the wheel stays
+    within :meth:`EdgeTracker.bounds`. The tracker reads the mean of two counters (the
+    filter's input), here of two wheels that turn alike."""
+    rng = np.random.default_rng(11)
+    t = np.arange(40000) * 1e-3
+    u = 0.3 + 3.0 * np.sin(0.7 * t) + 0.6 * np.sin(23.0 * t) \
+        + np.cumsum(rng.standard_normal(len(t))) * 0.002          # ticks
+    counter, second = ReportCounter(u[0]), ReportCounter(u[0])
+    tracker = EdgeTracker()
+    tracker.reset(counter.count)
+    worst_edge = worst_count = 0.0
+    changes = miscounts = 0
+    for k in range(1, len(t)):
+        c = 0.5 * (counter.update(u[k]) + second.update(u[k]))
+        worst_count = max(worst_count, abs(c - u[k]))
+        pred = u[k] + 0.1 * rng.standard_normal()       # the filter's angle (5 sigma: 0.5 tick)
+        ev = tracker.edge(float(c), pred)
+        step = abs(u[k] - u[k - 1])
+        if ev is not None:
+            changes += 1
+            miscounts += ev[1]
+            worst_edge = max(worst_edge, abs(ev[0] - u[k]) - step)
+        lo, hi = tracker.bounds() or (-math.inf, math.inf)
+        assert lo - 1e-9 <= u[k] <= hi + 1e-9, (k, u[k], lo, hi)
+    assert changes > 300 and miscounts > 20, (changes, miscounts)
+    assert worst_count > 2.0, f'the decoder did not drift ({worst_count:.2f} ticks)'
+    assert worst_edge < 1e-9, f'an edge {worst_edge:.3f} ticks beyond the sample travel'
+
+
+def test_edge_tracker_refuses_a_bad_reverse_edge():
+    with pytest.raises(ValueError, match='reverse_edge'):
+        EdgeTracker(1.0)
+    with pytest.raises(ValueError, match='encoder_model'):
+        ModelKalman(ROBOT, encoder_model='counts')
+
+
+def test_reading_model_still_runs_closed_loop():
+    """The earlier encoder model (the reading with a decorrelating error state) on the same
+    plant and decoder: what the edges model replaced (docs/estimation.md)."""
+    f = ModelKalman(ROBOT, encoder_model='reading')
+    errs, biases = _closed_loop(f, 2000)
+    rms = math.degrees(np.sqrt(np.mean(errs[200:] ** 2)))
+    assert rms < 0.1, f'tilt error {rms:.3f} deg RMS after 1 s'     # measured 0.027
+    assert f.counters['encoder_edges'] == 0
+
+
+
+def test_edge_tracker_takes_a_half_count_as_the_edge_of_the_wheel_that_changed():
+    """The mean of two counters moves by a half when one wheel crosses an edge a sample before
+    the other: both changes are that one edge (an integer going forward, n + 1/2 going back)."""
+    tr = EdgeTracker()
+    tr.reset(3.0)
+    assert tr.edge(3.5, 4.0) == (4.0, False)     # the first wheel crossed 4 going forward
+    assert tr.edge(4.0, 4.0) == (4.0, False)     # the second one, a sample later
+    assert tr.bounds() == (3.5, 5.0)
+    assert tr.edge(3.5, 3.5) == (3.5, False)     # back over 3 1/2, one wheel, then the other
+    assert tr.edge(3.0, 3.5) == (3.5, False)
+    assert tr.edge(3.0, 3.4) is None
+    # a reversal past the middle of the tick: the decoder lost a count, the edge is the same
+    assert tr.edge(3.5, 4.0)[0] == 4.0 and tr.edge(4.0, 4.0)[0] == 4.0
+    assert tr.edge(3.5, 4.5) == (4.5, True) and tr.k == -1.0
+    tr.shift(1.0)                                # the filter's motion moved the frame
+    assert tr.k == 0.0 and tr.last_edge == 3.5
+
+
+def test_drive_play_engages_opens_and_closes_as_stated():
+    p = DrivePlay(0.05)
+    assert p.active and p.side == 0 and p.gap_std == pytest.approx(0.05 / math.sqrt(12))
+    # free, the gap closes at w_free - w = 4 rad/s: 0.025 rad from the centre takes 6.25 ms
+    assert p.step(4.0, 0.0, 0.0, DT) == 0.0 and p.gap == pytest.approx(0.02)
+    assert p.fraction_std > 0.0                   # the centre is only the mean of the gap
+    assert p.step(4.0, 0.0, 0.0, DT) == pytest.approx(0.75) and p.side == 1
+    assert p.step(4.0, 0.0, 0.0, DT) == 1.0 and p.fraction_std == 0.0
+    assert p.step(1.0, 0.5, 0.0, DT) == 1.0       # still pushing: engaged
+    # the torque reverses (w_free - w = -4): the contact opens, 0.05 rad in 12.5 ms
+    fractions = [p.step(-4.0, 0.0, 0.0, DT) for _ in range(3)]
+    assert fractions == [0.0, 0.0, pytest.approx(0.5)] and p.side == -1
+    assert p.fraction_std == 0.0                  # the gap was known from the opening on
+    # without play the drive is always engaged
+    q = DrivePlay(0.0)
+    assert not q.active and q.step(-4.0, 3.0, 1.0, DT) == 1.0
+
+
+def test_disengaged_model_is_the_model_without_motors():
+    """``A0`` against an independent formulation: the linear model of a robot whose motors
+    give no torque (torque constant -> 0, no friction)."""
+    f = ModelKalman(ROBOT)
+    lin0 = linearized_model(ROBOT.replace(motor_km=1e-12, motor_friction=0.0))
+    assert np.allclose(f._A0[:4, :4], lin0.A, rtol=1e-9, atol=1e-6)   # the motor: ~1e-8
+    # engaged the whole step: the model's own matrices; partly: between the two
+    Ad1, Bd1, _ = f._matrices(DT, 1.0)
+    Ad, Bd, _ = discretise(f._A, f._B, f._G, f.noise.force_density ** 2,
+                           f.noise.bias_walk ** 2, DT)
+    assert np.array_equal(Ad1, Ad) and np.array_equal(Bd1, Bd)
+    _, Bd0, _ = f._matrices(DT, 0.0)
+    _, Bdh, _ = f._matrices(DT, 0.5)
+    # half the torque with half the damping: more than half the full step's input, less than it
+    assert np.all(Bd0 == 0.0) and 0.5 * abs(Bd[3]) < abs(Bdh[3]) < abs(Bd[3])
+    assert f._matrices(DT, 0.51)[1][3] == Bdh[3]   # fractions to 1 / PLAY_FRACTION_STEPS
+    assert PLAY_FRACTION_STEPS == 20
+
+
+def test_dead_zone_is_the_drive_train_rule_and_settable():
+    f = ModelKalman(ROBOT, motor_dead_zone=0.1)
+    f.initialise(0.0, 0.0)
+    f.set_command(0.05)
+    assert f.voltage == 0.0                       # below the dead zone: no voltage
+    f.set_command(-0.2)
+    assert f.voltage == pytest.approx(-0.2 * ROBOT.supply_voltage)
+    f.set_drive(motor_dead_zone=0.0, gear_backlash=0.05)
+    assert f.drive.dead_zone == 0.0 and f.play.active
+    f.set_command(0.05)
+    assert f.voltage == pytest.approx(0.05 * ROBOT.supply_voltage)
+    with pytest.raises(ValueError):
+        f.set_drive(gear_backlash=-0.01)
+    with pytest.raises(ValueError):
+        ModelKalman(ROBOT, motor_dead_zone=float('nan'))
+
+
+def test_the_drive_play_model_follows_a_plant_with_play_and_a_dead_zone():
+    """The report's drive train (dead zone 10/255, backlash 0.05 rad) on the nonlinear plant:
+    the filter told the drive's figures keeps the tilt error small, the rigid-drive filter
+    pushes the play into the tilt."""
+    drive = (10.0 / 255.0, 0.05)
+    told = ModelKalman(ROBOT, motor_dead_zone=drive[0], gear_backlash=drive[1])
+    errs, biases = _closed_loop(told, 2000, drive=drive)
+    rms_told = math.degrees(np.sqrt(np.mean(errs[200:] ** 2)))
+    rigid = ModelKalman(ROBOT)
+    errs, _ = _closed_loop(rigid, 2000, drive=drive)
+    rms_rigid = math.degrees(np.sqrt(np.mean(errs[200:] ** 2)))
+    # measured: 0.025 deg told, 4.8 deg rigid (seed 3, 10 s)
+    assert rms_told < 0.2 * rms_rigid, (rms_told, rms_rigid)
+    assert rms_told < 0.05, f'tilt error {rms_told:.3f} deg RMS after 1 s (rigid {rms_rigid:.3f})'
+    assert abs(biases[-1] - 0.01) < 2e-3

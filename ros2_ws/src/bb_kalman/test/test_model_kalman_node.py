@@ -152,9 +152,23 @@ def test_model_kalman_node_over_dds(ros_env, test_node, imu_probe):
 
         # -- run-time tuning: refusals with a reason, a good value taken ---------------------
         for name, bad in (('gate', -1.0), ('gate', math.nan), ('force_density', 0.0),
-                          ('command_timeout', 20.0)):
+                          ('command_timeout', 20.0), ('gear_backlash', -0.01),
+                          ('gear_backlash', 0.6), ('motor_dead_zone', 1.0),
+                          ('motor_dead_zone', math.nan)):
             res = _set(node, executor, name, bad, proc)
             assert not res.successful and res.reason, f'{name}={bad} accepted: {res}'
+        # the robot's drive train at run time: a duty inside the dead zone gives no voltage
+        for name, value in (('motor_dead_zone', 0.5), ('gear_backlash', 0.05)):
+            res = _set(node, executor, name, value, proc)
+            assert res.successful, res.reason
+        feeds.command([0.6, 0.6])
+        probe.wait_diag(lambda d: d.get('voltage') == f'{0.6 * SUPPLY:.4g}')
+        feeds.command([0.4, 0.4])
+        probe.wait_diag(lambda d: d.get('voltage') == '0')
+        for name in ('motor_dead_zone', 'gear_backlash'):
+            res = _set(node, executor, name, 0.0, proc)
+            assert res.successful, res.reason
+        probe.wait_diag(lambda d: d.get('voltage') == f'{0.4 * SUPPLY:.4g}')
         res = _set(node, executor, 'encoder_counts_per_rev', 1000, proc,
                    ParameterType.PARAMETER_INTEGER)
         assert not res.successful, 'a read-only parameter was changed at run time'

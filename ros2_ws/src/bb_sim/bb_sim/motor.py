@@ -58,6 +58,8 @@ from __future__ import annotations
 
 import math
 
+from bb_description.drive_train import motor_voltage
+
 DEFAULT_MOTOR_INERTIA = 4.0e-6  # rotor side inertia at the output [kg m^2]: a guess (0.1 J_w)
 DEFAULT_SUBSTEPS = 10
 
@@ -142,17 +144,13 @@ class GearMotor:
     # -- duty -> voltage -> torque ---------------------------------------------------------
     def quantise(self, duty: float) -> float:
         """Duty clipped to [-1, 1] and, with pwm_bits, rounded to k / (2**bits - 1)."""
-        d = -1.0 if duty < -1.0 else (1.0 if duty > 1.0 else float(duty))
-        if self.pwm_levels:
-            d = round(d * self.pwm_levels) / self.pwm_levels
-        return d
+        return motor_voltage(duty, 1.0, 0.0, self.pwm_levels)
 
     def voltage(self, duty: float) -> float:
-        """Motor voltage [V] for ``duty`` (clipping, quantisation, dead zone)."""
-        d = self.quantise(duty)
-        if abs(d) < self.dead_zone:
-            return 0.0
-        return d * self.supply_voltage
+        """Motor voltage [V] for ``duty`` (clipping, quantisation, dead zone): the drive
+        train's rule :func:`bb_description.drive_train.motor_voltage`, which the model filter
+        predicts with too."""
+        return motor_voltage(duty, self.supply_voltage, self.dead_zone, self.pwm_levels)
 
     def torque(self, voltage: float, speed: float) -> float:
         """Torque on the driven side [N m]: K_m (V - K_e w) / R - b w."""

@@ -30,8 +30,8 @@ import math
 
 import numpy as np
 
-REPORT_DEAD_ZONE = 10.0 / 255.0
-REPORT_BACKLASH = 0.05
+from bb_description.drive_train import REPORT_BACKLASH, REPORT_DEAD_ZONE   # the one source
+
 DRIVES = {'ideal': dict(dead_zone=0.0, backlash=0.0),
           'report': dict(dead_zone=REPORT_DEAD_ZONE, backlash=REPORT_BACKLASH)}
 CONTROLLERS = ('lqr', 'pid')
@@ -45,7 +45,11 @@ ESTIMATORS = {'kalman': ('kalman', {}),
 DRIVE_TILT = 0.15
 DRIVE_DURATION = 30.0
 DRIVE_TARGET_DEG = 1.5
-DRIVE_ESTIMATORS = ('kalman', 'complementary', 'model')
+#: estimator label -> (kind, whether it is told the drive train): the model filter takes the
+#: robot's drive train (motor_dead_zone, gear_backlash) as the sim has it; 'model, rigid drive' is
+#: the same filter with the ideal drive's figures (what modelling the drive buys)
+DRIVE_ESTIMATORS = {'kalman': ('kalman', False), 'complementary': ('complementary', False),
+                    'model': ('model', True), 'model, rigid drive': ('model', False)}
 CONTROLLER_MEASURES = {
     'defaults': {},
     # the state's speed from the encoders instead of the observer: the observer predicts the
@@ -67,11 +71,22 @@ STEADY_TILT = 0.05        # rad: from exactly upright nothing would ever move th
 STEADY_DURATION = 10.0
 
 
+def estimator_params(kind: str, params: dict, drive: str) -> dict:
+    """The estimator's parameters on ``drive``: the model filter is told the robot's drive
+    train (its ``motor_dead_zone`` and ``gear_backlash``, the sim's figures)."""
+    p = dict(params)
+    if kind == 'model':
+        p.update(motor_dead_zone=DRIVES[drive]['dead_zone'],
+                 gear_backlash=DRIVES[drive]['backlash'])
+    return p
+
+
 def _run(controller: str, drive: str, estimator: str = 'kalman', seed: int = 0, **kw):
     from bb_bringup import batch
     kind, params = ESTIMATORS[estimator]
     cfg = batch.BatchConfig(controller=controller, seed=seed, imu_seed=seed, estimator=kind,
-                            estimator_params=dict(params), **DRIVES[drive], **kw)
+                            estimator_params=estimator_params(kind, params, drive),
+                            **DRIVES[drive], **kw)
     return batch.run(cfg)
 
 
@@ -113,27 +128,33 @@ def bisect(ok, lo: float, hi: float, tol: float) -> float:
     return lo
 
 
-def drive_train(estimators=DRIVE_ESTIMATORS, measures=tuple(CONTROLLER_MEASURES),
+def drive_train(estimators=tuple(DRIVE_ESTIMATORS), measures=tuple(CONTROLLER_MEASURES),
                 duration: float = DRIVE_DURATION, seed: int = 0, progress=print) -> dict:
     """3d: ``{(estimator, measure): {'fell', 'fall_time', 'rms_tilt', 'rms_tilt_10',
-    'rms_duty'}}``: LQR from ``DRIVE_TILT`` on the report's drive train; RMS of the true tilt from
-    the release (``rms_tilt``) and from 10 s (``rms_tilt_10``) [rad]."""
+    'rms_duty', 'rms_error'}}``: LQR from ``DRIVE_TILT`` on the report's drive train; RMS of the
+    true tilt from the release (``rms_tilt``) and from 10 s (``rms_tilt_10``) [rad], of the
+    estimate's error from the release (``rms_error``) [rad]."""
     from bb_bringup import batch
     out = {}
     for est in estimators:
         for m in measures:
             progress(f"  3d: LQR on {est}, the report's drive train, {m}, {duration} s ...")
+            kind, told = DRIVE_ESTIMATORS[est]
             res = batch.run(batch.BatchConfig(
-                controller='lqr', estimator=est, seed=seed, imu_seed=seed,
+                controller='lqr', estimator=kind, seed=seed, imu_seed=seed,
                 initial_tilt=DRIVE_TILT, duration=duration, **DRIVES['report'],
+                estimator_params=estimator_params(kind, {}, 'report' if told else 'ideal'),
                 controller_params=dict(CONTROLLER_MEASURES[m])))
             rel = res.released_at if res.released_at is not None else 0.0
             a = res.t >= rel
             b = res.t >= min(10.0, 0.5 * duration)
+            e = a & ~np.isnan(res.estimate)
             out[(est, m)] = dict(fell=res.fell, fall_time=res.fall_time,
                                  rms_tilt=float(np.sqrt(np.mean(res.tilt[a] ** 2))),
                                  rms_tilt_10=float(np.sqrt(np.mean(res.tilt[b] ** 2))),
-                                 rms_duty=float(np.sqrt(np.mean(res.duty[a] ** 2))))
+                                 rms_duty=float(np.sqrt(np.mean(res.duty[a] ** 2))),
+                                 rms_error=float(np.sqrt(np.mean(
+                                     (res.estimate[e] - res.tilt[e]) ** 2))))
     return out
 
 
@@ -144,11 +165,13 @@ def report_drive_train(res: dict) -> str:
         ok = not r['fell'] and math.degrees(r['rms_tilt']) < DRIVE_TARGET_DEG
         rows.append([est, m, f'falls {r["fall_time"]:.2f} s' if r['fell'] else 'stays up',
                      f'{math.degrees(r["rms_tilt"]):.3f}', f'{math.degrees(r["rms_tilt_10"]):.3f}',
-                     f'{r["rms_duty"]:.3f}', 'met' if ok else 'MISSED'])
+                     f'{r["rms_duty"]:.3f}', f'{math.degrees(r["rms_error"]):.3f}',
+                     'met' if ok else 'MISSED'])
     return ('3d: LQR from 0.15 rad, 30 s, the report\'s drive train (dead zone 10/255, backlash '
             '0.05 rad); RMS true tilt from the release; target: stays up, < 1.5 deg\n'
             + table(rows, ['estimator', 'controller', 'outcome', 'RMS tilt deg',
-                           'RMS tilt from 10 s deg', 'RMS duty', 'verdict']))
+                           'RMS tilt from 10 s deg', 'RMS duty', 'RMS est. error deg',
+                           'verdict']))
 
 
 def run(controllers=CONTROLLERS, drives=tuple(DRIVES), estimators=tuple(ESTIMATORS),

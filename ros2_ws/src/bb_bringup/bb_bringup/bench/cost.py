@@ -48,6 +48,7 @@ def _cases(robot, rate: float, physics_rate: float):
 def _estimator_cases(robot, rate: float, physics_rate: float, rng, inputs, cases: dict,
                      missing: dict) -> None:
     """The tilt filters, as the estimator node calls them."""
+    import numpy as np
     gyro, acc, i, nxt = inputs
     dt = 1.0 / rate
     try:
@@ -71,6 +72,29 @@ def _estimator_cases(robot, rate: float, physics_rate: float, rng, inputs, cases
         cases['complementary'] = lambda: cf.step(gyro[nxt()], acc[i[0]], dt)
     except (ImportError, TypeError) as exc:
         missing['complementary'] = str(exc)
+    try:
+        from bb_description.drive_train import REPORT_DRIVE
+        from bb_kalman.model_kalman import ModelKalman
+        tick = 2.0 * np.pi / 562
+        for name, drive in (('model (full state)', {}),
+                            ('model, report drive train', dict(
+                                motor_dead_zone=REPORT_DRIVE.dead_zone,
+                                gear_backlash=REPORT_DRIVE.backlash))):
+            mk = ModelKalman(robot, **drive)
+            mk.initialise(0.0, 0.0)
+            # as the node calls it per sample: the command, the joint state (a wheel dithering
+            # over a few ticks), the IMU sample
+            duty = np.clip(rng.normal(0.0, 0.1, 1024), -1.0, 1.0)
+            wheel = np.round(3.0 * np.sin(np.arange(1024) * 0.05)) * tick
+
+            def step(mk=mk, duty=duty, wheel=wheel):
+                k = nxt()
+                mk.set_command(duty[k])
+                mk.set_wheel_angle(wheel[k])
+                mk.step_sample(gyro[k], -9.81 * acc[k], 9.81, dt)
+            cases[name] = step
+    except ImportError as exc:
+        missing['model'] = str(exc)
 
 
 def _controller_cases(robot, rate: float, physics_rate: float, rng, inputs, cases: dict,

@@ -155,8 +155,9 @@ def bounds(res, force, rate, robot=None) -> dict:
       every sample before and after each estimate, so no causal filter with that model and
       those figures does better on the same data;
     - ``smoother, true wheel angle``: the same with the true mean wheel angle in place of the
-      counted one (the encoder's figure then :data:`FINE_COUNTS_PER_REV`): the smoother without
-      the encoder's quantisation, which leaves the IMU's noise and the model's error;
+      counted one (read as a reading, not as a counter's edges; the encoder's figure then
+      :data:`FINE_COUNTS_PER_REV`): the smoother without the encoder's quantisation, which
+      leaves the IMU's noise and the model's error;
     - ``smoother, ideal IMU``: the same with a noise-free IMU (the true rate plus the true bias,
       the true specific force; recorded encoder): what the encoder's quantisation and the
       model's error leave (the filter still weighs the IMU by its datasheet figures);
@@ -175,7 +176,8 @@ def bounds(res, force, rate, robot=None) -> dict:
     out = {
         'smoother (bound)': _replay('model', res, robot=robot, smooth=True)[0],
         'smoother, true wheel angle': _replay(
-            'model', res, dict(encoder_counts_per_rev=FINE_COUNTS_PER_REV), robot, smooth=True,
+            'model', res, dict(encoder_counts_per_rev=FINE_COUNTS_PER_REV,
+                               encoder_model='reading'), robot, smooth=True,
             encoder=true_wheel)[0],
         'smoother, ideal IMU': _replay('model', res, robot=robot, smooth=True, gyro=gyro,
                                        accel=accel)[0],

@@ -402,6 +402,10 @@ def run_parameters(opts: Options) -> dict:
     params = {
         'sim': sim,
         'imu': {'seed': int(opts.seed)},
+        # the model filter predicts with the robot's drive train: the sim's, one source
+        **({'tilt_estimator': {'motor_dead_zone': float(opts.dead_zone),
+                               'gear_backlash': float(opts.backlash)}}
+           if opts.estimator == 'model' else {}),
         # the controller arms when the sim lets go: release_time after the graph was ready
         'balance_controller': {'fall_angle': float(opts.fall_angle),
                                'arm_time': float(opts.arm_time),
