@@ -4,12 +4,17 @@ If the real ros2cli is importable, it runs and this module does nothing else. Ot
 subset in this package runs, with ros2cli's conventions: a verb returns 0, or a message that is
 printed on stderr with exit status 1; argparse errors exit with 2; Ctrl-C ends quietly with 0.
 
-Introspection commands run at a lower CPU priority than the graph (``nice`` +10, the daemon they
-start inherits it; ``BB_ROS2_NICE=0`` turns it off): on a small machine a command's start-up (an
+Introspection commands run at a lower CPU priority than the graph: ``nice`` +10 and Linux's
+``SCHED_IDLE`` policy (the daemon they start inherits both; ``BB_ROS2_NICE=0`` turns both off,
+``BB_ROS2_IDLE=0`` keeps the normal policy). On a small machine a command's start-up (an
 interpreter, rclpy, a DDS participant) otherwise takes CPU from the nodes' real-time loops, which
 showed as stale-estimate motor cuts while commands ran against the live graph
-(docs/benchmarks.md, "Live operation"). ``ros2 run`` and ``ros2 bag`` keep the shell's priority:
-they start nodes, play or record the graph's data.
+(docs/benchmarks.md, "Live operation"). A nice value counts only against processes of the same
+session where the kernel groups processes by session (``sched_autogroup``); ``SCHED_IDLE`` does
+not: any normal process that wakes up on the command's core preempts it at once, so a node's
+callback never waits behind a command. Any process may lower itself so; the price is that a
+command on a machine whose cores are all busy gets only what is left. ``ros2 run`` and ``ros2
+bag`` keep the shell's priority: they start nodes, play or record the graph's data.
 """
 
 from __future__ import annotations
@@ -41,8 +46,11 @@ NICE = 10
 
 
 def lower_priority(argv=None, env=None) -> int:
-    """Raise this process's nice value by ``BB_ROS2_NICE`` (default 10) for the commands of
-    :data:`LOW_PRIORITY_COMMANDS`; returns the increment applied (0 when none)."""
+    """Raise this process's nice value by ``BB_ROS2_NICE`` (default 10) and move it to
+    ``SCHED_IDLE`` (unless ``BB_ROS2_IDLE=0``) for the commands of
+    :data:`LOW_PRIORITY_COMMANDS`; returns the nice increment applied (0 when none).
+
+    Called first thing, before rclpy starts a thread: threads inherit the policy."""
     env = os.environ if env is None else env
     words = sys.argv[1:] if argv is None else list(argv)
     command = next((w for w in words if not w.startswith('-')), None)
@@ -58,6 +66,11 @@ def lower_priority(argv=None, env=None) -> int:
         os.nice(increment)
     except OSError:
         return 0
+    if env.get('BB_ROS2_IDLE', '1') != '0' and hasattr(os, 'SCHED_IDLE'):
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        except OSError:
+            pass
     return increment
 
 

@@ -7,7 +7,14 @@ command run with another ``ROS_DOMAIN_ID`` or another discovery set-up never rea
 
 Protocol: one JSON object per line. A request ``{"method": NAME, "args": [...]}`` is answered
 by ``{"result": ...}`` or ``{"error": TEXT}``; a connection may carry many requests.
-The methods are rclpy's graph queries (:data:`GRAPH_METHODS`) plus ``status`` and ``shutdown``.
+The methods are rclpy's graph queries (:data:`GRAPH_METHODS`), ``status`` and ``shutdown``, and
+``call_service`` (service name, type ``pkg/srv/Name``, the request's CDR bytes in base64, a
+timeout in seconds -> the response's CDR bytes in base64): a verb's service call made by the
+daemon's node, which knows the graph already, so that the command itself needs no DDS
+participant (``ros2 param``; a participant of a command's own takes seconds to discover the
+graph here and makes every node of the graph discover it in turn). The daemon's node is
+spun by an executor thread for the responses; clients are kept for the next call
+(:data:`MAX_CLIENTS`).
 
     python -m bb_ros2cli.daemon --fd N --key KEY   # started by spawn(), not by hand
 """
@@ -58,6 +65,8 @@ def discovery_wait(env=None) -> float:
 DEFAULT_IDLE_TIMEOUT = 2 * 60 * 60
 REQUEST_TIMEOUT = 10.0
 NODE_NAME_PREFIX = '_ros2cli_daemon'
+
+MAX_CLIENTS = 64   # service clients the daemon keeps for the next call (beyond: one per call)
 
 # rclpy Node methods (and rclpy.action functions) the daemon answers, as in ros2cli's daemon.
 GRAPH_METHODS = (
@@ -319,6 +328,9 @@ class GraphServer:
         self._last_request = self._started
         self._requests = 0
         self._stop = threading.Event()
+        self._clients: dict = {}
+        self._clients_lock = threading.Lock()
+        self._service_calls = 0
         self._methods = {name: getattr(node, name) for name in GRAPH_METHODS
                          if hasattr(node, name)}
         self._methods['get_action_names_and_types'] = (
@@ -333,10 +345,48 @@ class GraphServer:
     def stop(self) -> None:
         self._stop.set()
 
+    def stopped(self) -> bool:
+        return self._stop.is_set()
+
     def _status(self) -> dict:
         return {'pid': os.getpid(), 'key': self._key, 'node': self._node.get_name(),
                 'age_s': time.monotonic() - self._started, 'settle_s': self._settle,
-                'requests': self._requests}
+                'requests': self._requests, 'service_calls': self._service_calls}
+
+    def _call_service(self, service: str, type_name: str, request_b64: str,
+                      timeout: float) -> str:
+        """``call_service`` (module docstring); RuntimeError with ros2cli's texts."""
+        import base64
+        from rclpy.serialization import deserialize_message, serialize_message
+        srv = service_class(type_name)
+        request = deserialize_message(base64.b64decode(request_b64), srv.Request)
+        key = (service, type_name)
+        with self._clients_lock:
+            client = self._clients.get(key)
+            keep = client is not None or len(self._clients) < MAX_CLIENTS
+            if client is None:
+                client = self._node.create_client(srv, service)
+                if keep:
+                    self._clients[key] = client
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise RuntimeError('Wait for service timed out')
+            done = threading.Event()
+            future = client.call_async(request)
+            future.add_done_callback(lambda _: done.set())
+            if not done.wait(timeout):
+                future.cancel()
+                raise RuntimeError('Timed out waiting for the response')
+            response = future.result()
+            if response is None:
+                raise RuntimeError(f'Exception while calling service {service}: '
+                                   f'{future.exception()}')
+            with self._lock:
+                self._service_calls += 1
+            return base64.b64encode(serialize_message(response)).decode('ascii')
+        finally:
+            if not keep:
+                self._node.destroy_client(client)
 
     def _answer(self, request: dict) -> dict:
         method, args = request.get('method'), request.get('args', [])
@@ -345,6 +395,14 @@ class GraphServer:
         if method == 'shutdown':
             self.stop()
             return {'result': True}
+        if method == 'call_service':
+            self._last_request = time.monotonic()
+            try:
+                return {'result': self._call_service(*args)}
+            except RuntimeError as e:
+                return {'error': str(e)}
+            except Exception as e:  # noqa: BLE001 - reported to the client
+                return {'error': f'{type(e).__name__}: {e}'}
         fn = self._methods.get(method)
         if fn is None:
             return {'error': f'unknown method {method!r}'}
@@ -389,6 +447,20 @@ class GraphServer:
             threading.Thread(target=self._serve_connection, args=(conn,), daemon=True).start()
 
 
+def service_class(type_name: str):
+    """The service class of ``pkg/srv/Name``."""
+    import importlib
+    pkg, kind, name = type_name.split('/')
+    if kind != 'srv':
+        raise ValueError(f'not a service type: {type_name!r}')
+    return getattr(importlib.import_module(f'{pkg}.srv'), name)
+
+
+def service_type_name(srv_class) -> str:
+    """``pkg/srv/Name`` of a service class (``rcl_interfaces.srv.GetParameters``)."""
+    return f"{srv_class.__module__.split('.')[0]}/srv/{srv_class.__name__}"
+
+
 def _unlink_if_ours(path: str, inode: int) -> None:
     """Remove the socket file unless another daemon has bound a new one there since."""
     with contextlib.suppress(OSError):
@@ -423,12 +495,25 @@ def main(argv=None) -> int:
     server = GraphServer(node, listener, args.key, args.timeout, args.settle)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: server.stop())
+    from rclpy.executors import SingleThreadedExecutor
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+
+    def spin() -> None:      # the service clients' responses (graph queries need no spin)
+        while not server.stopped() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.2)
+
+    spinner = threading.Thread(target=spin, name='daemon-spin', daemon=True)
+    spinner.start()
     print(f'Serving on {path} (key {args.key}, pid {os.getpid()})', flush=True)
     try:
         server.serve_forever()
     finally:
+        server.stop()
+        spinner.join(timeout=2.0)
         _unlink_if_ours(path, inode)
         listener.close()
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

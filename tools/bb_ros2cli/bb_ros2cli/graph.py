@@ -4,8 +4,10 @@
 daemon (:mod:`bb_ros2cli.daemon`) when there is one; otherwise (first use, ``--no-daemon``) the
 daemon is started for the next command and this one creates its own hidden node
 (:class:`DirectNode`, ros2cli's ``DirectNode``: ``_ros2cli_<pid>``), which is given
-``--spin-time`` (0.5 s) to discover the graph. Verbs that need a participant of their own
-(service calls, subscriptions) use :attr:`NodeStrategy.direct`.
+``--spin-time`` (0.5 s) to discover the graph. Service calls (``ros2 param``) go through the
+daemon's node as well (:meth:`NodeStrategy.call_service`), so such a command makes no DDS
+participant of its own either; verbs that need one (subscriptions, publishers) use
+:attr:`NodeStrategy.direct`.
 
 A participant that has just joined may not know the graph yet. A verb that names a target (a
 node, a topic) therefore gives a fresh participant up to :data:`DISCOVERY_WAIT`
@@ -33,6 +35,7 @@ DEFAULT_SPIN_TIME = 0.5
 # How long a fresh participant (a direct node) is given to discover a named target.
 DISCOVERY_WAIT = daemon.discovery_wait()
 POLL_PERIOD = 0.05
+_NO_DAEMON = object()   # NodeStrategy._from_daemon: no daemon answered
 
 
 def add_spin_time_argument(parser) -> None:
@@ -114,6 +117,27 @@ class DirectNode:
         return False
 
 
+def call_service_direct(node, srv_type, service: str, request, timeout: float):
+    """One service call from ``node`` (see :meth:`NodeStrategy.call_service`)."""
+    client = node.create_client(srv_type, service)
+    try:
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise RuntimeError('Wait for service timed out')
+        future = client.call_async(request)
+        # A server that exists but never answers (a node not spinning) must not hang the
+        # command (ros2cli would wait forever).
+        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+        if not future.done():
+            raise RuntimeError('Timed out waiting for the response')
+        response = future.result()
+        if response is None:
+            raise RuntimeError(f'Exception while calling service {service}: '
+                               f'{future.exception()}')
+        return response
+    finally:
+        node.destroy_client(client)
+
+
 class NodeStrategy:
     """Graph queries from the daemon if one runs, else from a :class:`DirectNode` (see above).
 
@@ -159,17 +183,39 @@ class NodeStrategy:
     def uses_daemon(self) -> bool:
         return self.daemon is not None
 
+    def _from_daemon(self, method: str, *args):
+        """The daemon's answer to ``method``, or :data:`_NO_DAEMON` when none runs or it went
+        away (this command then discovers the graph by itself from here on)."""
+        if self.daemon is None:
+            return _NO_DAEMON
+        try:
+            return self.daemon.call(method, *args)
+        except ConnectionError:  # the daemon went away: carry on by ourselves
+            self.daemon.close()
+            self.daemon = None
+            self.direct.spin_for(self._spin_time())
+            return _NO_DAEMON
+        except daemon.DaemonError as e:
+            raise RuntimeError(str(e))
+
     def query(self, method: str, *args):
+        answer = self._from_daemon(method, *args)
+        return self.direct.query(method, *args) if answer is _NO_DAEMON else answer
+
+    def call_service(self, srv_type, service: str, request, timeout: float):
+        """``request`` to ``service`` (``srv_type``, e.g. ``rcl_interfaces.srv.GetParameters``):
+        made by the daemon's node if a daemon runs, else by this command's direct node; the
+        response, or RuntimeError (``Wait for service timed out``, ``Timed out waiting for
+        the response``)."""
         if self.daemon is not None:
-            try:
-                return self.daemon.call(method, *args)
-            except ConnectionError:  # the daemon went away: carry on by ourselves
-                self.daemon.close()
-                self.daemon = None
-                self.direct.spin_for(self._spin_time())
-            except daemon.DaemonError as e:
-                raise RuntimeError(str(e))
-        return self.direct.query(method, *args)
+            import base64
+            from rclpy.serialization import deserialize_message, serialize_message
+            raw = base64.b64encode(serialize_message(request)).decode('ascii')
+            answer = self._from_daemon('call_service', service,
+                                       daemon.service_type_name(srv_type), raw, timeout)
+            if answer is not _NO_DAEMON:
+                return deserialize_message(base64.b64decode(answer), srv_type.Response)
+        return call_service_direct(self.direct.node, srv_type, service, request, timeout)
 
     def _spin_time(self) -> float:
         return getattr(self._args, 'spin_time', DEFAULT_SPIN_TIME) or 0.0

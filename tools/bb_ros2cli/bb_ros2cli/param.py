@@ -100,24 +100,16 @@ def add_file_arguments(subparsers) -> None:
     p.set_defaults(verb_main=load_main)
 
 
-def _call(node, srv_type, node_name: str, suffix: str, request):
-    client = node.create_client(srv_type, f'{node_name}/{suffix}')
+def _call(strategy, srv_type, node_name: str, suffix: str, request):
+    """A parameter service of ``node_name`` (through the daemon if one runs)."""
     try:
-        if not client.wait_for_service(timeout_sec=SERVICE_TIMEOUT):
-            raise RuntimeError('Wait for service timed out')
-        future = client.call_async(request)
-        # A node whose services exist but never answer (not spinning) must not hang the
-        # command (ros2cli would wait forever).
-        rclpy.spin_until_future_complete(node, future, timeout_sec=SERVICE_TIMEOUT)
-        if not future.done():
-            raise RuntimeError('Timed out waiting for the response')
-        response = future.result()
-        if response is None:
-            raise RuntimeError(
-                f"Exception while calling service of node '{node_name}': {future.exception()}")
-        return response
-    finally:
-        node.destroy_client(client)
+        return strategy.call_service(srv_type, f'{node_name}/{suffix}', request,
+                                     SERVICE_TIMEOUT)
+    except RuntimeError as e:
+        if str(e).startswith('Exception while calling service'):
+            raise RuntimeError(f"Exception while calling service of node '{node_name}': "
+                               f"{str(e).split(': ', 1)[-1]}") from None
+        raise
 
 
 def _require_node(strategy, node_name: str, include_hidden: bool) -> bool:
@@ -136,13 +128,13 @@ def list_main(args):
         else:
             strategy.discover()
             names = graph.get_node_names(strategy, args.include_hidden_nodes)
-        node = strategy.direct.node
         regex = re.compile(args.filter[0]) if args.filter else None
         for entry in sorted(set(names), key=lambda n: n.full_name):
             request = ListParameters.Request()
             request.prefixes = args.param_prefixes
             try:
-                response = _call(node, ListParameters, entry.full_name, 'list_parameters', request)
+                response = _call(strategy, ListParameters, entry.full_name, 'list_parameters',
+                                 request)
             except RuntimeError as e:
                 print(f"Exception while calling service of node '{entry.full_name}': {e}",
                       file=sys.stderr)
@@ -156,7 +148,8 @@ def list_main(args):
             if args.param_type:
                 req = DescribeParameters.Request()
                 req.names = param_names
-                resp = _call(node, DescribeParameters, entry.full_name, 'describe_parameters', req)
+                resp = _call(strategy, DescribeParameters, entry.full_name, 'describe_parameters',
+                             req)
                 types = {d.name: TYPE_STRINGS[d.type] for d in resp.descriptors}
             for name in param_names:
                 if args.param_type:
@@ -184,10 +177,9 @@ def get_main(args):
         target = graph.absolute_node_name(args.node_name)
         if not _require_node(strategy, target, args.include_hidden_nodes):
             return 'Node not found'
-        direct = strategy.direct
         request = GetParameters.Request()
         request.names = [args.name]
-        response = _call(direct.node, GetParameters, target, 'get_parameters', request)
+        response = _call(strategy, GetParameters, target, 'get_parameters', request)
         if not response.values:
             return 'Parameter not set'
         pvalue = response.values[0]
@@ -212,13 +204,12 @@ def set_main(args):
         target = graph.absolute_node_name(args.node_name)
         if not _require_node(strategy, target, args.include_hidden_nodes):
             return 'Node not found'
-        direct = strategy.direct
         parameter = Parameter()
         parameter.name = args.parameter_name
         parameter.value = get_parameter_value(string_value=args.value)
         request = SetParameters.Request()
         request.parameters = [parameter]
-        response = _call(direct.node, SetParameters, target, 'set_parameters', request)
+        response = _call(strategy, SetParameters, target, 'set_parameters', request)
         result = response.results[0]
         if result.successful:
             msg = 'Set parameter successful'
@@ -238,10 +229,10 @@ def describe_main(args):
         target = graph.absolute_node_name(args.node_name)
         if not _require_node(strategy, target, args.include_hidden_nodes):
             return 'Node not found'
-        direct = strategy.direct
         request = DescribeParameters.Request()
         request.names = args.parameter_names
-        response = _call(direct.node, DescribeParameters, target, 'describe_parameters', request)
+        response = _call(strategy, DescribeParameters, target, 'describe_parameters',
+                         request)
         for d in response.descriptors:
             print('Parameter name:', d.name)
             print('  Type:', TYPE_STRINGS[d.type])
@@ -278,15 +269,14 @@ def dump_main(args):
         target = graph.absolute_node_name(args.node_name)
         if not _require_node(strategy, target, args.include_hidden_nodes):
             return 'Node not found'
-        node = strategy.direct.node
         try:
-            names = sorted(_call(node, ListParameters, target, 'list_parameters',
+            names = sorted(_call(strategy, ListParameters, target, 'list_parameters',
                                  ListParameters.Request()).result.names)
         except RuntimeError:
             print('Wait for service timed out waiting for parameter services for node '
                   f'{target}', file=sys.stderr)
             return 0
-        response = _call(node, GetParameters, target, 'get_parameters',
+        response = _call(strategy, GetParameters, target, 'get_parameters',
                          GetParameters.Request(names=names))
         params: dict = {}
         for name, value in zip(names, response.values):

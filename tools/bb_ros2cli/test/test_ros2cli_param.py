@@ -1,6 +1,7 @@
 """``ros2 param list|get|set|describe`` on a live node through its parameter services."""
 
 from bb_common import testing as bbt
+from bb_ros2cli import daemon
 
 NODE = '/bb_cli_param_node'
 
@@ -123,3 +124,35 @@ def test_param_dump_load_and_list_of_all_nodes(ros_env, test_node, tmp_path, cli
         missing = cli.run_ros2(['param', *verb], quick)
         assert (missing.returncode, missing.stderr) == (1, 'Node not found\n'), \
             cli.describe(missing)
+
+
+def test_param_calls_go_through_a_running_daemon_and_no_daemon_bypasses_it(ros_env, test_node,
+                                                                           cli):
+    """With a daemon up the command makes no participant of its own: the daemon's node calls
+    the parameter service (its ``service_calls`` count grows); ``--no-daemon`` calls it
+    itself. Both print the same."""
+    with cli.start_param_node(ros_env):
+        daemon.spawn(ros_env, timeout=20.0)
+        bbt.wait_for(lambda: cli.run_ros2(['param', 'get', NODE, 'mode'], ros_env).stdout
+                     == 'String value is: lqr\n', 30.0)
+        before = daemon.status(ros_env)['service_calls']
+        assert before >= 1
+        got = cli.run_ros2(['param', 'set', NODE, 'gain', '2.5'], ros_env)
+        assert (got.returncode, got.stdout) == (0, 'Set parameter successful\n'), cli.describe(got)
+        assert _remote_value(test_node, 'gain').double_value == 2.5
+        assert daemon.status(ros_env)['service_calls'] == before + 1
+
+        refused = cli.run_ros2(['param', 'set', NODE, 'gain', '-1.0'], ros_env)
+        assert refused.stdout == '' and refused.stderr.startswith('Setting parameter failed'), \
+            cli.describe(refused)
+        assert _remote_value(test_node, 'gain').double_value == 2.5
+
+        direct = cli.run_ros2(['param', 'get', '--no-daemon', NODE, 'gain'], ros_env)
+        assert (direct.returncode, direct.stdout) == (0, 'Double value is: 2.5\n'), \
+            cli.describe(direct)
+        assert daemon.status(ros_env)['service_calls'] == before + 2    # the refusal only
+
+        absent = [cli.run_ros2(['param', 'get', *flag, NODE, 'no_such_parameter'], ros_env)
+                  for flag in ((), ('--no-daemon',))]
+        assert [(a.returncode, a.stdout, a.stderr) for a in absent] == \
+            [(1, '', 'Parameter not set\n')] * 2, [cli.describe(a) for a in absent]
