@@ -19,6 +19,12 @@ finalisation (module teardown, garbage collection of numpy, scipy, pybullet) too
 the 0.3-0.5 s a node needed to end after a SIGTERM here, and five nodes end together
 (docs/launcher.md). SIGINT (Ctrl-C, the launcher's teardown) ends the ordinary way.
 
+Once its nodes are built, :func:`spin_nodes` freezes the start-up's objects out of the garbage
+collector's reach and times every later collection (:mod:`bb_common.gc_pauses`): a full
+collection of a node process took 17-20 ms here, a stall a 200 Hz loop feels. A collection
+longer than ``gc_pauses.SLOW`` is logged as a warning. ``BB_GC_FREEZE=0`` leaves the collector
+as Python sets it up (for comparison).
+
 A node whose constructor raises ``ValueError`` (a bad parameter) exits with status 2 after
 logging the reason, so a launcher can tell a refused configuration from a crash.
 The run-time half of that rule (a change refused with the reason, nothing changed) is
@@ -37,6 +43,8 @@ from typing import Callable
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+
+from bb_common import gc_pauses
 
 EXIT_BAD_PARAMETER = 2
 POLL = 0.1  # s: longest a stop request waits for the spin loop
@@ -86,13 +94,27 @@ def spin_nodes(nodes, executor=None, poll: float = POLL) -> None:
     executor = executor or make_executor(nodes[0].context)
     for node in nodes:
         executor.add_node(node)
+    monitor = _watch_collections(nodes[0].get_logger())
     try:
         while nodes[0].context.ok() and not _stop.is_set():
             executor.spin_once(timeout_sec=poll)
     finally:
+        monitor.uninstall()
         for node in nodes:
             executor.remove_node(node)
         executor.shutdown()
+
+
+def _watch_collections(logger) -> gc_pauses.PauseMonitor:
+    """Freeze the start-up's objects (unless ``BB_GC_FREEZE=0``) and warn of slow collections."""
+    if os.environ.get('BB_GC_FREEZE', '1') != '0':
+        gc_pauses.freeze()
+
+    def slow(generation: int, seconds: float) -> None:
+        logger.warning(f'garbage collection (generation {generation}) took {seconds * 1e3:.1f} ms',
+                       throttle_duration_sec=5.0)
+
+    return gc_pauses.PauseMonitor(on_slow=slow).install()
 
 
 def stop_on_signals() -> None:
