@@ -57,11 +57,13 @@ def test_latency_smoke(ros_domain):
 @pytest.mark.timeout(240)
 def test_simspeed_smoke(ros_domain):
     res = bench.run_simspeed(ros_domain, seconds=1.0, progress=_quiet)
-    for name in ('graph', 'batch', 'plant', 'bare'):
+    for name in ('graph', 'batch', 'plant', 'bare', 'floor'):
         rtf = res[name]['realtime_factor']
         assert math.isfinite(rtf) and rtf > 0.0, f'{name}: real-time factor {rtf}'
     assert res['graph']['sim_s'] > 0.4, res['graph']
-    assert 'lockstep' in bench.report_simspeed(res)
+    assert res['floor']['periods'] >= 100 and res['floor']['cpu_us_per_period'] > 0
+    text = bench.report_simspeed(res)
+    assert 'lockstep' in text and 'bound of a composed graph' in text, text
 
 
 def test_cost_smoke():

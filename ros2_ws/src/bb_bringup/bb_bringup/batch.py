@@ -273,6 +273,11 @@ class BatchGraph:
         """
         self.rule = None
 
+    def sim_time(self) -> float:
+        """Sim time [s] of the period being stepped (the sample's stamp): what a node's clock
+        reads while it answers that sample in lockstep (``bb_bringup.delayed`` adds a lag)."""
+        return self.episode.stamp() * 1e-9
+
     def close(self) -> None:
         if self._own_plant:
             self.plant.close()

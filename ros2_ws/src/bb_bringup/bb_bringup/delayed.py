@@ -31,7 +31,7 @@ def run_delayed(cfg: BatchConfig, periods: int, compensate: bool = True,
         core.latency_compensation = bool(compensate)
         if periods:
             lag_s = periods / cfg.sensor_rate
-            core.clock = lambda: graph.episode.stamp() * 1e-9 + lag_s
+            core.clock = lambda: graph.sim_time() + lag_s
         # before the first answer arrives the motors are at 0 (the body is held then); a
         # sample the controller did not answer leaves the command before it acting
         late = collections.deque([0.0] * periods)

@@ -233,6 +233,11 @@ def run_simspeed(domain: int | None = None, seconds: float = SIMSPEED_SECONDS,
                                    heard_span=True, composed=composed,
                                    estimator=kind, estimator_params=dict(params))
         out[variant] = _lockstep_speed(g)
+    from bb_bringup.bench import floor
+    progress(f'simspeed: composed floor (rclpy relays only, no work), {seconds:g} sim s ...')
+    with common.Domain(domain) as dom:
+        out['floor'] = floor.run(periods=max(int(seconds * rate), 100), rate=rate,
+                                 domain_id=dom.domain_id)
     return out
 
 
@@ -262,6 +267,11 @@ def report_simspeed(res: dict) -> str:
                                                     f"{k['wall_s']:.2f} s"])
     def cpu(fig):
         return f"{fig['cpu_factor']:.1f} per CPU s" if 'cpu_factor' in fig else ''
+    f = res.get('floor')
+    if f:
+        rows.append(['composed floor: rclpy relays only, no work (1 process)',
+                     f"{f['realtime_factor']:.1f}",
+                     f"{cpu(f)}; {f['cpu_us_per_period']:.0f} CPU us per period"])
     rows += [['batch path (same cores, one process)', f"{res['batch']['realtime_factor']:.1f}",
               cpu(res['batch'])],
              ['bb_sim plant alone', f"{res['plant']['realtime_factor']:.1f}", cpu(res['plant'])]]
@@ -296,6 +306,15 @@ def report_simspeed(res: dict) -> str:
                              f"{k['lockstep_timeouts']})")
         s += '\n' + _verdict(ratio >= TARGET_COMPOSED_RATIO,
                              f'composed / multi-process {ratio:.2f} >= {TARGET_COMPOSED_RATIO}')
+    if f and 'cpu_factor' in res['batch']:
+        # what a composed graph could reach if its nodes cost nothing beyond the relays'
+        # messaging and the cores' own work (the batch path), both per CPU second
+        cores_us = 1e6 / (res['batch']['cpu_factor'] * res['rate'])
+        bound = 1e6 / ((f['cpu_us_per_period'] + cores_us) * res['rate'])
+        s += (f"\nbound of a composed graph: rclpy floor {f['cpu_us_per_period']:.0f} + cores "
+              f"{cores_us:.0f} CPU us per period = {bound:.1f}x real time per CPU s "
+              f"(the {TARGET_COMPOSED_RTF:g}x target needs "
+              f"{1e6 / (TARGET_COMPOSED_RTF * res['rate']):.0f} us per period)")
     return s
 
 

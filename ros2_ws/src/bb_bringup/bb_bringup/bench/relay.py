@@ -2,7 +2,8 @@
 
 Each relay plays one node of the graph with the same topics, QoS, executor (``run_node``) and
 ``use_sim_time`` as the real node, but computes nothing: it forwards the incoming message (same
-stamp) to the topics the real node publishes. So the baseline's round trip
+stamp) to the topics the real node publishes (the estimator's ``/tilt`` and ``~/gyro_bias`` as well as
+``/imu/data``). So the baseline's round trip
 sim -> imu -> estimator -> controller -> sim (plus the encoders' branch to the controller) is the
 cost of DDS and rclpy alone, which the graph's figures are compared with.
 
@@ -36,10 +37,10 @@ def _stamp_key(stamp) -> int:
 class Relay(Node):
     """One relay of the baseline; ``role`` is one of :data:`ROLES`."""
 
-    def __init__(self, role: str):
+    def __init__(self, role: str, **node_kwargs):
         if role not in ROLES:
             raise ValueError(f'relay role must be one of {ROLES}, got {role!r}')
-        super().__init__(NODE_NAMES[role])
+        super().__init__(NODE_NAMES[role], **node_kwargs)   # e.g. context= (bench.floor)
         self.role = role
         sensor = qos_profile_sensor_data
         if role == 'imu':
@@ -51,6 +52,7 @@ class Relay(Node):
         elif role == 'estimator':
             self._imu_pub = self.create_publisher(Imu, '/imu/data', sensor)
             self._tilt_pub = self.create_publisher(Float64, '/tilt', sensor)
+            self._bias_pub = self.create_publisher(Float64, '~/gyro_bias', sensor)
             self._tilt = Float64()
             self.create_subscription(Imu, '/imu/data_raw', self._on_raw, sensor)
         else:
@@ -67,6 +69,7 @@ class Relay(Node):
         self._imu_pub.publish(msg)
         self._tilt.data = float(msg.orientation.y)
         self._tilt_pub.publish(self._tilt)
+        self._bias_pub.publish(self._tilt)      # the estimator's third topic per sample
 
     def _on_estimate(self, msg: Imu) -> None:
         self._imu_stamp = _stamp_key(msg.header.stamp)
