@@ -174,6 +174,10 @@ def test_parameter_file_has_one_section_per_node_with_typed_values(tmp_path):
     opts = balance.Options(estimator='model', dead_zone=0.05, backlash=0.02).validate()
     est = balance.run_parameters(opts)['tilt_estimator']
     assert (est['motor_dead_zone'], est['gear_backlash']) == (0.05, 0.02)
+    assert 'joint_state_wait' not in est          # live: a sample never waits for its encoders
+    opts = balance.Options(estimator='model', lockstep=True).validate()
+    est = balance.run_parameters(opts)['tilt_estimator']
+    assert est['joint_state_wait'] == balance.LOCKSTEP_PENDING_TIMEOUT   # lockstep: each its own
 
 
 def _series(fn, t_end=5.0, dt=0.005):

@@ -49,6 +49,7 @@ from bb_common.readiness import ReadyPublisher
 from bb_common.stamps import stamp_ns
 
 from bb_kalman.complementary import ComplementaryTilt
+from bb_kalman.joint_match import JointMatcher
 from bb_kalman.estimator import (
     COUNTER_NAMES, EV_BAD_STAMP, EV_FREEFALL, EV_GAP, EV_NONFINITE, EV_OUTPUT, EV_REINIT_BACK,
     EV_REINIT_GAP, EV_SATURATED, EV_STALE, EstimatorRunner)
@@ -129,8 +130,7 @@ class EstimatorNode(Node):
         self._ready = ReadyPublisher(self)
         self._ready.update(False, 0, f'waiting for samples on {self._sub.topic_name}')
         self._model = kind == 'model'
-        self._joints = {}                 # stamp [ns] -> mean wheel angle
-        self._newest_joint_ns = None
+        self._joints = JointMatcher()     # encoder readings matched to the IMU samples
         self._pending = None              # (msg, wall time) waiting for its joint state
         self._malformed_joint_states = 0
         self._bad_joint_reasons = dict.fromkeys(JOINT_STATE_REASONS, 0)
@@ -197,12 +197,9 @@ class EstimatorNode(Node):
         t = stamp_ns(msg.header.stamp)
         if self._episode.is_old(t):
             return
-        self._joints[t] = wheel_means(msg.name, msg.position)[0]
-        while len(self._joints) > 64:
-            del self._joints[next(iter(self._joints))]
-        if self._newest_joint_ns is None or t > self._newest_joint_ns or \
-                t < self._newest_joint_ns - 1_000_000_000:      # newer, or a sim reset
-            self._newest_joint_ns = t
+        late = self._joints.add(t, wheel_means(msg.name, msg.position)[0])
+        if late is not None:            # its sample was stepped without it: use it now
+            self._filter.late_wheel_angle(*late)
         if self._pending is not None:
             p = self._pending[0].header.stamp
             if stamp_ns(p) <= t:
@@ -240,8 +237,7 @@ class EstimatorNode(Node):
                                f'{ep.start_ns * 1e-9:.3f} s: start-up again')
         self._runner.reset()
         self._was_initialised = False
-        self._joints.clear()
-        self._newest_joint_ns = None
+        self._joints.reset()
         self._pending = None
         self._ready.update(False, ep.start_ns, f'new episode {ep.number}: calibrating')
 
@@ -253,23 +249,20 @@ class EstimatorNode(Node):
             return
         if self._pending is not None:          # the previous sample's joint state never came
             self._flush_pending()
-        stamp = msg.header.stamp
-        t = stamp_ns(stamp)
-        newest = self._newest_joint_ns
-        # wait for the joint state of this stamp only while joint states flow
-        flowing = newest is not None and \
-            t - newest <= self._filter.command_timeout * 1e9 and t >= newest - 1_000_000_000
-        if t in self._joints or not flowing:
-            self._estimate(msg)
-        else:
+        t = stamp_ns(msg.header.stamp)
+        # with joint_state_wait, a sample waits for the joint state of its stamp while they flow
+        if self._params['joint_state_wait'] > 0.0 and not self._joints.has(t) and \
+                self._joints.flowing(t, int(self._filter.command_timeout * 1e9)):
             self._pending = (msg, time.monotonic())
+        else:
+            self._estimate(msg)
 
     def _estimate(self, msg: Imu) -> None:
         stamp = msg.header.stamp
         if self._model:
-            phi = self._joints.get(stamp_ns(stamp))
-            if phi is not None:
-                self._filter.set_wheel_angle(phi)
+            reading = self._joints.for_sample(stamp_ns(stamp))
+            if reading is not None:
+                self._filter.set_wheel_angle(*reading)
         g = msg.angular_velocity
         a = msg.linear_acceleration
         runner = self._runner

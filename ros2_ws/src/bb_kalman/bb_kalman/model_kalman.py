@@ -263,7 +263,8 @@ change crossed, with the decoder's miscounts tracked (:class:`EdgeTracker`); ``r
 reading, with its error a state ``e`` that decorrelates with travel (the earlier model)."""
 
 COUNTER_NAMES = ('accel_rejected', 'accel_forced', 'gyro_impulses', 'encoder_missing',
-                 'encoder_edges', 'encoder_miscounts', 'encoder_bounds', 'encoder_resyncs')
+                 'encoder_late', 'encoder_edges', 'encoder_miscounts', 'encoder_bounds',
+                 'encoder_resyncs')
 """Counters of :class:`ModelKalman` (kept across re-initialisations)."""
 
 
@@ -448,7 +449,9 @@ class ModelKalman(TiltEstimator):
         gearbox's play is :class:`DrivePlay`.
 
     Feed the other sensors before each IMU sample: :meth:`set_command` when a command arrives,
-    :meth:`set_wheel_angle` with the encoder angle of the coming sample's stamp (used once).
+    :meth:`set_wheel_angle` with the newest encoder angle read at or before the coming sample's
+    stamp and its age (used once). A reading that arrives only after its sample was stepped
+    goes in with :meth:`late_wheel_angle` (counted ``encoder_late``).
     """
 
     def __init__(self, robot, noise: ModelKalmanNoise | None = None, gate: float = DEFAULT_GATE,
@@ -479,6 +482,7 @@ class ModelKalman(TiltEstimator):
         self.set_drive(motor_dead_zone, gear_backlash)
         self._duty = 0.0
         self._wheel = None              # encoder angle for the next sample (consumed)
+        self._wheel_age = 0.0           # s: how long before that sample it was read
         self._wheel_last = 0.0          # the newest encoder angle (start-up position)
         self.counters = dict.fromkeys(COUNTER_NAMES, 0)
         self.record = None
@@ -518,13 +522,35 @@ class ModelKalman(TiltEstimator):
         self._duty = max(-1.0, min(1.0, duty))
         self._cmd_t = self._t
 
-    def set_wheel_angle(self, phi: float) -> None:
-        """Encoder angle [rad] (mean of both wheels, relative to the body) of the next sample."""
-        phi = float(phi)
+    def set_wheel_angle(self, phi: float, age: float = 0.0) -> None:
+        """Encoder angle [rad] (mean of both wheels, relative to the body) for the next sample,
+        read ``age`` seconds before that sample's stamp (0: the same instant, as the simulated
+        encoders; a robot's encoder driver stamps with its own clock). The measurement is of
+        the angle at that earlier instant, ``phi - age phi_dot``."""
+        phi, age = float(phi), float(age)
         if not math.isfinite(phi):
             raise ValueError(f'wheel angle must be finite, got {phi!r}')
+        if not (math.isfinite(age) and age >= 0.0):
+            raise ValueError(f'wheel angle age must be finite and >= 0 s, got {age!r}')
         self._wheel = phi
+        self._wheel_age = age
         self._wheel_last = phi
+
+    def late_wheel_angle(self, phi: float, age: float = 0.0) -> bool:
+        """An encoder angle that arrived after its sample was stepped: read ``age`` s before the
+        newest sample (0: that sample's own reading), used now on the state of that sample, as
+        the encoder update of :meth:`step_sample` would have (the estimate already published
+        for it went without). Before the start-up is over it only becomes the newest reading.
+        Returns whether it was used (counted ``encoder_late``)."""
+        self.set_wheel_angle(phi, age)
+        if not self.initialised or self._last_dt is None:
+            self._wheel = None
+            return False
+        self.counters['encoder_late'] += 1
+        self._encoder_update(self._last_dt)
+        if self.record is not None:
+            self.record[-1][3:] = [self.s.copy(), self.P.copy()]
+        return True
 
     @property
     def voltage(self) -> float:
@@ -541,6 +567,8 @@ class ModelKalman(TiltEstimator):
         self._t = 0.0
         self._cmd_t = None
         self._wheel = None
+        self._wheel_age = 0.0
+        self._last_dt = None            # s: the newest step's interval (a late encoder update)
         self._rej = {'accel': 0}
         self.innovation_accel = np.zeros(2)
         self.held = False
@@ -696,6 +724,7 @@ class ModelKalman(TiltEstimator):
             Bd1 = self._step_matrices(dt, 1.0)[1]
             self.P += np.outer(Bd1, Bd1) * (fraction_std * torque_volts) ** 2
         self._t += dt
+        self._last_dt = dt
         nz = self.noise
         # gyro: rate = theta_dot + b; a jump beyond the gate is an impulse (push, impact)
         Hg = np.array([[0.0, 0.0, 0.0, 1.0, 1.0, 0.0]])
@@ -708,17 +737,8 @@ class ModelKalman(TiltEstimator):
         if self.record is not None:     # the prior (an impulse's covariance included)
             self._record(Ad, self.s, self.P)
         self._update(nu, Hg, Rg, None, 1)
-        # encoder: reading = x / r - theta - e (the reading error e a state)
-        if self._wheel is not None and self.encoder_model == 'edges':
-            self._edge_update(dt)
-            self._wheel = None
-        elif self._wheel is not None:
-            r = self.robot.wheel_radius
-            He = np.array([[1.0 / r, 0.0, -1.0, 0.0, 0.0, -1.0]])
-            nu = np.array([self._wheel - (self.s[0] / r - self.s[2] - self.s[5])])
-            Re = (ENCODER_READING_FLOOR * nz.encoder_tick) ** 2
-            self._update(nu, He, np.array([[Re]]), None, 1)
-            self._wheel = None
+        if self._wheel is not None:
+            self._encoder_update(dt)
         else:
             self.counters['encoder_missing'] += 1
         # accelerometer: f = [a cos th + h th_dd - g sin th, a sin th + g cos th - h th_d^2]
@@ -732,6 +752,21 @@ class ModelKalman(TiltEstimator):
         self._update(self.innovation_accel, Ha, Ra, 'accel', 2)
         if self.record is not None:
             self.record[-1][3:] = [self.s.copy(), self.P.copy()]
+
+    def _encoder_update(self, dt: float) -> None:
+        """The encoder's measurement update with the pending reading (consumed): by its edges,
+        or as a reading ``x / r - theta - e`` (the reading error ``e`` a state); a reading
+        ``age`` old measures the angle ``age phi_dot`` earlier."""
+        if self.encoder_model == 'edges':
+            self._edge_update(dt)
+        else:
+            r, age = self.robot.wheel_radius, self._wheel_age
+            He = np.array([[1.0 / r, -age / r, -1.0, age, 0.0, -1.0]])
+            nu = np.array([self._wheel - (self.s[0] / r - self.s[2] - self.s[5])
+                           + age * (self.s[1] / r - self.s[3])])
+            Re = (ENCODER_READING_FLOOR * self.noise.encoder_tick) ** 2
+            self._update(nu, He, np.array([[Re]]), None, 1)
+        self._wheel = None
 
     def _ticks(self, phi: float) -> float:
         """A counted wheel angle [rad] in ticks, to half a tick (the mean of two counters)."""
@@ -752,9 +787,9 @@ class ModelKalman(TiltEstimator):
         change the angle is only known to lie between the neighbouring edges: a prediction
         beyond one is put back on it.
         """
-        r, tick = self.robot.wheel_radius, self.noise.encoder_tick
-        phi = self.s[0] / r - self.s[2]                  # phi = x / r - theta
+        r, tick, age = self.robot.wheel_radius, self.noise.encoder_tick, self._wheel_age
         phid = self.s[1] / r - self.s[3]
+        phi = self.s[0] / r - self.s[2] - age * phid     # phi = x / r - theta, age s before
         floor = (ENCODER_READING_FLOOR * tick) ** 2
         ev = self.edges.edge(self._ticks(self._wheel), phi / tick)
         if ev is not None:
@@ -762,11 +797,11 @@ class ModelKalman(TiltEstimator):
             self.counters['encoder_edges'] += 1
             self.counters['encoder_miscounts'] += int(miscounted)
             if abs(phid) * dt < tick:
-                H = np.array([[1.0 / r, -0.5 * dt / r, -1.0, 0.5 * dt, 0.0, 0.0]])
+                H = np.array([[1.0 / r, -0.5 * dt / r - age / r, -1.0, 0.5 * dt + age, 0.0, 0.0]])
                 nu = np.array([edge * tick - (phi - 0.5 * phid * dt)])
                 R = (phid * dt) ** 2 / 12.0 + floor
             else:
-                H = np.array([[1.0 / r, 0.0, -1.0, 0.0, 0.0, 0.0]])
+                H = np.array([[1.0 / r, -age / r, -1.0, age, 0.0, 0.0]])
                 nu = np.array([edge * tick - (phi - math.copysign(0.5 * tick, phid))])
                 R = tick * tick / 12.0 + floor
             S = float(H[0] @ self.P @ H[0]) + R          # S = H P H' + R
@@ -785,7 +820,7 @@ class ModelKalman(TiltEstimator):
         if lo <= phi <= hi:
             return
         self.counters['encoder_bounds'] += 1
-        H = np.array([[1.0 / r, 0.0, -1.0, 0.0, 0.0, 0.0]])
+        H = np.array([[1.0 / r, -age / r, -1.0, age, 0.0, 0.0]])
         nu = np.array([(lo if phi < lo else hi) - phi])
         self._update(nu, H, np.array([[floor]]), None, 1)
 

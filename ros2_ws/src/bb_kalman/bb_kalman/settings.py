@@ -119,9 +119,11 @@ MODEL = (
     Param('gear_backlash', 0.0,
           'the robot\'s total gear play between motor and wheel (the sim\'s gear_backlash; the '
           'report\'s drive train 0.05 rad)', 'rad', range=(0.0, 0.5), positive=False),
-    Param('joint_state_wait', 0.02,
+    Param('joint_state_wait', 0.0,
           'wall time an IMU sample waits for the /joint_states of its stamp (while joint states '
-          'flow) before it is used without', 's', range=(0.0, 1.0)),
+          'flow) before it is used without; 0: never waits, a joint state that comes after its '
+          'sample is used then (real time, a robot); a lockstep run sets it so that every sample '
+          'gets its own', 's', range=(0.0, 1.0), positive=False),
 )
 
 #: node parameter name -> the core's name, where they differ (bb_kalman.tuning judges cores)

@@ -32,4 +32,4 @@ tilt_estimator:
     command_timeout: 0.1                     # s: an older /wheel_pwm counts as 0 V
     motor_dead_zone: 0.0                     # the robot's drive: ideal motors (the report's: 0.0392 = 10/255)
     gear_backlash: 0.0                       # rad, total gear play (the report's drive train: 0.05)
-    joint_state_wait: 0.02                   # s wall: an IMU sample waits for its joint state
+    joint_state_wait: 0.0                    # s wall an IMU sample waits for its joint state (0: never; lockstep sets it)

@@ -134,9 +134,13 @@ class PlayPlant:
 
 
 def _closed_loop(filt, n, bias=0.01, seed=3, h=None, theta0=0.05, impulse_at=None,
-                 spike_at=None, drive=None):
+                 spike_at=None, drive=None, encoder='before'):
     """LQR on the filter's estimate, nonlinear plant (RK4), seeded sensor noise; ``drive``
-    ``(dead_zone, backlash)``: the plant's drive train (:class:`PlayPlant`)."""
+    ``(dead_zone, backlash)``: the plant's drive train (:class:`PlayPlant`). ``encoder``: how
+    each sample's encoder reading reaches the filter: ``before`` its sample, ``late`` (after
+    it, :meth:`ModelKalman.late_wheel_angle`), or the previous sample's reading (a driver with
+    its own clock, one period earlier) given with its age (``aged``) or as if it were of the
+    sample (``unaged``)."""
     robot = ROBOT if h is None else ROBOT.replace(imu_height=h)
     rng = np.random.default_rng(seed)
     lin = linearized_model(robot)
@@ -150,7 +154,7 @@ def _closed_loop(filt, n, bias=0.01, seed=3, h=None, theta0=0.05, impulse_at=Non
     runner = EstimatorRunner(filt)
     counter = ReportCounter((state[0] / robot.wheel_radius - state[2]) / tick)
     plant = None if drive is None else PlayPlant(robot, *drive)
-    v = 0.0
+    v, phi = 0.0, None
     errs, biases = [], []
     for k in range(n):
         t_ns = k * 5_000_000
@@ -161,15 +165,21 @@ def _closed_loop(filt, n, bias=0.01, seed=3, h=None, theta0=0.05, impulse_at=Non
             fx += 12.0                               # an impact on the accelerometer
         gyro = (0.0, state[3] + bias + sg * rng.standard_normal(), 0.0)
         accel = (fx + sa * rng.standard_normal(), 0.0, fz + sa * rng.standard_normal())
+        phi_prev = phi if k else None
         phi = counter.update((state[0] / robot.wheel_radius - state[2]) / tick) * tick
-        filt.set_wheel_angle(mean_wheel_angle((phi, phi)))
+        if encoder == 'before':
+            filt.set_wheel_angle(mean_wheel_angle((phi, phi)))
+        elif encoder in ('aged', 'unaged') and phi_prev is not None:
+            filt.set_wheel_angle(phi_prev, DT if encoder == 'aged' else 0.0)
         if runner.process(t_ns, gyro, accel):
-            errs.append(filt.angle - state[2])
+            errs.append(filt.angle - state[2])       # what the node publishes for the sample
             biases.append(filt.bias)
             est = np.array([filt.s[0], filt.s[1], filt.angle, filt.s[3]])
             v = float(np.clip(-(K @ est)[0], -12, 12))
         else:
             v = 0.0
+        if encoder == 'late':
+            filt.late_wheel_angle(phi)
         duty = v / robot.supply_voltage
         filt.set_command(mean_duty((duty, duty)))
         if k >= 50 and plant is not None:
@@ -186,6 +196,32 @@ def test_closed_loop_tracks_tilt_and_bias_on_the_nonlinear_plant():
     # measured: 0.011 deg (the encoder read by its edges); 0.027 with encoder_model 'reading'
     assert rms < 0.02, f'tilt error {rms:.3f} deg RMS after 1 s'
     assert abs(biases[-1] - 0.01) < 2e-3, f'bias {biases[-1]:.5f} vs 0.01 rad/s'
+
+
+def test_an_encoder_reading_used_after_its_sample_or_with_its_age_keeps_the_estimate():
+    """Real time: a reading that comes after its sample is used then (on that sample's state,
+    the next estimate has it); a reading one period older than its sample (a driver with its
+    own clock) is used with its age. Both keep the estimate near the in-step figure."""
+    rms = {}
+    for mode in ('before', 'late', 'aged', 'unaged'):
+        f = ModelKalman(ROBOT)
+        errs, biases = _closed_loop(f, 2000, encoder=mode)
+        rms[mode] = math.degrees(np.sqrt(np.mean(errs[200:] ** 2)))
+        assert abs(biases[-1] - 0.01) < 2e-3, (mode, biases[-1])
+        if mode == 'late':
+            assert f.counters['encoder_late'] >= 1900 and f.counters['encoder_missing'] >= 1900
+    assert rms['late'] < 0.02 and rms['aged'] < 0.02, rms     # 'before' < 0.02 (above)
+    assert rms['aged'] < rms['unaged'], rms   # the age term is what makes the old reading fit
+
+
+def test_a_late_reading_before_the_start_up_is_only_the_newest_angle():
+    f = ModelKalman(ROBOT)
+    assert f.late_wheel_angle(0.3) is False and f.counters['encoder_late'] == 0
+    assert f._wheel is None and f._wheel_last == 0.3     # the start-up's position
+    with pytest.raises(ValueError, match='age'):
+        f.set_wheel_angle(0.0, -0.001)
+    with pytest.raises(ValueError, match='age'):
+        f.set_wheel_angle(0.0, math.nan)
 
 
 @pytest.mark.parametrize('h', [0.02, 0.15, 0.2])

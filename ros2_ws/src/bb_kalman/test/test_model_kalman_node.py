@@ -2,8 +2,9 @@
 controller (``/imu/data_raw``, ``/joint_states``, ``/wheel_pwm``).
 
 One node process serves the whole sequence (start-up with the encoders silent, a sample waiting
-for its joint state, bad joint states and commands, the command's voltage and its timeout, a NaN
-IMU sample, run-time tuning and refusals, a jump back in time) to keep the run short.
+for its joint state, one that does not wait and takes its joint state late, bad joint states and
+commands, the command's voltage and its timeout, a NaN IMU sample, run-time tuning and refusals,
+a jump back in time) to keep the run short.
 """
 
 import math
@@ -122,9 +123,18 @@ def test_model_kalman_node_over_dds(ros_env, test_node, imu_probe):
         assert 'ignored a /joint_states' in proc.output() and \
             'ignored a /wheel_pwm' in proc.output()
 
-        # -- a command sets the model's voltage, until it is command_timeout (sim time) old ---
-        res = _set(node, executor, 'joint_state_wait', 0.02, proc)   # back to the default
+        # -- the default (no wait): a sample goes at once, its joint state is used when it comes
+        res = _set(node, executor, 'joint_state_wait', 0.0, proc)
         assert res.successful, res.reason
+        late = int(d['encoder_late'])
+        t = probe.next_stamp()
+        probe.send(t, gyro=BIAS, tilt=TILT)        # its joint state is not there
+        probe.wait_output(t)                       # answered without waiting for it
+        feeds.joint_state(t)
+        d = probe.wait_diag(lambda d: int(d.get('encoder_late', 0)) == late + 1)
+        assert int(d['encoder_missing']) == missing + 1, d   # its step went without
+
+        # -- a command sets the model's voltage, until it is command_timeout (sim time) old ---
         feeds.command([0.5, 0.3])                  # mean duty 0.4
         probe.wait_diag(lambda d: d.get('voltage') == f'{0.4 * SUPPLY:.4g}')
         # 0.15 s of samples > command_timeout 0.1 s

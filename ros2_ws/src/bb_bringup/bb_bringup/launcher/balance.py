@@ -72,6 +72,8 @@ LOCKSTEP_TIMEOUT = 1.0       # s wall: the sim's lockstep_timeout once running (
 # controller waits for it this long, not its live 20 ms, which a loaded machine exceeds: an
 # answer computed with another sample's joint state parts two same-seed runs. Below
 # LOCKSTEP_TIMEOUT, so a joint state really lost is still answered before the sim steps on.
+# The model filter's IMU samples wait as long for their joint state (its joint_state_wait; live
+# they do not wait at all).
 LOCKSTEP_PENDING_TIMEOUT = 0.5
 MATCH_TIMEOUT = 20.0         # s wall time for DDS to match the launcher with the nodes
 PUSH_HEIGHT = 0.15          # m above the axle, where a push hits the body (the sim's default)
@@ -413,6 +415,8 @@ def run_parameters(opts: Options) -> dict:
     }
     if opts.lockstep:
         params['balance_controller']['pending_timeout'] = LOCKSTEP_PENDING_TIMEOUT
+        if opts.estimator == 'model':   # every sample with its own joint state, as in batch
+            params['tilt_estimator']['joint_state_wait'] = LOCKSTEP_PENDING_TIMEOUT
     for node, values in hardware_mod.parameters(opts.hardware).items():
         params.setdefault(node, {}).update(values)
     for node, values in (opts.params or {}).items():
