@@ -178,6 +178,7 @@ def test_parameter_file_has_one_section_per_node_with_typed_values(tmp_path):
     opts = balance.Options(estimator='model', lockstep=True).validate()
     est = balance.run_parameters(opts)['tilt_estimator']
     assert est['joint_state_wait'] == balance.LOCKSTEP_PENDING_TIMEOUT   # lockstep: each its own
+    assert est['command_delay'] == 0.0             # ... and each command acts from its sample
 
 
 def _series(fn, t_end=5.0, dt=0.005):

@@ -69,7 +69,8 @@ _KALMAN_TUNING = {'q_angle': 'q_angle', 'q_bias': 'q_bias', 'r_measure': 'r', 'p
 # parameters of the model filter: stated figures (ModelKalmanNoise fields) and attributes
 _MODEL_NOISE = ('accel_noise_density', 'gyro_noise_density', 'bias_walk',
                 'encoder_counts_per_rev', 'voltage_sigma', 'force_density')
-_MODEL_TUNING = {'gate': float, 'max_rejections': int, 'command_timeout': float}
+_MODEL_TUNING = {'gate': float, 'max_rejections': int, 'command_timeout': float,
+                 'command_delay': float}
 # the robot's drive train (bb_description.drive_train), ModelKalman.set_drive
 _MODEL_DRIVE = ('motor_dead_zone', 'gear_backlash')
 
@@ -93,6 +94,7 @@ def make_filter(kind: str, values: dict, robot=None):
         f = ModelKalman(robot, noise=noise, gate=values['gate'],
                         max_rejections=values['max_rejections'],
                         command_timeout=values['command_timeout'],
+                        command_delay=values['command_delay'],
                         motor_dead_zone=values['motor_dead_zone'],
                         gear_backlash=values['gear_backlash'],
                         init_samples=values['init_samples'],
@@ -144,8 +146,9 @@ class EstimatorNode(Node):
                                  reliability=ReliabilityPolicy.RELIABLE)
             self._cmd_sub = self.create_subscription(Float64MultiArray, 'wheel_pwm',
                                                      self._on_command, cmd_qos)
-            self._pending_timer = self.create_timer(
-                0.005, self._on_pending_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._pending_timer = None
+            if values['joint_state_wait'] > 0.0:
+                self._start_pending_timer()
         self._was_initialised = False
         self._drops_since_report = 0
         self._episode = episodes.EpisodeTracker()
@@ -179,7 +182,10 @@ class EstimatorNode(Node):
                 self._runner.max_gap = float(value)
             elif name == 'stamp_tolerance':
                 self._runner.stamp_tolerance = float(value)
-            elif name != 'joint_state_wait':      # read from the values where it is used
+            elif name == 'joint_state_wait' and self._model:   # read where it is used
+                if value > 0.0 and self._pending_timer is None:
+                    self._start_pending_timer()
+            else:
                 continue
             self.get_logger().info(f'{name} set to {value}')
         return None
@@ -214,6 +220,12 @@ class EstimatorNode(Node):
                 f'({self._bad_commands} so far)', throttle_duration_sec=WARN_THROTTLE)
             return
         self._filter.set_command(mean_duty(d))
+
+    def _start_pending_timer(self) -> None:
+        """The wall-clock check of a sample waiting for its joint state (only while a wait is
+        set: without one no sample waits, and a 200 Hz timer would only cost)."""
+        self._pending_timer = self.create_timer(
+            0.005, self._on_pending_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_pending_timer(self) -> None:
         if self._pending is not None and \

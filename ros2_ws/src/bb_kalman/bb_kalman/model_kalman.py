@@ -92,6 +92,11 @@ DEFAULT_MAX_REJECTIONS = 40
 """Consecutive rejected samples of one kind (0.2 s at 200 Hz) after which the next is used."""
 DEFAULT_COMMAND_TIMEOUT = 0.1
 """s: a command older than this is taken as 0 V (the sim's ``command_timeout``)."""
+LIVE_COMMAND_DELAY = 0.005
+"""s: the longest a command takes from its IMU sample to the motors live (the estimator, the
+controller, the messages: one 200 Hz period, beyond which the sim counts an answer late); the
+node's default. The core's default is 0: each command acts from its sample, as in lockstep and
+on the batch path, where the sim waits for the answer."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -436,6 +441,16 @@ class ModelKalman(TiltEstimator):
         Rejected samples of one kind in a row after which the next one is used.
     command_timeout : float
         s; a command older than this counts as 0 V.
+    command_delay : float
+        s (>= 0): the longest a command may take from its sample to the motors. The filter
+        predicts each interval with the newest command from its start, but live the motors get
+        it some unknown time into the interval (up to ``command_delay``; after the next sample
+        when the answer is late): over a step of ``dt`` the voltage then differs from the
+        model's by the command's change ``dV`` times an unknown fraction ``u`` of the step,
+        uniform on ``[0, command_delay / dt]`` (the old command acting for ``min(u, 1)`` of
+        the step), whose mean square in volts joins ``voltage_sigma^2`` for that step
+        (:meth:`voltage_variance`). 0 (default; lockstep, the batch path): the stated figure
+        alone. Live: :data:`LIVE_COMMAND_DELAY`.
     init_samples, init_max_rate_std
         Stationary start-up (:class:`~bb_kalman.estimator.TiltEstimator`).
     encoder_model : {'edges', 'reading'}
@@ -457,6 +472,7 @@ class ModelKalman(TiltEstimator):
     def __init__(self, robot, noise: ModelKalmanNoise | None = None, gate: float = DEFAULT_GATE,
                  max_rejections: int = DEFAULT_MAX_REJECTIONS,
                  command_timeout: float = DEFAULT_COMMAND_TIMEOUT,
+                 command_delay: float = 0.0,
                  init_samples: int = DEFAULT_INIT_SAMPLES,
                  init_max_rate_std: float = DEFAULT_INIT_MAX_RATE_STD,
                  encoder_model: str = 'edges', reverse_edge: float = REPORT_REVERSE_EDGE,
@@ -471,6 +487,10 @@ class ModelKalman(TiltEstimator):
         self.gate = _positive('gate', gate)
         self.max_rejections = int(_positive('max_rejections', max_rejections))
         self.command_timeout = _positive('command_timeout', command_timeout)
+        command_delay = float(command_delay)
+        if not (math.isfinite(command_delay) and command_delay >= 0.0):
+            raise ValueError(f'command_delay must be finite and >= 0 s, got {command_delay!r}')
+        self.command_delay = command_delay
         self._A, self._B, self._G = _model_matrices(robot)
         # the model with the motors disengaged (the gear's play): tau = kv V - kw phi_dot is
         # B (V - kw / kv phi_dot), so A0 = A + B kw / kv [0, 1/r, 0, -1, 0]
@@ -552,6 +572,19 @@ class ModelKalman(TiltEstimator):
             self.record[-1][3:] = [self.s.copy(), self.P.copy()]
         return True
 
+    def voltage_variance(self, V: float, dt: float) -> float:
+        """Variance [V^2] of the voltage the motors got over the step of ``dt`` that the filter
+        predicts with ``V``: the stated ``voltage_sigma^2``, plus, with ``command_delay``, the
+        unknown moment the command changed from the previous step's (``command_delay``)."""
+        var = self.noise.voltage_sigma ** 2
+        if self.command_delay > 0.0:
+            m = self.command_delay / dt
+            dv = V - self._v_last
+            # E[min(u, 1)^2] for u ~ U[0, m]: the fraction of the step the old command acted
+            share = m * m / 3.0 if m <= 1.0 else (m - 2.0 / 3.0) / m
+            var += dv * dv * share
+        return var
+
     @property
     def voltage(self) -> float:
         """The voltage the filter takes as applied from now on [V]."""
@@ -569,6 +602,7 @@ class ModelKalman(TiltEstimator):
         self._wheel = None
         self._wheel_age = 0.0
         self._last_dt = None            # s: the newest step's interval (a late encoder update)
+        self._v_last = 0.0              # V: the voltage the newest step predicted with
         self._rej = {'accel': 0}
         self.innovation_accel = np.zeros(2)
         self.held = False
@@ -718,7 +752,9 @@ class ModelKalman(TiltEstimator):
         Ad, Bd, Qd = self._step_matrices(dt, engaged)
         # predict over the last interval with the voltage applied in it
         self.s = Ad @ self.s + Bd * V                    # s = Ad s + Bd V
-        self.P = Ad @ self.P @ Ad.T + Qd + np.outer(Bd, Bd) * self.noise.voltage_sigma ** 2
+        v_var = self.voltage_variance(V, dt)
+        self._v_last = V
+        self.P = Ad @ self.P @ Ad.T + Qd + np.outer(Bd, Bd) * v_var
         if fraction_std > 0.0:
             # the moment of engagement is uncertain: the step's torque by fraction_std of it
             Bd1 = self._step_matrices(dt, 1.0)[1]
@@ -746,7 +782,7 @@ class ModelKalman(TiltEstimator):
             self.s, V, free=not self.held,
             engaged=not self.play.active or self.play.side != 0)
         # the voltage error enters the measured acceleration directly as well
-        bv = bv * nz.voltage_sigma
+        bv = bv * (nz.voltage_sigma if self.command_delay == 0.0 else math.sqrt(v_var))
         Ra = np.eye(2) * nz.accel_variance(dt) + np.outer(bv, bv)
         self.innovation_accel = np.array([ax, az]) - f
         self._update(self.innovation_accel, Ha, Ra, 'accel', 2)

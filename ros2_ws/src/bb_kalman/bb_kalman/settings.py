@@ -21,6 +21,7 @@ from bb_kalman.estimator import (
     DEFAULT_STAMP_TOLERANCE)
 from bb_kalman.model_kalman import (
     DATASHEET_ACCEL_NOISE_DENSITY, DATASHEET_GYRO_NOISE_DENSITY, DEFAULT_COMMAND_TIMEOUT,
+    LIVE_COMMAND_DELAY,
     DEFAULT_GATE, DEFAULT_MAX_REJECTIONS, DISTURBANCE_FORCE_DENSITY, ENCODER_COUNTS_PER_REV,
     PWM_VOLTAGE_SIGMA, REPORT_BIAS_WALK)
 from bb_kalman.tilt_kalman import DEFAULT_P0, DEFAULT_Q_ANGLE, DEFAULT_Q_BIAS, DEFAULT_R
@@ -109,6 +110,10 @@ MODEL = (
     Param('max_rejections', DEFAULT_MAX_REJECTIONS,
           'rejected accelerometer samples in a row after which the next is used',
           range=(1, 100000)),
+    Param('command_delay', LIVE_COMMAND_DELAY,
+          'longest time from an IMU sample to its command acting on the motors (live: unknown '
+          'within it, so a change of command makes that step\'s voltage uncertain); 0: at the '
+          'sample (lockstep, which the launcher sets)', 's', range=(0.0, 1.0), positive=False),
     Param('command_timeout', DEFAULT_COMMAND_TIMEOUT,
           'a /wheel_pwm command older than this counts as 0 V', 's (sim time)',
           range=(0.0, 10.0)),

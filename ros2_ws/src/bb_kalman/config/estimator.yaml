@@ -29,6 +29,7 @@ tilt_estimator:
     force_density: 0.003                     # N/sqrt(Hz): model error measured against the plant
     gate: 16.0                               # chi-square gate per component (4 sigma)
     max_rejections: 40                       # rejected accelerometer samples in a row, then use
+    command_delay: 0.005                     # s: longest from a sample to its command at the motors (live; lockstep 0)
     command_timeout: 0.1                     # s: an older /wheel_pwm counts as 0 V
     motor_dead_zone: 0.0                     # the robot's drive: ideal motors (the report's: 0.0392 = 10/255)
     gear_backlash: 0.0                       # rad, total gear play (the report's drive train: 0.05)

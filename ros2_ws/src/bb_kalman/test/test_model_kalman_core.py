@@ -134,9 +134,12 @@ class PlayPlant:
 
 
 def _closed_loop(filt, n, bias=0.01, seed=3, h=None, theta0=0.05, impulse_at=None,
-                 spike_at=None, drive=None, encoder='before'):
+                 spike_at=None, drive=None, encoder='before', lag=False, dither=0.0):
     """LQR on the filter's estimate, nonlinear plant (RK4), seeded sensor noise; ``drive``
-    ``(dead_zone, backlash)``: the plant's drive train (:class:`PlayPlant`). ``encoder``: how
+    ``(dead_zone, backlash)``: the plant's drive train (:class:`PlayPlant`). ``lag``: each command reaches
+    the motors a seeded random fraction of the step late (the old one acts until then), as
+    live; ``dither`` [V]: seeded white noise added to every command (a controller whose
+    inputs are noisy; the filter is told the command). ``encoder``: how
     each sample's encoder reading reaches the filter: ``before`` its sample, ``late`` (after
     it, :meth:`ModelKalman.late_wheel_angle`), or the previous sample's reading (a driver with
     its own clock, one period earlier) given with its age (``aged``) or as if it were of the
@@ -155,6 +158,7 @@ def _closed_loop(filt, n, bias=0.01, seed=3, h=None, theta0=0.05, impulse_at=Non
     counter = ReportCounter((state[0] / robot.wheel_radius - state[2]) / tick)
     plant = None if drive is None else PlayPlant(robot, *drive)
     v, phi = 0.0, None
+    lag_rng = np.random.default_rng(seed + 100)
     errs, biases = [], []
     for k in range(n):
         t_ns = k * 5_000_000
@@ -171,11 +175,12 @@ def _closed_loop(filt, n, bias=0.01, seed=3, h=None, theta0=0.05, impulse_at=Non
             filt.set_wheel_angle(mean_wheel_angle((phi, phi)))
         elif encoder in ('aged', 'unaged') and phi_prev is not None:
             filt.set_wheel_angle(phi_prev, DT if encoder == 'aged' else 0.0)
+        v_old = v
         if runner.process(t_ns, gyro, accel):
             errs.append(filt.angle - state[2])       # what the node publishes for the sample
             biases.append(filt.bias)
             est = np.array([filt.s[0], filt.s[1], filt.angle, filt.s[3]])
-            v = float(np.clip(-(K @ est)[0], -12, 12))
+            v = float(np.clip(-(K @ est)[0] + dither * lag_rng.standard_normal(), -12, 12))
         else:
             v = 0.0
         if encoder == 'late':
@@ -184,6 +189,9 @@ def _closed_loop(filt, n, bias=0.01, seed=3, h=None, theta0=0.05, impulse_at=Non
         filt.set_command(mean_duty((duty, duty)))
         if k >= 50 and plant is not None:
             state = plant.step(state, duty, DT)
+        elif k >= 50 and lag:                         # the old command for part of the step
+            u = lag_rng.uniform()
+            state = rk4_step(rk4_step(state, v_old, u * DT, robot), v, (1.0 - u) * DT, robot)
         elif k >= 50:                                 # held still for the start-up
             state = rk4_step(state, v, DT, robot)
     return np.array(errs), np.array(biases)
@@ -212,6 +220,36 @@ def test_an_encoder_reading_used_after_its_sample_or_with_its_age_keeps_the_esti
             assert f.counters['encoder_late'] >= 1900 and f.counters['encoder_missing'] >= 1900
     assert rms['late'] < 0.02 and rms['aged'] < 0.02, rms     # 'before' < 0.02 (above)
     assert rms['aged'] < rms['unaged'], rms   # the age term is what makes the old reading fit
+
+
+def test_the_voltage_variance_of_an_unknown_command_moment():
+    """E[min(u, 1)^2] dV^2 for u ~ U[0, command_delay / dt] joins voltage_sigma^2: closed forms,
+    and a seeded Monte-Carlo of the old command's share of the step."""
+    sigma2 = ModelKalmanNoise().voltage_sigma ** 2
+    rng = np.random.default_rng(0)
+    for delay, share in ((0.0, 0.0), (0.0025, 0.25 / 3.0), (0.005, 1.0 / 3.0),
+                         (0.01, (2.0 - 2.0 / 3.0) / 2.0)):
+        f = ModelKalman(ROBOT, command_delay=delay)
+        f._v_last = 1.0
+        assert f.voltage_variance(3.0, DT) == pytest.approx(sigma2 + 4.0 * share, rel=1e-12)
+        assert f.voltage_variance(1.0, DT) == pytest.approx(sigma2, rel=1e-12)   # no change
+        u = rng.uniform(0.0, delay / DT, 200_000) if delay else np.zeros(1)
+        assert np.mean(np.minimum(u, 1.0) ** 2) == pytest.approx(share, rel=0.01, abs=1e-12)
+    with pytest.raises(ValueError, match='command_delay'):
+        ModelKalman(ROBOT, command_delay=-0.001)
+
+
+def test_commands_that_act_late_in_the_step_need_command_delay():
+    """Live the motors get each command some time into the step: the stated figures alone
+    trust the model's voltage too much; with command_delay the estimate stays good."""
+    rms = {}
+    for lag in (False, True):
+        for delay in (0.0, 0.005):
+            errs, _ = _closed_loop(ModelKalman(ROBOT, command_delay=delay), 2000, lag=lag,
+                                   dither=1.0)
+            rms[lag, delay] = math.degrees(np.sqrt(np.mean(errs[200:] ** 2)))
+    assert rms[True, 0.005] < 0.5 * rms[True, 0.0], rms       # late commands: it matters
+    assert rms[False, 0.005] < 1.5 * rms[False, 0.0], rms     # on time: it costs little
 
 
 def test_a_late_reading_before_the_start_up_is_only_the_newest_angle():

@@ -123,6 +123,15 @@ def test_model_kalman_node_over_dds(ros_env, test_node, imu_probe):
         assert 'ignored a /joint_states' in proc.output() and \
             'ignored a /wheel_pwm' in proc.output()
 
+        # -- a wait ends after joint_state_wait (wall) without the joint state -----------------
+        res = _set(node, executor, 'joint_state_wait', 0.05, proc)
+        assert res.successful, res.reason
+        t = probe.next_stamp()
+        probe.send(t, gyro=BIAS, tilt=TILT)        # its joint state never comes
+        probe.wait_output(t)                       # nor does a next sample: the timer ends it
+        d = probe.wait_diag(lambda d: int(d.get('encoder_missing', 0)) == missing + 1)
+        missing += 1
+
         # -- the default (no wait): a sample goes at once, its joint state is used when it comes
         res = _set(node, executor, 'joint_state_wait', 0.0, proc)
         assert res.successful, res.reason

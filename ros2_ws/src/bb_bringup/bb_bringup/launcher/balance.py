@@ -415,8 +415,10 @@ def run_parameters(opts: Options) -> dict:
     }
     if opts.lockstep:
         params['balance_controller']['pending_timeout'] = LOCKSTEP_PENDING_TIMEOUT
-        if opts.estimator == 'model':   # every sample with its own joint state, as in batch
-            params['tilt_estimator']['joint_state_wait'] = LOCKSTEP_PENDING_TIMEOUT
+        if opts.estimator == 'model':   # as on the batch path: every sample with its own
+            # joint state, and each command acting from its sample (the sim waits for it)
+            params['tilt_estimator'].update(joint_state_wait=LOCKSTEP_PENDING_TIMEOUT,
+                                            command_delay=0.0)
     for node, values in hardware_mod.parameters(opts.hardware).items():
         params.setdefault(node, {}).update(values)
     for node, values in (opts.params or {}).items():
