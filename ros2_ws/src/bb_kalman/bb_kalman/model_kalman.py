@@ -92,6 +92,8 @@ DEFAULT_MAX_REJECTIONS = 40
 """Consecutive rejected samples of one kind (0.2 s at 200 Hz) after which the next is used."""
 DEFAULT_COMMAND_TIMEOUT = 0.1
 """s: a command older than this is taken as 0 V (the sim's ``command_timeout``)."""
+DV2_WEIGHT = 0.05
+"""Weight of each new command in the running mean square of the change between commands."""
 LIVE_COMMAND_DELAY = 0.005
 """s: the longest a command takes from its IMU sample to the motors live (the estimator, the
 controller, the messages: one 200 Hz period, beyond which the sim counts an answer late); the
@@ -267,8 +269,8 @@ ENCODER_MODELS = ('edges', 'reading')
 change crossed, with the decoder's miscounts tracked (:class:`EdgeTracker`); ``reading``: every
 reading, with its error a state ``e`` that decorrelates with travel (the earlier model)."""
 
-COUNTER_NAMES = ('accel_rejected', 'accel_forced', 'gyro_impulses', 'encoder_missing',
-                 'encoder_late', 'encoder_edges', 'encoder_miscounts', 'encoder_bounds',
+COUNTER_NAMES = ('accel_rejected', 'accel_forced', 'gyro_impulses', 'command_outstanding',
+                 'encoder_missing', 'encoder_late', 'encoder_edges', 'encoder_miscounts', 'encoder_bounds',
                  'encoder_resyncs')
 """Counters of :class:`ModelKalman` (kept across re-initialisations)."""
 
@@ -449,8 +451,10 @@ class ModelKalman(TiltEstimator):
         model's by the command's change ``dV`` times an unknown fraction ``u`` of the step,
         uniform on ``[0, command_delay / dt]`` (the old command acting for ``min(u, 1)`` of
         the step), whose mean square in volts joins ``voltage_sigma^2`` for that step
-        (:meth:`voltage_variance`). 0 (default; lockstep, the batch path): the stated figure
-        alone. Live: :data:`LIVE_COMMAND_DELAY`.
+        (:meth:`voltage_variance`). A step taken before any command came since the last one
+        (the answer is late: ``command_outstanding``) adds a third of the running mean square
+        change between commands, for a new command the filter does not know yet. 0 (default;
+        lockstep, the batch path): the stated figure alone. Live: :data:`LIVE_COMMAND_DELAY`.
     init_samples, init_max_rate_std
         Stationary start-up (:class:`~bb_kalman.estimator.TiltEstimator`).
     encoder_model : {'edges', 'reading'}
@@ -539,8 +543,14 @@ class ModelKalman(TiltEstimator):
         duty = float(duty)
         if not math.isfinite(duty):
             raise ValueError(f'duty must be finite, got {duty!r}')
-        self._duty = max(-1.0, min(1.0, duty))
+        duty = max(-1.0, min(1.0, duty))
+        if self._cmd_t is not None:     # the commands' step change, mean square (for live)
+            dv = (duty - self._duty) * self.robot.supply_voltage
+            self._dv2 = dv * dv if self._dv2 is None else \
+                self._dv2 + DV2_WEIGHT * (dv * dv - self._dv2)
+        self._duty = duty
         self._cmd_t = self._t
+        self._cmd_fresh = True
 
     def set_wheel_angle(self, phi: float, age: float = 0.0) -> None:
         """Encoder angle [rad] (mean of both wheels, relative to the body) for the next sample,
@@ -583,7 +593,16 @@ class ModelKalman(TiltEstimator):
             # E[min(u, 1)^2] for u ~ U[0, m]: the fraction of the step the old command acted
             share = m * m / 3.0 if m <= 1.0 else (m - 2.0 / 3.0) / m
             var += dv * dv * share
+            if self._dv2 is not None and self._outstanding():
+                # the answer to the last sample has not come: a new command unknown to the
+                # filter may have acted for part of the step, by a typical change of command
+                var += self._dv2 / 3.0
         return var
+
+    def _outstanding(self) -> bool:
+        """Whether commands flow but none came since the last step (the answer is late)."""
+        return not self._cmd_fresh and self._cmd_t is not None and \
+            self._t - self._cmd_t <= self.command_timeout + 1e-9
 
     @property
     def voltage(self) -> float:
@@ -599,6 +618,8 @@ class ModelKalman(TiltEstimator):
         self.P = np.eye(N_STATES)
         self._t = 0.0
         self._cmd_t = None
+        self._cmd_fresh = False         # a command came since the last step
+        self._dv2 = None                # V^2: mean square change from one command to the next
         self._wheel = None
         self._wheel_age = 0.0
         self._last_dt = None            # s: the newest step's interval (a late encoder update)
@@ -753,6 +774,9 @@ class ModelKalman(TiltEstimator):
         # predict over the last interval with the voltage applied in it
         self.s = Ad @ self.s + Bd * V                    # s = Ad s + Bd V
         v_var = self.voltage_variance(V, dt)
+        if self._outstanding():
+            self.counters['command_outstanding'] += 1
+        self._cmd_fresh = False
         self._v_last = V
         self.P = Ad @ self.P @ Ad.T + Qd + np.outer(Bd, Bd) * v_var
         if fraction_std > 0.0:

@@ -239,6 +239,29 @@ def test_the_voltage_variance_of_an_unknown_command_moment():
         ModelKalman(ROBOT, command_delay=-0.001)
 
 
+def test_a_step_before_the_answer_to_the_last_sample_counts_and_widens_the_voltage():
+    """Live the filter may step the next sample before the answer to the last one came: the
+    step is counted (command_outstanding) and, with command_delay, a typical change of command
+    (the running mean square of the changes, here 1.2 V each time) is added for part of it."""
+    sigma2 = ModelKalmanNoise().voltage_sigma ** 2
+    f = ModelKalman(ROBOT, command_delay=0.005)
+    runner = EstimatorRunner(f)
+    still = ((0.0, 0.01, 0.0), (0.0, 0.0, 9.80665))
+    for k in range(60):                                  # start-up, then answered steps
+        f.set_command(0.1 * (k % 2))                     # changes of 0.1 duty = 1.2 V
+        runner.process(k * 5_000_000, *still)
+    assert f.counters['command_outstanding'] == 0
+    assert f._dv2 == pytest.approx(1.2 ** 2, rel=1e-6)
+    V = f.voltage
+    f._v_last = V
+    assert f.voltage_variance(V, DT) == pytest.approx(sigma2 + 1.2 ** 2 / 3.0, rel=1e-6)
+    runner.process(60 * 5_000_000, *still)               # no command came for this step
+    assert f.counters['command_outstanding'] == 1
+    lockstep = ModelKalman(ROBOT)                        # command_delay 0: the figure alone
+    lockstep._dv2, lockstep._cmd_t, lockstep._t = 1.44, 0.0, 0.0
+    assert lockstep.voltage_variance(0.0, DT) == pytest.approx(sigma2, rel=1e-12)
+
+
 def test_commands_that_act_late_in_the_step_need_command_delay():
     """Live the motors get each command some time into the step: the stated figures alone
     trust the model's voltage too much; with command_delay the estimate stays good."""
