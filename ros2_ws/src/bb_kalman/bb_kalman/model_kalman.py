@@ -427,6 +427,12 @@ class DrivePlay:
         return (dt - t_close) / dt
 
 
+_EYE = np.eye(N_STATES)
+_EYE.flags.writeable = False
+_H_GYRO = np.array([[0.0, 0.0, 0.0, 1.0, 1.0, 0.0]])      # rate = theta_dot + b
+_H_GYRO.flags.writeable = False
+
+
 class ModelKalman(TiltEstimator):
     """Full-state Kalman filter (``[x, x_dot, theta, theta_dot, b, e]``), stationary start-up.
 
@@ -681,6 +687,14 @@ class ModelKalman(TiltEstimator):
         the filter takes: ``e' = rho e + w``, ``rho = exp(-6 |dphi| / tick)`` with ``|dphi|`` the
         predicted travel of the step, ``var(w) = var(e) (1 - rho^2)``.
         """
+        edges = self.encoder_model == 'edges'
+        if edges:               # e is not measured: the step's matrices depend on dt alone
+            key = ('step', round(dt * 1e7), self.held,
+                   PLAY_FRACTION_STEPS if engaged >= 1.0 else
+                   round(engaged * PLAY_FRACTION_STEPS))
+            m = self._cache.get(key)
+            if m is not None:
+                return m
         Ad5, Bd5, Qd5 = self._held_matrices(dt) if self.held else self._matrices(dt, engaged)
         r, tick = self.robot.wheel_radius, self.noise.encoder_tick
         travel = 0.0 if self.held else abs(self.s[1] / r - self.s[3]) * dt
@@ -693,7 +707,10 @@ class ModelKalman(TiltEstimator):
         Qd = np.zeros((N_STATES, N_STATES))
         Qd[:5, :5] = Qd5
         Qd[5, 5] = self.noise.encoder_variance() * (1.0 - rho * rho)
-        return Ad, np.append(Bd5, 0.0), Qd
+        m = Ad, np.append(Bd5, 0.0), Qd
+        if edges:
+            self._cache_put(key, m)
+        return m
 
     def _moves(self, rate: float, dt: float) -> bool:
         """Whether a held body moves in this sample: the gyro's rate beyond the gate against
@@ -729,16 +746,21 @@ class ModelKalman(TiltEstimator):
                 A, B = self._A0 + f * (self._A - self._A0), f * self._B
             m = discretise(A, B, self._G, self.noise.force_density ** 2,
                            self.noise.bias_walk ** 2, dt)
-            if len(self._cache) > 256:
-                self._cache.clear()
-            self._cache[key] = m
+            self._cache_put(key, m)
         return m
+
+    def _cache_put(self, key, m) -> None:
+        """Keep matrices for reuse (read only: callers never change them in place)."""
+        if len(self._cache) > 256:
+            self._cache.clear()
+        self._cache[key] = m
 
     def _update(self, nu, H, R, kind: str | None, dof: int):
         """Measurement update with the innovation ``nu`` (gated when ``kind`` is given)."""
         P = self.P
         S = H @ P @ H.T + R                              # S = H P H' + R
-        Sinv = np.linalg.inv(S)
+        # one component: 1 / S (what LAPACK's inverse of a 1 x 1 matrix gives, to the bit)
+        Sinv = 1.0 / S if len(S) == 1 else np.linalg.inv(S)
         nis = float(nu @ Sinv @ nu)
         if kind is not None:
             if nis > self.gate * dof and self._rej[kind] < self.max_rejections:
@@ -750,7 +772,7 @@ class ModelKalman(TiltEstimator):
             self._rej[kind] = 0
         K = P @ H.T @ Sinv                               # K = P H' S^-1
         self.s = self.s + K @ nu
-        IKH = np.eye(len(self.s)) - K @ H                          # Joseph form: P = (I-KH) P (I-KH)' + K R K'
+        IKH = _EYE - K @ H                     # Joseph form: P = (I-KH) P (I-KH)' + K R K'
         self.P = IKH @ P @ IKH.T + K @ R @ K.T
         return nis
 
@@ -787,7 +809,7 @@ class ModelKalman(TiltEstimator):
         self._last_dt = dt
         nz = self.noise
         # gyro: rate = theta_dot + b; a jump beyond the gate is an impulse (push, impact)
-        Hg = np.array([[0.0, 0.0, 0.0, 1.0, 1.0, 0.0]])
+        Hg = _H_GYRO
         Rg = np.array([[nz.gyro_variance(dt)]])
         nu = np.array([rate - self.s[3] - self.s[4]])
         S = float(self.P[3, 3] + 2.0 * self.P[3, 4] + self.P[4, 4] + Rg[0, 0])
@@ -906,7 +928,8 @@ class ModelKalman(TiltEstimator):
         c, sn = math.cos(th), math.sin(th)
         f = np.array([a * c + h * thdd - g * sn, a * sn + g * c - h * thd * thd])
         Ha = np.zeros((2, len(s)))
-        Ha[:, :5] = np.vstack([c * A[1] + h * A[3], sn * A[1]])
+        Ha[0, :5] = c * A[1] + h * A[3]
+        Ha[1, :5] = sn * A[1]
         Ha[0, 2] += -a * sn - g * c
         Ha[1, 2] += a * c - g * sn
         Ha[1, 3] += -2.0 * h * thd
