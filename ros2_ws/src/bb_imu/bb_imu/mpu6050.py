@@ -19,7 +19,10 @@ about half the read rate). See docs/sensors.md for where every default comes fro
 
 Randomness: ``np.random.default_rng(seed)`` spawns one independent generator per process (accel
 noise, gyro noise, gyro bias walk, initial-bias draw), so changing one noise figure never changes
-the others' sequences. :meth:`Mpu6050.reset` restarts the model exactly as constructed.
+the others' sequences. Each sample takes three standard normals from each of the first three;
+they are drawn :data:`NOISE_BLOCK` samples ahead (one generator call per block instead of three
+per sample: the same numbers in the same order). :meth:`Mpu6050.reset` restarts the model
+exactly as constructed.
 """
 
 from __future__ import annotations
@@ -61,6 +64,10 @@ DEFAULT_GYRO_BIAS = (8.727e-4, 1.7453e-3, -5.236e-4)
 #: Gyro bias random walk (rate random walk) [rad/s/sqrt(s)]: bias std grows 0.03 deg/s in 30 s
 #: ("the size of the bias also increases over time", section 3.2).
 DEFAULT_GYRO_BIAS_RANDOM_WALK = 1.0e-4
+
+#: Samples of noise drawn at a time from each generator (``standard_normal((NOISE_BLOCK, 3))``
+#: gives the numbers of ``NOISE_BLOCK`` calls of ``standard_normal(3)``, in order).
+NOISE_BLOCK = 256
 
 
 def _vector3(value, name: str) -> np.ndarray:
@@ -281,9 +288,10 @@ class Mpu6050:
         """Back to the state right after construction (same seed, same sequences)."""
         cfg = self.config
         rng_accel, rng_gyro, rng_walk, rng_bias = np.random.default_rng(cfg.seed).spawn(4)
-        self._draw_accel = rng_accel.standard_normal
-        self._draw_gyro = rng_gyro.standard_normal
-        self._draw_walk = rng_walk.standard_normal
+        self._draws = (rng_accel.standard_normal, rng_gyro.standard_normal,
+                       rng_walk.standard_normal)
+        self._noise: list = []    # per sample ahead: (accel, gyro, walk) standard normals, 3 each
+        self._next = 0            # index in _noise of the next sample's
         self._accel_bias = tuple(float(v) for v in cfg.accel_bias)
         # b_g(0) = configured constant + an optional seeded random constant
         self._gyro_bias = (np.array(cfg.gyro_bias, dtype=float)
@@ -293,6 +301,12 @@ class Mpu6050:
         self._scales = None       # (walk step, accel sigma, gyro sigma) at self._dt
         self.time = 0.0
         self.samples = 0
+
+    def _draw_noise(self) -> list:
+        """The standard normals of the next :data:`NOISE_BLOCK` samples: a list of
+        ``((3 accel), (3 gyro), (3 walk))``, in the order the generators give them."""
+        accel, gyro, walk = (draw((NOISE_BLOCK, 3)).tolist() for draw in self._draws)
+        return list(zip(accel, gyro, walk))
 
     @property
     def gyro_bias(self) -> np.ndarray:
@@ -340,9 +354,12 @@ class Mpu6050:
         # Every generator is drawn from at every sample, whatever the figures, so that the
         # sequences depend only on the seed and the number of samples. Plain floats from here
         # on: the same IEEE operations, in the same order, as on (3,) arrays.
-        xa0, xa1, xa2 = self._draw_accel(3).tolist()
-        xg0, xg1, xg2 = self._draw_gyro(3).tolist()
-        xb0, xb1, xb2 = self._draw_walk(3).tolist()
+        noise, i = self._noise, self._next
+        if i == len(noise):
+            noise = self._noise = self._draw_noise()
+            i = 0
+        self._next = i + 1
+        (xa0, xa1, xa2), (xg0, xg1, xg2), (xb0, xb1, xb2) = noise[i]
         b = self._gyro_bias
         b = self._gyro_bias = [b[0] + k_walk * xb0, b[1] + k_walk * xb1, b[2] + k_walk * xb2]
         ba = self._accel_bias
