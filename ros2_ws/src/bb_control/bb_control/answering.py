@@ -46,9 +46,8 @@ own message and a lockstep graph falls back in step.
 from __future__ import annotations
 
 import collections
-import dataclasses
 import math
-from typing import Callable
+from typing import Callable, NamedTuple
 
 RESET_JUMP_NS = 1_000_000_000      # a stamp this much older than the newest = sim reset
 JOINT_HISTORY = 64                 # joint states kept by stamp
@@ -57,9 +56,8 @@ DEFAULT_PENDING_TIMEOUT = 0.02     # s, wall clock
 DEFAULT_ESTIMATE_TIMEOUT = 0.5     # s, wall clock (below the sim's lockstep_timeout, 1 s)
 
 
-@dataclasses.dataclass(frozen=True)
-class Answer:
-    """One command to publish.
+class Answer(NamedTuple):
+    """One command to publish (immutable; a named tuple: made once per sample, cheaply).
 
     ``t_ns`` the sample stamp it answers (None: the watchdog's cut, which answers no sample);
     ``duty`` for both wheels, in [-1, 1]; ``cut`` whether the motors are off for a reason;
@@ -223,8 +221,10 @@ class AnswerRule:
         return self.core.limits.input_timeout * 1e9 + 1      # 1 ns: float stamps
 
     def _check_jump(self, t_ns: int) -> None:
-        newest = max(v for v in (self.newest_heard_ns, self.newest_js_ns, -1) if v is not None)
-        if newest >= 0 and t_ns < newest - RESET_JUMP_NS:
+        newest, js = self.newest_heard_ns, self.newest_js_ns     # the newer of the two known
+        if newest is None or (js is not None and js > newest):
+            newest = js
+        if newest is not None and newest >= 0 and t_ns < newest - RESET_JUMP_NS:
             self._note('reset', 'sample stamps jumped back in time: sim reset, restarting')
             self.counters['resets'] += 1
             self.restart()

@@ -416,7 +416,9 @@ class BalanceController:
     def _controlled_state(self, x, x_dot, theta, theta_dot, t, t_prev, dt) -> tuple:
         """The state the controllers act on: the observer's (``speed_source`` observer), carried
         forward by the estimate's age (see the module docstring)."""
-        lag = self._predictor.periods(t, self._now(), self.limits.input_timeout)  # 0: lockstep
+        now = self._now()
+        lag = 0 if now is None else \
+            self._predictor.periods(t, now, self.limits.input_timeout)    # 0: lockstep
         if self.speed_source == 'observer':
             # the voltage applied since the last sample is the last one sent (0 after a cut)
             steps = max(1, int(round(dt / self.control_period))) if dt > 0 else 1

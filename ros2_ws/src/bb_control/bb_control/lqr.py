@@ -179,7 +179,7 @@ class LqrController:
         x = np.asarray(state, dtype=float)
         if x.shape != (4,):
             x = x.reshape(4)
-        return float(np.dot(self._neg_K, x))
+        return float(self._neg_K.dot(x))     # ndarray.dot: np.dot's BLAS call, no dispatch
 
     def duty(self, state) -> float:
         """Duty in [-1, 1] for ``state`` = ``[x, x_dot, theta, theta_dot]``."""

@@ -146,9 +146,11 @@ class StateObserver:
             return self.xhat[:4].tolist()
         meas = np.array([x - self.wheel_radius * theta, theta, rate])
         bu = self._bd * float(u_applied)
-        prior = self.xhat
-        dot, ad = np.dot, self.Ad         # np.dot: the products of @ (BLAS), called faster
-        for _ in range(max(1, int(steps))):
-            prior = dot(ad, prior) + bu                                    # x- = Ad x + Bd u
-        self.xhat = prior + dot(self.L, meas - dot(self.C, prior))         # x = x- + L (y - C x-)
+        # ndarray.dot: the products of @ and np.dot (the same BLAS call), without the
+        # dispatch of the np.dot function
+        ad = self.Ad
+        prior = ad.dot(self.xhat) + bu                                     # x- = Ad x + Bd u
+        for _ in range(1, int(steps)):                                     # at least one period
+            prior = ad.dot(prior) + bu
+        self.xhat = prior + self.L.dot(meas - self.C.dot(prior))           # x = x- + L (y - C x-)
         return self.xhat.tolist()[:4]
