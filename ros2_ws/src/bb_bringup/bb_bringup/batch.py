@@ -306,16 +306,22 @@ class BatchGraph:
                    and self._lost < self.cfg.lost_first_estimates)
         if unheard and estimate is not None:
             self._lost += 1              # heard, after its joint state was answered at once
-        answers = []
+        first = None                     # the first answer published after the sample
         if joints is not None:
             phi, phi_dot = wheel_means(WHEEL_JOINTS, joints[0], joints[1])
-            answers += rule.on_joint_states(t_ns, phi, phi_dot, estimator_connected=not unheard)
+            answers = rule.on_joint_states(t_ns, phi, phi_dot, estimator_connected=not unheard)
+            if answers:
+                first = answers[0]
         if heard and not (unheard and estimate is None):
-            answers += rule.on_estimate(t_ns, None if estimate is None else
-                                        (estimate_pitch(estimate[0]), float(estimate[1])))
-        if not answers:
+            answers = rule.on_estimate(t_ns, None if estimate is None else
+                                       (estimate_pitch(estimate[0]), float(estimate[1])))
+            if answers and first is None:
+                first = answers[0]
+        if first is None:
             answers = rule.on_wall_time(math.inf)
-        return (answers[0].duty, answers[0].cut) if answers else None
+            if answers:
+                first = answers[0]
+        return None if first is None else (first.duty, first.cut)
 
     def run(self) -> BatchResult:
         """Run the episode with the controller's answers (the lockstep graph's run)."""
