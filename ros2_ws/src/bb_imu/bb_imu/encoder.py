@@ -139,7 +139,7 @@ class EncoderModel:
         a = None
         if isinstance(angles, (tuple, list)) and len(angles) == self.n:
             try:
-                a = [float(v) for v in angles]
+                a = list(map(float, angles))
             except (TypeError, ValueError):
                 pass
         if a is None:
@@ -181,7 +181,7 @@ class EncoderModel:
             counts = [floor(x) for x in u]
             self._time = 0.0
         else:
-            if dt is None or not math.isfinite(float(dt)) or float(dt) <= 0.0:
+            if dt is None or not 0.0 < float(dt) < math.inf:         # NaN fails it too
                 raise ValueError(f'dt must be finite and > 0 s after the first sample, got {dt!r}')
             d = self.config.reverse_edge_offset
             counts = [c + (floor(x) - floor(x0) if x > x0             # integers in (u0, u]

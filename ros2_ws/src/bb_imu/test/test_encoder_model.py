@@ -179,8 +179,9 @@ def test_reset_and_validation():
     m.reset()
     pos, vel = m.update([0.0, 0.0])
     assert np.all(pos == 0.0) and np.all(vel == 0.0)
-    with pytest.raises(ValueError, match='dt'):
-        m.update([0.0, 0.0], 0.0)
+    for bad_dt in (0.0, -DT, float('nan'), float('inf'), None):
+        with pytest.raises(ValueError, match='dt'):
+            m.update([0.0, 0.0], bad_dt)
     with pytest.raises(ValueError, match='finite'):
         m.update([0.0, float('nan')], DT)
     with pytest.raises(ValueError, match='2 elements'):
