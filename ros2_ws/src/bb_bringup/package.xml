@@ -18,6 +18,7 @@
   <!-- tools/bb_ros2cli (pip, scripts/setup.sh): message definitions and the bag writer -->
   <!-- pip (requirements.txt): gym_env (Gymnasium), sweep (Dask distributed, only with an address) -->
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-threadpoolctl</exec_depend>
   <exec_depend>python3-gymnasium</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
 

@@ -221,6 +221,20 @@ def make_estimator(cfg: BatchConfig, robot: RobotParams):
     return f, EstimatorRunner(f, **runner_kw)
 
 
+def one_blas_thread():
+    """A context in which scipy's and numpy's BLAS run on one thread (``threadpoolctl``).
+
+    A batch run's cores are designed at construction (LQR and observer Riccati solutions, the
+    model's discretisation: scipy's LAPACK on OpenBLAS). After such a call OpenBLAS's worker
+    thread busy-waits for about 0.1 s of CPU on the other core, i.e. during the run that
+    follows (docs/benchmarks.md, "The batch path's speed, second round"). The designs on one
+    thread give the same numbers (the matrices are far below OpenBLAS's threading sizes) and
+    leave no thread spinning.
+    """
+    from threadpoolctl import threadpool_limits
+    return threadpool_limits(1, user_api='blas')
+
+
 def estimate_pitch(theta: float) -> float:
     """The tilt the controller reads from the estimator's ``/imu/data`` orientation.
 
@@ -251,17 +265,17 @@ class BatchGraph:
                                    pwm_bits=cfg.pwm_bits)
             self._own_plant = False
         self.plant = plant
-        self.imu = Mpu6050(Mpu6050Config(seed=cfg.imu_seed, **cfg.imu))
-        self.encoders = EncoderModel(EncoderConfig(**cfg.encoder))
-        self.filter, self.runner = make_estimator(cfg, robot)
+        with one_blas_thread():     # the cores' designs (Riccati solutions, discretisations)
+            self.imu = Mpu6050(Mpu6050Config(seed=cfg.imu_seed, **cfg.imu))
+            self.encoders = EncoderModel(EncoderConfig(**cfg.encoder))
+            self.filter, self.runner = make_estimator(cfg, robot)
+            cp = {'arm_delay': DEFAULT_ARM_DELAY, **cfg.controller_params}   # the node's default
+            limits = SafetyLimits(**{k: cp.pop(k) for k in (
+                'fall_angle', 'rearm_angle', 'input_timeout', 'arm_time', 'arm_delay') if k in cp})
+            self.controller = BalanceController(robot, mode=cfg.controller, limits=limits, **cp)
         self._feeds = hasattr(self.filter, 'set_wheel_angle')   # /joint_states, /wheel_pwm
         from bb_kalman.model_kalman import mean_wheel_angle
         self._mean_wheel_angle = mean_wheel_angle
-        cp = {'arm_delay': DEFAULT_ARM_DELAY, **cfg.controller_params}   # the node's default
-        limits = SafetyLimits(**{k: cp.pop(k) for k in ('fall_angle', 'rearm_angle',
-                                                         'input_timeout', 'arm_time', 'arm_delay')
-                                 if k in cp})
-        self.controller = BalanceController(robot, mode=cfg.controller, limits=limits, **cp)
         self.rule = AnswerRule(self.controller)     # the node's answering rule
 
     def detach_controller(self) -> None:

@@ -35,6 +35,22 @@ def test_same_config_gives_bit_identical_runs(short_run):
     assert short_run.final_state == again.final_state
 
 
+def test_the_cores_designed_on_one_blas_thread_give_the_same_run(short_run, monkeypatch):
+    from threadpoolctl import threadpool_info
+    before = [i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas']
+    with batch.one_blas_thread():
+        inside = [i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas']
+    assert inside and all(n == 1 for n in inside), inside
+    assert [i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'] == before
+    # the designs with BLAS' own threads give the same numbers
+    import contextlib
+    monkeypatch.setattr(batch, 'one_blas_thread', contextlib.nullcontext)
+    free = batch.run(batch.BatchConfig(duration=1.0, initial_tilt=0.05))
+    for name in ('tilt', 'estimate', 'duty', 'raw_gyro', 'raw_accel'):
+        assert np.array_equal(getattr(short_run, name), getattr(free, name), equal_nan=True), name
+    assert short_run.final_state == free.final_state
+
+
 def test_imu_seed_changes_the_noise_not_the_start(short_run):
     other = batch.run(batch.BatchConfig(duration=1.0, initial_tilt=0.05, imu_seed=1))
     k = np.nonzero(~np.isnan(short_run.raw_accel[:, 0]))[0]
