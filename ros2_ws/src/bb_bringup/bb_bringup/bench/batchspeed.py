@@ -15,10 +15,14 @@ repetition least disturbed by the rest of a shared machine):
 Each gives sim seconds per wall second (``realtime_factor``) and per second of this process's
 CPU time (``cpu_factor``: on a loaded machine the wall clock also counts the time the process
 waited for a core; the CPU time does not).
+
+:func:`pieces` says where a batch run's time goes: each core and the plant timed per call
+inside the run, per period.
 """
 
 from __future__ import annotations
 
+import collections
 import time
 
 
@@ -88,3 +92,64 @@ def replay(robot, cfg, result) -> dict:
         final = plant.sample()
     same = (final.tilt == result.final_state['tilt'] and final.x == result.final_state['x'])
     return dict(_figures(len(duties) / cfg.sensor_rate, wall, cpu), same_trajectory=bool(same))
+
+
+#: What :func:`pieces` times: (label, object path in the graph, method). Indented labels are
+#: inside the one above (their time is part of it).
+PIECES = (
+    ('plant: step_sensor_period', 'plant', 'step_sensor_period'),
+    ('plant: sample', 'plant', 'sample'),
+    ('sensors + estimator (_sense)', '', '_sense'),
+    ('  encoder model', 'encoders', 'read'),
+    ('  MPU-6050 model', 'imu', 'sample'),
+    ('  estimator runner + filter', 'runner', 'process'),
+    ('controller (_controller_answer)', '', '_controller_answer'),
+    ('  answering rule: joint state', 'rule', 'on_joint_states'),
+    ('  answering rule: estimate', 'rule', 'on_estimate'),
+    ('    controller core step', 'controller', 'step'),
+    ('      state observer', 'controller.observer', 'estimate'),
+)
+
+
+def pieces(robot, cfg, repeats: int = 3) -> dict:
+    """Where one batch run's time goes: ``{label: us per period}`` of :data:`PIECES` and
+    ``'total'`` (wall clock, the fastest of ``repeats`` runs), ``'loop, episode, records'``
+    (the total less the plant and the two top-level pieces).
+
+    Each piece is timed by a wrapper on its bound method (``time.perf_counter_ns``, about
+    0.1 us per call more than the run alone); the results are the run's, unchanged.
+    """
+    from bb_bringup import batch
+    n = int(round(cfg.duration * cfg.sensor_rate))
+    best = None
+    for _ in range(repeats):
+        spent = collections.Counter()
+        with batch.BatchGraph(cfg, robot) as graph:
+            for label, where, name in PIECES:
+                obj = graph
+                for part in filter(None, where.split('.')):
+                    obj = getattr(obj, part)
+                setattr(obj, name, _timing(getattr(obj, name), spent, label))
+            t0 = time.perf_counter_ns()
+            graph.run()
+            total = time.perf_counter_ns() - t0
+        if best is None or total < best[0]:
+            best = (total, spent)
+    total, spent = best
+    out = {label: spent[label] / n * 1e-3 for label, _, _ in PIECES}
+    out['total'] = total / n * 1e-3
+    out['loop, episode, records'] = out['total'] - sum(
+        out[label] for label, _, _ in PIECES if not label.startswith(' '))
+    return out
+
+
+def _timing(fn, spent: collections.Counter, label: str):
+    clock = time.perf_counter_ns
+
+    def timed(*args, **kwargs):
+        t0 = clock()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            spent[label] += clock() - t0
+    return timed
