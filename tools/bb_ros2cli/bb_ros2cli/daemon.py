@@ -6,7 +6,12 @@ everything that decides which graph a participant joins (:data:`DISCOVERY_ENVIRO
 command run with another ``ROS_DOMAIN_ID`` or another discovery set-up never reaches it.
 
 Protocol: one JSON object per line. A request ``{"method": NAME, "args": [...]}`` is answered
-by ``{"result": ...}`` or ``{"error": TEXT}``; a connection may carry many requests.
+by ``{"result": ...}`` or ``{"error": TEXT}``; a connection may carry many requests. The one
+exception is ``subscribe`` (topic, type ``pkg/msg/Name``, QoS choices as ``ros2 topic echo``
+takes them): the daemon's node subscribes, answers ``{"result": true}`` and from then on sends
+every message as ``{"msg": CDR bytes in base64}`` (and a lost-message event as ``{"lost":
+[total_count_change, total_count]}``) until the client closes the connection, which ends the
+subscription: ``ros2 topic echo`` through the daemon.
 The methods are rclpy's graph queries (:data:`GRAPH_METHODS`), ``status`` and ``shutdown``, and
 ``call_service`` (service name, type ``pkg/srv/Name``, the request's CDR bytes in base64, a
 timeout in seconds -> the response's CDR bytes in base64): a verb's service call made by the
@@ -50,6 +55,7 @@ DISCOVERY_ENVIRONMENT = (
 # on a loaded machine it can take a few seconds (its announcement period after the initial
 # burst is 3 s).
 DEFAULT_DISCOVERY_WAIT = 5.0
+STREAM_QUEUE = 1000   # messages a subscribe stream holds for a client that reads slowly
 
 
 def discovery_wait(env=None) -> float:
@@ -140,6 +146,36 @@ class DaemonClient:
         if 'error' in answer:
             raise DaemonError(answer['error'])
         return answer['result']
+
+    def stream(self, method: str, *args, timeout: float = 0.2):
+        """Send one streaming request (``subscribe``); yields each item after its ``result``
+        (a dict), or None when ``timeout`` seconds passed without one (so that the caller can
+        check its own deadline). DaemonError if the daemon refused it, ConnectionError when
+        it goes away. The lines are read by a thread of their own (a file object of a socket
+        must not time out)."""
+        import queue
+        self.call(method, *args)
+        self._sock.settimeout(None)
+        items: queue.Queue = queue.Queue()
+
+        def read() -> None:
+            try:
+                for line in self._reader:
+                    items.put(json.loads(line))
+            except (OSError, ValueError):
+                pass
+            items.put(ConnectionError('the ros2 daemon closed the connection'))
+
+        threading.Thread(target=read, name='daemon-stream', daemon=True).start()
+        while True:
+            try:
+                item = items.get(timeout=timeout)
+            except queue.Empty:
+                yield None
+                continue
+            if isinstance(item, Exception):
+                raise item
+            yield item
 
     def close(self) -> None:
         with contextlib.suppress(OSError):
@@ -331,6 +367,7 @@ class GraphServer:
         self._clients: dict = {}
         self._clients_lock = threading.Lock()
         self._service_calls = 0
+        self._streams = 0
         self._methods = {name: getattr(node, name) for name in GRAPH_METHODS
                          if hasattr(node, name)}
         self._methods['get_action_names_and_types'] = (
@@ -351,7 +388,8 @@ class GraphServer:
     def _status(self) -> dict:
         return {'pid': os.getpid(), 'key': self._key, 'node': self._node.get_name(),
                 'age_s': time.monotonic() - self._started, 'settle_s': self._settle,
-                'requests': self._requests, 'service_calls': self._service_calls}
+                'requests': self._requests, 'service_calls': self._service_calls,
+                'streams': self._streams}
 
     def _call_service(self, service: str, type_name: str, request_b64: str,
                       timeout: float) -> str:
@@ -388,6 +426,48 @@ class GraphServer:
             if not keep:
                 self._node.destroy_client(client)
 
+    def _stream(self, conn: socket.socket, topic: str, type_name: str, qos_args: dict) -> None:
+        """``subscribe`` (module docstring): forward ``topic`` to ``conn`` until it closes."""
+        import base64
+        import queue
+        import types
+        from rclpy.event_handler import SubscriptionEventCallbacks
+        from bb_ros2cli import topic as topic_verbs
+        msg_class = topic_verbs._msgconv().get_message(type_name)
+        qos = topic_verbs.choose_qos(self._node, topic, types.SimpleNamespace(**qos_args))
+        out: queue.Queue = queue.Queue(maxsize=STREAM_QUEUE)
+
+        def forward(item) -> None:
+            with contextlib.suppress(queue.Full):   # a client that does not read loses them
+                out.put_nowait(item)
+
+        events = SubscriptionEventCallbacks(message_lost=lambda st: forward(
+            {'lost': [st.total_count_change, st.total_count]}))
+        try:
+            sub = self._node.create_subscription(
+                msg_class, topic, lambda raw: forward({'msg': raw}), qos, raw=True,
+                event_callbacks=events)
+        except Exception:  # noqa: BLE001 - UnsupportedEventTypeError: without the event
+            sub = self._node.create_subscription(
+                msg_class, topic, lambda raw: forward({'msg': raw}), qos, raw=True)
+        with self._lock:
+            self._streams += 1
+        try:
+            conn.sendall(json.dumps({'result': True}).encode() + b'\n')
+            while not self._stop.is_set():
+                try:
+                    item = out.get(timeout=0.2)
+                except queue.Empty:
+                    continue
+                if 'msg' in item:
+                    item = {'msg': base64.b64encode(item['msg']).decode('ascii')}
+                self._last_request = time.monotonic()
+                conn.sendall(json.dumps(item).encode() + b'\n')
+        except OSError:
+            pass                                # the client went: the stream ends
+        finally:
+            self._node.destroy_subscription(sub)
+
     def _answer(self, request: dict) -> dict:
         method, args = request.get('method'), request.get('args', [])
         if method == 'status':
@@ -420,7 +500,17 @@ class GraphServer:
             try:
                 for line in reader:
                     try:
-                        answer = self._answer(json.loads(line))
+                        request = json.loads(line)
+                        if request.get('method') == 'subscribe':
+                            self._last_request = time.monotonic()
+                            conn.settimeout(None)
+                            try:
+                                self._stream(conn, *request.get('args', []))
+                                return
+                            except Exception as e:  # noqa: BLE001 - reported to the client
+                                answer = {'error': f'{type(e).__name__}: {e}'}
+                        else:
+                            answer = self._answer(request)
                     except ValueError as e:
                         answer = {'error': f'bad request: {e}'}
                     conn.sendall(json.dumps(answer).encode() + b'\n')

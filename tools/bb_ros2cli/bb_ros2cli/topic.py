@@ -6,6 +6,7 @@ import math
 import sys
 import threading
 import time
+import types
 from argparse import ArgumentTypeError
 
 import rclpy
@@ -15,7 +16,7 @@ from rclpy.duration import Duration
 from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSLivelinessPolicy,
                        QoSPresetProfiles, QoSReliabilityPolicy, qos_profile_sensor_data)
 
-from bb_ros2cli import graph
+from bb_ros2cli import daemon, graph
 
 
 def _msgconv():
@@ -535,6 +536,54 @@ def _message_lost(status):
           end='---\n', flush=True)
 
 
+def _qos_choices(args) -> dict:
+    """What :func:`choose_qos` reads of the arguments, for the daemon to choose with."""
+    return {k: getattr(args, k) for k in (
+        'qos_profile', 'qos_reliability', 'qos_durability', 'qos_depth', 'qos_history',
+        'qos_liveliness', 'qos_liveliness_lease_duration_seconds')}
+
+
+def _echo_through_daemon(strategy, echo, topic: str, msg_class, args):
+    """Echo through the daemon's node (``subscribe``, bb_ros2cli.daemon): this command then
+    creates no DDS participant, which every node of a live graph would have to discover.
+    Returns the exit status, or None when the daemon went away (echo by ourselves then)."""
+    import base64
+    from rclpy.serialization import deserialize_message
+    deadline = None if args.timeout is None else time.monotonic() + args.timeout
+    try:
+        for item in strategy.daemon.stream('subscribe', topic, _type_name(msg_class),
+                                           _qos_choices(args)):
+            if item is not None and 'msg' in item:
+                raw = base64.b64decode(item['msg'])
+                echo.callback(raw if args.raw else deserialize_message(raw, msg_class))
+            elif item is not None and 'lost' in item and not args.no_lost_messages:
+                change, count = item['lost']
+                _message_lost(types.SimpleNamespace(total_count_change=change,
+                                                    total_count=count))
+            if echo.done or (deadline is not None and time.monotonic() >= deadline):
+                break
+    except ConnectionError:
+        strategy.daemon.close()
+        strategy.daemon = None
+        return None
+    except daemon.DaemonError as e:
+        raise RuntimeError(str(e))
+    finally:
+        if strategy.daemon is not None:
+            strategy.daemon.close()       # ends the daemon's subscription
+            strategy.daemon = None
+    if echo.error is not None:
+        if isinstance(echo.error, (RuntimeError, BrokenPipeError)):
+            raise echo.error
+        raise RuntimeError(str(echo.error))
+    return 0
+
+
+def _type_name(msg_class) -> str:
+    """``pkg/msg/Name`` of a message class."""
+    return f"{msg_class.__module__.split('.')[0]}/msg/{msg_class.__name__}"
+
+
 def echo_main(args):
     echo = _Echo(args)
     topic = graph.expand_topic(args.topic_name)
@@ -548,6 +597,10 @@ def echo_main(args):
                 msg_class = _msgconv().get_message(args.message_type)
             except (AttributeError, ModuleNotFoundError, ValueError):
                 raise RuntimeError('The passed message type is invalid')
+        if strategy.uses_daemon and not args.include_message_info:
+            answer = _echo_through_daemon(strategy, echo, topic, msg_class, args)
+            if answer is not None:
+                return answer
         direct = strategy.direct
         node = direct.node
         if args.message_type is not None or strategy.uses_daemon:

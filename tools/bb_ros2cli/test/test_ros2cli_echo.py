@@ -88,3 +88,26 @@ def test_echo_with_type_waits_until_topic_appears(ros_env, cli):
             bbt.wait_for(lambda: echo.poll() is not None, 30.0, describe=lambda: echo.output())
         assert echo.proc.returncode == 0, cli.log_text(echo)
         assert cli.log_text(echo) == 'data: -0.25\n---\n'
+
+
+def test_echo_goes_through_a_running_daemon_with_the_same_text(ros_env, cli):
+    """With a daemon up, ``topic echo`` creates no participant of its own: the daemon's node
+    subscribes and forwards (its ``streams`` count grows); ``--no-daemon`` subscribes itself.
+    Both print ros2cli's text, ``--field`` and ``--once`` included."""
+    from bb_ros2cli import daemon
+    with cli.start_talker(ros_env, '/bb_joints', 'sensor_msgs/msg/JointState', JOINT_STATE_YAML,
+                          20, 'best_effort'):
+        daemon.spawn(ros_env, timeout=20.0)
+        bbt.wait_for(lambda: cli.run_ros2(['topic', 'list'], ros_env).stdout.count('/bb_joints')
+                     == 1, 30.0)
+        before = daemon.status(ros_env)['streams']
+        got = cli.run_ros2(['topic', 'echo', '/bb_joints', '--once'], ros_env)
+        assert (got.returncode, got.stdout, got.stderr) == (0, JOINT_STATE_TEXT, ''), \
+            cli.describe(got)
+        field = cli.run_ros2(['topic', 'echo', '/bb_joints', '--once', '--field',
+                              'header.frame_id'], ros_env)
+        assert (field.returncode, field.stdout) == (0, 'base_link\n---\n'), cli.describe(field)
+        assert daemon.status(ros_env)['streams'] == before + 2
+        direct = cli.run_ros2(['topic', 'echo', '/bb_joints', '--once', '--no-daemon'], ros_env)
+        assert (direct.returncode, direct.stdout) == (0, JOINT_STATE_TEXT), cli.describe(direct)
+        assert daemon.status(ros_env)['streams'] == before + 2
