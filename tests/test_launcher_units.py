@@ -169,11 +169,9 @@ def test_parameter_file_has_one_section_per_node_with_typed_values(tmp_path):
     assert isinstance(sim['rate_factor'], float)   # a double parameter must not be an int
     assert doc['imu']['ros__parameters']['seed'] == 3
     assert doc['balance_controller']['ros__parameters']['arm_time'] == 0.3
-    # the model filter (the default) is told the sim's drive train, the report's filter not
-    assert 'tilt_estimator' not in balance.run_parameters(
-        balance.Options(estimator='kalman', dead_zone=0.05).validate())
-    assert balance.ESTIMATOR == 'model'
-    opts = balance.Options(dead_zone=0.05, backlash=0.02).validate()
+    assert 'tilt_estimator' not in doc            # the report's filter has no drive train
+    # the model filter is told the sim's drive train
+    opts = balance.Options(estimator='model', dead_zone=0.05, backlash=0.02).validate()
     est = balance.run_parameters(opts)['tilt_estimator']
     assert (est['motor_dead_zone'], est['gear_backlash']) == (0.05, 0.02)
     assert 'joint_state_wait' not in est          # live: a sample never waits for its encoders

@@ -123,8 +123,8 @@ def test_the_robot_graph_is_the_hardware_nodes_with_the_unchanged_estimator_and_
     assert [s.name for s in specs] == ['motor_driver', 'imu', 'encoders', 'tilt_estimator',
                                        'balance_controller']
     exes = [os.path.basename(s.cmd[0]) for s in specs]
-    assert exes == ['motor_driver_node', 'mpu6050_node', 'encoder_gpio_node',
-                    'model_kalman_node', 'lqr_node']        # the sim's default estimator
+    assert exes == ['motor_driver_node', 'mpu6050_node', 'encoder_gpio_node', 'kalman_node',
+                    'lqr_node']
     assert all('use_sim_time:=true' not in s.cmd for s in specs)   # the system clock
     assert all(balance.robot_yaml() in s.cmd for s in specs)
 
