@@ -39,7 +39,7 @@ def busy_core(cores: int = 1) -> Iterator[list]:
 
 # The README's recipe, word for word (README.md, "A ROS 2 shell"; test_live checks the text).
 README_NODES = (('bb_imu', 'imu_node'), ('bb_imu', 'encoder_node'),
-                ('bb_kalman', 'model_kalman_node'), ('bb_control', 'lqr_node'))
+                ('bb_kalman', 'kalman_node'), ('bb_control', 'lqr_node'))
 README_SIM = ('bb_sim', 'sim_node', '--ros-args', '-p', 'use_sim_time:=true',
               '-p', 'initial_tilt:=0.1')
 FALL_ANGLE = 0.785

@@ -42,7 +42,7 @@ NODE_TOPICS = {'/imu/data_raw': 1, '/joint_states': 1, '/tilt': 1, '/imu/data': 
 
 # Defaults (reused in --help).
 CONTROLLER = 'lqr'
-ESTIMATOR = 'model'    # docs/estimation.md, "The graph's default"
+ESTIMATOR = 'kalman'
 CONTROLLERS = {'lqr': ('bb_control', 'lqr_node'), 'pid': ('bb_control', 'pid_node')}
 ESTIMATORS = {'kalman': ('bb_kalman', 'kalman_node'),
               'complementary': ('bb_kalman', 'complementary_node'),
