@@ -546,9 +546,15 @@ def service_class(type_name: str):
     return getattr(importlib.import_module(f'{pkg}.srv'), name)
 
 
+def interface_type_name(cls, kind: str) -> str:
+    """``pkg/KIND/Name`` of an interface class (``rcl_interfaces.srv.GetParameters``, kind
+    ``srv``; ``std_msgs.msg.Float64``, kind ``msg``)."""
+    return f"{cls.__module__.split('.')[0]}/{kind}/{cls.__name__}"
+
+
 def service_type_name(srv_class) -> str:
-    """``pkg/srv/Name`` of a service class (``rcl_interfaces.srv.GetParameters``)."""
-    return f"{srv_class.__module__.split('.')[0]}/srv/{srv_class.__name__}"
+    """``pkg/srv/Name`` of a service class."""
+    return interface_type_name(srv_class, 'srv')
 
 
 def _unlink_if_ours(path: str, inode: int) -> None:

@@ -479,6 +479,13 @@ class _Echo:
         self.done = False
         self.error: Exception | None = None
 
+    def raise_error(self) -> None:
+        """Re-raise what a callback met (after the spin, as ros2cli does)."""
+        if self.error is not None:
+            if isinstance(self.error, (RuntimeError, BrokenPipeError)):
+                raise self.error
+            raise RuntimeError(str(self.error))
+
     def callback(self, msg, info=None):
         try:
             self._print(msg, info)
@@ -551,7 +558,8 @@ def _echo_through_daemon(strategy, echo, topic: str, msg_class, args):
     from rclpy.serialization import deserialize_message
     deadline = None if args.timeout is None else time.monotonic() + args.timeout
     try:
-        for item in strategy.daemon.stream('subscribe', topic, _type_name(msg_class),
+        for item in strategy.daemon.stream('subscribe', topic,
+                                           daemon.interface_type_name(msg_class, 'msg'),
                                            _qos_choices(args)):
             if item is not None and 'msg' in item:
                 raw = base64.b64decode(item['msg'])
@@ -572,16 +580,8 @@ def _echo_through_daemon(strategy, echo, topic: str, msg_class, args):
         if strategy.daemon is not None:
             strategy.daemon.close()       # ends the daemon's subscription
             strategy.daemon = None
-    if echo.error is not None:
-        if isinstance(echo.error, (RuntimeError, BrokenPipeError)):
-            raise echo.error
-        raise RuntimeError(str(echo.error))
+    echo.raise_error()
     return 0
-
-
-def _type_name(msg_class) -> str:
-    """``pkg/msg/Name`` of a message class."""
-    return f"{msg_class.__module__.split('.')[0]}/msg/{msg_class.__name__}"
 
 
 def echo_main(args):
@@ -624,10 +624,7 @@ def echo_main(args):
             node.create_subscription(msg_class, args.topic_name, echo.callback, qos, **kwargs)
         while rclpy.ok() and not echo.done:
             rclpy.spin_once(node, timeout_sec=0.1)
-        if echo.error is not None:
-            if isinstance(echo.error, (RuntimeError, BrokenPipeError)):
-                raise echo.error
-            raise RuntimeError(str(echo.error))
+        echo.raise_error()
     return 0
 
 
