@@ -179,6 +179,9 @@ class DaemonClient:
 
     def close(self) -> None:
         with contextlib.suppress(OSError):
+            # first wake a stream's reader thread, blocked in a read that holds the file's lock
+            self._sock.shutdown(socket.SHUT_RDWR)
+        with contextlib.suppress(OSError):
             self._reader.close()
             self._sock.close()
 
@@ -458,6 +461,8 @@ class GraphServer:
                 try:
                     item = out.get(timeout=0.2)
                 except queue.Empty:
+                    if _closed(conn):          # the client went while nothing was sent
+                        return
                     continue
                 if 'msg' in item:
                     item = {'msg': base64.b64encode(item['msg']).decode('ascii')}
@@ -555,6 +560,18 @@ def interface_type_name(cls, kind: str) -> str:
 def service_type_name(srv_class) -> str:
     """``pkg/srv/Name`` of a service class."""
     return interface_type_name(srv_class, 'srv')
+
+
+def _closed(conn: socket.socket) -> bool:
+    """Whether the peer of ``conn`` closed it (a stream's client sends nothing after its
+    request, so anything readable is the end of the connection)."""
+    import select
+    if not select.select([conn], [], [], 0)[0]:
+        return False
+    try:
+        return conn.recv(1, socket.MSG_PEEK) == b''
+    except OSError:
+        return True
 
 
 def _unlink_if_ours(path: str, inode: int) -> None:

@@ -111,3 +111,19 @@ def test_echo_goes_through_a_running_daemon_with_the_same_text(ros_env, cli):
         direct = cli.run_ros2(['topic', 'echo', '/bb_joints', '--once', '--no-daemon'], ros_env)
         assert (direct.returncode, direct.stdout) == (0, JOINT_STATE_TEXT), cli.describe(direct)
         assert daemon.status(ros_env)['streams'] == before + 2
+
+
+def test_an_echo_that_ends_without_a_message_ends_the_daemons_subscription(ros_env, test_node,
+                                                                          cli):
+    """``--timeout`` with no publisher: the command ends after it, and the daemon notices the
+    closed connection and drops its subscription (none is left behind)."""
+    from bb_ros2cli import daemon
+    node, executor = test_node
+    daemon.spawn(ros_env, timeout=20.0)
+    before = daemon.status(ros_env)['streams']
+    got = cli.run_ros2(['topic', 'echo', '/bb_quiet', 'std_msgs/msg/Float64', '--timeout', '1'],
+                       ros_env)
+    assert (got.returncode, got.stdout) == (0, ''), cli.describe(got)
+    assert daemon.status(ros_env)['streams'] == before + 1
+    bbt.wait_for(lambda: node.count_subscribers('/bb_quiet') == 0, 10.0, executor,
+                 describe=lambda: f'{node.count_subscribers("/bb_quiet")} subscribers left')

@@ -270,8 +270,8 @@ change crossed, with the decoder's miscounts tracked (:class:`EdgeTracker`); ``r
 reading, with its error a state ``e`` that decorrelates with travel (the earlier model)."""
 
 COUNTER_NAMES = ('accel_rejected', 'accel_forced', 'gyro_impulses', 'command_outstanding',
-                 'encoder_missing', 'encoder_late', 'encoder_edges', 'encoder_miscounts', 'encoder_bounds',
-                 'encoder_resyncs')
+                 'encoder_missing', 'encoder_late', 'encoder_edges', 'encoder_miscounts',
+                 'encoder_bounds', 'encoder_resyncs')
 """Counters of :class:`ModelKalman` (kept across re-initialisations)."""
 
 
