@@ -274,8 +274,6 @@ class BatchGraph:
                 'fall_angle', 'rearm_angle', 'input_timeout', 'arm_time', 'arm_delay') if k in cp})
             self.controller = BalanceController(robot, mode=cfg.controller, limits=limits, **cp)
         self._feeds = hasattr(self.filter, 'set_wheel_angle')   # /joint_states, /wheel_pwm
-        from bb_kalman.model_kalman import mean_wheel_angle
-        self._mean_wheel_angle = mean_wheel_angle
         self.rule = AnswerRule(self.controller)     # the node's answering rule
 
     def detach_controller(self) -> None:
@@ -417,7 +415,7 @@ class BatchGraph:
             dt = None if self._enc_last_ns is None else (t_ns - self._enc_last_ns) * 1e-9
             self._enc_last_ns = t_ns
             joints = self.encoders.read(s.wheel_angle, dt)
-            rec.encoder_angle[k] = self._mean_wheel_angle(joints[0])
+            rec.encoder_angle[k] = wheel_means(WHEEL_JOINTS, joints[0])[0]
         if k < first_imu:
             return joints, None, None, False
         # imu (/sim/imu -> /imu/data_raw): the first sample only starts its clock
@@ -433,7 +431,7 @@ class BatchGraph:
             return joints, smp, None, False
         # tilt_estimator (/imu/data_raw -> /imu/data, /tilt)
         if self._feeds and joints is not None:
-            self.filter.set_wheel_angle(self._mean_wheel_angle(joints[0]))
+            self.filter.set_wheel_angle(wheel_means(WHEEL_JOINTS, joints[0])[0])
         if not self.runner.process(t_ns, gyro, accel):
             if not self.filter.initialised:
                 self.gate.update('estimator', False, s.t)

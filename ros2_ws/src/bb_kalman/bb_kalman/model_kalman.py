@@ -161,11 +161,6 @@ class ModelKalmanNoise:
         return tick * tick / 12.0 + (0.25 * tick) ** 2
 
 
-def mean_wheel_angle(positions) -> float:
-    """The wheel angle the filter measures: the mean of the encoders' angles [rad]."""
-    return (0.0 + float(positions[0]) + float(positions[1])) / 2.0
-
-
 def mean_duty(duties) -> float:
     """The duty of the model's single motor voltage: the mean of ``[left, right]``."""
     return (0.0 + float(duties[0]) + float(duties[1])) / 2.0

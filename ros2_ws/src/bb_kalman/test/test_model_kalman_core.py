@@ -16,7 +16,9 @@ from bb_description.linear_model import linearized_model, nonlinear_derivatives,
 from bb_kalman.estimator import EstimatorRunner
 from bb_kalman.model_kalman import (
     PLAY_FRACTION_STEPS, DrivePlay, EdgeTracker, ModelKalman, ModelKalmanNoise, _model_matrices,
-    discretise, mean_duty, mean_wheel_angle)
+    discretise, mean_duty)
+from bb_common.joint_states import wheel_means
+from bb_description.urdf import WHEEL_JOINTS
 from bb_description.robot_params import load_robot_params
 
 DT = 0.005
@@ -172,7 +174,7 @@ def _closed_loop(filt, n, bias=0.01, seed=3, h=None, theta0=0.05, impulse_at=Non
         phi_prev = phi if k else None
         phi = counter.update((state[0] / robot.wheel_radius - state[2]) / tick) * tick
         if encoder == 'before':
-            filt.set_wheel_angle(mean_wheel_angle((phi, phi)))
+            filt.set_wheel_angle(wheel_means(WHEEL_JOINTS, (phi, phi))[0])
         elif encoder in ('aged', 'unaged') and phi_prev is not None:
             filt.set_wheel_angle(phi_prev, DT if encoder == 'aged' else 0.0)
         v_old = v
