@@ -227,7 +227,7 @@ def one_blas_thread():
     A batch run's cores are designed at construction (LQR and observer Riccati solutions, the
     model's discretisation: scipy's LAPACK on OpenBLAS). After such a call OpenBLAS's worker
     thread busy-waits for about 0.1 s of CPU on the other core, i.e. during the run that
-    follows (docs/benchmarks.md, "The batch path's speed, second round"). The designs on one
+    follows (docs/benchmarks.md, "The batch path's speed"). The designs on one
     thread give the same numbers (the matrices are far below OpenBLAS's threading sizes) and
     leave no thread spinning.
     """
