@@ -4,17 +4,9 @@ If the real ros2cli is importable, it runs and this module does nothing else. Ot
 subset in this package runs, with ros2cli's conventions: a verb returns 0, or a message that is
 printed on stderr with exit status 1; argparse errors exit with 2; Ctrl-C ends quietly with 0.
 
-Introspection commands run at a lower CPU priority than the graph: ``nice`` +10 and Linux's
-``SCHED_IDLE`` policy (the daemon they start inherits both; ``BB_ROS2_NICE=0`` turns both off,
-``BB_ROS2_IDLE=0`` keeps the normal policy). On a small machine a command's start-up (an
-interpreter, rclpy, a DDS participant) otherwise takes CPU from the nodes' real-time loops, which
-showed as stale-estimate motor cuts while commands ran against the live graph
-(docs/benchmarks.md, "Live operation"). A nice value counts only against processes of the same
-session where the kernel groups processes by session (``sched_autogroup``); ``SCHED_IDLE`` does
-not: any normal process that wakes up on the command's core preempts it at once, so a node's
-callback never waits behind a command. Any process may lower itself so; the price is that a
-command on a machine whose cores are all busy gets only what is left. ``ros2 run`` and ``ros2
-bag`` keep the shell's priority: they start nodes, play or record the graph's data.
+Introspection commands yield the CPU to the graph: nice +10, ``SCHED_IDLE`` and a session of
+their own whose scheduling group has the same nice value (:mod:`bb_ros2cli.priority` says
+why each is needed and how to switch them off); ``ros2 run`` and ``ros2 bag`` keep the shell's priority.
 """
 
 from __future__ import annotations
@@ -24,6 +16,9 @@ import importlib.util
 import os
 import signal
 import sys
+
+from bb_ros2cli.priority import (  # noqa: F401  (lower_priority: the tests' name)
+    LOW_PRIORITY_COMMANDS, lower_priority, run_in_own_session)
 
 _interrupted = False
 
@@ -38,40 +33,6 @@ def _real_ros2cli_main():
         return None
     from ros2cli.cli import main as real_main
     return real_main
-
-
-#: Commands that only look at or poke the graph: they yield the CPU to the nodes.
-LOW_PRIORITY_COMMANDS = ('daemon', 'interface', 'node', 'param', 'pkg', 'service', 'topic')
-NICE = 10
-
-
-def lower_priority(argv=None, env=None) -> int:
-    """Raise this process's nice value by ``BB_ROS2_NICE`` (default 10) and move it to
-    ``SCHED_IDLE`` (unless ``BB_ROS2_IDLE=0``) for the commands of
-    :data:`LOW_PRIORITY_COMMANDS`; returns the nice increment applied (0 when none).
-
-    Called first thing, before rclpy starts a thread: threads inherit the policy."""
-    env = os.environ if env is None else env
-    words = sys.argv[1:] if argv is None else list(argv)
-    command = next((w for w in words if not w.startswith('-')), None)
-    if command not in LOW_PRIORITY_COMMANDS:
-        return 0
-    try:
-        increment = int(env.get('BB_ROS2_NICE', NICE))
-    except ValueError:
-        increment = NICE
-    if increment <= 0:
-        return 0
-    try:
-        os.nice(increment)
-    except OSError:
-        return 0
-    if env.get('BB_ROS2_IDLE', '1') != '0' and hasattr(os, 'SCHED_IDLE'):
-        try:
-            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-        except OSError:
-            pass
-    return increment
 
 
 def _on_sigint(signum, frame):
@@ -166,7 +127,10 @@ def _run(argv) -> int:
 
 
 def main(argv=None) -> int:
-    lower_priority(argv)
+    if lower_priority(argv):
+        waited = run_in_own_session(argv)
+        if waited is not None:      # the parent: the command ran in the child
+            return waited
     real = _real_ros2cli_main()
     if real is not None:
         return real(argv=argv) if argv is not None else real()

@@ -597,6 +597,9 @@ def main(argv=None) -> int:
     if args.key != daemon_key():
         print(f'environment mismatch: key {daemon_key()} != {args.key}', file=sys.stderr)
         return 1
+    from bb_ros2cli import priority
+    if os.getsid(0) == os.getpid() and priority.sessions_wanted():  # not --debug
+        priority.lower_session_group(os.nice(0))    # as low as the command that started it
 
     import rclpy
     from rclpy.parameter import Parameter
