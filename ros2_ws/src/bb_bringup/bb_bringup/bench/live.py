@@ -80,9 +80,13 @@ def _cli_loop(domain_id: int, stop: threading.Event, counts: dict) -> None:
         for cmd in CLI_COMMANDS:
             if stop.is_set():
                 return
-            r = subprocess.run([ros2, *cmd], env=env, capture_output=True, timeout=30)
+            try:
+                ok = subprocess.run([ros2, *cmd], env=env, capture_output=True,
+                                    timeout=30).returncode == 0
+            except subprocess.TimeoutExpired:   # e.g. the last `echo --once` outlived the graph
+                ok = False
             counts['commands'] += 1
-            counts['failed'] += r.returncode != 0
+            counts['failed'] += not ok
 
 
 def run_cli(domain_id: int, seconds: float, progress=print) -> dict:
