@@ -8,8 +8,9 @@ command run with another ``ROS_DOMAIN_ID`` or another discovery set-up never rea
 Protocol: one JSON object per line. A request ``{"method": NAME, "args": [...]}`` is answered
 by ``{"result": ...}`` or ``{"error": TEXT}``; a connection may carry many requests. The one
 exception is ``subscribe`` (topic, type ``pkg/msg/Name``, QoS choices as ``ros2 topic echo``
-takes them): the daemon's node subscribes, answers ``{"result": true}`` and from then on sends
-every message as ``{"msg": CDR bytes in base64}`` (and a lost-message event as ``{"lost":
+takes them): the daemon's node subscribes, answers ``{"result": true}``, sends ros2cli's QoS
+fall-back warnings as ``{"warning": TEXT}`` and from then on sends every message as ``{"msg":
+CDR bytes in base64}`` (and a lost-message event as ``{"lost":
 [total_count_change, total_count]}``) until the client closes the connection, which ends the
 subscription: ``ros2 topic echo`` through the daemon.
 The methods are rclpy's graph queries (:data:`GRAPH_METHODS`), ``status`` and ``shutdown``, and
@@ -437,7 +438,9 @@ class GraphServer:
         from rclpy.event_handler import SubscriptionEventCallbacks
         from bb_ros2cli import topic as topic_verbs
         msg_class = topic_verbs._msgconv().get_message(type_name)
-        qos = topic_verbs.choose_qos(self._node, topic, types.SimpleNamespace(**qos_args))
+        warnings: list[str] = []
+        qos = topic_verbs.choose_qos(self._node, topic, types.SimpleNamespace(**qos_args),
+                                     warn=warnings.append)
         out: queue.Queue = queue.Queue(maxsize=STREAM_QUEUE)
 
         def forward(item) -> None:
@@ -457,6 +460,8 @@ class GraphServer:
             self._streams += 1
         try:
             conn.sendall(json.dumps({'result': True}).encode() + b'\n')
+            for text in warnings:                  # printed by the command, as ros2cli does
+                conn.sendall(json.dumps({'warning': text}).encode() + b'\n')
             while not self._stop.is_set():
                 try:
                     item = out.get(timeout=0.2)

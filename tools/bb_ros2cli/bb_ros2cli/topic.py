@@ -130,8 +130,9 @@ def _qos_overridden(args) -> bool:
         args.qos_liveliness, args.qos_liveliness_lease_duration_seconds))
 
 
-def choose_qos(node, topic_name: str, args):
-    """ros2cli's QoS auto-matching: follow the publishers unless the user chose a policy."""
+def choose_qos(node, topic_name: str, args, warn=print):
+    """ros2cli's QoS auto-matching: follow the publishers unless the user chose a policy.
+    ``warn``: what gets ros2cli's fall-back warnings (the daemon sends them to the command)."""
     if _qos_overridden(args):
         return profile_from_args(args)
     profile = QoSPresetProfiles.get_from_short_key(args.qos_profile)
@@ -146,17 +147,17 @@ def choose_qos(node, topic_name: str, args):
         profile.reliability = QoSReliabilityPolicy.RELIABLE
     else:
         if reliable > 0:
-            print('Some, but not all, publishers are offering QoSReliabilityPolicy.RELIABLE. '
-                  'Falling back to QoSReliabilityPolicy.BEST_EFFORT as it will connect to all '
-                  'publishers')
+            warn('Some, but not all, publishers are offering QoSReliabilityPolicy.RELIABLE. '
+                 'Falling back to QoSReliabilityPolicy.BEST_EFFORT as it will connect to all '
+                 'publishers')
         profile.reliability = QoSReliabilityPolicy.BEST_EFFORT
     if transient == len(publishers):
         profile.durability = QoSDurabilityPolicy.TRANSIENT_LOCAL
     else:
         if transient > 0:
-            print('Some, but not all, publishers are offering '
-                  'QoSDurabilityPolicy.TRANSIENT_LOCAL. Falling back to '
-                  'QoSDurabilityPolicy.VOLATILE as it will connect to all publishers')
+            warn('Some, but not all, publishers are offering '
+                 'QoSDurabilityPolicy.TRANSIENT_LOCAL. Falling back to '
+                 'QoSDurabilityPolicy.VOLATILE as it will connect to all publishers')
         profile.durability = QoSDurabilityPolicy.VOLATILE
     return profile
 
@@ -564,6 +565,8 @@ def _echo_through_daemon(strategy, echo, topic: str, msg_class, args):
             if item is not None and 'msg' in item:
                 raw = base64.b64decode(item['msg'])
                 echo.callback(raw if args.raw else deserialize_message(raw, msg_class))
+            elif item is not None and 'warning' in item:     # choose_qos's, in the daemon
+                print(item['warning'], flush=True)
             elif item is not None and 'lost' in item and not args.no_lost_messages:
                 change, count = item['lost']
                 _message_lost(types.SimpleNamespace(total_count_change=change,

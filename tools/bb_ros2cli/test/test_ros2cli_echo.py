@@ -127,3 +127,28 @@ def test_an_echo_that_ends_without_a_message_ends_the_daemons_subscription(ros_e
     assert daemon.status(ros_env)['streams'] == before + 1
     bbt.wait_for(lambda: node.count_subscribers('/bb_quiet') == 0, 10.0, executor,
                  describe=lambda: f'{node.count_subscribers("/bb_quiet")} subscribers left')
+
+
+RELIABILITY_FALLBACK = ('Some, but not all, publishers are offering '
+                        'QoSReliabilityPolicy.RELIABLE. Falling back to '
+                        'QoSReliabilityPolicy.BEST_EFFORT as it will connect to all publishers\n')
+
+
+def test_the_qos_fall_back_warning_is_printed_through_the_daemon(ros_env, cli):
+    """A reliable and a best-effort publisher on one topic: ros2cli warns that it falls back to
+    best effort. Through the daemon (which chooses the QoS) the command prints the same line.
+    (``--no-daemon`` prints it only when its fresh participant has seen both publishers by the
+    time it subscribes, as ros2cli's: not asserted.)"""
+    from bb_ros2cli import daemon
+    with cli.start_talker(ros_env, '/bb_mixed', 'std_msgs/msg/Float64', '{data: 2.5}', 20), \
+            cli.start_talker(ros_env, '/bb_mixed', 'std_msgs/msg/Float64', '{data: 2.5}', 20,
+                             'best_effort'):
+        daemon.spawn(ros_env, timeout=20.0)
+        bbt.wait_for(lambda: cli.run_ros2(['topic', 'info', '/bb_mixed'], ros_env).stdout
+                     .count('Publisher count: 2') == 1, 30.0)
+        got = cli.run_ros2(['topic', 'echo', '/bb_mixed', '--once'], ros_env)
+        direct = cli.run_ros2(['topic', 'echo', '/bb_mixed', '--once', '--no-daemon'], ros_env)
+    assert (got.returncode, got.stdout) == (0, RELIABILITY_FALLBACK + 'data: 2.5\n---\n'), \
+        cli.describe(got)
+    assert direct.returncode == 0 and direct.stdout.endswith('data: 2.5\n---\n'), \
+        cli.describe(direct)
