@@ -141,13 +141,13 @@ def wall_offset(log_ns: int, first_ns: int, rate: float) -> float:
 def wanted_topics(graph_topics, requested, record_all: bool, include_hidden: bool):
     """The (topic, type) pairs of the graph to record: the requested ones, or every one (with
     ``-a``; hidden ones only if asked). Topics with several types are skipped, as rosbag2."""
-    from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+    from bb_ros2cli.graph import is_hidden
     out = []
     for name, types in graph_topics:
         if len(types) != 1:
             continue
         if record_all:
-            if include_hidden or not topic_or_service_is_hidden(name):
+            if include_hidden or not is_hidden(name):
                 out.append((name, types[0]))
         elif name in requested:
             out.append((name, types[0]))

@@ -22,12 +22,11 @@ import os
 import time
 from typing import Callable, NamedTuple
 
-import rclpy
-from rclpy.expand_topic_name import expand_topic_name
-from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
-from rclpy.validate_full_topic_name import validate_full_topic_name
-
 from bb_ros2cli import daemon
+
+# rclpy is imported where a verb needs it (a node of its own, a topic name to check): a verb
+# answered from the daemon's cache (``node list``, ``node info``) then never loads it, which is
+# 0.06 s of a command's 0.2 s of CPU (tools/bb_ros2cli/README.md, "CPU priority").
 
 HIDDEN_NODE_PREFIX = '_'
 NODE_NAME_PREFIX = '_ros2cli'
@@ -68,6 +67,7 @@ class DirectNode:
     started: float  # time.monotonic() when the node was created
 
     def __init__(self, args=None, *, node_name: str | None = None, discover: bool = True):
+        import rclpy
         self._args = args
         rclpy.init()
         use_sim_time = bool(getattr(args, 'use_sim_time', False))
@@ -91,6 +91,7 @@ class DirectNode:
             self.node.destroy_node()
         except Exception:  # noqa: BLE001 - the context may already be shut down by Ctrl-C
             pass
+        import rclpy
         rclpy.try_shutdown()
 
     def query(self, method: str, *args):
@@ -101,12 +102,14 @@ class DirectNode:
         return getattr(self.node, method)(*args)
 
     def spin_for(self, seconds: float) -> None:
+        import rclpy
         deadline = time.monotonic() + seconds
         while rclpy.ok() and time.monotonic() < deadline:
             rclpy.spin_once(self.node, timeout_sec=min(0.05, max(0.0, deadline - time.monotonic())))
 
     def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
         """Spin until ``predicate()`` holds (True) or ``timeout`` seconds pass (False)."""
+        import rclpy
         deadline = time.monotonic() + timeout
         while rclpy.ok():
             if predicate():
@@ -119,6 +122,7 @@ class DirectNode:
 
 def call_service_direct(node, srv_type, service: str, request, timeout: float):
     """One service call from ``node`` (see :meth:`NodeStrategy.call_service`)."""
+    import rclpy
     client = node.create_client(srv_type, service)
     try:
         if not client.wait_for_service(timeout_sec=timeout):
@@ -240,7 +244,7 @@ class NodeStrategy:
         its discovery time (a direct node :data:`DISCOVERY_WAIT`, the daemon its own)."""
         if self.daemon is None:
             self.direct  # noqa: B018 - joins the graph now (its discovery time starts)
-        while self.daemon is not None or rclpy.ok():
+        while self.daemon is not None or _rclpy_ok():
             if predicate():
                 return True
             settle = self._daemon_settle if self.daemon is not None else DISCOVERY_WAIT
@@ -250,8 +254,23 @@ class NodeStrategy:
         return False
 
 
+def _rclpy_ok() -> bool:
+    import rclpy
+    return rclpy.ok()
+
+
+def is_hidden(name: str) -> bool:
+    """ROS 2's rule for hidden topic, service and node names: a token of the name begins with
+    ``_`` (design.ros2.org, "Topic and Service name mapping"; rclpy's
+    ``topic_or_service_is_hidden``, which imports all of rclpy; a test holds the two equal)."""
+    return any(token.startswith(HIDDEN_NODE_PREFIX) for token in name.split('/'))
+
+
 def expand_topic(topic_name: str) -> str:
     """Fully qualified topic name as ros2cli resolves it (RuntimeError if invalid)."""
+    import rclpy
+    from rclpy.expand_topic_name import expand_topic_name
+    from rclpy.validate_full_topic_name import validate_full_topic_name
     try:
         expanded = expand_topic_name(topic_name, NODE_NAME_PREFIX, '/')
     except ValueError as e:
@@ -269,7 +288,7 @@ def get_topic_names_and_types(graph, include_hidden_topics: bool = False):
     names_and_types = graph.query('get_topic_names_and_types')
     if not include_hidden_topics:
         names_and_types = [(n, t) for (n, t) in names_and_types
-                           if not topic_or_service_is_hidden(n)]
+                           if not is_hidden(n)]
     return names_and_types
 
 

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import sys
 
-from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
-
 from bb_ros2cli import graph
 
 NONUNIQUE_WARNING = ('WARNING: Be aware that there are nodes in the graph that share an exact '
@@ -49,7 +47,7 @@ def _print_names_and_types(names_and_types) -> None:
 
 
 def _visible(names_and_types, include_hidden: bool):
-    return [(n, t) for n, t in names_and_types if include_hidden or not topic_or_service_is_hidden(n)]
+    return [(n, t) for n, t in names_and_types if include_hidden or not graph.is_hidden(n)]
 
 
 def info_main(args):

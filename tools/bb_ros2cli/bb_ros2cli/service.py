@@ -6,7 +6,6 @@ import importlib
 import sys
 import time
 
-from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from bb_ros2cli import graph
 
@@ -58,7 +57,7 @@ def _add_common(parser) -> None:
 def get_service_names_and_types(strategy, include_hidden_services: bool = False):
     names_and_types = strategy.query('get_service_names_and_types')
     if not include_hidden_services:
-        names_and_types = [(n, t) for n, t in names_and_types if not topic_or_service_is_hidden(n)]
+        names_and_types = [(n, t) for n, t in names_and_types if not graph.is_hidden(n)]
     return names_and_types
 
 
