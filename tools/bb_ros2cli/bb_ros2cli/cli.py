@@ -6,7 +6,8 @@ printed on stderr with exit status 1; argparse errors exit with 2; Ctrl-C ends q
 
 Introspection commands yield the CPU to the graph: nice +10, ``SCHED_IDLE`` and a session of
 their own whose scheduling group has the same nice value (:mod:`bb_ros2cli.priority` says
-why each is needed and how to switch them off); ``ros2 run`` and ``ros2 bag`` keep the shell's priority.
+why each is needed and how to switch them off); ``ros2 run`` and ``ros2 bag`` keep the
+shell's priority.
 """
 
 from __future__ import annotations

@@ -6,13 +6,13 @@ Three measures, each needed:
 - and in Linux's ``SCHED_IDLE`` policy (``BB_ROS2_IDLE=0`` keeps the normal one): a normal
   process that wakes up preempts it at once;
 - and in a session of its own whose scheduling group has the same nice value
-  (``BB_ROS2_SESSION=0`` keeps the shell's session). Linux schedules each session as one group (``sched_autogroup``, on in
-  most distributions): two sessions share a core as two equals, whatever the nice values and
-  policies inside them. A command typed in a second terminal (or a script's) is in another
-  session than the nodes it looks at (the launcher starts each node in a session of its own),
-  so nice and ``SCHED_IDLE`` alone counted for nothing against them: node processes waited up
-  to 20-35 ms for a core the command held (``perf sched``, docs/benchmarks.md, "Live
-  operation"). A process may lower its own session's group (``/proc/self/autogroup``), but the
+  (``BB_ROS2_SESSION=0`` keeps the shell's session). Linux schedules each session as one
+  group (``sched_autogroup``, on in most distributions): two sessions share a core as two
+  equals, whatever the nice values and policies inside them. A command typed in a second
+  terminal (or a script's) is in another session than the nodes it looks at (the launcher
+  starts each node in a session of its own), so nice and ``SCHED_IDLE`` alone counted for
+  nothing against them: node threads waited up to 26-38 ms for a core the command held
+  (``perf sched``, docs/benchmarks.md, "Live operation"). A process may lower its own session's group (``/proc/self/autogroup``), but the
   command's session is the user's shell's; so the command forks: the child starts a session,
   lowers its group and runs the command; the parent stays in the shell's job control, passes
   on Ctrl-C, Ctrl-Z, termination and hang-up, and exits with the child's status.
@@ -110,7 +110,7 @@ def session_group_nice(pid: int | str = 'self') -> int | None:
 
 def _die_with_parent(parent_pid: int) -> None:
     """In the child: SIGTERM when the parent dies (a ``kill -9`` of the command)."""
-    import ctypes           # here: ctypes.util costs 10 ms, before the fork
+    import ctypes           # imported after the fork: ctypes.util costs 10 ms of CPU
     import ctypes.util
     try:
         prctl = ctypes.CDLL(ctypes.util.find_library('c') or None, use_errno=True).prctl
@@ -166,12 +166,10 @@ def _wait_for(pid: int) -> int:
         signal.signal(signum, forward)
     signal.signal(signal.SIGTSTP, stop)
     signal.signal(signal.SIGCONT, resume)
-    while True:
-        try:
-            _, status = os.waitpid(pid, 0)
-            break
-        except ChildProcessError:
-            return 1
+    try:
+        _, status = os.waitpid(pid, 0)     # resumed after each signal handler (PEP 475)
+    except ChildProcessError:
+        return 1
     code = os.waitstatus_to_exitcode(status)
     if code < 0:                    # killed by a signal: end the same way
         signal.signal(-code, signal.SIG_DFL)
