@@ -77,9 +77,8 @@ def _until(condition, proc, seconds=20.0, what=''):
 
 
 def _echo(ros_env, **extra):
-    env = dict(ros_env, **extra)
-    for name in ('BB_ROS2_NICE', 'BB_ROS2_IDLE'):
-        env.pop(name, None)
+    env = {k: v for k, v in ros_env.items() if k not in ('BB_ROS2_NICE', 'BB_ROS2_IDLE')}
+    env.update(extra)
     return subprocess.Popen([shutil.which('ros2'), 'topic', 'echo', '/bb_priority_probe',
                              'std_msgs/msg/String'], env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
@@ -138,6 +137,14 @@ def test_signals_reach_the_command_and_its_status_comes_back(ros_env):
     assert bad.returncode == 1 and 'not found' in bad.stdout + bad.stderr, bad
 
 
+def _cmdline(pid: int) -> str:
+    try:
+        with open(f'/proc/{pid}/cmdline', 'rb') as f:
+            return f.read().replace(b'\0', b' ').decode(errors='replace')
+    except OSError:
+        return '?'
+
+
 def _alive(pid: int) -> bool:
     try:
         with open(f'/proc/{pid}/stat') as f:
@@ -147,13 +154,18 @@ def _alive(pid: int) -> bool:
 
 
 def test_no_session_of_its_own_when_switched_off_or_not_lowered(ros_env):
-    """``BB_ROS2_SESSION=0`` keeps the shell's session (and ``BB_ROS2_NICE=0`` all of it)."""
+    """``BB_ROS2_SESSION=0`` keeps the shell's session (and ``BB_ROS2_NICE=0`` all of it): the
+    command, echoing through the daemon (the command forks first thing, long before that), has
+    no child and is in the shell's session."""
+    daemon.spawn(ros_env, timeout=20.0)
     for extra in ({'BB_ROS2_SESSION': '0'}, {'BB_ROS2_NICE': '0'}):
+        before = daemon.status(ros_env)['streams']
         proc = _echo(ros_env, **extra)
         try:
-            # the command forks first thing, long before its verb starts the daemon
-            _until(lambda: daemon.is_running(dict(ros_env, **extra)), proc, what='daemon')
-            assert _children(proc.pid) == [] and os.getsid(proc.pid) == os.getsid(0), extra
+            _until(lambda: daemon.status(ros_env)['streams'] > before, proc,
+                   what="the daemon's stream")
+            children = {c: _cmdline(c) for c in _children(proc.pid)}
+            assert children == {} and os.getsid(proc.pid) == os.getsid(0), (extra, children)
         finally:
             proc.kill()
             proc.wait(timeout=10)
