@@ -64,6 +64,11 @@ def test_a_10_khz_flood_of_bad_and_foreign_commands_leaves_the_robot_up(ros_doma
         up, peak, note = rt.wait_standing(probe, graph, 0, settle=1.0)
         assert up, (peak, note)
         pub = probe.node.create_publisher(Float64MultiArray, '/wheel_pwm', qos)
+        # the flood starts once the graph knows the second publisher: before that, an
+        # unlabelled command is the only publisher's, not foreign (sim_node.command_source_error)
+        assert probe.spin_until(lambda: pub.get_subscription_count() >= 1 and len(
+            {(i.node_namespace, i.node_name) for i in
+             probe.node.get_publishers_info_by_topic('/wheel_pwm')}) >= 2, 20.0)
         forged = Float64MultiArray(data=[1.0, 1.0])
         forged.layout.dim = [MultiArrayDimension(label='intruder', size=2, stride=2)]
         bad = [(pub, Float64MultiArray(data=[math.nan, math.nan])),
