@@ -18,8 +18,7 @@ import os
 import signal
 import sys
 
-from bb_ros2cli.priority import (  # noqa: F401  (lower_priority: the tests' name)
-    LOW_PRIORITY_COMMANDS, lower_priority, run_in_own_session)
+from bb_ros2cli.priority import lower_priority, run_in_own_session
 
 _interrupted = False
 
@@ -129,7 +128,7 @@ def _run(argv) -> int:
 
 def main(argv=None) -> int:
     if lower_priority(argv):
-        waited = run_in_own_session(argv)
+        waited = run_in_own_session()
         if waited is not None:      # the parent: the command ran in the child
             return waited
     real = _real_ros2cli_main()

@@ -88,8 +88,9 @@ def sessions_wanted(env=None) -> bool:
 
 def lower_session_group(nice: int, pid: int | str = 'self') -> bool:
     """Set the nice value of the scheduling group of ``pid``'s session (only ever lowered by an
-    unprivileged process); False where there is no such group or it was refused."""
-    if nice <= 0 or not autogroups_on():
+    unprivileged process; the callers check :func:`sessions_wanted`); False where there is no
+    such group or it was refused."""
+    if nice <= 0:
         return False
     try:
         with open(f'/proc/{pid}/autogroup', 'w', encoding='ascii') as f:
@@ -121,18 +122,14 @@ def _die_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
-def run_in_own_session(argv=None, env=None) -> int | None:
-    """For a lowered command (:func:`lower_priority` applied) where sessions are groups: fork.
+def run_in_own_session(env=None) -> int | None:
+    """For a command that :func:`lower_priority` lowered, where sessions are groups: fork.
 
     Returns None in the child, which now leads a session whose group has the process's nice
-    value and goes on to run the command; the parent waits and returns the
-    child's exit status (a child killed by a signal: the parent ends by the same signal).
-    Returns None without forking where it does not apply (``BB_ROS2_SESSION=0``, not a lowered
-    command, no autogroups, no ``fork``)."""
-    env = os.environ if env is None else env
-    words = sys.argv[1:] if argv is None else list(argv)
-    if (_command(words) not in LOW_PRIORITY_COMMANDS or os.nice(0) <= 0
-            or not sessions_wanted(env) or not hasattr(os, 'fork')):
+    value and goes on to run the command; the parent waits and returns the child's exit status
+    (a child killed by a signal: the parent ends by the same signal). Returns None without
+    forking where it does not apply (``BB_ROS2_SESSION=0``, no autogroups, no ``fork``)."""
+    if os.nice(0) <= 0 or not sessions_wanted(env) or not hasattr(os, 'fork'):
         return None
     sys.stdout.flush()
     sys.stderr.flush()
