@@ -17,6 +17,7 @@ With no party to wait for the body is released at ``release_time``, as before th
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import dataclasses
 from typing import Callable, Iterable, Sequence
@@ -147,7 +148,8 @@ def _no_note(level: str, text: str) -> None:
 class Episode:
     """One sim's episodes over a plant: call :meth:`start`, then per sensor period
     :meth:`before_period`, the sample (:meth:`stamp`), :meth:`observe` its tilt, and
-    :meth:`command` for the duty of each physics step; :meth:`take_command` for each valid
+    :meth:`command` for the duty of each physics step; :meth:`take_command` (or, when the
+    physics of its moment is not computed yet, :meth:`queue_command`) for each valid
     ``/wheel_pwm``.
 
     Parameters
@@ -175,6 +177,7 @@ class Episode:
         self.offset_ns = 0
         self._started = False
         self._command = ((0.0, 0.0), None)       # (duty, sim time ns of the command)
+        self._queued = collections.deque()       # (duty, sim time ns it acts from), in order
 
     # ------------------------------------------------------------------ episode
     def start(self, last_sample_ns: int | None = None) -> None:
@@ -277,14 +280,29 @@ class Episode:
         """A valid command ``(left, right)`` received at sim time ``now_ns``."""
         self._command = ((float(duty[0]), float(duty[1])), now_ns)
 
+    def queue_command(self, duty: tuple, at_ns: int) -> None:
+        """A valid command that acts from sim time ``at_ns`` on: :meth:`command` takes it at
+        the first step of that time or later. For a command that arrives before the physics
+        of its moment is computed (a real-time sim steps a period at its end); call it from one
+        thread, in the order of ``at_ns``."""
+        self._queued.append(((float(duty[0]), float(duty[1])), at_ns))
+
+    def stamp_after(self, steps: int) -> int:
+        """Sim time [ns] ``steps`` physics steps after the plant's present state."""
+        return stamp_ns(self.plant.step_count + steps, self.plant.physics_rate, self.offset_ns)
+
     def clear_command(self) -> None:
-        """No command: motors off, not counted as a timeout."""
+        """No command: motors off, not counted as a timeout; queued commands dropped."""
+        self._queued.clear()
         self._command = ((0.0, 0.0), None)
         self._timed_out = True
 
     def command(self, now_ns: int) -> tuple:
         """The duty ``(left, right)`` to apply at sim time ``now_ns``: the last valid command,
         zero once it is older than ``command_timeout`` (counted once per timeout)."""
+        queued = self._queued
+        while queued and queued[0][1] <= now_ns:
+            self._command = queued.popleft()
         duty, at = self._command
         if at is None:
             return 0.0, 0.0

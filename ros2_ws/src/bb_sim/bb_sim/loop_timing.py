@@ -160,6 +160,12 @@ class Pacer:
             self.factor = float(factor)
             self.restart(wall, sim_ns)
 
+    def sim_ns_at(self, wall: float) -> int | None:
+        """The sim time [ns] due at wall time ``wall`` (None at ``factor`` 0: no pace)."""
+        if self.factor <= 0.0:
+            return None
+        return self.sim0_ns + int(round((wall - self.wall0) * self.factor * 1e9))
+
     def delay(self, wall: float, sim_ns: int) -> float:
         """Wall seconds to wait at ``wall`` until sim time ``sim_ns`` is due (0: none)."""
         if self.factor <= 0.0:

@@ -375,7 +375,12 @@ class SimNode(Node):
                 f'{self.counters["invalid_commands"]} invalid so far, keeping the last valid '
                 f'command', throttle_duration_sec=1.0)
         else:
-            self.episode.take_command(data, self._now_ns)
+            at = self._pacer.sim_ns_at(time.monotonic()) if self._pacer is not None and \
+                not self.cfg['lockstep'] else None
+            if at is None:            # lockstep (the next period takes it), or no pace
+                self.episode.take_command(data, self._now_ns)
+            else:                     # real time: from its moment on the sim's clock
+                self.episode.queue_command(data, max(at, self._now_ns))
             self.counters['commands'] += 1
         self._command_seq += 1
         self._answered_once = True
@@ -686,18 +691,22 @@ class SimNode(Node):
         return True
 
     def _step_real_time(self) -> None:
-        """One sensor period of physics steps, each with the command of its time, paced."""
+        """One sensor period of physics steps, each with the command of its time, paced: the
+        thread sleeps until the period's end on the wall clock and then steps it, each step
+        with the commands that had arrived by its time on the pace's clock (queued by
+        ``_on_wheel_pwm``), so it wakes once per period, not once per physics step."""
         plant, pacer, n = self.plant, self._pacer, self.plant.steps_per_sample
         pacer.set_factor(self.cfg['rate_factor'], time.monotonic(), self._now_ns)
+        wait = pacer.delay(time.monotonic(), self.episode.stamp_after(n))
+        if wait > 0.0:
+            time.sleep(wait)
         for i in range(n):
             self._now_ns = self.episode.stamp()
             duty = self.episode.command(self._now_ns)
             if i == n - 1:
                 plant.mark_imu_velocity()
             plant.step_physics(duty[0], duty[1])
-            wait = pacer.delay(time.monotonic(), self.episode.stamp())
-            if wait > 0.0:
-                time.sleep(wait)
+        self._now_ns = self.episode.stamp()
         plant.update_imu_acceleration()
 
     def destroy_node(self):

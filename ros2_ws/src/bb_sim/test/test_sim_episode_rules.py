@@ -125,6 +125,40 @@ def test_command_timeout_zeroes_the_duty_and_counts_each_timeout_once():
     assert ep.command(3_000_000_000) == (0.0, 0.0) and ep.counters['command_timeouts'] == 2
 
 
+def test_a_queued_command_acts_from_its_time_in_the_order_received():
+    """Real time: a command that arrives before the physics of its moment is computed acts
+    from the first step at or after its time; one queued for a later step waits."""
+    ep = Episode(FakePlant(), ReleaseGate(0.0), EpisodeSettings(command_timeout=0.1))
+    ep.start()
+    ep.take_command((0.1, 0.1), 0)
+    ep.queue_command((0.2, 0.3), 1_300_000)          # arrived 1.3 ms into the period
+    ep.queue_command((0.4, 0.5), 3_000_000)          # and another exactly at a step's time
+    steps = [ep.command(t) for t in range(0, 5_000_000, 1_000_000)]
+    assert steps == [(0.1, 0.1), (0.1, 0.1), (0.2, 0.3), (0.4, 0.5), (0.4, 0.5)]
+    # the timeout counts from the command's own time, not from when it was queued
+    assert ep.command(103_000_000) == (0.4, 0.5)
+    assert ep.command(103_000_001) == (0.0, 0.0) and ep.counters['command_timeouts'] == 1
+    ep.queue_command((0.6, 0.6), 200_000_000)
+    ep.clear_command()                                # a reset drops what was queued
+    assert ep.command(300_000_000) == (0.0, 0.0)
+    ep.queue_command((-0.2, 0.2), 400_000_000)
+    assert ep.command(399_999_999) == (0.0, 0.0) and ep.command(400_000_000) == (-0.2, 0.2)
+    assert ep.stamp_after(0) == ep.stamp() and ep.stamp_after(5) == ep.stamp() + 5_000_000
+
+
+def test_the_pace_maps_a_wall_time_to_the_sim_time_due_then():
+    """sim_ns_at is delay's inverse: the sim time a wall time is due at, at any factor."""
+    pacer = Pacer(2.0, wall=10.0, sim_ns=1_000_000_000)
+    assert pacer.sim_ns_at(10.0) == 1_000_000_000
+    assert pacer.sim_ns_at(10.25) == 1_500_000_000
+    for sim_ns in (1_000_000_000, 1_004_000_000, 3_000_000_000):
+        wall = 9.0 + pacer.delay(9.0, sim_ns)       # from before the start: never too early
+        assert abs(pacer.sim_ns_at(wall) - sim_ns) <= 1
+    pacer.set_factor(0.5, 11.0, 2_000_000_000)       # a new pace restarts the reference
+    assert pacer.sim_ns_at(13.0) == 3_000_000_000
+    assert Pacer(0.0).sim_ns_at(5.0) is None         # as fast as possible: no clock to map to
+
+
 def test_a_released_body_beyond_fall_angle_falls_once_and_auto_resets_after_the_delay():
     plant = FakePlant()
     notes = []
