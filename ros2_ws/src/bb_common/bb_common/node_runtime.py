@@ -3,7 +3,10 @@
 ``run_node(MyNode, args)`` is the whole ``main()`` of a node: ``rclpy.init``, build the node,
 spin it until Ctrl-C / SIGTERM / an external shutdown, then destroy it and shut down. It spins
 with rclpy's EventsExecutor (about half the CPU and latency of the single-threaded executor
-here), polled with a timeout because its untimed ``spin()`` busy-loops in the Jazzy wheels.
+here), polled with a timeout because its untimed ``spin()`` busy-loops in the Jazzy wheels:
+``spin_until_future_complete`` on a future that never completes, which handles every event of
+``POLL`` seconds in C++ (``spin_once`` returns to Python after each one: about 5 % more CPU in
+a composed 200 Hz graph).
 ``BB_EXECUTOR=single`` selects the single-threaded executor instead.
 
 SIGINT and SIGTERM end the spin loop quietly: the handlers only set a flag (the loop polls it
@@ -95,9 +98,18 @@ def spin_nodes(nodes, executor=None, poll: float = POLL) -> None:
     for node in nodes:
         executor.add_node(node)
     monitor = _watch_collections(nodes[0].get_logger())
+    if isinstance(executor, SingleThreadedExecutor):
+        def spin_for(timeout):
+            executor.spin_once(timeout_sec=timeout)
+    else:
+        from rclpy.task import Future
+        never = Future()
+
+        def spin_for(timeout):
+            executor.spin_until_future_complete(never, timeout_sec=timeout)
     try:
         while nodes[0].context.ok() and not _stop.is_set():
-            executor.spin_once(timeout_sec=poll)
+            spin_for(poll)
     finally:
         monitor.uninstall()
         for node in nodes:
