@@ -38,13 +38,13 @@ def test_latency_smoke(ros_domain):
     res = bench.run_latency(ros_domain, rates=(200.0,), seconds=1.0, warmup=0.2,
                             progress=_quiet)
     kinds = {r['kind']: r for r in res['runs']}
-    assert set(kinds) == {'relay', 'graph', 'sim_node', 'composed'}
+    assert set(kinds) == {'relay', 'graph', 'sim_node', 'composed', 'composed_dds'}
     for kind, r in kinds.items():
         assert r['samples'] == 200, f'{kind}: {r["samples"]} samples published, expected 200'
         answered = r['samples'] - r['missed']
         assert answered > 0, f'{kind}: no sample answered in time: {r}'
         assert 0.0 < r['p50'] <= r['p99'] <= r['max'], f'{kind}: percentiles {r}'
-        processes = ({'container'} if kind == 'composed' else
+        processes = ({'container'} if kind.startswith('composed') else
                      {'imu', 'encoders', 'estimator', 'controller', 'sim'})
         assert set(r['cpu']) == processes, (kind, r['cpu'])
         assert all(v >= 0.0 for v in r['cpu'].values()), r['cpu']
@@ -52,16 +52,19 @@ def test_latency_smoke(ros_domain):
     text = bench.report_latency(res)
     assert 'graph / relay p50' in text and '200 Hz p99' in text, text
     assert 'with the real sim_node / with the stand-in sim' in text, text
+    assert 'composed / composed over DDS' in text, text
 
 
 @pytest.mark.timeout(240)
 def test_simspeed_smoke(ros_domain):
     res = bench.run_simspeed(ros_domain, seconds=1.0, progress=_quiet)
-    for name in ('graph', 'batch', 'plant', 'bare', 'floor'):
+    for name in ('graph', 'composed', 'composed_dds', 'batch', 'plant', 'bare', 'floor',
+                 'floor_ipc'):
         rtf = res[name]['realtime_factor']
         assert math.isfinite(rtf) and rtf > 0.0, f'{name}: real-time factor {rtf}'
     assert res['graph']['sim_s'] > 0.4, res['graph']
     assert res['floor']['periods'] >= 100 and res['floor']['cpu_us_per_period'] > 0
+    assert res['floor_ipc']['intra_process'] and not res['floor']['intra_process']
     text = bench.report_simspeed(res)
     assert 'lockstep' in text and 'bound of a composed graph' in text, text
 

@@ -1,14 +1,17 @@
 """The graph composed in one process (``scripts/balance.py --composed``, bb_bringup.container).
 
 - the container's own rules without a graph: names of components, which node raised;
-- a lockstep composed run gives the multi-process run's /tilt, bit for bit (same seed);
+- a lockstep composed run gives the multi-process run's /tilt, bit for bit (same seed), with
+  the messages between its nodes handed over in the process (bb_bringup.intra_process);
 - a node that raises inside the container stops the graph, motors at zero, and the verdict
   names it (exit 3), as for a dead process.
 """
 
 from __future__ import annotations
 
+import glob
 import os
+import re
 import subprocess
 
 import pytest
@@ -78,9 +81,11 @@ def test_composed_lockstep_gives_the_multi_process_tilt_bit_for_bit(ros_domain, 
         # A command the sim refused (foreign_commands: heard from a publisher other than the
         # controller, a race of a loaded machine's start-up) changes that run's trajectory:
         # such a pair proves nothing either way, and is run again (once).
+        # not recorded: only the launcher's own topics go over DDS, the rest from node to
+        # node in the container (bb_bringup.intra_process)
         procs = run(ros_domain, duration=duration, seed=7)
         composed = run(ros_domain, duration=duration, seed=7, composed=True,
-                       record=str(tmp_path / 'composed.mcap'))
+                       log_dir=str(tmp_path / 'composed'))
         if not (procs.figures.get('bad_inputs_total') or
                 composed.figures.get('bad_inputs_total')):
             break
@@ -99,11 +104,11 @@ def test_composed_lockstep_gives_the_multi_process_tilt_bit_for_bit(ros_domain, 
     if len(ea) == len(eb) and len(procs.series.tilt_values) == len(procs.series.est_tilt) \
             and len(composed.series.tilt_values) == len(composed.series.est_tilt):
         assert ta == tb, 'the /tilt sequences differ' + why
-    # Recordable like the separate processes: every topic of the contract in the bag.
-    data = recording.load(composed.recording)
-    for topic in ('/clock', '/sim/imu', '/sim/joint_states', '/sim/tilt', '/imu/data_raw',
-                  '/joint_states', '/tilt', '/imu/data', '/wheel_pwm'):
-        assert data.get(topic), f'{topic} not recorded; topics {sorted(data)}' + why
+    # ... and the container did hand the graph's own messages over without DDS
+    logs = ''.join(open(p, encoding='utf-8').read() for p in glob.glob(
+        str(tmp_path / 'composed' / '*.log')))
+    handed = re.search(r'intra-process: (\d+) of (\d+) messages.*/imu/data_raw (\d+)/', logs)
+    assert handed and int(handed.group(3)) > 100, logs[-3000:]
 
 
 def test_a_node_that_raises_in_the_container_stops_the_graph_and_is_named(ros_domain,
@@ -116,5 +121,10 @@ def test_a_node_that_raises_in_the_container_stops_the_graph_and_is_named(ros_do
     assert 'injected fault' in result.failures[0]['reason'], why
     # the sim stopped with the container: nothing after the fault, and the last command zero
     assert result.series.true_tilt[-1][0] < 1.5, why
-    last = recording.load(result.recording)['/wheel_pwm'][-1].msg.data
+    data = recording.load(result.recording)
+    last = data['/wheel_pwm'][-1].msg.data
     assert list(last) == [0.0, 0.0], f'last command {list(last)}' + why
+    # Recordable like the separate processes: every topic of the contract in the bag.
+    for topic in ('/clock', '/sim/imu', '/sim/joint_states', '/sim/tilt', '/imu/data_raw',
+                  '/joint_states', '/tilt', '/imu/data', '/wheel_pwm'):
+        assert data.get(topic), f'{topic} not recorded; topics {sorted(data)}' + why

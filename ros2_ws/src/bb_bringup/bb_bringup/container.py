@@ -41,6 +41,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
+from bb_bringup.intra_process import IntraProcess
 from bb_common.node_runtime import EXIT_BAD_PARAMETER, make_executor, spin_nodes, stop_on_signals
 
 GROUP = 'bb_components'
@@ -110,8 +111,9 @@ def culprit(exc: BaseException, nodes) -> str | None:
 class Container:
     """Build components in one context, spin them with one executor, report a failure."""
 
-    def __init__(self, components, args=None):
+    def __init__(self, components, args=None, intra_process: bool = True):
         self.components = list(components)
+        self.intra_process = IntraProcess() if intra_process else None
         self.factories = [resolve(c) for c in self.components]   # LookupError: bad name
         self.args = args
         self.nodes = []
@@ -138,13 +140,19 @@ class Container:
         return True
 
     def spin(self) -> None:
+        executor = make_executor(self.nodes[0].context)
+        ipc = self.intra_process
+        if ipc is not None:
+            ipc.attach(executor)
         try:
-            spin_nodes(self.nodes, make_executor(self.nodes[0].context))
+            spin_nodes(self.nodes, executor, until=ipc.failed if ipc is not None else None)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except Exception as exc:  # noqa: BLE001 - a callback raised: stop every node
             name = culprit(exc, self.nodes)
             self._fail(name, self._component_of(name), f'raised {exc!r}', exc)
+        if ipc is not None:
+            ipc.attach(None)
         for node in self.nodes:   # a node that failed in a thread of its own (the sim's)
             failed = getattr(node, 'failure', None)
             if failed:
@@ -170,20 +178,26 @@ class Container:
     def run(self) -> int:
         stop_on_signals()
         rclpy.init(args=self.args, signal_handler_options=SignalHandlerOptions.NO)
+        uninstall = self.intra_process.install() if self.intra_process is not None else None
         try:
             if self.build():
                 self.spin()
         finally:
             self.destroy()
+            if uninstall is not None:
+                uninstall()
+                print(f'[component_container] {self.intra_process.summary()}', file=sys.stderr,
+                      flush=True)
             rclpy.try_shutdown()
         return self.status
 
 
-def command(components, params: dict, params_files=(), directory: str | None = None) -> list:
+def command(components, params: dict, params_files=(), directory: str | None = None,
+            intra_process: bool = True) -> list:
     """The argv of a container running ``components`` with per-node ``params``
     ({node name: {name: value}}, written as one parameter file into ``directory``, a new
     temporary folder by default) after ``params_files``: what separate ``ros2 run ... -p``
-    command lines would give each node."""
+    command lines would give each node (``intra_process`` False: ``--no-intra-process``)."""
     import tempfile
 
     import yaml
@@ -197,7 +211,7 @@ def command(components, params: dict, params_files=(), directory: str | None = N
             {n: {'ros__parameters': v} for n, v in params.items() if v})), f)
     files = [a for p in (*params_files, path) for a in ('--params-file', p)]
     return [find_executable('bb_bringup', 'component_container'), *components,
-            '--ros-args', *files]
+            *([] if intra_process else ['--no-intra-process']), '--ros-args', *files]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -210,6 +224,9 @@ def build_parser() -> argparse.ArgumentParser:
                         'this order')
     p.add_argument('--failure-file', metavar='FILE',
                    help='on a node failure, write it here as JSON (node, component, reason)')
+    p.add_argument('--no-intra-process', dest='intra_process', action='store_false',
+                   help='every message over DDS, also between the nodes of this process '
+                        '(by default a topic only they hear skips DDS: bb_bringup.intra_process)')
     return p
 
 
@@ -219,7 +236,8 @@ def main(argv=None) -> int:
                 if '--ros-args' in argv else (argv, []))
     opts = build_parser().parse_args(own)
     try:
-        container = Container(opts.components, args=['component_container', *ros])
+        container = Container(opts.components, args=['component_container', *ros],
+                              intra_process=opts.intra_process)
     except LookupError as exc:
         print(f'component_container: error: {exc}', file=sys.stderr)
         return EXIT_BAD_PARAMETER

@@ -91,25 +91,28 @@ def spin(node, executor=None, poll: float = POLL) -> None:
     spin_nodes([node], executor, poll)
 
 
-def spin_nodes(nodes, executor=None, poll: float = POLL) -> None:
+def spin_nodes(nodes, executor=None, poll: float = POLL, until=None) -> None:
     """:func:`spin` for several nodes of one context with one executor (a component
-    container): an exception raised in a callback ends the spin and propagates."""
+    container): an exception raised in a callback ends the spin and propagates, as does one
+    set on the future ``until`` (which also ends the spin when it completes)."""
     executor = executor or make_executor(nodes[0].context)
     for node in nodes:
         executor.add_node(node)
     monitor = _watch_collections(nodes[0].get_logger())
+    from rclpy.task import Future
+    until = until if until is not None else Future()   # by default one that never completes
     if isinstance(executor, SingleThreadedExecutor):
         def spin_for(timeout):
             executor.spin_once(timeout_sec=timeout)
     else:
-        from rclpy.task import Future
-        never = Future()
-
         def spin_for(timeout):
-            executor.spin_until_future_complete(never, timeout_sec=timeout)
+            executor.spin_until_future_complete(until, timeout_sec=timeout)
     try:
         while nodes[0].context.ok() and not _stop.is_set():
             spin_for(poll)
+            if until.done():
+                until.result()     # raises what the future was given
+                break
     finally:
         monitor.uninstall()
         for node in nodes:

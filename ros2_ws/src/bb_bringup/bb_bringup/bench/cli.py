@@ -96,14 +96,15 @@ def run_latency(domain: int | None = None, rates=RATES, seconds: float = LATENCY
     out = {'runs': []}
     with common.Domain(domain) as dom:
         for rate in rates:
-            for kind in ('relay', 'graph', 'sim_node', 'composed'):
+            for kind in ('relay', 'graph', 'sim_node', 'composed', 'composed_dds'):
                 progress(f'latency: {kind} at {rate:g} Hz, {seconds:g} s '
                          f'({executor} executor) ...')
-                if kind in ('sim_node', 'composed'):
+                if kind in ('sim_node', 'composed', 'composed_dds'):
                     r = latency.measure_sim_node(rate, seconds, dom.domain_id,
                                                  executor=executor, estimator=estimator,
                                                  controller=controller, warmup=warmup,
-                                                 composed=kind == 'composed')
+                                                 composed=kind != 'sim_node',
+                                                 intra_process=kind != 'composed_dds')
                 else:
                     r = latency.measure(kind, rate, seconds, dom.domain_id, executor=executor,
                                         estimator=estimator, controller=controller,
@@ -170,16 +171,24 @@ def report_latency(res: dict) -> str:
             lines.append(_verdict(g['p99'] < TARGET_P99_1000,
                                   f'1000 Hz p99 {g["p99"]:.3f} ms < {TARGET_P99_1000} ms (of '
                                   f'the answered samples only: {g["missed_pct"]:.2f} % missed)'))
-        lines += _composed_lines(rate, by.get(('composed', rate)), sn)
+        lines += _composed_lines(rate, by.get(('composed', rate)), sn,
+                                 by.get(('composed_dds', rate)))
     return '\n'.join(lines)
 
 
-def _composed_lines(rate: float, k: dict | None, sn: dict | None) -> list:
+def _composed_lines(rate: float, k: dict | None, sn: dict | None, kd: dict | None = None
+                    ) -> list:
     """The composed graph beside the multi-process one (both with the real sim_node) and
-    the targets of issue 17 (for an idle machine)."""
+    the composed one without intra-process delivery (``kd``), and the targets of issue 17
+    (for an idle machine)."""
     if not k:
         return []
     lines = []
+    if kd:
+        lines.append(f'{rate:g} Hz composed / composed over DDS (--no-intra-process): p50 '
+                     f'{k["p50"] / kd["p50"]:.2f}, p99 {k["p99"] / kd["p99"]:.2f}, missed '
+                     f'{k["missed_pct"]:.2f} % vs {kd["missed_pct"]:.2f} %, CPU '
+                     f'{k["cpu_total"]:.1f} % vs {kd["cpu_total"]:.1f} % of one core')
     if sn:
         lines.append(f'{rate:g} Hz composed / multi-process (real sim_node): p50 '
                      f'{k["p50"] / sn["p50"]:.2f}, p99 {k["p99"] / sn["p99"]:.2f}, missed '
@@ -224,20 +233,24 @@ def run_simspeed(domain: int | None = None, seconds: float = SIMSPEED_SECONDS,
     out.update(batchspeed.compare(robot, batch.BatchConfig(
         duration=seconds, sensor_rate=rate, initial_tilt=0.05, estimator=kind,
         estimator_params=dict(params)), repeats=SIMSPEED_REPEATS))
-    for variant, composed in (('graph', False), ('composed', True)):
-        progress(f'simspeed: node graph in lockstep{", composed" if composed else ""}, '
+    for variant, composed, ipc in (('graph', False, True), ('composed', True, True),
+                                   ('composed_dds', True, False)):
+        progress(f'simspeed: node graph in lockstep'
+                 f'{", composed" if composed else ""}{"" if ipc else " over DDS"}, '
                  f'{seconds:g} sim s ...')
         with common.Domain(domain) as dom:
             g = graph.run_lockstep(dom.domain_id, seconds + 0.5, sensor_rate=rate,
                                    executor=executor, full=False, initial_tilt=0.05,
-                                   heard_span=True, composed=composed,
+                                   heard_span=True, composed=composed, intra_process=ipc,
                                    estimator=kind, estimator_params=dict(params))
         out[variant] = _lockstep_speed(g)
     from bb_bringup.bench import floor
-    progress(f'simspeed: composed floor (rclpy relays only, no work), {seconds:g} sim s ...')
-    with common.Domain(domain) as dom:
-        out['floor'] = floor.run(periods=max(int(seconds * rate), 100), rate=rate,
-                                 domain_id=dom.domain_id)
+    for variant, ipc in (('floor', False), ('floor_ipc', True)):
+        progress(f'simspeed: composed floor (rclpy relays only, no work'
+                 f'{", intra-process" if ipc else ", over DDS"}), {seconds:g} sim s ...')
+        with common.Domain(domain) as dom:
+            out[variant] = floor.run(periods=max(int(seconds * rate), 100), rate=rate,
+                                     domain_id=dom.domain_id, intra_process=ipc)
     return out
 
 
@@ -261,17 +274,21 @@ def report_simspeed(res: dict) -> str:
     rows = [['node graph, lockstep (5 processes, DDS)', f"{g['realtime_factor']:.2f}",
              f"{g['sim_s']:.2f} sim s in {g['wall_s']:.2f} s"]]
     k = res.get('composed')
-    if k:
-        rows.append(['node graph composed (1 process, 1 executor)',
-                     f"{k['realtime_factor']:.2f}", f"{k['sim_s']:.2f} sim s in "
-                                                    f"{k['wall_s']:.2f} s"])
+    for name, label in (('composed', 'node graph composed (1 process, 1 executor)'),
+                        ('composed_dds', 'node graph composed, over DDS (--no-intra-process)')):
+        c = res.get(name)
+        if c:
+            rows.append([label, f"{c['realtime_factor']:.2f}",
+                         f"{c['sim_s']:.2f} sim s in {c['wall_s']:.2f} s"])
     def cpu(fig):
         return f"{fig['cpu_factor']:.1f} per CPU s" if 'cpu_factor' in fig else ''
-    f = res.get('floor')
-    if f:
-        rows.append(['composed floor: rclpy relays only, no work (1 process)',
-                     f"{f['realtime_factor']:.1f}",
-                     f"{cpu(f)}; {f['cpu_us_per_period']:.0f} CPU us per period"])
+    for name, label in (('floor', 'composed floor over DDS: rclpy relays only, no work'),
+                        ('floor_ipc', 'composed floor, intra-process: the same relays')):
+        fl = res.get(name)
+        if fl:
+            rows.append([label, f"{fl['realtime_factor']:.1f}",
+                         f"{cpu(fl)}; {fl['cpu_us_per_period']:.0f} CPU us per period"])
+    f = res.get('floor_ipc') or res.get('floor')   # the bound: the floor the container has
     rows += [['batch path (same cores, one process)', f"{res['batch']['realtime_factor']:.1f}",
               cpu(res['batch'])],
              ['bb_sim plant alone', f"{res['plant']['realtime_factor']:.1f}", cpu(res['plant'])]]
@@ -306,12 +323,17 @@ def report_simspeed(res: dict) -> str:
                              f"{k['lockstep_timeouts']})")
         s += '\n' + _verdict(ratio >= TARGET_COMPOSED_RATIO,
                              f'composed / multi-process {ratio:.2f} >= {TARGET_COMPOSED_RATIO}')
+        if res.get('composed_dds'):
+            s += (f"\ncomposed / composed over DDS: "
+                  f"{k['realtime_factor'] / res['composed_dds']['realtime_factor']:.2f}")
     if f and 'cpu_factor' in res['batch']:
         # what a composed graph could reach if its nodes cost nothing beyond the relays'
         # messaging and the cores' own work (the batch path), both per CPU second
         cores_us = 1e6 / (res['batch']['cpu_factor'] * res['rate'])
         bound = 1e6 / ((f['cpu_us_per_period'] + cores_us) * res['rate'])
-        s += (f"\nbound of a composed graph: rclpy floor {f['cpu_us_per_period']:.0f} + cores "
+        s += (f"\nbound of a composed graph: rclpy floor "
+              f"({'intra-process' if f.get('intra_process') else 'over DDS'}) "
+              f"{f['cpu_us_per_period']:.0f} + cores "
               f"{cores_us:.0f} CPU us per period = {bound:.1f}x real time per CPU s "
               f"(the {TARGET_COMPOSED_RTF:g}x target needs "
               f"{1e6 / (TARGET_COMPOSED_RTF * res['rate']):.0f} us per period)")

@@ -25,8 +25,11 @@ WARMUP = 50
 SPIN_TIMEOUT = 0.5   # s: longest wait for one answer before the run is declared stuck
 
 
-def run(periods: int = PERIODS, rate: float = 200.0, domain_id: int | None = None) -> dict:
-    """Step the relay graph ``periods`` times after :data:`WARMUP` (see the module docstring)."""
+def run(periods: int = PERIODS, rate: float = 200.0, domain_id: int | None = None,
+        intra_process: bool = False) -> dict:
+    """Step the relay graph ``periods`` times after :data:`WARMUP` (see the module docstring);
+    ``intra_process``: with the component container's local delivery
+    (bb_bringup.intra_process; the driver changes its messages only once they were answered)."""
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
@@ -37,12 +40,15 @@ def run(periods: int = PERIODS, rate: float = 200.0, domain_id: int | None = Non
     from std_msgs.msg import Float64, Float64MultiArray
 
     from bb_bringup.bench.relay import COMMAND_QOS, ROLES, Relay
+    from bb_bringup.intra_process import IntraProcess
     from bb_common.node_runtime import make_executor
 
     context = Context()
     rclpy.init(context=context, args=[], domain_id=domain_id)
     sim_time = [Parameter('use_sim_time', Parameter.Type.BOOL, True)]
     nodes = []
+    ipc = IntraProcess() if intra_process else None
+    uninstall = ipc.install() if ipc is not None else (lambda: None)
     try:
         nodes = [Relay(role, context=context, parameter_overrides=sim_time) for role in ROLES]
         driver = Node('floor_sim', context=context)
@@ -60,6 +66,8 @@ def run(periods: int = PERIODS, rate: float = 200.0, domain_id: int | None = Non
 
         driver.create_subscription(Float64MultiArray, '/wheel_pwm', on_pwm, COMMAND_QOS)
         executor = make_executor(context)
+        if ipc is not None:
+            ipc.attach(executor)
         for node in nodes:
             executor.add_node(node)
         clock, imu, js, tilt = Clock(), Imu(), JointState(), Float64()
@@ -99,9 +107,13 @@ def run(periods: int = PERIODS, rate: float = 200.0, domain_id: int | None = Non
         wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         executor.shutdown()
     finally:
+        if ipc is not None:
+            ipc.attach(None)
         for node in nodes:
             node.destroy_node()
+        uninstall()
         rclpy.try_shutdown(context=context)
     return {'periods': periods, 'rate': rate, 'wall_s': wall, 'cpu_s': cpu,
+            'intra_process': intra_process,
             'us_per_period': wall / periods * 1e6, 'cpu_us_per_period': cpu / periods * 1e6,
             'realtime_factor': periods / rate / wall, 'cpu_factor': periods / rate / cpu}

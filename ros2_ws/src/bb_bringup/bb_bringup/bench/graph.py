@@ -102,7 +102,7 @@ class Recorder:
 
 def _lockstep_commands(duration, estimator, controller, seed, initial_tilt, sensor_rate,
                        physics_rate, sim_params, sim_first, lockstep_timeout, estimator_params,
-                       heard_span, composed):
+                       heard_span, composed, intra_process=True):
     """The command lines of :func:`run_lockstep`'s graph: ({role: cmd}, the sim's cmd);
     ``composed``: one container under the sim's role instead of the four node processes."""
     from bb_bringup import graph_testing as bbt
@@ -132,7 +132,7 @@ def _lockstep_commands(duration, estimator, controller, seed, initial_tilt, sens
         if sim_first:
             raise ValueError('sim_first needs the sim in a process of its own')
         cmds = {'sim': _container_command(estimator, controller, seed, estimator_params, sp,
-                                          robot)}
+                                          robot, intra_process)}
     return cmds, sim_cmd
 
 
@@ -161,13 +161,15 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
                  executor: str = 'events', full: bool = False, sim_params: dict | None = None,
                  sim_first: bool = False, lockstep_timeout: float = LOCKSTEP_TIMEOUT,
                  estimator_params: dict | None = None, heard_span: bool = False,
-                 composed: bool = False, timeout: float = 120.0, progress=print) -> dict:
+                 composed: bool = False, timeout: float = 120.0, progress=print,
+                 intra_process: bool = True) -> dict:
     """Run the graph in lockstep for ``duration`` sim seconds; returns what was recorded.
 
     Keys: ``rtf`` (sim s per wall s between the first and the last /clock), ``wall``,
     ``sim_span``, the recorder's lists (``tilt``, ``est_stamps``, ``sim_tilt``, ``sim_joint``,
     ``pwm``, ``clock``) when ``full``, and the last ``/sim/status`` and controller status.
-    ``composed``: the same nodes and parameters in one component container (bb_bringup.container).
+    ``composed``: the same nodes and parameters in one component container (bb_bringup.container);
+    ``intra_process`` False: with ``--no-intra-process``.
     """
     import rclpy
     from rclpy.context import Context
@@ -176,7 +178,8 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
     env = bbt.graph_env(domain_id, {'BB_EXECUTOR': executor})
     cmds, sim_cmd = _lockstep_commands(
         duration, estimator, controller, seed, initial_tilt, sensor_rate, physics_rate,
-        sim_params, sim_first, lockstep_timeout, estimator_params, heard_span, composed)
+        sim_params, sim_first, lockstep_timeout, estimator_params, heard_span, composed,
+        intra_process)
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain_id)
     procs = {}
@@ -215,7 +218,8 @@ def run_lockstep(domain_id: int, duration: float, estimator: str = 'kalman',
         ctx.try_shutdown()
 
 
-def _container_command(estimator, controller, seed, estimator_params, sp, robot) -> list:
+def _container_command(estimator, controller, seed, estimator_params, sp, robot,
+                       intra_process=True) -> list:
     """The container running the nodes of ``cmds`` and the sim with their parameters."""
     from bb_bringup import container
     from bb_bringup.bench.latency import ESTIMATORS, CONTROLLERS, _find_encoder_package
@@ -227,7 +231,7 @@ def _container_command(estimator, controller, seed, estimator_params, sp, robot)
     params = {'imu': {**sim_time, 'seed': seed}, 'encoders': sim_time,
               'tilt_estimator': {**sim_time, **(estimator_params or {})},
               'balance_controller': sim_time, 'sim': sp}
-    return container.command(components, params, [robot])
+    return container.command(components, params, [robot], intra_process=intra_process)
 
 
 def _check(procs, deadline, what) -> None:

@@ -394,7 +394,8 @@ def measure(kind: str, rate: float, seconds: float, domain_id: int, executor: st
             os.environ['BB_EXECUTOR'] = old_exec
 
 
-def _container_command(estimator: str, controller: str, sim_params: dict) -> list:
+def _container_command(estimator: str, controller: str, sim_params: dict,
+                       intra_process: bool = True) -> list:
     """The four graph nodes of :func:`node_commands` and the sim with ``sim_params`` in one
     component container, with the same parameters."""
     from bb_bringup import container
@@ -407,7 +408,8 @@ def _container_command(estimator: str, controller: str, sim_params: dict) -> lis
     params = {'imu': {**on_sim_time, 'seed': 0}, 'encoders': on_sim_time,
               'tilt_estimator': on_sim_time, 'balance_controller': on_sim_time,
               'sim': sim_params}
-    return container.command(components, params, [default_path()])
+    return container.command(components, params, [default_path()],
+                             intra_process=intra_process)
 
 
 def _wait_for_the_graph(node, procs, connect_timeout: float, spin) -> None:
@@ -484,11 +486,13 @@ def _wait_for_the_sim_end(sim, timeout: float, state: dict, spin) -> None:
 def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str = 'events',
                      estimator: str = 'kalman', controller: str = 'lqr', warmup: float = 1.0,
                      lead: float = 2.0, connect_timeout: float = 30.0, composed: bool = False,
+                     intra_process: bool = True,
                      progress=print) -> dict:
     """The real graph *with the real sim node* in real time: figures from its timing log.
 
     ``composed``: the five nodes in one component container (bb_bringup.container), built at
-    once (the sim last); CPU is that one process's.
+    once (the sim last); CPU is that one process's. ``intra_process`` False: its nodes'
+    messages over DDS too (``--no-intra-process``).
 
     The four graph nodes are started and, once they are in the graph, ``sim_node`` (real time,
     ``rate_factor`` 1, the robot released upright) with ``timing_log``: per sample the monotonic
@@ -544,12 +548,16 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
         node.create_subscription(String, '/sim/status',
                                  _cpu_marker(ps, start, end, state, cpu_marks), 10)
         procs['sim'] = bbt.NodeProcess(
-            _container_command(estimator, controller, sim_params) if composed else cmds['sim'],
+            _container_command(estimator, controller, sim_params, intra_process)
+            if composed else cmds['sim'],
             env, name=f'{kind}-sim')
         ps.update({role: psutil.Process(p.proc.pid) for role, p in procs.items()})
         _wait_for_the_sim_end(procs['sim'], connect_timeout + end * 3, state, spin)
-        return _sim_node_figures(log, start, end, cpu_marks, procs, rate, executor, seconds,
-                                 composed)
+        out = _sim_node_figures(log, start, end, cpu_marks, procs, rate, executor, seconds,
+                                composed)
+        if composed and not intra_process:
+            out['kind'] = 'composed_dds'
+        return out
     finally:
         for p in procs.values():
             p.stop()

@@ -309,9 +309,12 @@ class Monitor:
                 if t in self._subs and self._subs[t].get_publisher_count() < n]
 
     def discover(self) -> None:
-        """Subscribe to topics that appeared in the graph since the last call."""
+        """Subscribe to topics that appeared in the graph since the last call (not to the
+        contract topics the constructor left out: without a recording the launcher hears only
+        the figures' topics, and the graph's 200 Hz traffic does not flow to it too)."""
         for topic, types in self.node.get_topic_names_and_types():
-            if topic in self._subs or topic in IGNORED_TOPICS or len(types) != 1:
+            if topic in self._subs or topic in IGNORED_TOPICS or len(types) != 1 or \
+                    topic in CONTRACT_TOPICS:
                 continue
             try:
                 import_message(types[0])
