@@ -6,8 +6,9 @@ ten messages cost about 300 us of CPU that way, more than its filter and control
 (docs/benchmarks.md, "Composition"). :class:`IntraProcess` installs itself on the nodes of one
 process (:meth:`install`, before they are built); then, for a topic that only subscriptions of
 this process hear, ``publish`` hands the message object itself to each of them: it is queued
-for the subscription (its QoS depth), and a guard condition has the executor call the
-subscription's own callback with it, in the executor's thread, in publication order. When any
+for the subscription (its QoS depth), and a task of the executor (one drains all queues)
+calls the subscription's own callback with it, in the executor's thread, in publication
+order. When any
 subscription outside the process is matched too (``ros2 topic echo``, a recorder), the message
 goes over DDS as usual, to all of them: every message goes one way, never both, so none is
 delivered twice. Topics, types, QoS, node names and graph queries are unchanged: the
@@ -49,33 +50,16 @@ def delivers(pub_type, pub_qos, sub) -> bool:
 
 
 class _Inbox:
-    """One subscription's queue of local messages, drained by a task of the executor."""
+    """One subscription's queue of local messages (its QoS depth: the oldest goes, as in DDS)."""
 
-    __slots__ = ('sub', 'context', 'queue', 'scheduled', 'registry')
+    __slots__ = ('sub', 'context', 'queue')
 
-    def __init__(self, registry, sub, context):
-        self.registry = registry
+    def __init__(self, sub, context):
         self.sub = sub
         self.context = context
         qos = sub.qos_profile
         depth = qos.depth if qos.history == HistoryPolicy.KEEP_LAST and qos.depth > 0 else None
-        self.queue = collections.deque(maxlen=depth)   # KEEP_LAST: the oldest goes, as in DDS
-        self.scheduled = False
-
-    def put(self, msg, executor) -> None:
-        self.queue.append(msg)
-        if not self.scheduled:
-            self.scheduled = True
-            executor.create_task(self._drain)
-
-    def _drain(self) -> None:
-        self.scheduled = False
-        queue, callback = self.queue, self.sub.callback
-        try:
-            while queue:
-                callback(queue.popleft())
-        except Exception as exc:  # noqa: BLE001 - to the spin loop (a task must not raise:
-            self.registry.fail(exc)  # the Jazzy EventsExecutor crashes on it)
+        self.queue = collections.deque(maxlen=depth)
 
 
 class IntraProcess:
@@ -88,6 +72,8 @@ class IntraProcess:
         self.counters = collections.Counter()   # ('local' | 'dds', topic): messages published
         self.executor = None       # until attach(): every message over DDS
         self.failed = Future()     # a subscription callback's exception (spin on it)
+        self._pending = collections.deque()   # inboxes, once per message put, in order
+        self._scheduled = False    # a drain task is on its way (one at a time)
 
     def attach(self, executor) -> None:
         """Deliver locally from now on, with ``executor``'s tasks (None: stop)."""
@@ -96,6 +82,32 @@ class IntraProcess:
     def fail(self, exc: BaseException) -> None:
         if not self.failed.done():
             self.failed.set_exception(exc)
+
+    # -- delivery (one executor task drains every inbox, in the order of the messages) ------
+    def _put(self, boxes, msg, executor) -> None:
+        pending = self._pending
+        for box in boxes:
+            box.queue.append(msg)
+            pending.append(box)
+        if not self._scheduled:
+            self._scheduled = True
+            executor.create_task(self._drain)
+
+    def _drain(self) -> None:
+        pending = self._pending
+        try:
+            while pending:
+                box = pending.popleft()
+                if box.queue:            # (empty: its depth dropped that message)
+                    box.sub.callback(box.queue.popleft())
+        except Exception as exc:  # noqa: BLE001 - to the spin loop (a task must not raise:
+            self.fail(exc)           # the Jazzy EventsExecutor crashes on it)
+            return
+        finally:
+            self._scheduled = False
+        if pending and not self._scheduled and self.executor is not None:
+            self._scheduled = True   # put by another thread as the loop ended
+            self.executor.create_task(self._drain)
 
     def summary(self) -> str:
         """One line: messages published per topic, handed over locally / sent over DDS."""
@@ -110,7 +122,7 @@ class IntraProcess:
         from rclpy.subscription import Subscription
         if sub.raw or sub._callback_type is not Subscription.CallbackType.MessageOnly:
             return
-        inbox = _Inbox(self, sub, node.context)
+        inbox = _Inbox(sub, node.context)
         with self._lock:
             self._inboxes[sub.topic_name] = [*self._inboxes[sub.topic_name], inbox]
 
@@ -146,8 +158,7 @@ class IntraProcess:
                 # every matched reader is local: hand the message over, no DDS
                 if pub.get_subscription_count() <= len(takers):
                     counters[local_key] += 1
-                    for box in takers:
-                        box.put(msg, executor)
+                    registry._put(takers, msg, executor)
                     return
             counters[dds_key] += 1
             dds_publish(msg)
