@@ -48,6 +48,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from bb_common import gc_pauses
+from bb_common.throttled_log import ThrottledLogger
 
 EXIT_BAD_PARAMETER = 2
 POLL = 0.1  # s: longest a stop request waits for the spin loop
@@ -125,9 +126,11 @@ def _watch_collections(logger) -> gc_pauses.PauseMonitor:
     if os.environ.get('BB_GC_FREEZE', '1') != '0':
         gc_pauses.freeze()
 
+    throttled = ThrottledLogger(logger)
+
     def slow(generation: int, seconds: float) -> None:
-        logger.warning(f'garbage collection (generation {generation}) took {seconds * 1e3:.1f} ms',
-                       throttle_duration_sec=5.0)
+        throttled.warning(f'garbage collection (generation {generation}) took '
+                          f'{seconds * 1e3:.1f} ms', 5.0)
 
     return gc_pauses.PauseMonitor(on_slow=slow).install()
 

@@ -27,6 +27,7 @@ from std_msgs.msg import Float64MultiArray, String
 from bb_common.node_params import NodeParameters
 from bb_common.parameters import Param as _Param
 from bb_common.parameters import ParamTable
+from bb_common.throttled_log import ThrottledLogger
 from bb_common.wheel_command import wheel_command_error
 from bb_hardware.gpio import MotorPins, make_factory
 from bb_hardware.hbridge import OFF, channel_output, output_duty
@@ -68,6 +69,7 @@ class MotorDriverNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('motor_driver', **kwargs)
+        self._throttled = ThrottledLogger(self.get_logger())
         self.fatal = None
         self.channels = []
         p = NodeParameters(self, PARAMS).values     # ValueError: a refused value -> exit 2
@@ -111,9 +113,9 @@ class MotorDriverNode(Node):
         reason = wheel_command_error(msg.data)
         if reason:
             self.counters['refused_commands'] += 1
-            self.get_logger().warning(
+            self._throttled.warning(
                 f'/wheel_pwm refused ({reason}); {self.counters["refused_commands"]} refused so '
-                f'far, keeping the last valid command', throttle_duration_sec=1.0)
+                f'far, keeping the last valid command', 1.0)
             return
         self.counters['commands'] += 1
         self._last_command_ns = self.get_clock().now().nanoseconds
@@ -127,8 +129,7 @@ class MotorDriverNode(Node):
             self._timed_out = True
             self.counters['command_timeouts'] += 1
             self._apply((0.0, 0.0))
-            self.get_logger().warning('no valid /wheel_pwm within command_timeout: motors off',
-                                      throttle_duration_sec=1.0)
+            self._throttled.warning('no valid /wheel_pwm within command_timeout: motors off', 1.0)
 
     def pin_outputs(self):
         return [ch.read() for ch in self.channels]

@@ -34,6 +34,7 @@ from bb_common.node_params import NodeParameters
 from bb_common.parameters import Param as _Param
 from bb_common.parameters import ParamTable
 from bb_common.stamps import stamp_ns
+from bb_common.throttled_log import ThrottledLogger
 from bb_hardware.emulated_mpu6050 import EmulatedMpu6050Bus
 from bb_hardware.mpu6050_driver import DeviceError, Mpu6050Driver, describe, open_bus
 from bb_hardware.mpu6050_registers import (DEFAULT_ADDRESS, DEFAULT_BUS, DLPF_BANDWIDTH,
@@ -103,6 +104,7 @@ class Mpu6050Node(Node):
 
     def __init__(self, **kwargs):
         super().__init__('imu', **kwargs)
+        self._throttled = ThrottledLogger(self.get_logger())
         self.fatal = None
         p = NodeParameters(self, PARAMS).values     # ValueError: a refused value -> exit 2
         self.chip = chip_config(p)
@@ -175,9 +177,9 @@ class Mpu6050Node(Node):
         reading = self.driver.read()
         c = self.driver.counters
         if reading is None:
-            self.get_logger().warning(
+            self._throttled.warning(
                 f'MPU-6050 read failed after {self.driver.retries} retries: no sample '
-                f'(I2C errors so far: {c.i2c_errors})', throttle_duration_sec=WARN_PERIOD)
+                f'(I2C errors so far: {c.i2c_errors})', WARN_PERIOD)
             if c.consecutive_failures * self.period >= self.fail_after:
                 stop_with(self, f'imu: the MPU-6050 on '
                           f'{describe(self.bus_number, self.chip.address)} stopped answering: '

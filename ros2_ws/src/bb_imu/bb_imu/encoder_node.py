@@ -27,6 +27,7 @@ from bb_common.node_params import NodeParameters
 from bb_common.node_runtime import run_node
 from bb_common.parameters import Param, ParamTable
 from bb_common.stamps import stamp_ns
+from bb_common.throttled_log import ThrottledLogger
 
 from bb_imu.encoder import EncoderConfig, EncoderModel
 from bb_imu.messages import joint_state_message
@@ -62,6 +63,7 @@ class EncoderNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('encoders', **kwargs)
+        self._throttled = ThrottledLogger(self.get_logger())
         # ValueError (a refused value, with the reason) -> exit status 2
         self._params = NodeParameters(self, PARAMS, self._apply_parameters)
         self.config = EncoderConfig(**self._params.values)
@@ -105,16 +107,15 @@ class EncoderNode(Node):
         # one warning call per reason: rclpy throttles per call site
         if not names or len(angles) != len(names):
             self.dropped_invalid += 1
-            self.get_logger().warning(
+            self._throttled.warning(
                 f'dropped a /sim/joint_states sample: {len(names)} names but {len(angles)} '
-                f'positions (dropped so far: {self.dropped_invalid})',
-                throttle_duration_sec=WARN_PERIOD)
+                f'positions (dropped so far: {self.dropped_invalid})', WARN_PERIOD)
             return
         if not all(math.isfinite(a) for a in angles):
             self.dropped_invalid += 1
-            self.get_logger().warning(
+            self._throttled.warning(
                 f'dropped a /sim/joint_states sample: non-finite position (dropped so far: '
-                f'{self.dropped_invalid})', throttle_duration_sec=WARN_PERIOD)
+                f'{self.dropped_invalid})', WARN_PERIOD)
             return
         t = stamp_ns(msg.header.stamp)
         if self.episode.is_old(t):
@@ -128,9 +129,9 @@ class EncoderNode(Node):
             self.names = names
         elif t == self._last_ns:
             self.dropped_stale += 1
-            self.get_logger().warning(
+            self._throttled.warning(
                 f'dropped a /sim/joint_states sample with a repeated stamp (dropped so far: '
-                f'{self.dropped_stale})', throttle_duration_sec=WARN_PERIOD)
+                f'{self.dropped_stale})', WARN_PERIOD)
             return
         elif t < self._last_ns:
             self.resets += 1

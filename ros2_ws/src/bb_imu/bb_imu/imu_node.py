@@ -31,6 +31,7 @@ from bb_common.node_params import NodeParameters
 from bb_common.node_runtime import run_node
 from bb_common.parameters import Param, ParamTable
 from bb_common.stamps import stamp_ns
+from bb_common.throttled_log import ThrottledLogger
 
 from bb_imu.messages import IMU_FRAME_ID, imu_message
 from bb_imu.mpu6050 import ACCEL_SENSITIVITY, GYRO_SENSITIVITY, Mpu6050, Mpu6050Config
@@ -89,6 +90,7 @@ class ImuNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('imu', **kwargs)
+        self._throttled = ThrottledLogger(self.get_logger())
         # ValueError (a refused value, with the reason) -> exit status 2
         self._params = NodeParameters(self, PARAMS, self._apply_parameters)
         self.model = Mpu6050(model_config(self._params.values))
@@ -137,9 +139,9 @@ class ImuNode(Node):
         w = (msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z)
         if not all(math.isfinite(v) for v in f + w):
             self.dropped_nonfinite += 1
-            self.get_logger().warning(
+            self._throttled.warning(
                 f'dropped a non-finite /sim/imu sample (dropped so far: '
-                f'{self.dropped_nonfinite})', throttle_duration_sec=WARN_PERIOD)
+                f'{self.dropped_nonfinite})', WARN_PERIOD)
             return
         t = stamp_ns(msg.header.stamp)
         if self.episode.is_old(t):
@@ -150,9 +152,9 @@ class ImuNode(Node):
             return
         if t == self._last_ns:
             self.dropped_stale += 1
-            self.get_logger().warning(
+            self._throttled.warning(
                 f'dropped a /sim/imu sample with a repeated stamp (dropped so far: '
-                f'{self.dropped_stale})', throttle_duration_sec=WARN_PERIOD)
+                f'{self.dropped_stale})', WARN_PERIOD)
             return
         if t < self._last_ns:
             # Time went back: the sim was reset. Start again as at start-up.
@@ -169,10 +171,10 @@ class ImuNode(Node):
         sample = self.model.sample(f, w, dt)
         if sample.saturated:
             self.saturated += 1
-            self.get_logger().warning(
+            self._throttled.warning(
                 f'IMU saturated (accel axes {sample.accel_saturated.tolist()}, gyro axes '
                 f'{sample.gyro_saturated.tolist()}; saturated samples so far: {self.saturated})',
-                throttle_duration_sec=WARN_PERIOD)
+                WARN_PERIOD)
         self.pub.publish(self._message(msg.header.stamp, sample, dt))
         self.published += 1
 

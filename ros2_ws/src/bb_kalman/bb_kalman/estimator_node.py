@@ -47,6 +47,7 @@ from bb_common.node_params import NodeParameters
 from bb_common.quaternion import NO_ESTIMATE, quaternion_from_pitch
 from bb_common.readiness import ReadyPublisher
 from bb_common.stamps import stamp_ns
+from bb_common.throttled_log import ThrottledLogger
 
 from bb_kalman.complementary import ComplementaryTilt
 from bb_kalman.joint_match import JointMatcher
@@ -110,6 +111,7 @@ class EstimatorNode(Node):
 
     def __init__(self, kind: str, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)
+        self._throttled = ThrottledLogger(self.get_logger())
         self._kind = kind
         self._params = NodeParameters(self, PARAMS[kind], self._apply_parameters)
         values = self._params.values
@@ -196,9 +198,9 @@ class EstimatorNode(Node):
         if bad:
             self._malformed_joint_states += 1
             self._bad_joint_reasons[bad] += 1
-            self.get_logger().warning(
+            self._throttled.warning(
                 f'ignored a /joint_states sample ({bad.replace("_", " ")}; '
-                f'{self._malformed_joint_states} so far)', throttle_duration_sec=WARN_THROTTLE)
+                f'{self._malformed_joint_states} so far)', WARN_THROTTLE)
             return
         t = stamp_ns(msg.header.stamp)
         if self._episode.is_old(t):
@@ -215,9 +217,9 @@ class EstimatorNode(Node):
         d = msg.data
         if len(d) < 2 or not (math.isfinite(d[0]) and math.isfinite(d[1])):
             self._bad_commands += 1
-            self.get_logger().warning(
+            self._throttled.warning(
                 f'ignored a /wheel_pwm command without 2 finite duties '
-                f'({self._bad_commands} so far)', throttle_duration_sec=WARN_THROTTLE)
+                f'({self._bad_commands} so far)', WARN_THROTTLE)
             return
         self._filter.set_command(mean_duty(d))
 
@@ -292,9 +294,9 @@ class EstimatorNode(Node):
         f = self._filter
         self._ready.update(True, stamp_ns(stamp), 'estimating')
         if runner.last_event == EV_GAP:
-            self.get_logger().warning(
+            self._throttled.warning(
                 f'coasted over a gap in the samples before t={stamp_ns(stamp) * 1e-9:.4f} s '
-                f'({runner.counters["gaps"]} so far)', throttle_duration_sec=WARN_THROTTLE)
+                f'({runner.counters["gaps"]} so far)', WARN_THROTTLE)
         theta = f.angle
         var = f.angle_variance
         if not (math.isfinite(theta) and math.isfinite(f.bias) and math.isfinite(var)):
@@ -351,19 +353,17 @@ class EstimatorNode(Node):
         self._imu_pub.publish(out)
 
     def _report(self, event: str, stamp) -> None:
-        log = self.get_logger()
         c = self._runner.counters
         t = stamp.sec + stamp.nanosec * 1e-9
         if event in (EV_NONFINITE, EV_SATURATED, EV_FREEFALL, EV_STALE, EV_BAD_STAMP):
             self._drops_since_report += 1
-            log.warning(f'dropped a {event} sample at t={t:.4f} s '
-                        f'({c["dropped_" + event]} so far)',
-                        throttle_duration_sec=WARN_THROTTLE)
+            self._throttled.warning(f'dropped a {event} sample at t={t:.4f} s '
+                                    f'({c["dropped_" + event]} so far)', WARN_THROTTLE)
         elif event in (EV_REINIT_GAP, EV_REINIT_BACK):
             self._was_initialised = False
             what = 'a stamp gap in the start-up' if event == EV_REINIT_GAP else 'time jumping back'
-            log.warning(f're-initialising after {what} at t={t:.4f} s '
-                        f'({c[event]} so far)', throttle_duration_sec=WARN_THROTTLE)
+            self._throttled.warning(f're-initialising after {what} at t={t:.4f} s '
+                                    f'({c[event]} so far)', WARN_THROTTLE)
 
     def _publish_diagnostics(self) -> None:
         f = self._filter

@@ -60,6 +60,7 @@ from bb_common.node_runtime import run_node
 from bb_common.robot_ros import declare_robot_params
 from bb_common.readiness import from_message, ready_qos
 from bb_common.stamps import sec_nanosec
+from bb_common.throttled_log import ThrottledLogger
 from bb_common.wheel_command import wheel_command_error
 from bb_description.urdf import IMU_LINK, WHEEL_JOINTS
 
@@ -234,6 +235,7 @@ class SimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('sim', **kwargs)
+        self._throttled = ThrottledLogger(self.get_logger())
         self._params = NodeParameters(self, PARAMS, self._apply_parameters)
         # the sim thread reads cfg; the parameter callback updates it in place
         self.cfg = dict(self._params.values)
@@ -360,9 +362,9 @@ class SimNode(Node):
             # not an answer either: a foreign flood must not step a lockstep sim
             self.counters['refused_commands'] += 1
             self.counters['foreign_commands'] += 1
-            self.get_logger().warn(
+            self._throttled.warning(
                 f'/wheel_pwm refused ({source}); {self.counters["foreign_commands"]} foreign '
-                f'so far', throttle_duration_sec=1.0)
+                f'so far', 1.0)
             return
         self.timing.answered(time.monotonic_ns())
         data = msg.data
@@ -370,10 +372,10 @@ class SimNode(Node):
         if reason:
             self.counters['refused_commands'] += 1
             self.counters['invalid_commands'] += 1
-            self.get_logger().warn(
+            self._throttled.warning(
                 f'/wheel_pwm refused ({reason}); '
                 f'{self.counters["invalid_commands"]} invalid so far, keeping the last valid '
-                f'command', throttle_duration_sec=1.0)
+                f'command', 1.0)
         else:
             at = self._pacer.sim_ns_at(time.monotonic()) if self._pacer is not None and \
                 not self.cfg['lockstep'] else None
@@ -432,9 +434,9 @@ class SimNode(Node):
 
     # -- the sim thread --------------------------------------------------------------------------
     def _note(self, level: str, text: str) -> None:
-        """The episode's log lines (rclpy throttles by call site: one line per kind)."""
+        """The episode's log lines (a timeout throttled by call site: one line per kind)."""
         if level == 'timeout':
-            self.get_logger().warn(text, throttle_duration_sec=1.0)
+            self._throttled.warning(text, 1.0)
         elif level == 'warn':
             self.get_logger().warn(text)
         else:
@@ -566,11 +568,10 @@ class SimNode(Node):
                     self.counters['lockstep_startup_timeouts'] += 1
                     return
                 self.counters['lockstep_timeouts'] += 1
-                self.get_logger().warn(
+                self._throttled.warning(
                     f'lockstep: no /wheel_pwm within {self.cfg["lockstep_timeout"]:g} s for '
                     f'the sample at {self._now_ns * 1e-9:.3f} s '
-                    f'({self.counters["lockstep_timeouts"]} timeouts)',
-                    throttle_duration_sec=1.0)
+                    f'({self.counters["lockstep_timeouts"]} timeouts)', 1.0)
                 self._publish_status(0.0)
                 return
             self._wake.wait(remaining)
