@@ -11,8 +11,10 @@ calls the subscription's own callback with it, in the executor's thread, in publ
 order. When any
 subscription outside the process is matched too (``ros2 topic echo``, a recorder), the message
 goes over DDS as usual, to all of them: every message goes one way, never both, so none is
-delivered twice. Topics, types, QoS, node names and graph queries are unchanged: the
-publishers and subscriptions exist in DDS as before, only the local traffic skips it.
+delivered twice. A message nobody subscribes to is not sent at all (a volatile topic keeps
+nothing for a later subscriber). Topics, types, QoS, node names and graph queries are
+unchanged: the publishers and subscriptions exist in DDS as before, only the local traffic
+skips it.
 
 As with rclcpp's intra-process messages, a published message belongs to its subscribers: the
 publisher must not change it afterwards, and a callback must not change what it receives.
@@ -110,12 +112,14 @@ class IntraProcess:
             self.executor.create_task(self._drain)
 
     def summary(self) -> str:
-        """One line: messages published per topic, handed over locally / sent over DDS."""
-        topics = sorted({topic for _, topic in self.counters})
-        local = sum(n for (way, _), n in self.counters.items() if way == 'local')
-        parts = [f'{t} {self.counters["local", t]}/{self.counters["dds", t]}' for t in topics]
-        return (f'intra-process: {local} of {sum(self.counters.values())} messages handed over '
-                f'locally (per topic local/DDS: {", ".join(parts) or "none"})')
+        """One line: messages published per topic, handed over locally / sent over DDS /
+        not sent (nobody subscribed)."""
+        c = self.counters
+        topics = sorted({topic for _, topic in c})
+        local = sum(n for (way, _), n in c.items() if way == 'local')
+        parts = [f'{t} {c["local", t]}/{c["dds", t]}/{c["none", t]}' for t in topics]
+        return (f'intra-process: {local} of {sum(c.values())} messages handed over locally '
+                f'(per topic local/DDS/to nobody: {", ".join(parts) or "none"})')
 
     # -- registry ----------------------------------------------------------------------------
     def add_subscription(self, node, sub) -> None:
@@ -145,7 +149,7 @@ class IntraProcess:
             return
         counters, local, registry, context = self.counters, self.local, self, node.context
         seen = [None, []]    # the topic's inboxes last seen, and those that take from pub
-        local_key, dds_key = ('local', topic), ('dds', topic)
+        local_key, dds_key, none_key = ('local', topic), ('dds', topic), ('none', topic)
 
         def publish(msg) -> None:
             boxes = local(topic)
@@ -154,11 +158,15 @@ class IntraProcess:
                                   and delivers(msg_type, qos, b.sub)]
             takers = seen[1]
             executor = registry.executor
-            if takers and executor is not None and type(msg) is msg_type:
-                # every matched reader is local: hand the message over, no DDS
-                if pub.get_subscription_count() <= len(takers):
+            if executor is not None and type(msg) is msg_type:
+                matched = pub.get_subscription_count()
+                if takers and matched <= len(takers):
+                    # every matched reader is local: hand the message over, no DDS
                     counters[local_key] += 1
                     registry._put(takers, msg, executor)
+                    return
+                if not matched and not takers:
+                    counters[none_key] += 1       # nobody listens: DDS would deliver nothing
                     return
             counters[dds_key] += 1
             dds_publish(msg)

@@ -171,3 +171,17 @@ def test_a_callback_that_raises_ends_the_spin_with_its_exception(graph):
     finally:
         timer.cancel()
     assert ipc.counters['local', '/ipc_f'] == 1
+
+
+def test_a_message_nobody_subscribes_to_is_not_sent(graph):
+    ipc, talker, listener, executor = graph
+    pub = talker.create_publisher(Float64, '/ipc_g', BEST_EFFORT)
+    for i in range(3):
+        pub.publish(Float64(data=float(i)))
+    assert ipc.counters['none', '/ipc_g'] == 3 and ipc.counters['dds', '/ipc_g'] == 0
+    got = []
+    listener.create_subscription(Float64, '/ipc_g', lambda m: got.append(m.data), BEST_EFFORT)
+    spin_until(executor, lambda: pub.get_subscription_count() == 1)
+    pub.publish(Float64(data=9.0))                       # a later subscriber hears what follows
+    spin_until(executor, lambda: got == [9.0])
+    assert 'intra-process: ' in ipc.summary() and '/ipc_g 1/0/3' in ipc.summary()
