@@ -25,6 +25,27 @@ WARMUP = 50
 SPIN_TIMEOUT = 0.5   # s: longest wait for one answer before the run is declared stuck
 
 
+def _timed(step, periods: int) -> tuple:
+    """(wall s, CPU s) of ``periods`` calls of ``step(k)`` after the first answered one
+    (until every subscription is matched the first samples are lost) and :data:`WARMUP`."""
+    start = time.monotonic()
+    k = 0
+    while not step(k):
+        k += 1
+        if time.monotonic() - start > 20.0:
+            raise RuntimeError('composed floor: the relays never answered (DDS matching)')
+    for _ in range(WARMUP):
+        k += 1
+        if not step(k):
+            raise RuntimeError(f'composed floor: no answer to period {k}')
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    for _ in range(periods):
+        k += 1
+        if not step(k):
+            raise RuntimeError(f'composed floor: no answer to period {k}')
+    return time.perf_counter() - wall0, time.process_time() - cpu0
+
+
 def run(periods: int = PERIODS, rate: float = 200.0, domain_id: int | None = None,
         intra_process: bool = False) -> dict:
     """Step the relay graph ``periods`` times after :data:`WARMUP` (see the module docstring);
@@ -88,23 +109,7 @@ def run(periods: int = PERIODS, rate: float = 200.0, domain_id: int | None = Non
                 executor.spin_once(timeout_sec=SPIN_TIMEOUT)
             return True
 
-        # until every subscription is matched: the first samples are lost while DDS matches
-        start = time.monotonic()
-        k = 0
-        while not step(k):
-            k += 1
-            if time.monotonic() - start > 20.0:
-                raise RuntimeError('composed floor: the relays never answered (DDS matching)')
-        for _ in range(WARMUP):
-            k += 1
-            if not step(k):
-                raise RuntimeError(f'composed floor: no answer to period {k}')
-        wall0, cpu0 = time.perf_counter(), time.process_time()
-        for _ in range(periods):
-            k += 1
-            if not step(k):
-                raise RuntimeError(f'composed floor: no answer to period {k}')
-        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+        wall, cpu = _timed(step, periods)
         executor.shutdown()
     finally:
         if ipc is not None:

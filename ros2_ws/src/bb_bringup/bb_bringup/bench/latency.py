@@ -445,10 +445,11 @@ def _cpu_marker(ps: dict, start: float, end: float, state: dict, cpu_marks: dict
 
 
 def _sim_node_figures(log: str, start: float, end: float, cpu_marks: dict, procs: dict,
-                      rate: float, executor: str, seconds: float, composed: bool) -> dict:
+                      rate: float, executor: str, seconds: float, composed: bool,
+                      intra_process: bool = True) -> dict:
     """The figures of :func:`measure_sim_node` from its timing log and CPU marks."""
     from bb_sim.loop_timing import latencies_ms, read_log
-    kind = 'composed' if composed else 'sim_node'
+    kind = ('composed' if intra_process else 'composed_dds') if composed else 'sim_node'
     rows = [r for r in read_log(log) if start <= r[0] * 1e-9 < end]
     lat = latencies_ms(rows)
     n = len(rows)
@@ -486,8 +487,7 @@ def _wait_for_the_sim_end(sim, timeout: float, state: dict, spin) -> None:
 def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str = 'events',
                      estimator: str = 'kalman', controller: str = 'lqr', warmup: float = 1.0,
                      lead: float = 2.0, connect_timeout: float = 30.0, composed: bool = False,
-                     intra_process: bool = True,
-                     progress=print) -> dict:
+                     intra_process: bool = True, progress=print) -> dict:
     """The real graph *with the real sim node* in real time: figures from its timing log.
 
     ``composed``: the five nodes in one component container (bb_bringup.container), built at
@@ -547,17 +547,13 @@ def measure_sim_node(rate: float, seconds: float, domain_id: int, executor: str 
         ps = {}
         node.create_subscription(String, '/sim/status',
                                  _cpu_marker(ps, start, end, state, cpu_marks), 10)
-        procs['sim'] = bbt.NodeProcess(
-            _container_command(estimator, controller, sim_params, intra_process)
-            if composed else cmds['sim'],
-            env, name=f'{kind}-sim')
+        if composed:
+            cmds['sim'] = _container_command(estimator, controller, sim_params, intra_process)
+        procs['sim'] = bbt.NodeProcess(cmds['sim'], env, name=f'{kind}-sim')
         ps.update({role: psutil.Process(p.proc.pid) for role, p in procs.items()})
         _wait_for_the_sim_end(procs['sim'], connect_timeout + end * 3, state, spin)
-        out = _sim_node_figures(log, start, end, cpu_marks, procs, rate, executor, seconds,
-                                composed)
-        if composed and not intra_process:
-            out['kind'] = 'composed_dds'
-        return out
+        return _sim_node_figures(log, start, end, cpu_marks, procs, rate, executor, seconds,
+                                 composed, intra_process)
     finally:
         for p in procs.values():
             p.stop()
