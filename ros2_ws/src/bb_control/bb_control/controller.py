@@ -518,4 +518,5 @@ class BalanceController:
                     latency_compensation=self.latency_compensation,
                     latency_periods=self.latency_periods,
                     latency_periods_max=self.latency_periods_max,
-                    pid_integral=self._pid.integral, counters=dict(self.counters))
+                    pid_integral=self._pid.integral,
+                    counters=dict(self.counters, **self.observer.counters))

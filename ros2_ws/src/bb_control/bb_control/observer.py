@@ -24,7 +24,25 @@ tilt integrates its own rate) and both random walks. Measurements::
 
 The absolute tilt is then fixed by the model (gravity: a robot that leans must accelerate to
 stay up, which the encoders see and the voltage explains), the estimator's output supplies
-the fast, relative part. Discrete model at the sample period ``T`` (zero-order hold):
+the fast, relative part.
+
+Which command acted (:meth:`StateObserver.estimate`, ``command_gate``): the observer predicts
+each period with the newest command the controller sent, but live a command reaches the motors
+some time later, and when the command's path stalls (measured live: the sim received nothing
+for 60 ms while the controller sent 12 commands) none of the commands sent meanwhile acts.
+Trusting them, the observer and the LQR form a loop of their own that does not go through the
+plant: with the plant still, the observer's speed and tilt run away by x1.7 per period and the
+duty reaches its bound in 7 periods; when the stalled commands arrive, the full-scale duty
+kicks the robot into a saturated 9 Hz oscillation with the wheels skidding. So the measured
+rate decides: when the prediction with the newest command ``u`` misses it by more than
+``command_gate`` (0.1 rad/s, twice the largest miss live without a stall) and the voltage ``v``
+last taken as acting explains it better, ``v`` acted the share ``a`` in [0, 1] of the period
+before ``u`` (the model's two zero-order holds, :func:`_share_effects`; ``a`` from the rate),
+and ``v`` stays the acting voltage while ``a = 1`` (nothing arrived). Within the gate the newest
+command is taken as acting, as before (the lockstep default runs are unchanged to the bit; a
+push leaves the gate). The test starts
+:data:`SETTLE_PERIODS` after a (re)start, when the observer's innovations are those of the
+steady state. Discrete model at the sample period ``T`` (zero-order hold):
 ``xi[k+1] = Ad xi[k] + Bd u[k]``; process noise: a voltage disturbance ``sigma_u`` [V], white
 accelerations ``sigma_acc`` on ``x_dd`` and ``theta_dd``, offset random walks ``sigma_rate_drift``
 [(rad/s)/sqrt(s)] and ``sigma_tilt_drift`` [rad/sqrt(s)]. Steady-state Kalman gain.
@@ -40,6 +58,46 @@ import scipy.linalg
 from bb_description.linear_model import LinearModel
 
 N_STATES = 6   # x, x_dot, theta, theta_dot, e_th (tilt offset), e_r (rate offset)
+DEFAULT_COMMAND_GATE = 0.1
+"""rad/s: the rate innovation beyond which the observer tests whether the newest command acted.
+Measured on the batch path (20 s, LQR, either estimator): the innovation's largest is 0.019
+rad/s in lockstep and 0.05 rad/s with the commands acting 3-4 ms late in the period as live;
+while the command path stalls it reaches 2.6 rad/s (a volt not acting misses by 0.3 rad/s)."""
+SETTLE_PERIODS = 20
+"""Periods after a (re)start before the observer tests which command acted (0.1 s at 200 Hz;
+in lockstep the first period after the arming misses the rate by 0.4 rad/s)."""
+
+
+SHARE_STEPS = 50
+"""Steps of the table of the effect of a command acting late in the period (share 0 to 1)."""
+
+
+def _share_effects(model: LinearModel, period: float):
+    """``(shares, W, C3 W)``: for the old voltage acting the share ``a`` of the period before
+    the new one, the state's difference from the prediction with the new one alone is
+    ``W(a) (v_old - v_new)``, ``W(a) = e^{A (1 - a) T} int_0^{a T} e^{A s} B ds`` (the model's
+    zero-order holds of the two parts); ``W(1) = Bd``. Tabulated at :data:`SHARE_STEPS` + 1
+    shares, for the six states (the offsets get none)."""
+    A = np.asarray(model.A, dtype=float)
+    B = np.asarray(model.B, dtype=float).reshape(4, 1)
+    n = A.shape[0]
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n], aug[:n, n:] = A, B
+
+    def zoh(h):
+        m = scipy.linalg.expm(aug * h)
+        return m[:n, :n], m[:n, n]
+
+    shares = np.linspace(0.0, 1.0, SHARE_STEPS + 1)
+    effects = np.zeros((len(shares), N_STATES))
+    for i, a in enumerate(shares):
+        _, b_old = zoh(a * period)               # the old voltage's part ...
+        a_new, _ = zoh((1.0 - a) * period)       # ... carried over the new one's
+        effects[i, :n] = a_new @ b_old
+    rate = effects[:, 3].copy()                  # C3 W: the rate row (theta_dot + e_r)
+    if not np.all(np.diff(rate / rate[-1]) > 0):
+        raise ValueError('the model\'s rate response to a late command is not monotonic')
+    return shares, effects, rate
 
 
 def measurement_matrix(wheel_radius: float) -> np.ndarray:
@@ -71,12 +129,17 @@ class StateObserver:
     sigma_rate_drift, sigma_tilt_drift : float
         Random-walk intensities of the rate offset [(rad/s)/sqrt(s)] and tilt offset
         [rad/sqrt(s)].
+    command_gate : float
+        Rate innovation [rad/s] beyond which the newest command is not taken as acting unless
+        it explains the measured rate (module docstring); ``math.inf``: always taken (the
+        former observer).
     """
 
     def __init__(self, model: LinearModel, period: float, wheel_radius: float,
                  sigma_u: float = 0.5, sigma_acc: float = 0.05, sigma_phi: float = 4.5e-4,
                  sigma_theta: float = 0.01, sigma_rate: float = 0.02,
-                 sigma_rate_drift: float = 0.3, sigma_tilt_drift: float = 0.03):
+                 sigma_rate_drift: float = 0.3, sigma_tilt_drift: float = 0.03,
+                 command_gate: float = DEFAULT_COMMAND_GATE):
         if not (math.isfinite(period) and period > 0):
             raise ValueError(f'observer period must be > 0 s, got {period!r}')
         if not (math.isfinite(wheel_radius) and wheel_radius > 0):
@@ -87,6 +150,9 @@ class StateObserver:
                         ('sigma_tilt_drift', sigma_tilt_drift)):
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f'observer {name} must be > 0, got {v!r}')
+        if not (isinstance(command_gate, (int, float)) and command_gate > 0):
+            raise ValueError(f'observer command_gate must be > 0 rad/s (inf: off), got '
+                             f'{command_gate!r}')
         self.model = model
         self.period = float(period)
         self.wheel_radius = float(wheel_radius)
@@ -107,13 +173,23 @@ class StateObserver:
         # prior covariance P: P = Ad P Ad' - Ad P C'(C P C' + Rn)^-1 C P Ad' + Qn
         P = scipy.linalg.solve_discrete_are(self.Ad.T, self.C.T, Qn, Rn)
         self.L = P @ self.C.T @ np.linalg.inv(self.C @ P @ self.C.T + Rn)
+        # the rate innovation beyond which the newest command is tested
+        self.command_gate = float(command_gate)
+        self.rate_gate = self.command_gate
+        self._share_effect = _share_effects(model, self.period)
         self.xhat = np.zeros(N_STATES)
         self.initialized = False
+        self.acting = 0.0               # V: the voltage taken as acting at the last sample
+        self.share = 0.0                # the last period's share the old voltage acted
+        self._periods = 0               # periods since the (re)start
+        self.counters = {'commands_not_acting': 0, 'commands_late': 0}
 
     def reset(self, state=None) -> None:
         """Start again (at ``state`` = ``[x, x_dot, theta, theta_dot]`` if given, offsets 0;
         else at the next measurement)."""
         self.xhat = np.zeros(N_STATES)
+        self.acting = 0.0
+        self._periods = 0
         if state is None:
             self.initialized = False
         else:
@@ -140,17 +216,45 @@ class StateObserver:
         """:meth:`update` with ``y`` as three numbers and the estimate as a list of 4 floats
         (the controller's per-sample call)."""
         x, theta, rate = float(x), float(theta), float(rate)
+        u_applied = float(u_applied)
         if not self.initialized:
             self.xhat = np.array([x, float(x_dot_init), theta, rate, 0.0, 0.0])
             self.initialized = True
+            self.acting = u_applied
+            self._periods = 0
             return self.xhat[:4].tolist()
         meas = np.array([x - self.wheel_radius * theta, theta, rate])
-        bu = self._bd * float(u_applied)
+        bu = self._bd * u_applied
         # ndarray.dot: the products of @ and np.dot (the same BLAS call), without the
         # dispatch of the np.dot function
         ad = self.Ad
         prior = ad.dot(self.xhat) + bu                                     # x- = Ad x + Bd u
-        for _ in range(1, int(steps)):                                     # at least one period
+        steps = int(steps)
+        for _ in range(1, steps):                                          # at least one period
             prior = ad.dot(prior) + bu
+        acting = u_applied
+        share = 0.0
+        dv = self.acting - u_applied
+        self._periods += steps
+        if steps == 1 and dv != 0.0 and self._periods > SETTLE_PERIODS:
+            nu = rate - prior[3] - prior[5]                                # y3 - C3 x-
+            if abs(nu) > self.rate_gate:
+                # did the newest command act? the share a of the period the old voltage v
+                # acted before the new one u: x(a) = x- + W(a) (v - u), with the rate's
+                # C3 W(a) (v - u) = nu (its value at a, in [0, 1])
+                shares, effects, rate_effect = self._share_effect
+                ratio = nu / (rate_effect[-1] * dv)          # C3 W(a) / C3 W(1)
+                if ratio > 0.0:
+                    a = share = float(np.interp(ratio, rate_effect / rate_effect[-1], shares))
+                    i = min(int(a * (len(shares) - 1)), len(shares) - 2)
+                    f = a * (len(shares) - 1) - i
+                    prior = prior + ((1.0 - f) * effects[i] + f * effects[i + 1]) * dv
+                    if a >= 1.0:
+                        acting = self.acting          # nothing arrived: the old one still acts
+                        self.counters['commands_not_acting'] += 1
+                    else:
+                        self.counters['commands_late'] += 1
+        self.acting = acting
+        self.share = share
         self.xhat = prior + self.L.dot(meas - self.C.dot(prior))           # x = x- + L (y - C x-)
         return self.xhat.tolist()[:4]

@@ -288,6 +288,95 @@ def test_observer_removes_offsets_of_the_estimate(robot):
         f'{offset:.2f} deg')
 
 
+def _two_part_zoh(robot):
+    """``step(s, v_old, v_new, a)``: the linear model over one period with ``v_old`` for the
+    share ``a`` of it, then ``v_new`` (matrix exponentials of the continuous model: written
+    apart from the observer's table)."""
+    import scipy.linalg
+    lin = model.linearized_model(robot)
+    aug = np.zeros((5, 5))
+    aug[:4, :4], aug[:4, 4] = lin.A, np.asarray(lin.B).reshape(4)
+
+    def step(s, v_old, v_new, a):
+        m0 = scipy.linalg.expm(aug * a * PERIOD)
+        m1 = scipy.linalg.expm(aug * (1.0 - a) * PERIOD)
+        s = m0[:4, :4] @ s + m0[:4, 4] * v_old
+        return m1[:4, :4] @ s + m1[:4, 4] * v_new
+    return lin, step
+
+
+@pytest.mark.parametrize('dv, share, found', [
+    (8.0, 1.0, 1.0), (8.0, 0.8, 0.8), (8.0, 0.6, 0.6), (4.0, 0.8, 0.8),
+    (4.0, 0.2, 0.0),        # within the gate: taken as acting from the sample, as before
+    (8.0, 0.0, 0.0)])
+def test_observer_finds_the_share_of_the_period_a_command_acted_late(robot, dv, share, found):
+    """A command that reaches the plant late in the period (the old voltage acting the share
+    ``a``): the observer finds ``a`` from the rate when the miss is beyond its gate, and takes
+    the old voltage as still acting when nothing arrived (a = 1)."""
+    from bb_control.observer import StateObserver
+    lin, step = _two_part_zoh(robot)
+    obs = StateObserver(lin, PERIOD, robot.wheel_radius)
+    s = np.zeros(4)
+    for _ in range(30):                       # at rest, 0 V acting
+        obs.estimate(0.0, s[0], s[2], s[3])
+    s = step(s, 0.0, dv, share)
+    est = obs.estimate(dv, s[0], s[2], s[3])
+    assert obs.share == pytest.approx(found, abs=2e-3), obs.share
+    assert obs.acting == (0.0 if found == 1.0 else dv)
+    if found:                                 # the prediction was the plant's: no correction
+        assert est == pytest.approx(list(s), abs=1e-6), (est, s)
+
+
+def test_observer_does_not_take_commands_that_never_arrive(robot):
+    """The plant at rest gets none of the commands (a stalled command path) after a kick of
+    2 V: the former observer (gate off) and the LQR on it run away to the supply's bound
+    within 10 periods; with the test the observer stays at rest and 0 V acting. (Steps below
+    the gate, 0.55 V, are still taken as acting: the closed loop below is the practical case.)"""
+    from bb_control.observer import StateObserver
+    lin = model.linearized_model(robot)
+    K = lqr_gain(robot)
+    peaks = {}
+    for gate in (math.inf, 0.1):
+        obs = StateObserver(lin, PERIOD, robot.wheel_radius, command_gate=gate)
+        obs.reset([0.0, 0.0, 0.0, 0.0])
+        u, us = 0.0, []
+        for k in range(60):
+            est = obs.estimate(u, 0.0, 0.0, 0.0)       # the still robot's measurements
+            u = float(np.clip(-K @ np.array(est) + (2.0 if k == 30 else 0.0), -12.0, 12.0))
+            us.append(u)
+        peaks[gate] = max(abs(v) for v in us[31:])       # after the kick
+        if gate == 0.1:
+            assert obs.acting == 0.0 and obs.counters['commands_not_acting'] >= 1
+    assert peaks[math.inf] == 12.0, peaks
+    assert peaks[0.1] < 0.1, peaks
+
+
+def test_commands_that_stall_do_not_kick_the_robot(robot):
+    """The nonlinear model whose command path stalls for 12 periods (60 ms, as measured live)
+    every 0.5 s, then delivers the newest: the controller with the former observer winds
+    itself up in each stall and kicks the robot; with the test it does not."""
+    from bb_control.observer import StateObserver
+    lin = model.linearized_model(robot)
+    results = {}
+    for gate in (math.inf, 0.1):
+        ctrl = BalanceController(robot, mode='lqr')
+        ctrl.observer = StateObserver(lin, PERIOD, robot.wheel_radius, command_gate=gate)
+        s = np.array([0.0, 0.0, 0.05, 0.0])
+        acting, ths, duties = 0.0, [], []
+        for k in range(int(6.0 / PERIOD)):
+            res = ctrl.step(*measurements(s, robot), k * PERIOD)
+            if k < 200 or k % 100 >= 12:          # from 1 s on: stalled 12 periods in 100
+                acting = res.duty
+            for _ in range(5):
+                s = model.rk4_step(s, acting * robot.supply_voltage, PERIOD / 5, robot)
+            ths.append(s[2])
+            duties.append(res.duty)
+        th = np.degrees(np.abs(ths[200:]))
+        results[gate] = (float(th.max()), float(np.max(np.abs(duties[200:]))))
+    assert results[0.1][0] < 4.0, results           # measured 2.3 deg
+    assert results[math.inf][0] > 45.0, results         # it falls
+
+
 def test_set_lqr_gain(robot):
     ctrl = BalanceController(robot)
     designed = ctrl.K

@@ -32,9 +32,12 @@ def reference_observer_update(obs: StateObserver, xhat, initialized, u, y, steps
 
 
 def test_observer_estimate_and_update_give_the_former_numbers():
+    """With the test of which command acted off (``command_gate`` inf: the random rates here
+    are far beyond it), the observer is the former one."""
     robot = load_robot_params()
-    obs = StateObserver(linearized_model(robot), 0.005, robot.wheel_radius)
-    twin = StateObserver(linearized_model(robot), 0.005, robot.wheel_radius)
+    obs = StateObserver(linearized_model(robot), 0.005, robot.wheel_radius, command_gate=math.inf)
+    twin = StateObserver(linearized_model(robot), 0.005, robot.wheel_radius,
+                         command_gate=math.inf)
     rng = np.random.default_rng(5)
     xhat, initialized = None, False
     for k in range(2000):
