@@ -1,4 +1,5 @@
-"""The batch path with a loop latency: each answer acts a whole number of periods late.
+"""The batch path with a loop latency: each answer acts a whole number of periods late; or with
+the command path to the motors stalling (:func:`run_stalls`).
 
 What a live graph does on a loaded machine (and a robot's driver chain always does a little):
 the controller answers sample k only ``periods`` sensor periods after it was taken, and the
@@ -45,6 +46,39 @@ def run_delayed(cfg: BatchConfig, periods: int, compensate: bool = True,
                     due = late.popleft()
                     acting = acting if due is None else due
                 period = steps.send(acting if periods else None)
+        except StopIteration:
+            pass
+        return graph.result
+
+
+def run_stalls(cfg: BatchConfig, length: int, every: int, start: float = 1.0,
+               robot=None) -> BatchResult:
+    """One batch run whose command path to the motors stalls: from sim time ``start`` [s], in
+    every ``every`` sensor periods the sim receives nothing for ``length`` periods (the motors
+    keep the command from before the stall), then the newest answer. The controller answers
+    and the estimator hears each command as usual: what was measured live, where the sim's
+    command subscription received nothing for 60 ms while the controller sent 12 commands
+    (docs/estimation.md, "The graph's default")."""
+    if not (int(length) == length and int(every) == every and 0 < length < every):
+        raise ValueError(f'need integers 0 < length < every, got {length!r}, {every!r}')
+    with BatchGraph(cfg, robot=robot) as graph:
+        first = int(round(start * cfg.sensor_rate))
+        heard = [None]                  # the command the controller sent for this period
+        if hasattr(graph.filter, 'set_command'):
+            set_command = graph.filter.set_command
+            graph.filter.set_command = lambda duty: set_command(
+                duty if heard[0] is None else heard[0])
+        steps = graph.periods()
+        held = 0.0
+        try:
+            period = steps.send(None)
+            while True:
+                answer = None if period.answer is None else period.answer[0]
+                heard[0] = answer
+                stalled = period.k >= first and (period.k - first) % every < length
+                if not stalled and answer is not None:
+                    held = answer
+                period = steps.send(held if stalled else None)
         except StopIteration:
             pass
         return graph.result

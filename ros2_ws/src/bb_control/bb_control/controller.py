@@ -50,7 +50,7 @@ import numpy as np
 from bb_control import lqr as lqr_mod
 from bb_control.latency import CommandHistory, LatencyPredictor
 from bb_description.linear_model import linearized_model
-from bb_control.observer import StateObserver
+from bb_control.observer import DEFAULT_COMMAND_GATE, StateObserver
 from bb_control.pid import PidGains, TiltPid
 
 MODES = ('lqr', 'pid')
@@ -175,6 +175,9 @@ class BalanceController:
         The sample period the discrete LQR is designed for, s.
     blend_time : float
         Duration of the output blend after a mode switch, s.
+    command_gate : float
+        The observer's test of which command acted (:class:`bb_control.observer.StateObserver`),
+        rad/s; ``math.inf``: off (the former observer).
     """
 
     def __init__(self, robot, mode: str = 'lqr', limits: SafetyLimits | None = None,
@@ -184,7 +187,7 @@ class BalanceController:
                  blend_time: float = DEFAULT_BLEND_TIME,
                  speed_source: str = DEFAULT_SPEED_SOURCE,
                  latency_compensation: bool = DEFAULT_LATENCY_COMPENSATION,
-                 clock=None):
+                 clock=None, command_gate: float = DEFAULT_COMMAND_GATE):
         if mode not in MODES:
             raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
         if speed_source not in SPEED_SOURCES:
@@ -198,7 +201,8 @@ class BalanceController:
         self.blend_time = float(blend_time)
         self.speed_source = speed_source
         model = linearized_model(robot)
-        self.observer = StateObserver(model, self.control_period, robot.wheel_radius)
+        self.observer = StateObserver(model, self.control_period, robot.wheel_radius,
+                                      command_gate=command_gate)
         # latency: `clock()` [s] is the time now (the node's clock); None (the batch path,
         # lockstep) = every estimate is fresh when it steps
         self.clock = clock

@@ -57,6 +57,7 @@ from bb_control import controller as core
 from bb_control import answering
 from bb_control.answering import AnswerRule
 from bb_control.controller import MODES, BalanceController, SafetyLimits
+from bb_control.observer import DEFAULT_COMMAND_GATE
 from bb_control.pid import PidGains
 
 WARN_PERIOD = 5.0                  # s between repeated warnings of one kind
@@ -156,6 +157,11 @@ PARAMS = ParamTable((
     Param('latency_compensation', core.DEFAULT_LATENCY_COMPENSATION, 'carry the state '
           'forward by the estimate\'s age (node clock minus sample stamp) with the model and '
           'the commands sent meanwhile (docs/control.md, "Latency"); 0 in lockstep'),
+    Param('command_gate', DEFAULT_COMMAND_GATE, 'the observer takes the newest command as '
+          'acting unless the measured rate misses its prediction by more than this and the '
+          'voltage acting before explains the rate better (a stalled command path, docs/'
+          'control.md "Latency"); 0 = always taken', 'rad/s', range=(0.0, 100.0),
+          read_only=True),
     Param('lqr_gain', [], 'LQR gain K to run instead of the designed one, u = -K x, V per '
           '[m, m/s, rad, rad/s], 4 numbers (e.g. the report\'s [1.0, 0.1129, -37.7177, '
           '-1.4959]); empty (default) = designed from lqr.q_diag/lqr.r', type='any',
@@ -186,7 +192,8 @@ class BalanceControllerNode(Node):
             lqr_discrete=values['lqr.discrete'], blend_time=values['blend_time'],
             speed_source=values['speed_source'],
             latency_compensation=values['latency_compensation'],
-            clock=lambda: self.get_clock().now().nanoseconds * 1e-9)
+            clock=lambda: self.get_clock().now().nanoseconds * 1e-9,
+            command_gate=values['command_gate'] or math.inf)
         gain = self._gain_list(values['lqr_gain'])
         problem = self._gain_danger(gain, values['allow_unstable_gain'])
         if problem:

@@ -17,6 +17,7 @@ balance_controller:
     status_period: 0.2       # s (wall) between /balance_controller/status messages
     speed_source: observer   # state source: observer (model + voltage + encoder angle + estimate, offsets removed) | encoder (estimate + differenced ticks)
     latency_compensation: true   # carry the state forward by the estimate's age (live; 0 in lockstep)
+    command_gate: 0.1        # rad/s: beyond this rate miss the observer tests whether the newest command acted (0 = always taken)
     lqr:
       q_diag: [1.0, 1.0, 1.0, 1.0]   # diag(Q) for [x, x_dot, theta, theta_dot] (report: Q = I)
       r: 1.0                         # R, input in volts (report: 1)
