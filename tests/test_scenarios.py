@@ -191,21 +191,26 @@ def test_dead_zone_and_backlash_as_in_the_seed(ros_domain):
     about +-4 deg damped by the USB cable and fell without it. The report gives no numbers for
     either defect: 0.1 duty and 0.05 rad here.
 
-    Measured (2026-12-12, nodes at 2b3a5a0..b42ed9e, seed 0, 6 s, twice with the same
-    figures): the PID falls at 2.22 s; the LQR stays up but settles only at 5.66 s after
-    release, RMS 2.76 deg over the last half (0.19 deg without the defects), up to 6.8 deg
-    after 3 s. Expected, and asserted: the PID falls, the LQR stays up with a residual
-    oscillation clearly above the defect-free one."""
+    Measured (2026-12-12, nodes at 2b3a5a0..b42ed9e, seed 0, 6 s): the PID falls at 2.22 s;
+    the LQR stays up, RMS 2.76 deg over the last half. Since the controller's observer tests
+    from the measured rate whether a command acted (``command_gate``; a command in the dead
+    zone or across the play does not), measured 2026-12-15 at 2f47d80: the PID stays up with
+    2.52 deg RMS over the last half (peak 8.6 deg), the LQR with 0.54 deg. Asserted: with the
+    former observer (``command_gate: 0``) the PID falls as the report's did; with the default
+    both stay up and the LQR's residual oscillation is below 1.5 deg RMS."""
     results = {}
-    for controller in ('pid', 'lqr'):
-        results[controller] = run(ros_domain, controller=controller, duration=6.0,
-                                  dead_zone=DEAD_ZONE, backlash=BACKLASH)
+    for name, controller, gate in (('pid former', 'pid', 0.0), ('pid', 'pid', None),
+                                   ('lqr', 'lqr', None)):
+        params = {} if gate is None else {'balance_controller': {'command_gate': gate}}
+        results[name] = run(ros_domain, controller=controller, duration=6.0,
+                            dead_zone=DEAD_ZONE, backlash=BACKLASH, params=params)
     text = ''.join(describe(r) for r in results.values())
-    pid, lqr = results['pid'].figures, results['lqr'].figures
-    assert pid['fell_at'] is not None, 'PID stayed up with dead zone and backlash' + text
+    former, pid, lqr = (results[k].figures for k in ('pid former', 'pid', 'lqr'))
+    assert former['fell_at'] is not None, 'PID on the former observer stayed up' + text
+    assert pid['stayed_up'], 'PID fell with dead zone and backlash' + text
     assert lqr['stayed_up'], 'LQR fell with dead zone and backlash' + text
-    assert 1.0 < lqr['rms_tilt_tail_deg'] < 5.0, (
-        f"LQR RMS over the last half {lqr['rms_tilt_tail_deg']:.2f} deg, expected 1-5 deg"
+    assert lqr['rms_tilt_tail_deg'] < 1.5, (
+        f"LQR RMS over the last half {lqr['rms_tilt_tail_deg']:.2f} deg, expected < 1.5 deg"
         + text)
     worst = max_abs_after(results['lqr'].series, 3.0)
     assert worst < math.radians(15.0), f'LQR: {math.degrees(worst):.1f} deg after 3 s' + text

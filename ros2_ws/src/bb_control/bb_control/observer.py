@@ -35,7 +35,7 @@ plant: with the plant still, the observer's speed and tilt run away by x1.7 per 
 duty reaches its bound in 7 periods; when the stalled commands arrive, the full-scale duty
 kicks the robot into a saturated 9 Hz oscillation with the wheels skidding. So the measured
 rate decides: when the prediction with the newest command ``u`` misses it by more than
-``command_gate`` (0.1 rad/s, twice the largest miss live without a stall) and the voltage ``v``
+``command_gate`` (0.1 rad/s: :data:`DEFAULT_COMMAND_GATE`) and the voltage ``v``
 last taken as acting explains it better, ``v`` acted the share ``a`` in [0, 1] of the period
 before ``u`` (the model's two zero-order holds, :func:`_share_effects`; ``a`` from the rate),
 and ``v`` stays the acting voltage while ``a = 1`` (nothing arrived). Within the gate the newest
