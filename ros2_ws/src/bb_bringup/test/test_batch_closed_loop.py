@@ -91,11 +91,15 @@ def test_arming_at_the_release_removes_the_kick_of_the_hold():
     """Released upright: a controller armed during the hold (arm_delay 0) winds its observer up
     against the held robot and kicks it at the release (measured: 5.6 deg within 0.3 s, duty
     -0.44 at the release); by default (arm_delay = release_time = 0.3 s) it arms when the sim
-    lets go and stays within 1 deg."""
+    lets go and stays within 1 deg. The kick is measured with the former observer
+    (``command_gate`` inf): with its test of which command acted the controller armed during
+    the hold falls (1.39 s; the held body's still rate tells it the commands did not act, and
+    at the release it trusts the wrong voltage; docs/estimation.md, "The graph's default")."""
     peaks, duty_at_release, released = {}, {}, {}
     for arm_delay in (0.0, 0.3):
+        gate = {'command_gate': math.inf} if arm_delay == 0.0 else {}
         r = batch.run(batch.BatchConfig(duration=2.0, initial_tilt=0.0,
-                                        controller_params=dict(arm_delay=arm_delay)))
+                                        controller_params=dict(arm_delay=arm_delay, **gate)))
         assert not r.fell and r.released_at is not None and r.released_at > RELEASE
         released[arm_delay] = r.released_at
         peaks[arm_delay] = float(np.degrees(np.max(np.abs(r.tilt))))
