@@ -46,6 +46,7 @@ from typing import Callable
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from bb_common import gc_pauses
 from bb_common.throttled_log import ThrottledLogger
@@ -100,7 +101,6 @@ def spin_nodes(nodes, executor=None, poll: float = POLL, until=None) -> None:
     for node in nodes:
         executor.add_node(node)
     monitor = _watch_collections(nodes[0].get_logger())
-    from rclpy.task import Future
     until = until if until is not None else Future()   # by default one that never completes
     if isinstance(executor, SingleThreadedExecutor):
         def spin_for(timeout):
