@@ -31,6 +31,8 @@ import collections
 import threading
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+from rclpy.subscription import Subscription
+from rclpy.task import Future
 
 
 def compatible(pub_qos, sub_qos) -> bool:
@@ -68,10 +70,9 @@ class IntraProcess:
     """The local subscriptions of one process, by topic; see the module docstring."""
 
     def __init__(self):
-        from rclpy.task import Future
         self._lock = threading.Lock()
         self._inboxes: dict[str, list[_Inbox]] = collections.defaultdict(list)
-        self.counters = collections.Counter()   # ('local' | 'dds', topic): messages published
+        self.counters = collections.Counter()   # ('local' | 'dds' | 'none', topic): messages
         self.executor = None       # until attach(): every message over DDS
         self.failed = Future()     # a subscription callback's exception (spin on it)
         self._pending = collections.deque()   # inboxes, once per message put, in order
@@ -123,7 +124,6 @@ class IntraProcess:
 
     # -- registry ----------------------------------------------------------------------------
     def add_subscription(self, node, sub) -> None:
-        from rclpy.subscription import Subscription
         if sub.raw or sub._callback_type is not Subscription.CallbackType.MessageOnly:
             return
         inbox = _Inbox(sub, node.context)
@@ -134,6 +134,9 @@ class IntraProcess:
         with self._lock:
             for topic, boxes in self._inboxes.items():
                 if any(b.sub is sub for b in boxes):
+                    for b in boxes:
+                        if b.sub is sub:
+                            b.queue.clear()   # what it had not taken yet is not delivered
                     self._inboxes[topic] = [b for b in boxes if b.sub is not sub]
 
     def local(self, topic: str) -> list:

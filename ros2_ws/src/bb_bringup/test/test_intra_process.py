@@ -185,3 +185,17 @@ def test_a_message_nobody_subscribes_to_is_not_sent(graph):
     pub.publish(Float64(data=9.0))                       # a later subscriber hears what follows
     spin_until(executor, lambda: got == [9.0])
     assert 'intra-process: ' in ipc.summary() and '/ipc_g 1/0/3' in ipc.summary()
+
+
+def test_a_destroyed_subscription_gets_nothing_it_had_not_taken(graph):
+    ipc, talker, listener, executor = graph
+    got = []
+    sub = listener.create_subscription(Float64, '/ipc_h', lambda m: got.append(m.data),
+                                       BEST_EFFORT)
+    pub = talker.create_publisher(Float64, '/ipc_h', BEST_EFFORT)
+    spin_until(executor, lambda: pub.get_subscription_count() == 1)
+    pub.publish(Float64(data=1.0))           # queued, not yet taken
+    listener.destroy_subscription(sub)
+    for _ in range(10):
+        executor.spin_once(timeout_sec=0.01)
+    assert got == [] and list(ipc.local('/ipc_h')) == []
