@@ -49,8 +49,7 @@ def compatible(pub_qos, sub_qos) -> bool:
 
 def delivers(pub_type, pub_qos, sub) -> bool:
     """True if a local subscription ``sub`` takes this publisher's messages without DDS."""
-    return (sub.msg_type is pub_type and compatible(pub_qos, sub.qos_profile)
-            and pub_qos.durability != DurabilityPolicy.TRANSIENT_LOCAL)
+    return sub.msg_type is pub_type and compatible(pub_qos, sub.qos_profile)
 
 
 class _Inbox:

@@ -153,6 +153,7 @@ def test_latched_topics_other_types_and_info_callbacks_stay_on_dds(graph):
         pub_e.publish(Float64(data=1.0))                  # rclpy's own refusal, unchanged
 
 
+@pytest.mark.timeout(60)   # spin_nodes has no deadline of its own
 def test_a_callback_that_raises_ends_the_spin_with_its_exception(graph):
     ipc, talker, listener, executor = graph
 
