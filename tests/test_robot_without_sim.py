@@ -38,7 +38,7 @@ def _stamp(t_ns):
     return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 
 
-@pytest.mark.parametrize('exe', ['kalman_node', 'complementary_node'])
+@pytest.mark.parametrize('exe', ['kalman_node', 'complementary_node', 'model_kalman_node'])
 def test_estimator_answers_without_pybullet(exe, ros_env, test_node):
     node, executor = test_node
     raw = node.create_publisher(Imu, '/imu/data_raw', qos_profile_sensor_data)

@@ -42,7 +42,14 @@ and ``v`` stays the acting voltage while ``a = 1`` (nothing arrived). Within the
 command is taken as acting, as before (the lockstep default runs are unchanged to the bit; a
 push leaves the gate). The test starts
 :data:`SETTLE_PERIODS` after a (re)start, when the observer's innovations are those of the
-steady state. Discrete model at the sample period ``T`` (zero-order hold):
+steady state. An old voltage is taken as acting for at most :data:`MAX_NOT_ACTING` periods in
+a row (0.2 s, longer than any real stall), after which the test settles again: unbounded, an
+observer whose miss stayed beyond the gate for another reason (a skid, the release's
+saturated transient, its own error) kept an old voltage as acting period after period while
+its offsets ran away (measured live: 150 periods, 0.65 rad and 3.4 rad/s, and the robot fell
+slowly; on the nonlinear model, 3 V the model does not know for 50 ms: 68 periods and a fall,
+bounded 11.1 deg at most).
+Discrete model at the sample period ``T`` (zero-order hold):
 ``xi[k+1] = Ad xi[k] + Bd u[k]``; process noise: a voltage disturbance ``sigma_u`` [V], white
 accelerations ``sigma_acc`` on ``x_dd`` and ``theta_dd``, offset random walks ``sigma_rate_drift``
 [(rad/s)/sqrt(s)] and ``sigma_tilt_drift`` [rad/sqrt(s)]. Steady-state Kalman gain.
@@ -66,6 +73,16 @@ while the command path stalls it reaches 2.6 rad/s (a volt not acting misses by 
 SETTLE_PERIODS = 20
 """Periods after a (re)start before the observer tests which command acted (0.1 s at 200 Hz;
 in lockstep the first period after the arming misses the rate by 0.4 rad/s)."""
+
+
+MAX_NOT_ACTING = 40
+"""Periods in a row, at most, that the observer takes an older voltage as still acting (0.2 s at
+200 Hz); after them the newest command is taken as acting and the test waits
+:data:`SETTLE_PERIODS` again. Measured on the batch path: a command that really did not act
+(the PID on the report's dead zone and gear play, seed 1) did so for 21 periods at most, the
+stalls of the command path measured live lasted up to 23, and the sim's command timeout is 20
+(a stall beyond it leaves the motors off, not on the old voltage); the lock-ins below lasted
+68 (batch) and 150 (live) periods."""
 
 
 SHARE_STEPS = 50
@@ -182,7 +199,9 @@ class StateObserver:
         self.acting = 0.0               # V: the voltage taken as acting at the last sample
         self.share = 0.0                # the last period's share the old voltage acted
         self._periods = 0               # periods since the (re)start
-        self.counters = {'commands_not_acting': 0, 'commands_late': 0}
+        self._not_acting = 0            # periods in a row the old voltage was taken as acting
+        self.counters = {'commands_not_acting': 0, 'commands_late': 0,
+                         'not_acting_limit': 0}
 
     def reset(self, state=None) -> None:
         """Start again (at ``state`` = ``[x, x_dot, theta, theta_dot]`` if given, offsets 0;
@@ -190,6 +209,7 @@ class StateObserver:
         self.xhat = np.zeros(N_STATES)
         self.acting = 0.0
         self._periods = 0
+        self._not_acting = 0
         if state is None:
             self.initialized = False
         else:
@@ -254,6 +274,13 @@ class StateObserver:
                         self.counters['commands_not_acting'] += 1
                     else:
                         self.counters['commands_late'] += 1
+        self._not_acting = self._not_acting + 1 if acting != u_applied else 0
+        if self._not_acting >= MAX_NOT_ACTING:
+            # longer than a real stall: from the next period on the newest acts, and
+            # the test waits until the innovations settle again
+            self._not_acting = 0
+            self._periods = 0
+            self.counters['not_acting_limit'] += 1
         self.acting = acting
         self.share = share
         self.xhat = prior + self.L.dot(meas - self.C.dot(prior))           # x = x- + L (y - C x-)

@@ -377,6 +377,37 @@ def test_commands_that_stall_do_not_kick_the_robot(robot):
     assert results[math.inf][0] > 45.0, results         # it falls
 
 
+def test_an_old_voltage_is_not_taken_as_acting_for_ever(robot, monkeypatch):
+    """3 V that the model does not know act for 50 ms (a skid, a bump): the rate misses the
+    prediction beyond the gate for reasons other than the command, and an unbounded test keeps
+    an old voltage as acting period after period while the observer's offsets run away, and the
+    robot falls; bounded to ``MAX_NOT_ACTING`` periods it stays up."""
+    from bb_control import observer as observer_mod
+    lin = model.linearized_model(robot)
+    results = {}
+    for limit in (10 ** 9, observer_mod.MAX_NOT_ACTING):
+        monkeypatch.setattr(observer_mod, 'MAX_NOT_ACTING', limit)
+        ctrl = BalanceController(robot, mode='lqr')
+        ctrl.observer = observer_mod.StateObserver(lin, PERIOD, robot.wheel_radius)
+        s = np.array([0.0, 0.0, 0.05, 0.0])
+        ths, run, longest = [], 0, 0
+        for k in range(int(4.0 / PERIOD)):
+            before = ctrl.observer.counters['commands_not_acting']
+            res = ctrl.step(*measurements(s, robot), k * PERIOD)
+            run = run + 1 if ctrl.observer.counters['commands_not_acting'] > before else 0
+            longest = max(longest, run)
+            v = res.duty * robot.supply_voltage + (3.0 if 200 <= k < 210 else 0.0)
+            for _ in range(5):
+                s = model.rk4_step(s, v, PERIOD / 5, robot)
+            ths.append(abs(s[2]))
+        results[limit] = (math.degrees(max(ths[200:])), longest,
+                          ctrl.observer.counters['not_acting_limit'])
+    unbounded, bounded = results[10 ** 9], results[observer_mod.MAX_NOT_ACTING]
+    assert unbounded[0] > 45.0 and unbounded[1] > observer_mod.MAX_NOT_ACTING, results
+    assert bounded[0] < 20.0, results                  # measured 11.1 deg
+    assert bounded[1] <= observer_mod.MAX_NOT_ACTING and bounded[2] >= 1, results
+
+
 def test_set_lqr_gain(robot):
     ctrl = BalanceController(robot)
     designed = ctrl.K
