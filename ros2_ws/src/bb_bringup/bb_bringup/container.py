@@ -15,7 +15,7 @@ Everything from ``--ros-args`` on is rclpy's global arguments, so every node get
 parameters exactly as the node of a ``ros2 run`` with the same arguments would: the sections of
 the parameter files by node name (and ``/**``), then ``-p``. Node names, topics, services and
 sim time are those of the separate processes; only the transport between them stays in the
-process.
+process, and the nodes' clocks share one ``/clock`` subscription (bb_bringup.shared_clock).
 
 The nodes spin with one executor (bb_common.node_runtime's: the EventsExecutor, or
 ``BB_EXECUTOR=single``). SIGINT/SIGTERM stop the container cleanly; the nodes are destroyed in
@@ -42,6 +42,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from bb_bringup.intra_process import IntraProcess
+from bb_bringup.shared_clock import SharedClock
 from bb_common.node_runtime import EXIT_BAD_PARAMETER, make_executor, spin_nodes, stop_on_signals
 
 GROUP = 'bb_components'
@@ -117,6 +118,7 @@ class Container:
         self.factories = [resolve(c) for c in self.components]   # LookupError: bad name
         self.args = args
         self.nodes = []
+        self.clock = SharedClock()   # one /clock subscription for every node's time source
         self.failure: dict | None = None
         self.status = 0
 
@@ -129,7 +131,9 @@ class Container:
     def build(self) -> bool:
         for component, factory in zip(self.components, self.factories):
             try:
-                self.nodes.append(factory())
+                node = factory()
+                self.nodes.append(node)
+                self.clock.add(node)
             except ValueError as exc:   # a refused parameter (as run_node's exit status 2)
                 self._fail(None, component, f'refused its parameters: {exc}', exc,
                            EXIT_BAD_PARAMETER)
@@ -170,6 +174,7 @@ class Container:
         while self.nodes:
             node = self.nodes.pop()
             try:
+                self.clock.remove(node)
                 node.destroy_node()
             except Exception as exc:  # noqa: BLE001 - the others must still go
                 print(f'[component_container] destroying {node.get_name()}: {exc!r}',
