@@ -103,6 +103,35 @@ class LoopTiming:
                 self._file = None
 
 
+class Wake:
+    """A wake-up of the sim thread by the executor's callbacks: ``threading.Event``'s
+    ``set``/``clear`` and a ``wait`` that also clears, on one lock (held while not set)
+    instead of the Event's condition variable: a ``set`` and a woken ``wait`` cost a few
+    C calls, not a Python condition's per-wait lock and waiter list (one of each per sample)."""
+
+    __slots__ = ('_lock',)
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._lock.acquire()          # held: not set
+
+    def set(self) -> None:
+        try:
+            self._lock.release()
+        except RuntimeError:          # already set
+            pass
+
+    def clear(self) -> None:
+        self._lock.acquire(blocking=False)
+
+    def is_set(self) -> bool:
+        return not self._lock.locked()
+
+    def wait_clear(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` s until set, then clear; True if it was set."""
+        return self._lock.acquire(timeout=max(timeout, 0.0))
+
+
 def read_log(path: str) -> list[tuple[int, int, int | None]]:
     """The rows of a timing CSV: ``(stamp_ns, published_ns, answered_ns or None)``."""
     rows = []

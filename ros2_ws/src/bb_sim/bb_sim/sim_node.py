@@ -65,7 +65,7 @@ from bb_common.wheel_command import wheel_command_error
 from bb_description.urdf import IMU_LINK, WHEEL_JOINTS
 
 from bb_sim.episode import Episode, EpisodeSettings, Push, ReleaseGate
-from bb_sim.loop_timing import LoopTiming, Pacer
+from bb_sim.loop_timing import LoopTiming, Pacer, Wake
 from bb_sim.motor import DEFAULT_MOTOR_INERTIA
 from bb_sim.plant import RIG_PROFILES, Plant, check_rates
 
@@ -312,7 +312,7 @@ class SimNode(Node):
         """State the executor's callbacks and the sim thread share, and the counters."""
         # Shared with the sim thread (plain attributes: assignments are atomic in CPython).
         self._command_seq = 0            # every /wheel_pwm received, valid or not
-        self._wake = threading.Event()
+        self._wake = Wake()
         self._stop = False
         self._reset_requested = threading.Event()
         self._reset_done = threading.Event()
@@ -574,8 +574,7 @@ class SimNode(Node):
                     f'({self.counters["lockstep_timeouts"]} timeouts)', 1.0)
                 self._publish_status(0.0)
                 return
-            self._wake.wait(remaining)
-            self._wake.clear()
+            self._wake.wait_clear(remaining)
 
     def _graph_matched(self) -> bool:
         """/sim/imu, /sim/joint_states and /wheel_pwm each matched with at least one peer, and

@@ -4,7 +4,7 @@ import threading
 
 import pytest
 
-from bb_sim.loop_timing import CSV_HEADER, LoopTiming, latencies_ms, read_log
+from bb_sim.loop_timing import CSV_HEADER, LoopTiming, Wake, latencies_ms, read_log
 
 MS = 1_000_000
 
@@ -77,3 +77,21 @@ def test_bad_log_is_refused(tmp_path):
     p.write_text('a,b\n1,2\n')
     with pytest.raises(ValueError, match='not a loop timing log'):
         read_log(str(p))
+
+
+def test_wake_is_an_event_whose_wait_clears_it():
+    wake = Wake()
+    assert not wake.is_set() and not wake.wait_clear(0.01)      # not set: times out
+    wake.set()
+    wake.set()                                                  # twice: still one wake-up
+    assert wake.is_set() and wake.wait_clear(0.0)
+    assert not wake.is_set() and not wake.wait_clear(0.0)       # the wait cleared it
+    wake.set()
+    wake.clear()
+    assert not wake.wait_clear(0.0)
+    woken = []
+    waiter = threading.Thread(target=lambda: woken.append(wake.wait_clear(10.0)))
+    waiter.start()
+    wake.set()                                                  # from another thread
+    waiter.join(10.0)
+    assert woken == [True] and not wake.is_set()
