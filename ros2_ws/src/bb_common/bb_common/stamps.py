@@ -27,3 +27,11 @@ def to_stamp(ns: int, msg=None):
         msg = Time()
     msg.sec, msg.nanosec = sec_nanosec(ns)
     return msg
+
+
+def clock_ns(clock) -> int:
+    """An rclpy Clock's present time as integer nanoseconds: ``clock.now().nanoseconds``
+    without building the ``rclpy.time.Time`` (about 1 us instead of 2 per call)."""
+    handle = clock.handle
+    with handle:
+        return handle.get_now().nanoseconds

@@ -7,7 +7,7 @@ import pytest
 
 from bb_common.quaternion import (NO_ESTIMATE, has_orientation, imu_pitch, pitch_from_quaternion,
                                   pitch_from_xyzw, quaternion_from_pitch)
-from bb_common.stamps import NS_PER_S, sec_nanosec, stamp_ns, to_stamp
+from bb_common.stamps import NS_PER_S, clock_ns, sec_nanosec, stamp_ns, to_stamp
 
 
 def test_stamp_round_trip_is_exact():
@@ -22,6 +22,19 @@ def test_to_stamp_fills_a_given_message():
     from builtin_interfaces.msg import Time
     t = Time()
     assert to_stamp(3_000_000_007, t) is t and (t.sec, t.nanosec) == (3, 7)
+
+
+def test_clock_ns_is_the_clocks_now_in_nanoseconds():
+    from rclpy.clock import ROSClock
+    from rclpy.time import Time
+    clock = ROSClock()
+    clock._set_ros_time_is_active(True)
+    for ns in (0, 1, 5 * NS_PER_S + 7, 2 ** 62):
+        clock.set_ros_time_override(Time(nanoseconds=ns))
+        assert clock_ns(clock) == clock.now().nanoseconds == ns
+    clock._set_ros_time_is_active(False)          # the system time: between two now()s
+    before = clock.now().nanoseconds
+    assert before <= clock_ns(clock) <= clock.now().nanoseconds
 
 
 @pytest.mark.parametrize('theta', [0.0, 0.3, -0.3, 1.2, -1.5])

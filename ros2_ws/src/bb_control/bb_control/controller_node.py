@@ -51,7 +51,7 @@ from bb_common.parameters import Param, ParamTable
 from bb_common.quaternion import imu_pitch
 from bb_common.readiness import ReadyPublisher
 from bb_common.robot_ros import declare_robot_params
-from bb_common.stamps import stamp_ns
+from bb_common.stamps import clock_ns, stamp_ns
 
 from bb_control import controller as core
 from bb_control import answering
@@ -185,6 +185,7 @@ class BalanceControllerNode(Node):
                                       self._apply_parameters)
         self.robot = declare_robot_params(self)
         values = self._params.values
+        node_clock = self.get_clock()
         self.ctrl = BalanceController(
             self.robot, mode=values['mode'], limits=_limits(values),
             pid_gains=_pid_values(values), lqr_q_diag=values['lqr.q_diag'],
@@ -192,7 +193,7 @@ class BalanceControllerNode(Node):
             lqr_discrete=values['lqr.discrete'], blend_time=values['blend_time'],
             speed_source=values['speed_source'],
             latency_compensation=values['latency_compensation'],
-            clock=lambda: self.get_clock().now().nanoseconds * 1e-9,
+            clock=lambda: clock_ns(node_clock) * 1e-9,
             command_gate=values['command_gate'] or math.inf)
         gain = self._gain_list(values['lqr_gain'])
         problem = self._gain_danger(gain, values['allow_unstable_gain'])
@@ -305,7 +306,7 @@ class BalanceControllerNode(Node):
         msg.layout.dim = self._label          # the sender, for the sim's arbitration
         msg.data = [float(duty), float(duty)]
         self.pub.publish(msg)
-        self.rule.sent(self.get_clock().now().nanoseconds)
+        self.rule.sent(clock_ns(self.get_clock()))
         self.counters['published'] += 1
 
     def _note(self, kind: str, text: str) -> None:
@@ -382,7 +383,7 @@ class BalanceControllerNode(Node):
         self._send(self.rule.on_wall_time(time.monotonic()))
 
     def _on_watchdog(self) -> None:
-        answer = self.rule.on_sim_time(self.get_clock().now().nanoseconds)
+        answer = self.rule.on_sim_time(clock_ns(self.get_clock()))
         if answer is not None:
             self._send([answer])
 

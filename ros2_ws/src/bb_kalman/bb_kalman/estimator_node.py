@@ -46,7 +46,7 @@ from bb_common.joint_states import joint_state_error, wheel_means
 from bb_common.node_params import NodeParameters
 from bb_common.quaternion import NO_ESTIMATE, quaternion_from_pitch
 from bb_common.readiness import ReadyPublisher
-from bb_common.stamps import stamp_ns
+from bb_common.stamps import clock_ns, stamp_ns
 from bb_common.throttled_log import ThrottledLogger
 
 from bb_kalman.complementary import ComplementaryTilt
@@ -281,7 +281,7 @@ class EstimatorNode(Node):
         a = msg.linear_acceleration
         runner = self._runner
         if not runner.process(stamp_ns(stamp), (g.x, g.y, g.z), (a.x, a.y, a.z),
-                              self.get_clock().now().nanoseconds):
+                              clock_ns(self.get_clock())):
             self._report(runner.last_event, stamp)
             f = self._filter
             if not f.initialised:
