@@ -180,6 +180,11 @@ class AnswerRule:
             self._waiting = (t_ns, wall)     # waits for the estimator's first message
         return []
 
+    def waits(self) -> bool:
+        """Whether an input waits on a wall timeout: only then has :meth:`on_wall_time`
+        anything to do."""
+        return self._pending is not None or self._waiting is not None
+
     def on_wall_time(self, wall: float) -> list[Answer]:
         """The wall timeouts as of ``wall`` [s] (a node calls it every few ms)."""
         out = []

@@ -226,8 +226,12 @@ class BalanceControllerNode(Node):
         self._ready.update(False, 0, 'waiting for estimates on /imu/data and /joint_states')
         self.watchdog = self.create_timer(values['watchdog_period'], self._on_watchdog)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # the wall timeouts' check, running only while an input waits on one (rule.waits():
+        # armed and cancelled by _send), not a needless 200 Hz wake-up of the executor
         self.pending_timer = self.create_timer(
             min(0.005, values['pending_timeout'] / 2), self._on_pending_timer, clock=steady)
+        self.pending_timer.cancel()
+        self._pending_armed = False
         self.status_timer = self.create_timer(values['status_period'], self._publish_status,
                                               clock=steady)
         K = ', '.join(f'{k:.4g}' for k in self.ctrl.K)
@@ -294,12 +298,20 @@ class BalanceControllerNode(Node):
 
     # ------------------------------------------------------------------ answering
     def _send(self, answers) -> None:
-        """Publish the rule's answers in order, each after ``~/ready`` as of its sample."""
+        """Publish the rule's answers in order, each after ``~/ready`` as of its sample; then
+        arm the wall timeouts' timer if an input waits on one, else cancel it."""
         for a in answers:
             if a.t_ns is not None:
                 self._ready.update(a.ready, a.t_ns, 'ready to balance' if a.ready else
                                    f'motors off: {a.reason or "no input"}')
             self._publish(a.duty)
+        waits = self.rule.waits()
+        if waits != self._pending_armed:
+            self._pending_armed = waits
+            if waits:
+                self.pending_timer.reset()     # the first check one timer period from now
+            else:
+                self.pending_timer.cancel()
 
     def _publish(self, duty: float) -> None:
         msg = Float64MultiArray()

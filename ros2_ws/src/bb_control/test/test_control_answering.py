@@ -82,6 +82,23 @@ def test_an_estimate_waits_for_the_joint_state_of_its_stamp_or_the_newest_later(
     assert core.steps[-1][2:4] == (7.0, 8.0)
 
 
+def test_waits_says_when_a_wall_timeout_is_running():
+    core = Core()
+    rule = AnswerRule(core)
+    assert not rule.waits()
+    rule.on_joint_states(0, 0.0, 0.0, wall=1.0, estimator_connected=True)
+    assert rule.waits()                      # the joint state waits for the first estimate
+    rule.on_estimate(0, (0.1, 0.0))
+    assert not rule.waits()                  # answered: the steady state, nothing waits
+    rule.on_joint_states(PERIOD, 0.0, 0.0)
+    rule.on_estimate(PERIOD, (0.1, 0.0))
+    assert not rule.waits()
+    rule.on_estimate(2 * PERIOD, (0.1, 0.0))
+    assert rule.waits()                      # an estimate waits for its joint state ...
+    rule.on_wall_time(1.0 + 10 * rule.pending_timeout)
+    assert not rule.waits()                  # ... until its timeout answered it
+
+
 def test_during_the_start_up_each_sample_waits_for_the_estimators_no_estimate():
     core = Core()
     rule = AnswerRule(core, estimate_timeout=0.5)
