@@ -44,6 +44,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
 from bb_common import episode as episodes
+from bb_common.fresh import factory
 from bb_common.joint_states import joint_state_error, wheel_means
 from bb_common.node_params import NodeParameters
 from bb_common.node_runtime import run_node
@@ -60,6 +61,7 @@ from bb_control.controller import MODES, BalanceController, SafetyLimits
 from bb_control.observer import DEFAULT_COMMAND_GATE
 from bb_control.pid import PidGains
 
+_new_command = factory(Float64MultiArray)   # = Float64MultiArray(), faster
 WARN_PERIOD = 5.0                  # s between repeated warnings of one kind
 STOP_ACK_WAIT = 0.2                # wall s the last zero on the way out waits to be acknowledged
 
@@ -314,7 +316,7 @@ class BalanceControllerNode(Node):
                 self.pending_timer.cancel()
 
     def _publish(self, duty: float) -> None:
-        msg = Float64MultiArray()
+        msg = _new_command()
         msg.layout.dim = self._label          # the sender, for the sim's arbitration
         msg.data = [float(duty), float(duty)]
         self.pub.publish(msg)

@@ -3,12 +3,17 @@
 ``imu_message`` and ``joint_state_message`` are what ``/imu/data_raw`` and ``/joint_states``
 carry, whoever produces them: the simulated sensors of this package (``imu_node``,
 ``encoder_node``) and the hardware drivers of ``bb_hardware`` (``mpu6050_node``,
-``encoder_gpio_node``). Message packages only (no rclpy, no simulator).
+``encoder_gpio_node``). Message packages only (no rclpy, no simulator); new messages made by
+:func:`bb_common.fresh.factory` (the generated constructor's result, faster).
 """
 
 from __future__ import annotations
 
 from sensor_msgs.msg import Imu, JointState
+
+from bb_common.fresh import factory
+
+_new_imu, _new_joint_state = factory(Imu), factory(JointState)   # = Imu(), JointState()
 
 #: frame of /imu/data_raw (the URDF's IMU link)
 IMU_FRAME_ID = 'imu_link'
@@ -27,7 +32,7 @@ def imu_message(stamp, linear_acceleration, angular_velocity, accel_variance: fl
     accel_variance, gyro_variance : float
         Per-axis variances [(m/s^2)^2], [(rad/s)^2]: the diagonals of the covariances.
     """
-    out = Imu()
+    out = _new_imu()
     out.header.stamp = stamp
     out.header.frame_id = frame_id
     out.orientation_covariance[0] = -1.0  # REP-145: no orientation estimate
@@ -44,7 +49,7 @@ def imu_message(stamp, linear_acceleration, angular_velocity, accel_variance: fl
 
 def joint_state_message(stamp, frame_id: str, names, position, velocity) -> JointState:
     """Wheel encoders' ``/joint_states``: counted angles [rad] and windowed speeds [rad/s]."""
-    out = JointState()
+    out = _new_joint_state()
     out.header.stamp = stamp
     out.header.frame_id = frame_id
     out.name = list(names)

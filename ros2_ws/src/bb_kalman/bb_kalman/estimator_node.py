@@ -43,6 +43,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from bb_common import episode as episodes
 from bb_common.joint_states import REASONS as JOINT_STATE_REASONS
 from bb_common.joint_states import joint_state_error, wheel_means
+from bb_common.fresh import factory
 from bb_common.node_params import NodeParameters
 from bb_common.quaternion import NO_ESTIMATE, quaternion_from_pitch
 from bb_common.readiness import ReadyPublisher
@@ -57,6 +58,8 @@ from bb_kalman.estimator import (
 from bb_kalman.model_kalman import COUNTER_NAMES as MODEL_COUNTERS
 from bb_kalman.model_kalman import ModelKalman, ModelKalmanNoise, mean_duty
 from bb_kalman.settings import NODE_NAME, PARAMS
+
+_new_imu, _new_float64 = factory(Imu), factory(Float64)   # = Imu(), Float64(), faster
 from bb_kalman.tilt_kalman import TiltKalman
 
 DEFAULT_FRAME = 'imu_link'
@@ -314,7 +317,7 @@ class EstimatorNode(Node):
                 f'initialised from {f.init_count} samples: tilt {theta:.4f} rad, '
                 f'gyro bias ({runner.bias_x:.5f}, {f.bias:.5f}, {runner.bias_z:.5f}) rad/s')
 
-        out = Imu()
+        out = _new_imu()
         out.header.stamp = stamp
         out.header.frame_id = msg.header.frame_id or DEFAULT_FRAME
         (out.orientation.x, out.orientation.y, out.orientation.z,
@@ -333,12 +336,14 @@ class EstimatorNode(Node):
         out.linear_acceleration = a
         out.linear_acceleration_covariance = msg.linear_acceleration_covariance
         self._imu_pub.publish(out)
-        self._tilt_pub.publish(Float64(data=theta))
-        self._bias_pub.publish(Float64(data=f.bias))
+        tilt, bias = _new_float64(), _new_float64()
+        tilt.data, bias.data = theta, f.bias
+        self._tilt_pub.publish(tilt)
+        self._bias_pub.publish(bias)
 
     def _publish_no_estimate(self, raw: Imu) -> None:
         """``imu/data`` of a raw sample without an estimate (REP-145: no orientation, no rate)."""
-        out = Imu()
+        out = _new_imu()
         out.header.stamp = raw.header.stamp
         out.header.frame_id = raw.header.frame_id or DEFAULT_FRAME
         out.orientation.w = 1.0
