@@ -200,3 +200,29 @@ def test_a_destroyed_subscription_gets_nothing_it_had_not_taken(graph):
     for _ in range(10):
         executor.spin_once(timeout_sec=0.01)
     assert got == [] and list(ipc.local('/ipc_h')) == []
+
+
+def test_the_sims_samples_held_by_a_local_subscriber_do_not_change_after(graph, rclpy_context):
+    """A message handed over locally is the object itself: the sim must publish a new one
+    each sample, or a subscriber that still holds (or has queued) one sees it change."""
+    from rclpy.parameter import Parameter
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Imu, JointState
+
+    from bb_common.stamps import stamp_ns
+    from bb_sim.sim_node import SimNode
+    ipc, _, listener, executor = graph
+    imu, joints = [], []
+    listener.create_subscription(Imu, '/sim/imu', imu.append, qos_profile_sensor_data)
+    listener.create_subscription(JointState, '/sim/joint_states', joints.append,
+                                 qos_profile_sensor_data)
+    sim = SimNode(context=rclpy_context, parameter_overrides=[
+        Parameter('wait_for_ready', Parameter.Type.BOOL, False)])   # real time, 200 Hz
+    try:
+        spin_until(executor, lambda: len(imu) >= 20 and len(joints) >= 20)
+    finally:
+        sim.destroy_node()
+    assert ipc.counters['local', '/sim/imu'] >= 20
+    for held in (imu, joints):
+        stamps = [stamp_ns(m.header.stamp) for m in held]
+        assert stamps == sorted(set(stamps)), stamps     # each its own sample, unchanged

@@ -54,6 +54,7 @@ from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from bb_common import episode as episodes
+from bb_common.fresh import factory
 from bb_common.node_params import NodeParameters
 from bb_common.parameters import Param, ParamTable
 from bb_common.node_runtime import run_node
@@ -70,6 +71,9 @@ from bb_sim.motor import DEFAULT_MOTOR_INERTIA
 from bb_sim.plant import RIG_PROFILES, Plant, check_rates
 
 MODES = ('balance', 'rig')
+
+_new_clock, _new_imu, _new_joint_state, _new_float64 = (
+    factory(Clock), factory(Imu), factory(JointState), factory(Float64))
 
 #: What the release waits for: the estimator's and the controller's readiness.
 DEFAULT_READY_TOPICS = ['/tilt_estimator/ready', '/balance_controller/ready']
@@ -278,14 +282,6 @@ class SimNode(Node):
 
     def _create_interfaces(self, ready_topics: list) -> None:
         """The sample messages, publishers, subscriptions and services of the sim."""
-        # Messages reused for every sample (no per-sample allocation of the big ones).
-        self._clock_msg = Clock()
-        self._imu_msg = Imu()
-        self._imu_msg.header.frame_id = IMU_LINK
-        self._joint_msg = JointState()
-        self._joint_msg.name = list(WHEEL_JOINTS)
-        self._tilt_msg = Float64()
-
         clock_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                history=HistoryPolicy.KEEP_LAST)
         command_qos = QoSProfile(depth=COMMAND_QUEUE, reliability=ReliabilityPolicy.RELIABLE,
@@ -503,13 +499,17 @@ class SimNode(Node):
         self.episode.clear_command()     # an answer to the last sample before the reset, late
 
     def _publish_sample(self) -> None:
+        """The sample's messages, new ones each time: in a component container a published
+        message is handed over to the local subscribers (bb_bringup.intra_process), and one
+        still queued there must not change under them (bb_common.fresh makes them cheap)."""
         s = self.plant.sample()
         ns = self._now_ns
         sec, nanosec = sec_nanosec(ns)
-        clock = self._clock_msg
+        clock = _new_clock()
         clock.clock.sec, clock.clock.nanosec = sec, nanosec
         self._clock_pub.publish(clock)
-        imu = self._imu_msg
+        imu = _new_imu()
+        imu.header.frame_id = IMU_LINK
         imu.header.stamp = clock.clock
         o, w, f = s.imu_orientation, s.imu_angular_velocity, s.imu_specific_force
         q = imu.orientation
@@ -519,14 +519,16 @@ class SimNode(Node):
         a = imu.linear_acceleration
         a.x, a.y, a.z = f
         self._imu_pub.publish(imu)
-        js = self._joint_msg
+        js = _new_joint_state()
         js.header.stamp = clock.clock
+        js.name = list(WHEEL_JOINTS)
         js.position = list(s.wheel_angle)
         js.velocity = list(s.wheel_speed)
         js.effort = list(s.wheel_torque)
         self._joint_pub.publish(js)
-        self._tilt_msg.data = s.tilt
-        self._tilt_pub.publish(self._tilt_msg)
+        tilt = _new_float64()
+        tilt.data = s.tilt
+        self._tilt_pub.publish(tilt)
         self._last_sample_ns = ns
         if self.episode.observe(s.tilt) and not self._reset_requested.is_set():
             self._reset_reason = 'auto_reset'
