@@ -29,7 +29,8 @@ def fields(msg):
 def test_a_new_message_is_the_constructors(cls):
     made = factory(cls)()
     assert type(made) is cls and made == cls() and fields(made) == fields(cls())
-    assert serialize_message(made) == serialize_message(cls())
+    # (not the serialised bytes themselves: CDR's alignment padding is not initialised)
+    assert deserialize_message(serialize_message(made), cls) == cls()
 
 
 def test_messages_share_nothing_mutable_with_each_other_or_the_template():
