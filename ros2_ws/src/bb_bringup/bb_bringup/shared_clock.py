@@ -29,6 +29,7 @@ class SharedClock:
     def __init__(self):
         self._sources = []          # the nodes' rclpy TimeSources, in the order added
         self.subscription = None    # the one /clock subscription (on its first user's node)
+        self._host = None           # the node that subscription belongs to
 
     def add(self, node) -> None:
         """Take ``node``'s time source over: its own /clock subscription goes, the shared
@@ -38,8 +39,14 @@ class SharedClock:
             node.destroy_subscription(source._clock_sub)
             source._clock_sub = None
         # what the time source calls when its ROS time becomes active (rclpy's own method
-        # would create the node's own subscription)
-        source._subscribe_to_clock_topic = lambda: self._subscribe(node)
+        # would create the node's own subscription); the node by the time source's weak
+        # reference, as rclpy's, not a cycle through the node
+        def subscribe() -> None:
+            owner = source._get_node()
+            if owner is not None:
+                self._subscribe(owner)
+
+        source._subscribe_to_clock_topic = subscribe
         self._sources.append(source)
         if source.ros_time_is_active:
             self._subscribe(node)
