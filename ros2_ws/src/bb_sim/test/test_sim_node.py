@@ -174,15 +174,20 @@ def test_lockstep_waits_for_each_answer_and_counts_timeouts(ros_env, test_node):
         assert status['loop']['total']['missed'] <= 1, status   # the very first, if any
         # Silence: one sample per lockstep_timeout, each counted.
         answering[0] = False
+        last = answered[-1]          # the last sample answered (the next one follows it)
         t0 = time.monotonic()
-        n0 = len(probe.joints)
         wait_for(lambda: probe.last_status().get('lockstep_timeouts', 0) >= 3, 10.0, executor,
                  processes=[proc], describe=lambda: f'status {probe.last_status()}')
         elapsed = time.monotonic() - t0
-        samples = len(probe.joints) - n0
+        # counted by stamp after the last answered one, not by how many the probe had
+        # recorded when the answering stopped (its recording subscription may not have taken
+        # that last sample yet: it was then counted as one of the silence)
+        samples = sum(1 for _, m in probe.joints if stamp(m) > last)
         timeouts = probe.last_status()['lockstep_timeouts']
     assert elapsed > 0.5, f'3 timeouts of 0.25 s took only {elapsed:.2f} s'
-    assert samples <= timeouts + 1, f'{samples} samples in {elapsed:.2f} s, {timeouts} timeouts'
+    assert samples <= timeouts + 1, (
+        f'{samples} samples after the last answered one ({last} ns) in {elapsed:.2f} s, '
+        f'{timeouts} timeouts: {[stamp(m) for _, m in probe.joints if stamp(m) > last]}')
 
 
 def lockstep_run(ros_env, node, executor, samples=200):
