@@ -44,6 +44,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
 from bb_common import episode as episodes
+from bb_common.fresh import factory
 from bb_common.joint_states import joint_state_error, wheel_means
 from bb_common.node_params import NodeParameters
 from bb_common.node_runtime import run_node
@@ -51,7 +52,7 @@ from bb_common.parameters import Param, ParamTable
 from bb_common.quaternion import imu_pitch
 from bb_common.readiness import ReadyPublisher
 from bb_common.robot_ros import declare_robot_params
-from bb_common.stamps import stamp_ns
+from bb_common.stamps import clock_ns, stamp_ns
 
 from bb_control import controller as core
 from bb_control import answering
@@ -60,6 +61,7 @@ from bb_control.controller import MODES, BalanceController, SafetyLimits
 from bb_control.observer import DEFAULT_COMMAND_GATE
 from bb_control.pid import PidGains
 
+_new_command = factory(Float64MultiArray)   # = Float64MultiArray(), faster
 WARN_PERIOD = 5.0                  # s between repeated warnings of one kind
 STOP_ACK_WAIT = 0.2                # wall s the last zero on the way out waits to be acknowledged
 
@@ -185,6 +187,7 @@ class BalanceControllerNode(Node):
                                       self._apply_parameters)
         self.robot = declare_robot_params(self)
         values = self._params.values
+        node_clock = self.get_clock()
         self.ctrl = BalanceController(
             self.robot, mode=values['mode'], limits=_limits(values),
             pid_gains=_pid_values(values), lqr_q_diag=values['lqr.q_diag'],
@@ -192,7 +195,7 @@ class BalanceControllerNode(Node):
             lqr_discrete=values['lqr.discrete'], blend_time=values['blend_time'],
             speed_source=values['speed_source'],
             latency_compensation=values['latency_compensation'],
-            clock=lambda: self.get_clock().now().nanoseconds * 1e-9,
+            clock=lambda: clock_ns(node_clock) * 1e-9,
             command_gate=values['command_gate'] or math.inf)
         gain = self._gain_list(values['lqr_gain'])
         problem = self._gain_danger(gain, values['allow_unstable_gain'])
@@ -225,8 +228,12 @@ class BalanceControllerNode(Node):
         self._ready.update(False, 0, 'waiting for estimates on /imu/data and /joint_states')
         self.watchdog = self.create_timer(values['watchdog_period'], self._on_watchdog)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # the wall timeouts' check, running only while an input waits on one (rule.waits():
+        # armed and cancelled by _send), not a needless 200 Hz wake-up of the executor
         self.pending_timer = self.create_timer(
             min(0.005, values['pending_timeout'] / 2), self._on_pending_timer, clock=steady)
+        self.pending_timer.cancel()
+        self._pending_armed = False
         self.status_timer = self.create_timer(values['status_period'], self._publish_status,
                                               clock=steady)
         K = ', '.join(f'{k:.4g}' for k in self.ctrl.K)
@@ -293,19 +300,27 @@ class BalanceControllerNode(Node):
 
     # ------------------------------------------------------------------ answering
     def _send(self, answers) -> None:
-        """Publish the rule's answers in order, each after ``~/ready`` as of its sample."""
+        """Publish the rule's answers in order, each after ``~/ready`` as of its sample; then
+        arm the wall timeouts' timer if an input waits on one, else cancel it."""
         for a in answers:
             if a.t_ns is not None:
                 self._ready.update(a.ready, a.t_ns, 'ready to balance' if a.ready else
                                    f'motors off: {a.reason or "no input"}')
             self._publish(a.duty)
+        waits = self.rule.waits()
+        if waits != self._pending_armed:
+            self._pending_armed = waits
+            if waits:
+                self.pending_timer.reset()     # the first check one timer period from now
+            else:
+                self.pending_timer.cancel()
 
     def _publish(self, duty: float) -> None:
-        msg = Float64MultiArray()
+        msg = _new_command()
         msg.layout.dim = self._label          # the sender, for the sim's arbitration
         msg.data = [float(duty), float(duty)]
         self.pub.publish(msg)
-        self.rule.sent(self.get_clock().now().nanoseconds)
+        self.rule.sent(clock_ns(self.get_clock()))
         self.counters['published'] += 1
 
     def _note(self, kind: str, text: str) -> None:
@@ -382,7 +397,7 @@ class BalanceControllerNode(Node):
         self._send(self.rule.on_wall_time(time.monotonic()))
 
     def _on_watchdog(self) -> None:
-        answer = self.rule.on_sim_time(self.get_clock().now().nanoseconds)
+        answer = self.rule.on_sim_time(clock_ns(self.get_clock()))
         if answer is not None:
             self._send([answer])
 
