@@ -58,10 +58,9 @@ from bb_kalman.estimator import (
 from bb_kalman.model_kalman import COUNTER_NAMES as MODEL_COUNTERS
 from bb_kalman.model_kalman import ModelKalman, ModelKalmanNoise, mean_duty
 from bb_kalman.settings import NODE_NAME, PARAMS
-
-_new_imu, _new_float64 = factory(Imu), factory(Float64)   # = Imu(), Float64(), faster
 from bb_kalman.tilt_kalman import TiltKalman
 
+_new_imu, _new_float64 = factory(Imu), factory(Float64)   # = Imu(), Float64(), faster
 DEFAULT_FRAME = 'imu_link'
 UNKNOWN_VARIANCE = 1.0e6
 """rad^2: variance given to roll and yaw, which this 1-axis filter does not estimate (REP-145)."""
