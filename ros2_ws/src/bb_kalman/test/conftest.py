@@ -14,12 +14,13 @@ from bb_common import testing as bbt
 from bb_common.quaternion import has_orientation
 from bb_common.stamps import stamp_ns, to_stamp
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 
 G = 9.81
 PERIOD_NS = 5_000_000     # 200 Hz
+PROBE_DEPTH = 200         # the probe's reader queues: 1 s of output at 200 Hz
 
 
 class ImuProbe:
@@ -39,9 +40,11 @@ class ImuProbe:
         self.bias = []       # gyro_bias values
         self.diag = []       # key/value dicts of our node's diagnostic status
         self.sent = []
-        node.create_subscription(Imu, imu, self._on_imu, qos_profile_sensor_data)
-        node.create_subscription(Float64, tilt, lambda m: self.tilt.append(m.data),
-                                 qos_profile_sensor_data)
+        # the sensor-data QoS with a deep queue: a test process held up on a loaded machine
+        # must not lose the estimator's messages in its own reader (depth 5 would)
+        deep = QoSProfile(depth=PROBE_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT)
+        node.create_subscription(Imu, imu, self._on_imu, deep)
+        node.create_subscription(Float64, tilt, lambda m: self.tilt.append(m.data), deep)
         node.create_subscription(Float64, bias, lambda m: self.bias.append(m.data),
                                  qos_profile_sensor_data)
         node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)

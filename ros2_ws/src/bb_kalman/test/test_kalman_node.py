@@ -89,7 +89,9 @@ def test_kalman_node_over_dds(ros_env, test_node, imu_probe):
         assert t_nan not in probe.imu, 'an estimate was published for the NaN sample'
         probe.wait_diag(lambda d: d.get('dropped_nonfinite') == '1')
         assert all(math.isfinite(v) for v in probe.tilt), probe.tilt[-5:]
-        assert 'nonfinite' in proc.output(), 'no warning logged for the dropped sample'
+        bbt.wait_for(lambda: 'nonfinite' in proc.output(), 5.0, executor, processes=[proc],
+                     describe=lambda: 'no warning logged for the dropped sample; output:\n'
+                                      + proc.output()[-1500:])
 
         # -- run-time tuning: a bad R is refused with a reason, a good one taken --------------
         for bad in (-1.0, math.nan, 0.0):
